@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.25)
+# C is needed by FindHDF5 (its C API is probed with a C compiler).
+project(Spillway VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+option(SPILLWAY_WERROR "Treat warnings as errors" ON)
+option(SPILLWAY_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SPILLWAY_BUILD_BENCH "Build the benchmarks" ON)
+option(SPILLWAY_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+option(SPILLWAY_LONG_STUDIES "Register long validation studies with ctest" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+# ---- Dependencies: all found here, once, so later work does not churn the build.
+find_package(Threads REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(TBB REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CGAL REQUIRED)
+# OpenVDB's FindOpenVDB.cmake ships in libopenvdb-dev under the library directory.
+list(APPEND CMAKE_MODULE_PATH "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB")
+find_package(OpenVDB REQUIRED)
+find_package(MPI COMPONENTS CXX)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
+find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
+add_library(xxhash::xxhash UNKNOWN IMPORTED)
+set_target_properties(xxhash::xxhash PROPERTIES IMPORTED_LOCATION ${XXHASH_LIBRARY}
+                      INTERFACE_INCLUDE_DIRECTORIES ${XXHASH_INCLUDE_DIR})
+find_package(Python3 COMPONENTS Interpreter)
+
+add_library(spillway_warnings INTERFACE)
+target_compile_options(spillway_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local
+                       $<$<BOOL:${SPILLWAY_WERROR}>:-Werror>)
+# GCC 12 reports -Wrestrict and -Wdangling-pointer inside libstdc++ and yaml-cpp
+# headers at -O2/-O3 (GCC bugs 105329, 106199); they are not in our code.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(spillway_warnings INTERFACE -Wno-restrict -Wno-dangling-pointer)
+endif()
+
+add_subdirectory(core)
+add_subdirectory(nodes)
+add_subdirectory(runner)
+if(SPILLWAY_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SPILLWAY_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

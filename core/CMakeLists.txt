@@ -1,0 +1,24 @@
+# The engine. Knows nothing of water, OpenVDB or CGAL.
+# Shared, so that the executable and every plugin see one registry.
+add_library(spillway_core SHARED
+  src/hash.cpp
+  src/h5.cpp
+  src/value.cpp
+  src/param.cpp
+  src/registry.cpp
+  src/graph.cpp
+  src/cache.cpp
+  src/executor.cpp
+  src/report.cpp
+  src/progress.cpp
+)
+add_library(spillway::core ALIAS spillway_core)
+target_include_directories(spillway_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(spillway_core PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(spillway_core PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
+target_link_libraries(spillway_core
+  PUBLIC Threads::Threads
+  PRIVATE spillway_warnings yaml-cpp TBB::tbb ${HDF5_C_LIBRARIES} xxhash::xxhash
+          nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+set_target_properties(spillway_core PROPERTIES OUTPUT_NAME spillway_core
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)

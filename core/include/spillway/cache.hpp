@@ -1,0 +1,121 @@
+// The content-addressed cache: on disk (one folder per entry, HDF5 data plus a
+// JSON manifest, published by an atomic rename) and in memory (a byte-budgeted LRU).
+//
+// Layout: <cache_dir>/<NodeType>/<key>/{data.h5, manifest.json}
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <list>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "spillway/value.hpp"
+
+namespace spillway {
+
+inline constexpr int kCacheFormatVersion = 1;
+
+enum class CacheMode {
+  Auto,      ///< read hits, write misses
+  ReadOnly,  ///< read hits, never write
+  Refresh,   ///< ignore what is there, write fresh entries
+  Off,       ///< neither read nor write the disk cache
+};
+std::optional<CacheMode> parse_cache_mode(const std::string& text);
+const char* to_string(CacheMode mode);
+
+using Outputs = std::map<std::string, ValuePtr>;
+
+/// What the manifest of an entry records.
+struct EntryManifest {
+  int format = kCacheFormatVersion;
+  std::string key;
+  std::string node_type;
+  std::string node_version;
+  std::string node_name;            ///< the graph's name for the node when it was computed
+  std::optional<std::int64_t> frame;
+  std::string params_json;          ///< {"name": value, ...} of every parameter
+  std::map<std::string, std::string> inputs;   ///< port -> key of the source entry
+  std::map<std::string, std::string> outputs;  ///< port -> type name
+  std::map<std::string, double> metrics;
+  double compute_seconds = 0;
+  std::uint64_t bytes = 0;          ///< size of data.h5
+  std::string checksum;             ///< XXH3-64 of data.h5
+  std::string created;              ///< ISO 8601 UTC
+};
+
+struct CacheEntryInfo {
+  std::filesystem::path dir;
+  EntryManifest manifest;
+  std::uint64_t disk_bytes = 0;
+  std::filesystem::file_time_type last_used;
+};
+
+class DiskCache {
+ public:
+  DiskCache(std::filesystem::path dir, CacheMode mode);
+  const std::filesystem::path& dir() const { return dir_; }
+  CacheMode mode() const { return mode_; }
+  bool reads() const { return mode_ == CacheMode::Auto || mode_ == CacheMode::ReadOnly; }
+  bool writes() const { return mode_ == CacheMode::Auto || mode_ == CacheMode::Refresh; }
+
+  /// Cheap check: the entry exists and its manifest is readable, of this format, for this
+  /// key, and data.h5 has the recorded size. The checksum is verified by load().
+  /// Returns the manifest, or nullopt with `why` set when an entry exists but is unusable.
+  std::optional<EntryManifest> probe(const std::string& node_type, const std::string& key, std::string* why) const;
+  /// Full load with checksum verification; nullopt with `why` set if the entry is unusable.
+  std::optional<Outputs> load(const std::string& node_type, const std::string& key, EntryManifest* manifest,
+                              std::string* why) const;
+  /// Writes an entry atomically. If another process published the same key first, keeps theirs.
+  /// `replace_invalid`: an unusable entry already there is moved aside first.
+  void store(EntryManifest manifest, const Outputs& outputs) const;
+
+  /// Every valid-looking entry, oldest use first.
+  std::vector<CacheEntryInfo> list() const;
+  /// Removes least recently used entries until the total is at most `max_bytes`; returns bytes freed.
+  std::uint64_t gc(std::uint64_t max_bytes) const;
+  /// Removes every entry; returns their count.
+  std::size_t clear() const;
+  /// Removes temporary folders left by processes that were killed (older than `min_age`).
+  void remove_stale_temporaries(std::chrono::seconds min_age) const;
+
+  std::filesystem::path entry_dir(const std::string& node_type, const std::string& key) const;
+
+ private:
+  std::filesystem::path dir_;
+  CacheMode mode_;
+};
+
+/// In-memory store of recent outputs by key, evicting least recently used past a byte budget.
+/// Thread-safe. Shared by consecutive runs in one process (e.g. the points of a sweep).
+class MemoryStore {
+ public:
+  explicit MemoryStore(std::uint64_t budget_bytes) : budget_(budget_bytes) {}
+  std::optional<Outputs> get(const std::string& key);
+  void put(const std::string& key, const Outputs& outputs);
+  std::uint64_t bytes() const;
+  std::uint64_t budget() const { return budget_; }
+
+ private:
+  struct Item {
+    std::string key;
+    Outputs outputs;
+    std::uint64_t bytes;
+  };
+  mutable std::mutex mutex_;
+  std::list<Item> lru_;  // front: most recent
+  std::unordered_map<std::string, std::list<Item>::iterator> index_;
+  std::uint64_t budget_;
+  std::uint64_t used_ = 0;
+};
+
+/// Parses sizes like "500M", "2G", "1024" (bytes).
+std::optional<std::uint64_t> parse_size(const std::string& text);
+std::string format_bytes(std::uint64_t bytes);
+
+}  // namespace spillway

@@ -1,0 +1,96 @@
+// A thin RAII layer over the HDF5 C API, just what value (de)serialisation needs.
+//
+// All calls are serialised by one process-wide mutex: Debian's HDF5 is not
+// built thread-safe, and the cache is I/O bound anyway.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace spillway::h5 {
+
+/// Any HDF5 failure: the message names the file and object.
+class Error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+enum class DType { F32, F64, I32, I64, U8, U64 };
+
+/// A group (or the root group of a file). Movable, not copyable.
+class Group {
+ public:
+  Group() = default;
+  Group(Group&& other) noexcept;
+  Group& operator=(Group&& other) noexcept;
+  Group(const Group&) = delete;
+  Group& operator=(const Group&) = delete;
+  virtual ~Group();
+
+  Group create_group(const std::string& name);
+  Group open_group(const std::string& name) const;
+  bool has(const std::string& name) const;
+  std::vector<std::string> children() const;
+
+  // Datasets: contiguous, uncompressed, written in one call. `shape` empty means 1-D of data.size().
+  void write(const std::string& name, std::span<const float> data, std::vector<std::size_t> shape = {});
+  void write(const std::string& name, std::span<const double> data, std::vector<std::size_t> shape = {});
+  void write(const std::string& name, std::span<const std::int32_t> data, std::vector<std::size_t> shape = {});
+  void write(const std::string& name, std::span<const std::int64_t> data, std::vector<std::size_t> shape = {});
+  void write(const std::string& name, std::span<const std::uint64_t> data, std::vector<std::size_t> shape = {});
+  void write(const std::string& name, std::span<const std::uint8_t> data, std::vector<std::size_t> shape = {});
+  void write_strings(const std::string& name, const std::vector<std::string>& data);
+
+  /// Shape of a dataset.
+  std::vector<std::size_t> shape(const std::string& name) const;
+  /// Reads a whole dataset, converting to T where HDF5 can. Throws if missing.
+  template <class T>
+  std::vector<T> read(const std::string& name) const;
+  /// Reads a whole dataset into caller memory of exactly the dataset's element count.
+  template <class T>
+  void read_into(const std::string& name, std::span<T> out) const;
+  std::vector<std::string> read_strings(const std::string& name) const;
+
+  // Attributes on this group.
+  void set_attr(const std::string& name, const std::string& value);
+  void set_attr(const std::string& name, std::int64_t value);
+  void set_attr(const std::string& name, double value);
+  bool has_attr(const std::string& name) const;
+  std::string attr_string(const std::string& name) const;
+  std::int64_t attr_int(const std::string& name) const;
+  double attr_double(const std::string& name) const;
+
+  /// Where this group lives, for messages ("file.h5:/a/b").
+  std::string where() const;
+
+ protected:
+  Group(std::int64_t id, std::string where);
+  std::int64_t id_ = -1;
+  std::string where_;
+};
+
+class File : public Group {
+ public:
+  File() = default;
+  // Not defaulted: a defaulted move would copy file_id_, and two Files would close it.
+  File(File&& other) noexcept;
+  File& operator=(File&& other) noexcept;
+  ~File() override;
+  /// Creates (truncating) a file for writing.
+  static File create(const std::filesystem::path& path);
+  /// Opens an existing file read-only. Throws h5::Error if it is not a readable HDF5 file.
+  static File open(const std::filesystem::path& path);
+  /// Flushes and closes; errors surface here rather than being lost in a destructor.
+  void close();
+
+ private:
+  File(std::int64_t file_id, std::int64_t root_id, std::string where);
+  std::int64_t file_id_ = -1;
+};
+
+}  // namespace spillway::h5

@@ -1,0 +1,65 @@
+// What a run (or a plan) did, node by node: the source of `--report run.json`,
+// the summary on stderr, and the rows of a sweep table.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace spillway {
+
+/// A metric over the items (frames) of a node: per-frame nodes publish one value per frame.
+struct MetricStats {
+  double last = 0, min = std::numeric_limits<double>::infinity(), max = -std::numeric_limits<double>::infinity();
+  double sum = 0;
+  std::int64_t count = 0;
+  void add(double v);
+  double mean() const { return count ? sum / static_cast<double>(count) : 0.0; }
+};
+
+struct NodeReport {
+  std::string name;
+  std::string type;
+  bool per_frame = false;
+  bool needed = false;       ///< false: not needed by the targets, never constructed
+  bool constructed = false;
+  std::int64_t items = 0;    ///< 1 for a static node, the frame count for a per-frame one
+  std::int64_t ran = 0;      ///< computed (cache misses)
+  std::int64_t disk_hits = 0;
+  std::int64_t memory_hits = 0;
+  std::int64_t elided = 0;   ///< not loaded: everything downstream was a hit
+  double wall_seconds = 0;     ///< time spent on this node in this run (compute, load, store)
+  double compute_seconds = 0;  ///< compute time of its outputs, including the recorded time of cached ones
+  std::uint64_t bytes = 0;     ///< size of the outputs produced or loaded
+  std::map<std::string, MetricStats> metrics;
+  std::vector<std::string> keys;  ///< cache keys (static nodes; the first frame's for per-frame ones)
+
+  /// "run", "hit", "skipped" (not needed), "elided", or "mixed" for per-frame nodes with several.
+  std::string status() const;
+};
+
+struct RunReport {
+  std::string graph;
+  std::string command;  ///< "run" or "plan"
+  std::optional<std::int64_t> first_frame, last_frame;
+  std::string cache_dir;
+  std::string cache_mode;
+  int threads = 0;
+  double wall_seconds = 0;
+  std::vector<NodeReport> nodes;  ///< in the graph's file order
+  std::vector<std::string> warnings;
+  bool interrupted = false;
+  std::string error;  ///< empty on success
+
+  const NodeReport* find(const std::string& name) const;
+  std::string to_json() const;
+  /// A few lines for stderr.
+  std::string summary() const;
+  /// The plan as a table ("would run", "cache hit", "skipped").
+  std::string plan_table() const;
+};
+
+}  // namespace spillway

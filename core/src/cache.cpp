@@ -1,0 +1,360 @@
+#include "spillway/cache.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <regex>
+#include <sstream>
+
+#include "spillway/h5.hpp"
+#include "spillway/hash.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace spillway {
+
+std::optional<CacheMode> parse_cache_mode(const std::string& text) {
+  if (text == "auto") return CacheMode::Auto;
+  if (text == "read-only") return CacheMode::ReadOnly;
+  if (text == "refresh") return CacheMode::Refresh;
+  if (text == "off") return CacheMode::Off;
+  return std::nullopt;
+}
+
+const char* to_string(CacheMode mode) {
+  switch (mode) {
+    case CacheMode::Auto: return "auto";
+    case CacheMode::ReadOnly: return "read-only";
+    case CacheMode::Refresh: return "refresh";
+    case CacheMode::Off: return "off";
+  }
+  return "?";
+}
+
+namespace {
+
+constexpr const char* kManifest = "manifest.json";
+constexpr const char* kData = "data.h5";
+
+std::string unique_suffix() {
+  static std::atomic<std::uint64_t> counter{0};
+  static const std::uint64_t salt = std::random_device{}();
+  return std::to_string(getpid()) + "-" + std::to_string(salt % 100000) + "-" + std::to_string(counter++);
+}
+
+json manifest_to_json(const EntryManifest& m) {
+  json j;
+  j["format"] = m.format;
+  j["key"] = m.key;
+  j["node_type"] = m.node_type;
+  j["node_version"] = m.node_version;
+  j["node_name"] = m.node_name;
+  j["frame"] = m.frame ? json(*m.frame) : json(nullptr);
+  j["params"] = m.params_json.empty() ? json::object() : json::parse(m.params_json);
+  j["inputs"] = m.inputs;
+  j["outputs"] = m.outputs;
+  json metrics = json::object();
+  for (const auto& [k, v] : m.metrics) metrics[k] = std::isfinite(v) ? json(v) : json(nullptr);
+  j["metrics"] = metrics;
+  j["compute_seconds"] = m.compute_seconds;
+  j["bytes"] = m.bytes;
+  j["checksum"] = m.checksum;
+  j["created"] = m.created;
+  return j;
+}
+
+EntryManifest manifest_from_json(const json& j) {
+  EntryManifest m;
+  m.format = j.at("format").get<int>();
+  m.key = j.at("key").get<std::string>();
+  m.node_type = j.at("node_type").get<std::string>();
+  m.node_version = j.at("node_version").get<std::string>();
+  m.node_name = j.value("node_name", "");
+  if (!j.at("frame").is_null()) m.frame = j.at("frame").get<std::int64_t>();
+  m.params_json = j.at("params").dump();
+  m.inputs = j.at("inputs").get<std::map<std::string, std::string>>();
+  m.outputs = j.at("outputs").get<std::map<std::string, std::string>>();
+  for (const auto& [k, v] : j.at("metrics").items()) m.metrics[k] = v.is_null() ? std::nan("") : v.get<double>();
+  m.compute_seconds = j.at("compute_seconds").get<double>();
+  m.bytes = j.at("bytes").get<std::uint64_t>();
+  m.checksum = j.at("checksum").get<std::string>();
+  m.created = j.value("created", "");
+  return m;
+}
+
+std::string now_iso8601() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::optional<EntryManifest> read_manifest(const fs::path& dir, std::string* why) {
+  std::ifstream in(dir / kManifest);
+  if (!in) {
+    if (why) *why = "manifest missing";
+    return std::nullopt;
+  }
+  try {
+    json j = json::parse(in);
+    return manifest_from_json(j);
+  } catch (const std::exception& e) {
+    if (why) *why = std::string("manifest unreadable (") + e.what() + ")";
+    return std::nullopt;
+  }
+}
+
+// Moves a folder aside under a unique name, then deletes it: a concurrent reader sees
+// either the whole entry or none.
+void remove_entry_dir(const fs::path& dir) {
+  std::error_code ec;
+  fs::path trash = dir.parent_path() / (".trash-" + dir.filename().string() + "-" + unique_suffix());
+  fs::rename(dir, trash, ec);
+  if (!ec) fs::remove_all(trash, ec);
+}
+
+}  // namespace
+
+DiskCache::DiskCache(fs::path dir, CacheMode mode) : dir_(std::move(dir)), mode_(mode) {}
+
+fs::path DiskCache::entry_dir(const std::string& node_type, const std::string& key) const {
+  return dir_ / node_type / key;
+}
+
+std::optional<EntryManifest> DiskCache::probe(const std::string& node_type, const std::string& key,
+                                              std::string* why) const {
+  if (why) why->clear();
+  fs::path dir = entry_dir(node_type, key);
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return std::nullopt;
+  auto m = read_manifest(dir, why);
+  if (!m) return std::nullopt;
+  if (m->format != kCacheFormatVersion) {
+    if (why) *why = "cache format " + std::to_string(m->format) + ", expected " + std::to_string(kCacheFormatVersion);
+    return std::nullopt;
+  }
+  if (m->key != key || m->node_type != node_type) {
+    if (why) *why = "manifest is for another entry (" + m->node_type + "/" + m->key + ")";
+    return std::nullopt;
+  }
+  auto size = fs::file_size(dir / kData, ec);
+  if (ec) {
+    if (why) *why = "data file missing";
+    return std::nullopt;
+  }
+  if (size != m->bytes) {
+    if (why) *why = "data file is " + std::to_string(size) + " bytes, manifest says " + std::to_string(m->bytes) +
+                    " (truncated?)";
+    return std::nullopt;
+  }
+  return m;
+}
+
+std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::string& key, EntryManifest* out_manifest,
+                                       std::string* why) const {
+  auto m = probe(node_type, key, why);
+  if (!m) return std::nullopt;
+  fs::path dir = entry_dir(node_type, key);
+  try {
+    std::string sum = file_checksum64(dir / kData);
+    if (sum != m->checksum) {
+      if (why) *why = "checksum mismatch (data " + sum + ", manifest " + m->checksum + ")";
+      return std::nullopt;
+    }
+    h5::File file = h5::File::open(dir / kData);
+    Outputs outputs;
+    for (const auto& [port, type] : m->outputs) {
+      h5::Group g = file.open_group(port);
+      outputs[port] = load_value(type, g);
+    }
+    // Touch the manifest so that gc keeps recently used entries.
+    std::error_code ec;
+    fs::last_write_time(dir / kManifest, fs::file_time_type::clock::now(), ec);
+    if (out_manifest) *out_manifest = *m;
+    return outputs;
+  } catch (const std::exception& e) {
+    if (why) *why = std::string("unreadable: ") + e.what();
+    return std::nullopt;
+  }
+}
+
+void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
+  fs::path final_dir = entry_dir(manifest.node_type, manifest.key);
+  fs::create_directories(final_dir.parent_path());
+  fs::path tmp = final_dir.parent_path() / (".tmp-" + manifest.key + "-" + unique_suffix());
+  fs::create_directory(tmp);
+  try {
+    {
+      h5::File file = h5::File::create(tmp / kData);
+      for (const auto& [port, value] : outputs) {
+        h5::Group g = file.create_group(port);
+        value->save(g);
+        manifest.outputs[port] = value->type_name();
+      }
+      file.close();
+    }
+    manifest.format = kCacheFormatVersion;
+    manifest.bytes = fs::file_size(tmp / kData);
+    manifest.checksum = file_checksum64(tmp / kData);
+    manifest.created = now_iso8601();
+    {
+      std::ofstream out(tmp / kManifest);
+      out << manifest_to_json(manifest).dump(2) << "\n";
+      out.close();
+      if (!out) throw std::runtime_error("cannot write manifest in " + tmp.string());
+    }
+    std::error_code ec;
+    fs::rename(tmp, final_dir, ec);
+    if (ec) {
+      // Someone else published this key first (same key, same content), or an unusable entry sits there.
+      std::string why;
+      if (probe(manifest.node_type, manifest.key, &why)) {
+        fs::remove_all(tmp, ec);
+        return;
+      }
+      remove_entry_dir(final_dir);
+      fs::rename(tmp, final_dir, ec);
+      if (ec) {
+        fs::remove_all(tmp, ec);
+        if (!probe(manifest.node_type, manifest.key, nullptr))
+          throw std::runtime_error("cannot publish cache entry " + final_dir.string() + ": " + ec.message());
+      }
+    }
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+}
+
+std::vector<CacheEntryInfo> DiskCache::list() const {
+  std::vector<CacheEntryInfo> out;
+  std::error_code ec;
+  if (!fs::is_directory(dir_, ec)) return out;
+  for (const auto& type_dir : fs::directory_iterator(dir_, ec)) {
+    if (!type_dir.is_directory()) continue;
+    for (const auto& entry : fs::directory_iterator(type_dir.path(), ec)) {
+      if (!entry.is_directory() || entry.path().filename().string().starts_with(".")) continue;
+      auto m = read_manifest(entry.path(), nullptr);
+      if (!m) continue;
+      CacheEntryInfo info;
+      info.dir = entry.path();
+      info.manifest = *m;
+      for (const auto& f : fs::directory_iterator(entry.path(), ec))
+        if (f.is_regular_file()) info.disk_bytes += f.file_size();
+      info.last_used = fs::last_write_time(entry.path() / kManifest, ec);
+      out.push_back(std::move(info));
+    }
+  }
+  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) {
+    return a.last_used != b.last_used ? a.last_used < b.last_used : a.dir < b.dir;
+  });
+  return out;
+}
+
+std::uint64_t DiskCache::gc(std::uint64_t max_bytes) const {
+  auto entries = list();
+  std::uint64_t total = 0;
+  for (const auto& e : entries) total += e.disk_bytes;
+  std::uint64_t freed = 0;
+  for (const auto& e : entries) {
+    if (total <= max_bytes) break;
+    remove_entry_dir(e.dir);
+    total -= e.disk_bytes;
+    freed += e.disk_bytes;
+  }
+  remove_stale_temporaries(std::chrono::hours(1));
+  return freed;
+}
+
+std::size_t DiskCache::clear() const {
+  auto entries = list();
+  for (const auto& e : entries) remove_entry_dir(e.dir);
+  remove_stale_temporaries(std::chrono::seconds(0));
+  return entries.size();
+}
+
+void DiskCache::remove_stale_temporaries(std::chrono::seconds min_age) const {
+  std::error_code ec;
+  if (!fs::is_directory(dir_, ec)) return;
+  auto now = fs::file_time_type::clock::now();
+  for (const auto& type_dir : fs::directory_iterator(dir_, ec)) {
+    if (!type_dir.is_directory()) continue;
+    for (const auto& entry : fs::directory_iterator(type_dir.path(), ec)) {
+      std::string name = entry.path().filename().string();
+      if (!name.starts_with(".tmp-") && !name.starts_with(".trash-")) continue;
+      auto t = fs::last_write_time(entry.path(), ec);
+      if (!ec && now - t >= min_age) fs::remove_all(entry.path(), ec);
+    }
+  }
+}
+
+std::optional<Outputs> MemoryStore::get(const std::string& key) {
+  std::lock_guard lock(mutex_);
+  auto it = index_.find(key);
+  if (it == index_.end()) return std::nullopt;
+  lru_.splice(lru_.begin(), lru_, it->second);
+  return it->second->outputs;
+}
+
+void MemoryStore::put(const std::string& key, const Outputs& outputs) {
+  std::uint64_t bytes = 0;
+  for (const auto& [port, v] : outputs) bytes += v ? v->bytes() : 0;
+  std::lock_guard lock(mutex_);
+  if (bytes > budget_) return;
+  auto it = index_.find(key);
+  if (it != index_.end()) {
+    used_ -= it->second->bytes;
+    lru_.erase(it->second);
+    index_.erase(it);
+  }
+  lru_.push_front(Item{key, outputs, bytes});
+  index_[key] = lru_.begin();
+  used_ += bytes;
+  while (used_ > budget_ && !lru_.empty()) {
+    used_ -= lru_.back().bytes;
+    index_.erase(lru_.back().key);
+    lru_.pop_back();
+  }
+}
+
+std::uint64_t MemoryStore::bytes() const {
+  std::lock_guard lock(mutex_);
+  return used_;
+}
+
+std::optional<std::uint64_t> parse_size(const std::string& text) {
+  static const std::regex re(R"(\s*([0-9]+(\.[0-9]+)?)\s*([kKmMgGtT]?)(i?[bB])?\s*)");
+  std::smatch m;
+  if (!std::regex_match(text, m, re)) return std::nullopt;
+  double v = std::stod(m[1]);
+  char unit = m[3].length() ? static_cast<char>(std::toupper(m[3].str()[0])) : ' ';
+  double mult = unit == 'K' ? 1024.0 : unit == 'M' ? 1024.0 * 1024 : unit == 'G' ? 1024.0 * 1024 * 1024
+              : unit == 'T' ? 1024.0 * 1024 * 1024 * 1024 : 1.0;
+  return static_cast<std::uint64_t>(v * mult);
+}
+
+std::string format_bytes(std::uint64_t bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  double v = static_cast<double>(bytes);
+  int u = 0;
+  while (v >= 1024 && u < 4) {
+    v /= 1024;
+    ++u;
+  }
+  char buf[32];
+  std::snprintf(buf, sizeof buf, u == 0 ? "%.0f %s" : "%.1f %s", v, units[u]);
+  return buf;
+}
+
+}  // namespace spillway

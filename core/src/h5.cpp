@@ -1,0 +1,669 @@
+// RAII over the HDF5 C API.
+//
+// Every entry point takes one process-wide recursive mutex. Debian's libhdf5 is
+// built thread-safe, but its own lock is coarse too, and holding ours across a
+// whole operation (open, read, close) keeps each error stack read coherent with
+// the call that produced it. Recursive, because value loaders call back in here
+// while holding a Group of their own.
+#include "spillway/h5.hpp"
+
+#include <hdf5.h>
+
+#include <algorithm>
+#include <limits>
+#include <mutex>
+#include <type_traits>
+#include <utility>
+
+namespace spillway::h5 {
+
+static_assert(std::is_same_v<hid_t, std::int64_t>,
+              "h5.hpp stores hid_t as int64_t, which holds from HDF5 1.10 on");
+
+namespace {
+
+std::recursive_mutex& library_mutex() {
+  static std::recursive_mutex mutex;
+  return mutex;
+}
+
+/// Holds the library lock for one public operation.
+class Lock {
+ public:
+  Lock() : lock_(library_mutex()) {
+    // The automatic error printer is a per-thread setting in a thread-safe
+    // build, so each thread that touches HDF5 must turn it off for itself;
+    // otherwise TBB workers would spray HDF5 stack traces onto stderr.
+    thread_local bool silenced = false;
+    if (!silenced) {
+      H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+      silenced = true;
+    }
+  }
+
+ private:
+  std::scoped_lock<std::recursive_mutex> lock_;
+};
+
+/// The most specific message on HDF5's error stack; clears the stack.
+std::string take_error_stack() {
+  struct Found {
+    std::string text;
+  } found;
+  auto innermost = [](unsigned n, const H5E_error2_t* err, void* data) -> herr_t {
+    if (n != 0 || err == nullptr) return 0;
+    auto* out = static_cast<Found*>(data);
+    try {
+      if (err->desc != nullptr && *err->desc != '\0') out->text = err->desc;
+      char minor[256] = {};
+      if (H5Eget_msg(err->min_num, nullptr, minor, sizeof minor) > 0) {
+        out->text += out->text.empty() ? minor : std::string(" (") + minor + ")";
+      }
+    } catch (...) {
+      // Out of memory while describing an error: report what we have.
+    }
+    return 0;
+  };
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, innermost, &found);
+  H5Eclear2(H5E_DEFAULT);
+  return found.text;
+}
+
+[[noreturn]] void fail(const std::string& what) {
+  const std::string detail = take_error_stack();
+  throw Error(detail.empty() ? what : what + ": " + detail);
+}
+
+/// Owns one HDF5 identifier and closes it with the matching H5?close.
+class Handle {
+ public:
+  using Closer = herr_t (*)(hid_t);
+  Handle(hid_t id, Closer closer) : id_(id), closer_(closer) {}
+  ~Handle() {
+    if (id_ >= 0) closer_(id_);
+  }
+  Handle(Handle&& other) noexcept : id_(std::exchange(other.id_, -1)), closer_(other.closer_) {}
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle& operator=(Handle&&) = delete;
+  hid_t get() const { return id_; }
+  /// Gives up ownership (to a File, which closes the id itself).
+  hid_t release() { return std::exchange(id_, -1); }
+  /// Closes now, so that a failing close is reported instead of ignored.
+  bool close() {
+    const hid_t id = std::exchange(id_, -1);
+    return id < 0 || closer_(id) >= 0;
+  }
+
+ private:
+  hid_t id_;
+  Closer closer_;
+};
+
+Handle checked(hid_t id, Handle::Closer closer, const std::string& what) {
+  if (id < 0) fail(what);
+  return Handle(id, closer);
+}
+
+std::string join_where(const std::string& base, const std::string& name) {
+  if (!base.empty() && base.back() == '/') return base + name;
+  return base + "/" + name;
+}
+
+/// Memory and file types of the numeric element types. Files are written
+/// little-endian explicitly so that they mean the same on any reader.
+template <class T>
+struct Types;
+template <>
+struct Types<float> {
+  static hid_t memory() { return H5T_NATIVE_FLOAT; }
+  static hid_t file() { return H5T_IEEE_F32LE; }
+};
+template <>
+struct Types<double> {
+  static hid_t memory() { return H5T_NATIVE_DOUBLE; }
+  static hid_t file() { return H5T_IEEE_F64LE; }
+};
+template <>
+struct Types<std::int32_t> {
+  static hid_t memory() { return H5T_NATIVE_INT32; }
+  static hid_t file() { return H5T_STD_I32LE; }
+};
+template <>
+struct Types<std::int64_t> {
+  static hid_t memory() { return H5T_NATIVE_INT64; }
+  static hid_t file() { return H5T_STD_I64LE; }
+};
+template <>
+struct Types<std::uint64_t> {
+  static hid_t memory() { return H5T_NATIVE_UINT64; }
+  static hid_t file() { return H5T_STD_U64LE; }
+};
+template <>
+struct Types<std::uint8_t> {
+  static hid_t memory() { return H5T_NATIVE_UINT8; }
+  static hid_t file() { return H5T_STD_U8LE; }
+};
+
+/// A variable-length UTF-8 string type, the form h5py and most tools read natively.
+Handle vlen_utf8_type() {
+  Handle type = checked(H5Tcopy(H5T_C_S1), H5Tclose, "cannot create a string type");
+  if (H5Tset_size(type.get(), H5T_VARIABLE) < 0 || H5Tset_cset(type.get(), H5T_CSET_UTF8) < 0) {
+    fail("cannot create a string type");
+  }
+  return type;
+}
+
+void check_no_nul(const std::string& s, const std::string& where) {
+  // HDF5 stores C strings: an embedded NUL would silently cut the value short.
+  if (s.find('\0') != std::string::npos) {
+    throw std::invalid_argument(where + ": string contains a NUL character, which HDF5 cannot store");
+  }
+}
+
+/// Reads string data (a dataset or an attribute) whatever its string flavour:
+/// our own files hold variable-length strings, but files from other tools often
+/// hold fixed-length ones.
+template <class ReadFn>
+std::vector<std::string> read_string_data(hid_t stored_type, hid_t space, std::size_t count, ReadFn&& read,
+                                          const std::string& where) {
+  if (H5Tget_class(stored_type) != H5T_STRING) throw Error(where + ": is not string data");
+  const H5T_cset_t cset = H5Tget_cset(stored_type);
+  const htri_t is_variable = H5Tis_variable_str(stored_type);
+  if (is_variable < 0) fail(where + ": cannot inspect string type");
+
+  std::vector<std::string> out;
+  out.reserve(count);
+  if (count == 0) return out;
+
+  if (is_variable > 0) {
+    Handle memory = checked(H5Tcopy(H5T_C_S1), H5Tclose, where + ": cannot create a string type");
+    if (H5Tset_size(memory.get(), H5T_VARIABLE) < 0 || H5Tset_cset(memory.get(), cset) < 0) {
+      fail(where + ": cannot create a string type");
+    }
+    std::vector<char*> pointers(count, nullptr);
+    if (read(memory.get(), pointers.data()) < 0) fail(where + ": cannot read strings");
+    try {
+      for (char* p : pointers) out.emplace_back(p != nullptr ? p : "");
+    } catch (...) {
+      H5Dvlen_reclaim(memory.get(), space, H5P_DEFAULT, pointers.data());
+      throw;
+    }
+    H5Dvlen_reclaim(memory.get(), space, H5P_DEFAULT, pointers.data());
+    return out;
+  }
+
+  const std::size_t width = H5Tget_size(stored_type);
+  if (width == 0) fail(where + ": cannot inspect string type");
+  Handle memory = checked(H5Tcopy(stored_type), H5Tclose, where + ": cannot create a string type");
+  std::vector<char> buffer(width * count);
+  if (read(memory.get(), buffer.data()) < 0) fail(where + ": cannot read strings");
+  for (std::size_t i = 0; i < count; ++i) {
+    const char* begin = buffer.data() + i * width;
+    // Fixed-length strings are NUL- or space-padded, depending on the writer.
+    std::size_t length = std::find(begin, begin + width, '\0') - begin;
+    if (H5Tget_strpad(stored_type) == H5T_STR_SPACEPAD) {
+      while (length > 0 && begin[length - 1] == ' ') --length;
+    }
+    out.emplace_back(begin, length);
+  }
+  return out;
+}
+
+std::size_t element_count(hid_t space, const std::string& where) {
+  const hssize_t n = H5Sget_simple_extent_npoints(space);
+  if (n < 0) fail(where + ": cannot read the dataspace");
+  return static_cast<std::size_t>(n);
+}
+
+}  // namespace
+
+// ---- Group
+
+Group::Group(std::int64_t id, std::string where) : id_(id), where_(std::move(where)) {}
+
+Group::Group(Group&& other) noexcept : id_(std::exchange(other.id_, -1)), where_(std::move(other.where_)) {}
+
+Group& Group::operator=(Group&& other) noexcept {
+  if (this != &other) {
+    if (id_ >= 0) {
+      Lock lock;
+      H5Gclose(id_);
+    }
+    id_ = std::exchange(other.id_, -1);
+    where_ = std::move(other.where_);
+  }
+  return *this;
+}
+
+Group::~Group() {
+  if (id_ >= 0) {
+    Lock lock;
+    H5Gclose(id_);
+  }
+}
+
+namespace {
+
+void require_open(std::int64_t id, const std::string& where) {
+  if (id < 0) throw Error("HDF5 group " + (where.empty() ? std::string("(none)") : where) + " is not open");
+}
+
+/// Link-creation properties that create missing parent groups, so "a/b" works as a name.
+Handle intermediate_groups_lcpl(const std::string& where) {
+  Handle lcpl = checked(H5Pcreate(H5P_LINK_CREATE), H5Pclose, where + ": cannot create properties");
+  if (H5Pset_create_intermediate_group(lcpl.get(), 1) < 0) fail(where + ": cannot set properties");
+  return lcpl;
+}
+
+}  // namespace
+
+Group Group::create_group(const std::string& name) {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  Handle lcpl = intermediate_groups_lcpl(target);
+  const hid_t id = H5Gcreate2(id_, name.c_str(), lcpl.get(), H5P_DEFAULT, H5P_DEFAULT);
+  if (id < 0) fail("cannot create group " + target);
+  return Group(id, target);
+}
+
+Group Group::open_group(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  if (!has(name)) throw Error("no group " + target);
+  const hid_t id = H5Gopen2(id_, name.c_str(), H5P_DEFAULT);
+  if (id < 0) fail("cannot open group " + target);
+  return Group(id, target);
+}
+
+bool Group::has(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  if (name.empty()) return false;
+  // H5Lexists fails, rather than answering no, when a parent in the path is missing.
+  std::size_t end = 0;
+  while (end != std::string::npos) {
+    end = name.find('/', end + 1);
+    const std::string prefix = name.substr(0, end);
+    const htri_t exists = H5Lexists(id_, prefix.c_str(), H5P_DEFAULT);
+    if (exists < 0) fail("cannot look up " + join_where(where_, prefix));
+    if (exists == 0) return false;
+  }
+  return true;
+}
+
+std::vector<std::string> Group::children() const {
+  Lock lock;
+  require_open(id_, where_);
+  std::vector<std::string> names;
+  auto collect = [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+    try {
+      static_cast<std::vector<std::string>*>(data)->emplace_back(name);
+      return 0;
+    } catch (...) {
+      return -1;  // exceptions must not cross the C library
+    }
+  };
+  if (H5Literate(id_, H5_INDEX_NAME, H5_ITER_INC, nullptr, collect, &names) < 0) {
+    fail("cannot list " + where_);
+  }
+  return names;
+}
+
+namespace {
+
+template <class T>
+void write_dataset(hid_t group, const std::string& where, const std::string& name, std::span<const T> data,
+                   std::vector<std::size_t> shape) {
+  const std::string target = join_where(where, name);
+  if (shape.empty()) shape.push_back(data.size());
+  std::vector<hsize_t> dims(shape.begin(), shape.end());
+  std::size_t product = 1;
+  for (std::size_t d : shape) {
+    if (d != 0 && product > std::numeric_limits<std::size_t>::max() / d) {
+      throw std::invalid_argument(target + ": shape overflows");
+    }
+    product *= d;
+  }
+  if (product != data.size()) {
+    throw std::invalid_argument(target + ": shape holds " + std::to_string(product) + " elements, data has " +
+                                std::to_string(data.size()));
+  }
+
+  Handle space = checked(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose,
+                         "cannot create dataspace for " + target);
+  Handle dcpl = checked(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot create properties for " + target);
+  // Contiguous so that a read is one plain file read into the caller's buffer;
+  // no fill, because the single H5Dwrite below overwrites every element anyway.
+  if (H5Pset_layout(dcpl.get(), H5D_CONTIGUOUS) < 0 || H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER) < 0) {
+    fail("cannot set properties for " + target);
+  }
+  Handle lcpl = intermediate_groups_lcpl(target);
+  Handle dataset = checked(H5Dcreate2(group, name.c_str(), Types<T>::file(), space.get(), lcpl.get(), dcpl.get(),
+                                      H5P_DEFAULT),
+                           H5Dclose, "cannot create dataset " + target);
+  if (!data.empty() &&
+      H5Dwrite(dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()) < 0) {
+    fail("cannot write dataset " + target);
+  }
+  if (!dataset.close()) fail("cannot write dataset " + target);
+}
+
+/// Opens a dataset; returns it with its dataspace and element count.
+struct OpenDataset {
+  Handle dataset;
+  Handle space;
+  std::size_t count;
+};
+
+OpenDataset open_dataset(hid_t group, const std::string& where, const std::string& name) {
+  const std::string target = join_where(where, name);
+  Handle dataset = checked(H5Dopen2(group, name.c_str(), H5P_DEFAULT), H5Dclose, "cannot open dataset " + target);
+  Handle space = checked(H5Dget_space(dataset.get()), H5Sclose, "cannot read the dataspace of " + target);
+  const std::size_t count = element_count(space.get(), target);
+  return OpenDataset{std::move(dataset), std::move(space), count};
+}
+
+}  // namespace
+
+void Group::write(const std::string& name, std::span<const float> data, std::vector<std::size_t> shape) {
+  Lock lock;
+  require_open(id_, where_);
+  write_dataset(id_, where_, name, data, std::move(shape));
+}
+void Group::write(const std::string& name, std::span<const double> data, std::vector<std::size_t> shape) {
+  Lock lock;
+  require_open(id_, where_);
+  write_dataset(id_, where_, name, data, std::move(shape));
+}
+void Group::write(const std::string& name, std::span<const std::int32_t> data, std::vector<std::size_t> shape) {
+  Lock lock;
+  require_open(id_, where_);
+  write_dataset(id_, where_, name, data, std::move(shape));
+}
+void Group::write(const std::string& name, std::span<const std::int64_t> data, std::vector<std::size_t> shape) {
+  Lock lock;
+  require_open(id_, where_);
+  write_dataset(id_, where_, name, data, std::move(shape));
+}
+void Group::write(const std::string& name, std::span<const std::uint64_t> data, std::vector<std::size_t> shape) {
+  Lock lock;
+  require_open(id_, where_);
+  write_dataset(id_, where_, name, data, std::move(shape));
+}
+void Group::write(const std::string& name, std::span<const std::uint8_t> data, std::vector<std::size_t> shape) {
+  Lock lock;
+  require_open(id_, where_);
+  write_dataset(id_, where_, name, data, std::move(shape));
+}
+
+void Group::write_strings(const std::string& name, const std::vector<std::string>& data) {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  std::vector<const char*> pointers;
+  pointers.reserve(data.size());
+  for (const std::string& s : data) {
+    check_no_nul(s, target);
+    pointers.push_back(s.c_str());
+  }
+  const hsize_t dims[1] = {data.size()};
+  Handle space = checked(H5Screate_simple(1, dims, nullptr), H5Sclose, "cannot create dataspace for " + target);
+  Handle type = vlen_utf8_type();
+  Handle lcpl = intermediate_groups_lcpl(target);
+  Handle dataset = checked(H5Dcreate2(id_, name.c_str(), type.get(), space.get(), lcpl.get(), H5P_DEFAULT,
+                                      H5P_DEFAULT),
+                           H5Dclose, "cannot create dataset " + target);
+  if (!pointers.empty() && H5Dwrite(dataset.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, pointers.data()) < 0) {
+    fail("cannot write dataset " + target);
+  }
+  if (!dataset.close()) fail("cannot write dataset " + target);
+}
+
+std::vector<std::size_t> Group::shape(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  OpenDataset d = open_dataset(id_, where_, name);
+  const int rank = H5Sget_simple_extent_ndims(d.space.get());
+  if (rank < 0) fail("cannot read the dataspace of " + target);
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  if (rank > 0 && H5Sget_simple_extent_dims(d.space.get(), dims.data(), nullptr) < 0) {
+    fail("cannot read the dataspace of " + target);
+  }
+  return std::vector<std::size_t>(dims.begin(), dims.end());
+}
+
+template <class T>
+std::vector<T> Group::read(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  OpenDataset d = open_dataset(id_, where_, name);
+  std::vector<T> out(d.count);
+  // One H5Dread straight into the result: for a contiguous dataset of the same
+  // type HDF5 reads the file directly into this buffer, with no staging copy.
+  if (d.count != 0 &&
+      H5Dread(d.dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
+    fail("cannot read dataset " + join_where(where_, name));
+  }
+  return out;
+}
+
+template <class T>
+void Group::read_into(const std::string& name, std::span<T> out) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  OpenDataset d = open_dataset(id_, where_, name);
+  if (d.count != out.size()) {
+    throw Error(target + ": dataset has " + std::to_string(d.count) + " elements, the buffer " +
+                std::to_string(out.size()));
+  }
+  if (d.count != 0 &&
+      H5Dread(d.dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
+    fail("cannot read dataset " + target);
+  }
+}
+
+#define SPILLWAY_H5_INSTANTIATE(T)                                            \
+  template std::vector<T> Group::read<T>(const std::string&) const;           \
+  template void Group::read_into<T>(const std::string&, std::span<T>) const;
+SPILLWAY_H5_INSTANTIATE(float)
+SPILLWAY_H5_INSTANTIATE(double)
+SPILLWAY_H5_INSTANTIATE(std::int32_t)
+SPILLWAY_H5_INSTANTIATE(std::int64_t)
+SPILLWAY_H5_INSTANTIATE(std::uint64_t)
+SPILLWAY_H5_INSTANTIATE(std::uint8_t)
+#undef SPILLWAY_H5_INSTANTIATE
+
+std::vector<std::string> Group::read_strings(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  OpenDataset d = open_dataset(id_, where_, name);
+  Handle type = checked(H5Dget_type(d.dataset.get()), H5Tclose, "cannot read the type of " + target);
+  const hid_t dataset = d.dataset.get();
+  return read_string_data(
+      type.get(), d.space.get(), d.count,
+      [dataset](hid_t memory, void* buffer) { return H5Dread(dataset, memory, H5S_ALL, H5S_ALL, H5P_DEFAULT, buffer); },
+      target);
+}
+
+// ---- Attributes
+
+namespace {
+
+/// Creates (replacing any existing one) a scalar attribute and writes it.
+void write_scalar_attr(hid_t object, const std::string& where, const std::string& name, hid_t file_type,
+                       hid_t memory_type, const void* value) {
+  const std::string target = where + "@" + name;
+  const htri_t exists = H5Aexists(object, name.c_str());
+  if (exists < 0) fail("cannot look up attribute " + target);
+  if (exists > 0 && H5Adelete(object, name.c_str()) < 0) fail("cannot replace attribute " + target);
+  Handle space = checked(H5Screate(H5S_SCALAR), H5Sclose, "cannot create dataspace for " + target);
+  Handle attr = checked(H5Acreate2(object, name.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT),
+                        H5Aclose, "cannot create attribute " + target);
+  if (H5Awrite(attr.get(), memory_type, value) < 0) fail("cannot write attribute " + target);
+  if (!attr.close()) fail("cannot write attribute " + target);
+}
+
+struct OpenAttr {
+  Handle attr;
+  Handle space;
+  std::string target;
+};
+
+OpenAttr open_scalar_attr(hid_t object, const std::string& where, const std::string& name) {
+  std::string target = where + "@" + name;
+  const htri_t exists = H5Aexists(object, name.c_str());
+  if (exists < 0) fail("cannot look up attribute " + target);
+  if (exists == 0) throw Error("no attribute " + target);
+  Handle attr = checked(H5Aopen(object, name.c_str(), H5P_DEFAULT), H5Aclose, "cannot open attribute " + target);
+  Handle space = checked(H5Aget_space(attr.get()), H5Sclose, "cannot read the dataspace of " + target);
+  if (element_count(space.get(), target) != 1) throw Error(target + ": expected a single value");
+  return OpenAttr{std::move(attr), std::move(space), std::move(target)};
+}
+
+}  // namespace
+
+void Group::set_attr(const std::string& name, const std::string& value) {
+  Lock lock;
+  require_open(id_, where_);
+  check_no_nul(value, where_ + "@" + name);
+  Handle type = vlen_utf8_type();
+  const char* pointer = value.c_str();
+  write_scalar_attr(id_, where_, name, type.get(), type.get(), &pointer);
+}
+
+void Group::set_attr(const std::string& name, std::int64_t value) {
+  Lock lock;
+  require_open(id_, where_);
+  write_scalar_attr(id_, where_, name, H5T_STD_I64LE, H5T_NATIVE_INT64, &value);
+}
+
+void Group::set_attr(const std::string& name, double value) {
+  Lock lock;
+  require_open(id_, where_);
+  write_scalar_attr(id_, where_, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &value);
+}
+
+bool Group::has_attr(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  const htri_t exists = H5Aexists(id_, name.c_str());
+  if (exists < 0) fail("cannot look up attribute " + where_ + "@" + name);
+  return exists > 0;
+}
+
+std::string Group::attr_string(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  OpenAttr a = open_scalar_attr(id_, where_, name);
+  Handle type = checked(H5Aget_type(a.attr.get()), H5Tclose, "cannot read the type of " + a.target);
+  const hid_t attr = a.attr.get();
+  std::vector<std::string> values = read_string_data(
+      type.get(), a.space.get(), 1, [attr](hid_t memory, void* buffer) { return H5Aread(attr, memory, buffer); },
+      a.target);
+  return values.front();
+}
+
+std::int64_t Group::attr_int(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  OpenAttr a = open_scalar_attr(id_, where_, name);
+  std::int64_t value = 0;
+  if (H5Aread(a.attr.get(), H5T_NATIVE_INT64, &value) < 0) fail("cannot read attribute " + a.target);
+  return value;
+}
+
+double Group::attr_double(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  OpenAttr a = open_scalar_attr(id_, where_, name);
+  double value = 0;
+  if (H5Aread(a.attr.get(), H5T_NATIVE_DOUBLE, &value) < 0) fail("cannot read attribute " + a.target);
+  return value;
+}
+
+std::string Group::where() const { return where_; }
+
+// ---- File
+
+File::File(std::int64_t file_id, std::int64_t root_id, std::string where)
+    : Group(root_id, std::move(where)), file_id_(file_id) {}
+
+File::File(File&& other) noexcept : Group(std::move(other)), file_id_(std::exchange(other.file_id_, -1)) {}
+
+File& File::operator=(File&& other) noexcept {
+  if (this != &other) {
+    // Close this file first: its root group, then the file itself.
+    Group::operator=(std::move(other));
+    if (file_id_ >= 0) {
+      Lock lock;
+      H5Fclose(file_id_);
+    }
+    file_id_ = std::exchange(other.file_id_, -1);
+  }
+  return *this;
+}
+
+File::~File() {
+  Lock lock;
+  // The root group goes first so that the file's last open object is gone
+  // when H5Fclose runs, and the file really closes here.
+  if (id_ >= 0) H5Gclose(std::exchange(id_, -1));
+  if (file_id_ >= 0) H5Fclose(std::exchange(file_id_, -1));
+}
+
+namespace {
+
+/// File access properties shared by create and open.
+Handle file_access(const std::string& file) {
+  Handle fapl = checked(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create properties for " + file);
+  // Keep HDF5's file locks where the file system has them, but do not fail on
+  // file systems that lack them (NFS on render farms): our writers never share a
+  // file while writing it, they write a temporary and rename.
+  if (H5Pset_file_locking(fapl.get(), 1, 1) < 0) fail("cannot set properties for " + file);
+  return fapl;
+}
+
+}  // namespace
+
+File File::create(const std::filesystem::path& path) {
+  Lock lock;
+  const std::string name = path.string();
+  Handle fapl = file_access(name);
+  Handle file = checked(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose,
+                        "cannot create HDF5 file '" + name + "'");
+  const hid_t root = H5Gopen2(file.get(), "/", H5P_DEFAULT);
+  if (root < 0) fail("cannot open the root group of '" + name + "'");
+  return File(file.release(), root, name + ":/");
+}
+
+File File::open(const std::filesystem::path& path) {
+  Lock lock;
+  const std::string name = path.string();
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw Error("cannot open HDF5 file '" + name + "': no such file");
+  Handle fapl = file_access(name);
+  Handle file = checked(H5Fopen(name.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose,
+                        "cannot open HDF5 file '" + name + "'");
+  const hid_t root = H5Gopen2(file.get(), "/", H5P_DEFAULT);
+  if (root < 0) fail("cannot open the root group of '" + name + "'");
+  return File(file.release(), root, name + ":/");
+}
+
+void File::close() {
+  Lock lock;
+  if (file_id_ < 0 && id_ < 0) return;
+  const std::string name = where_;
+  bool ok = true;
+  if (file_id_ >= 0 && H5Fflush(file_id_, H5F_SCOPE_LOCAL) < 0) ok = false;
+  if (id_ >= 0 && H5Gclose(std::exchange(id_, -1)) < 0) ok = false;
+  if (file_id_ >= 0 && H5Fclose(std::exchange(file_id_, -1)) < 0) ok = false;
+  if (!ok) fail("cannot close HDF5 file " + name);
+}
+
+}  // namespace spillway::h5

@@ -1,0 +1,323 @@
+// The built-in Writer: saves any value to a file outside the cache.
+//
+// Tables go to CSV or JSON for spreadsheets and plotting scripts; any value goes
+// to HDF5. Every file is written to a temporary beside its final name and renamed
+// over it, so an interrupted run never leaves a half-written output behind.
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cstddef>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <span>
+#include <string>
+#include <system_error>
+
+#include <nlohmann/json.hpp>
+
+#include "frame_path.hpp"
+#include "spillway/h5.hpp"
+#include "spillway/hash.hpp"
+#include "spillway/node.hpp"
+#include "spillway/registry.hpp"
+#include "spillway/value.hpp"
+
+namespace spillway::io {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+enum class Format { Csv, Json, H5 };
+
+const char* format_name(Format format) {
+  switch (format) {
+    case Format::Csv: return "csv";
+    case Format::Json: return "json";
+    case Format::H5: return "h5";
+  }
+  return "?";
+}
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+Format resolve_format(const std::string& requested, const fs::path& target) {
+  if (requested == "csv") return Format::Csv;
+  if (requested == "json") return Format::Json;
+  if (requested == "h5") return Format::H5;
+  if (requested != "auto") {
+    throw NodeError("unknown format '" + requested + "'", "set format to one of auto, csv, json, h5");
+  }
+  const std::string extension = lower(target.extension().string());
+  if (extension == ".csv") return Format::Csv;
+  if (extension == ".json") return Format::Json;
+  if (extension == ".h5" || extension == ".hdf5") return Format::H5;
+  const std::string shown = extension.empty() ? "no extension" : "extension '" + target.extension().string() + "'";
+  throw NodeError("cannot tell the output format of '" + target.string() + "' from its " + shown,
+                  "end the path in .csv, .json, .h5 or .hdf5, or set format to csv, json or h5");
+}
+
+std::string format_double(double v) {
+  // The shortest form that reads back to the same double: exact, and still
+  // readable for the 0.1s a person typed in.
+  char buffer[64];
+  const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
+  return std::string(buffer, result.ptr);
+}
+
+void append_csv_field(std::string& out, const std::string& field) {
+  if (field.find_first_of(",\"\n\r") == std::string::npos) {
+    out += field;
+    return;
+  }
+  out += '"';
+  for (char c : field) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  out += '"';
+}
+
+std::string table_to_csv(const Table& table) {
+  std::string out;
+  const auto& names = table.names();
+  for (std::size_t c = 0; c < names.size(); ++c) {
+    if (c != 0) out += ',';
+    append_csv_field(out, names[c]);
+  }
+  out += '\n';
+  const auto& columns = table.columns();
+  for (std::size_t r = 0; r < table.rows(); ++r) {
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      if (c != 0) out += ',';
+      if (const auto* doubles = std::get_if<std::vector<double>>(&columns[c])) {
+        out += format_double((*doubles)[r]);
+      } else {
+        append_csv_field(out, std::get<std::vector<std::string>>(columns[c])[r]);
+      }
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+std::string table_to_json(const Table& table) {
+  // ordered_json keeps the table's column order, as the CSV does.
+  nlohmann::ordered_json document = nlohmann::ordered_json::object();
+  const auto& names = table.names();
+  const auto& columns = table.columns();
+  for (std::size_t c = 0; c < names.size(); ++c) {
+    std::visit([&](const auto& values) { document[names[c]] = values; }, columns[c]);
+  }
+  return document.dump(2) + "\n";
+}
+
+std::string temporary_name(const fs::path& target) {
+  // Unique per process (pid) and per call (random), so that parallel frames and
+  // concurrent runs into one folder never share a temporary.
+  thread_local std::mt19937_64 generator{std::random_device{}()};
+  char suffix[17];
+  const auto result = std::to_chars(suffix, suffix + 16, generator(), 16);
+  return "." + target.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
+         std::string(suffix, result.ptr);
+}
+
+/// A temporary file that is removed unless committed over its final name.
+class AtomicOutput {
+ public:
+  explicit AtomicOutput(fs::path target) : target_(std::move(target)) {
+    if (target_.has_parent_path()) fs::create_directories(target_.parent_path());
+    temporary_ = target_.parent_path() / temporary_name(target_);
+  }
+  ~AtomicOutput() {
+    if (!committed_) {
+      std::error_code ignored;
+      fs::remove(temporary_, ignored);
+    }
+  }
+  AtomicOutput(const AtomicOutput&) = delete;
+  AtomicOutput& operator=(const AtomicOutput&) = delete;
+
+  const fs::path& temporary() const { return temporary_; }
+
+  /// Renames the temporary over the target; the last chance to honour Ctrl-C.
+  void commit(const ComputeContext& ctx) {
+    ctx.check_cancelled();
+    fs::rename(temporary_, target_);
+    committed_ = true;
+  }
+
+ private:
+  fs::path target_;
+  fs::path temporary_;
+  bool committed_ = false;
+};
+
+void write_bytes(const fs::path& file, const std::string& content) {
+  std::ofstream out(file, std::ios::binary | std::ios::trunc);
+  if (!out) throw std::runtime_error(std::string("cannot create file: ") + std::strerror(errno));
+  out.write(content.data(), static_cast<std::streamsize>(content.size()));
+  out.close();
+  if (!out) throw std::runtime_error(std::string("cannot write file: ") + std::strerror(errno));
+}
+
+struct Written {
+  std::uintmax_t bytes = 0;
+  std::string checksum;
+};
+
+Written write_file(const ComputeContext& ctx, const fs::path& target, Format format, const Value& value) {
+  AtomicOutput output(target);
+  Written written;
+  if (format == Format::H5) {
+    h5::File file = h5::File::create(output.temporary());
+    value.save(file);
+    // Set after save: a value type from a plugin may not record its own name,
+    // and load_value needs it to find the loader.
+    file.set_attr("type", value.type_name());
+    file.close();
+    written.bytes = fs::file_size(output.temporary());
+    written.checksum = file_checksum64(output.temporary());
+  } else {
+    const auto& table = dynamic_cast<const Table&>(value);
+    const std::string content = format == Format::Csv ? table_to_csv(table) : table_to_json(table);
+    write_bytes(output.temporary(), content);
+    written.bytes = content.size();
+    written.checksum = checksum64(std::as_bytes(std::span(content.data(), content.size())));
+  }
+  output.commit(ctx);
+  return written;
+}
+
+}  // namespace
+
+/// Writes its input to a file (CSV or JSON for tables, HDF5 for any value),
+/// atomically, with frame-numbered paths for per-frame inputs.
+class Writer final : public Node {
+ public:
+  explicit Writer(const Params& params)
+      : path_(params.get_string("path")), format_(params.has("format") ? params.get_string("format") : "auto") {}
+
+  static NodeSpec spec() {
+    NodeSpec s;
+    s.type = "Writer";
+    s.version = "1";
+    s.category = "io";
+    s.doc =
+        "Writes its input to a file outside the cache: tables as CSV or JSON, any value as HDF5. "
+        "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####). "
+        "Files are written to a temporary and renamed, so an interrupted run leaves no partial file.";
+    s.inputs = {PortSpec{"value", kAnyType, "the value to write", false}};
+    s.outputs = {PortSpec{"files", Table::type(), "the files written: path, bytes, checksum (XXH3-64)", false}};
+
+    ParamSpec path;
+    path.name = "path";
+    path.type = ParamType::OutputPath;
+    path.doc = "output file, relative to the graph file; may hold a frame pattern such as {frame:04d}";
+    ParamSpec format;
+    format.name = "format";
+    format.type = ParamType::Enum;
+    format.default_value = std::string("auto");
+    format.choices = {"auto", "csv", "json", "h5"};
+    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5)";
+    s.params = {path, format};
+
+    s.frames = FrameMode::Inherit;
+    s.disk_cache = true;
+    s.writes_files = true;
+    return s;
+  }
+
+  void compute(ComputeContext& ctx) override {
+    const ValuePtr value = ctx.input("value");
+    if (!value) throw NodeError("input 'value' is not connected", "connect the value to write to 'value'");
+
+    const std::optional<std::int64_t> frame = ctx.frame();
+    if (frame && !has_frame_pattern(path_)) {
+      throw NodeError("the input is per-frame but path '" + path_ + "' has no frame pattern, so every frame would "
+                      "overwrite the same file",
+                      "add {frame:04d} to the path, e.g. 'out/name.{frame:04d}" + fs::path(path_).extension().string() +
+                          "'");
+    }
+    if (!frame && has_frame_pattern(path_)) {
+      throw NodeError("path '" + path_ + "' has a frame pattern but the input is not per-frame",
+                      "remove the frame pattern from the path, or connect a per-frame input");
+    }
+    fs::path target;
+    try {
+      target = expand_frame_pattern(path_, frame);
+    } catch (const std::invalid_argument& e) {
+      throw NodeError(e.what(), "use {frame}, {frame:04d} or #### in the path");
+    }
+
+    const Format format = resolve_format(format_, target);
+    if (format != Format::H5 && dynamic_cast<const Table*>(value.get()) == nullptr) {
+      throw NodeError(std::string("format ") + format_name(format) + " can only hold tables, and the input is a " +
+                          value->type_name(),
+                      "write it to an .h5 file instead");
+    }
+    if (const auto bad = value->find_non_finite()) {
+      throw NodeError("refusing to write '" + target.string() + "': " + *bad,
+                      "find the node upstream that produced the non-finite value");
+    }
+
+    Written written;
+    try {
+      written = write_file(ctx, target, format, *value);
+    } catch (const Cancelled&) {
+      throw;
+    } catch (const NodeError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw NodeError("cannot write '" + target.string() + "': " + e.what(),
+                      "check that the folder is writable and the disk is not full");
+    }
+
+    auto files = std::make_shared<Table>();
+    files->add("path", std::vector<std::string>{target.string()});
+    files->add("bytes", std::vector<double>{static_cast<double>(written.bytes)});
+    files->add("checksum", std::vector<std::string>{written.checksum});
+    ctx.metric("bytes_written", static_cast<double>(written.bytes));
+    ctx.set_output("files", std::move(files));
+  }
+
+  bool cached_outputs_valid(const std::map<std::string, ValuePtr>& outputs) const override {
+    const auto it = outputs.find("files");
+    if (it == outputs.end()) return false;
+    const auto* files = dynamic_cast<const Table*>(it->second.get());
+    if (files == nullptr) return false;
+    try {
+      const auto& paths = std::get<std::vector<std::string>>(files->column("path"));
+      const auto& sizes = std::get<std::vector<double>>(files->column("bytes"));
+      const auto& checksums = std::get<std::vector<std::string>>(files->column("checksum"));
+      for (std::size_t i = 0; i < paths.size(); ++i) {
+        std::error_code ec;
+        const fs::path file(paths[i]);
+        if (!fs::is_regular_file(file, ec)) return false;
+        const std::uintmax_t size = fs::file_size(file, ec);
+        if (ec || static_cast<double>(size) != sizes[i]) return false;
+        // The size check is cheap and catches most edits; the checksum catches the rest.
+        if (file_checksum64(file) != checksums[i]) return false;
+      }
+      return true;
+    } catch (const std::exception&) {
+      // A malformed record or an unreadable file: rewrite rather than trust it.
+      return false;
+    }
+  }
+
+ private:
+  std::string path_;
+  std::string format_;
+};
+
+SPILLWAY_REGISTER_NODE(Writer);
+
+}  // namespace spillway::io

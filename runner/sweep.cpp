@@ -1,0 +1,206 @@
+// spillway sweep: the instrument behind every "error against run time" figure.
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cli.hpp"
+
+namespace spillway::cli {
+
+namespace {
+
+struct Axis {
+  std::string target;  // node.param
+  std::vector<std::string> values;
+};
+
+// "node.param=v1,v2,..." — commas inside [...] belong to a list value.
+Axis parse_vary(const std::string& text) {
+  auto eq = text.find('=');
+  if (eq == std::string::npos || eq == 0 || text.find('.') > eq)
+    throw UsageError("--vary expects NODE.PARAM=V1,V2,..., got '" + text + "'");
+  Axis a{text.substr(0, eq), {}};
+  std::string cur;
+  int depth = 0;
+  for (char c : text.substr(eq + 1)) {
+    if (c == '[') ++depth;
+    if (c == ']') --depth;
+    if (c == ',' && depth == 0) {
+      a.values.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  a.values.push_back(cur);
+  for (const auto& v : a.values)
+    if (v.empty()) throw UsageError("--vary " + a.target + ": empty value in '" + text + "'");
+  return a;
+}
+
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string r = "\"";
+  for (char c : s) r += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return r + "\"";
+}
+
+std::string number_text(double v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << v;
+  return os.str();
+}
+
+}  // namespace
+
+int cmd_sweep(Args& args) {
+  const char* usage =
+      "usage: spillway sweep GRAPH --vary NODE.PARAM=V1,V2,... [--vary ...] [--out PREFIX] [graph options]\n\n"
+      "Runs the graph once for every combination of the --vary values (the last --vary varies\n"
+      "fastest), reusing the cache for stages a point does not change, and writes PREFIX.csv and\n"
+      "PREFIX.json (default PREFIX: sweep): one row per point with the values, each node's status,\n"
+      "wall and compute seconds, and the mean of each metric it published.\n\n";
+  GraphOptions g;
+  std::vector<Axis> axes;
+  std::string out_prefix = "sweep";
+  while (!args.empty()) {
+    if (args.is_option()) {
+      std::string a = args.next();
+      std::string option = a, inline_v;
+      auto eq = a.find('=');
+      if (a.rfind("--", 0) == 0 && eq != std::string::npos && a.substr(0, eq) != "--vary" && a.substr(0, eq) != "--set") {
+        option = a.substr(0, eq);
+        args.inline_value = a.substr(eq + 1);
+      } else if (a.rfind("--vary=", 0) == 0 || a.rfind("--set=", 0) == 0) {
+        option = a.substr(0, eq);
+        args.inline_value = a.substr(eq + 1);
+      }
+      if (option == "--help" || option == "-h") {
+        std::fputs(usage, stdout);
+        std::fputs(kGraphOptionsHelp, stdout);
+        return kExitOk;
+      }
+      if (option == "--vary") axes.push_back(parse_vary(args.value_of(option)));
+      else if (option == "--out") out_prefix = args.value_of(option);
+      else if (!parse_graph_option(args, option, g)) throw UsageError("unknown option '" + option + "'");
+    } else {
+      if (!g.graph.empty()) throw UsageError("unexpected argument '" + args.peek() + "'");
+      g.graph = args.next();
+    }
+  }
+  if (g.graph.empty()) throw UsageError("missing GRAPH file");
+  if (axes.empty()) throw UsageError("sweep needs at least one --vary NODE.PARAM=V1,V2,...");
+
+  // The grid, and every point validated before anything runs.
+  std::vector<std::vector<std::string>> points{{}};
+  for (const auto& axis : axes) {
+    std::vector<std::vector<std::string>> next;
+    for (const auto& p : points)
+      for (const auto& v : axis.values) {
+        auto q = p;
+        q.push_back(v);
+        next.push_back(q);
+      }
+    points = std::move(next);
+  }
+  std::vector<GraphIR> graphs;
+  for (const auto& p : points) {
+    GraphOptions gp = g;
+    for (std::size_t k = 0; k < axes.size(); ++k) gp.overrides.push_back(Override{axes[k].target + "=" + p[k]});
+    graphs.push_back(load(gp));
+  }
+
+  cancellation::install_signal_handlers();
+  TerminalProgress progress(g.quiet);
+  MemoryStore memory(g.memory_budget);
+  nlohmann::json rows = nlohmann::json::array();
+  std::vector<std::string> columns;
+  std::vector<std::map<std::string, std::string>> csv_rows;
+  auto add_col = [&](const std::string& c) {
+    if (std::find(columns.begin(), columns.end(), c) == columns.end()) columns.push_back(c);
+  };
+  add_col("point");
+  for (const auto& a : axes) add_col(a.target);
+  add_col("status");
+  add_col("wall_seconds");
+  int code = kExitOk;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    RunOptions o = to_run_options(g, graphs[i], &progress);
+    o.memory = &memory;
+    RunReport r;
+    std::string status = "ok";
+    try {
+      r = run(graphs[i], o, &r);
+    } catch (const GraphError&) {
+      throw;
+    } catch (const Interrupted& e) {
+      progress.finish();
+      code = report_error(e);
+      break;
+    } catch (const std::exception& e) {
+      progress.finish();
+      report_error(e);
+      status = "failed";
+      code = kExitFailure;
+    }
+    std::map<std::string, std::string> row;
+    nlohmann::json jrow;
+    row["point"] = std::to_string(i);
+    jrow["point"] = i;
+    for (std::size_t k = 0; k < axes.size(); ++k) {
+      row[axes[k].target] = points[i][k];
+      jrow["params"][axes[k].target] = points[i][k];
+    }
+    row["status"] = status;
+    jrow["status"] = status;
+    jrow["error"] = r.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.error);
+    row["wall_seconds"] = number_text(r.wall_seconds);
+    jrow["wall_seconds"] = r.wall_seconds;
+    for (const auto& n : r.nodes) {
+      if (!n.needed) continue;
+      add_col(n.name + ".status");
+      add_col(n.name + ".wall_seconds");
+      add_col(n.name + ".compute_seconds");
+      row[n.name + ".status"] = n.status();
+      row[n.name + ".wall_seconds"] = number_text(n.wall_seconds);
+      row[n.name + ".compute_seconds"] = number_text(n.compute_seconds);
+      nlohmann::json jn = {{"status", n.status()}, {"wall_seconds", n.wall_seconds},
+                           {"compute_seconds", n.compute_seconds}};
+      for (const auto& [m, s] : n.metrics) {
+        add_col(n.name + "." + m);
+        row[n.name + "." + m] = number_text(s.mean());
+        jn["metrics"][m] = s.mean();
+      }
+      jrow["nodes"][n.name] = jn;
+    }
+    rows.push_back(jrow);
+    csv_rows.push_back(row);
+    if (!g.quiet) {
+      progress.finish();
+      std::string desc;
+      for (std::size_t k = 0; k < axes.size(); ++k) desc += (k ? " " : "") + axes[k].target + "=" + points[i][k];
+      std::fprintf(stderr, "spillway: sweep point %zu/%zu (%s): %s in %.3f s\n", i + 1, points.size(), desc.c_str(),
+                   status.c_str(), r.wall_seconds);
+    }
+  }
+  std::ostringstream csv;
+  for (std::size_t c = 0; c < columns.size(); ++c) csv << (c ? "," : "") << csv_field(columns[c]);
+  csv << "\n";
+  for (const auto& row : csv_rows) {
+    for (std::size_t c = 0; c < columns.size(); ++c) {
+      auto it = row.find(columns[c]);
+      csv << (c ? "," : "") << (it == row.end() ? "" : csv_field(it->second));
+    }
+    csv << "\n";
+  }
+  nlohmann::json doc = {{"spillway_sweep", 1}, {"graph", g.graph}, {"rows", rows}};
+  for (const auto& a : axes) doc["vary"][a.target] = a.values;
+  write_file_atomic(out_prefix + ".csv", csv.str());
+  write_file_atomic(out_prefix + ".json", doc.dump(2) + "\n");
+  if (!g.quiet) std::fprintf(stderr, "spillway: wrote %s.csv and %s.json (%zu points)\n", out_prefix.c_str(),
+                             out_prefix.c_str(), csv_rows.size());
+  return code;
+}
+
+}  // namespace spillway::cli
