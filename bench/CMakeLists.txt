@@ -1,1 +1,28 @@
-# Benchmarks: see bench_engine.cpp
+# Benchmarks (Google Benchmark). See bench_engine.cpp and docs/performance.md.
+#
+# bench_engine measures the engine itself on test nodes: load, plan and run of
+# generated 1,000-node graphs, and the disk cache's load/store throughput on a
+# 100 MB value. Run it with bench/run_engine_bench.sh.
+
+# The test nodes (test.Constant, test.Add, test.Scale, test.Noise...) are loaded
+# from the real test plugin, as the runner would load any plugin. When the test
+# suite is not configured (SPILLWAY_BUILD_TESTS=OFF) the same source is built
+# here as a plugin of the benchmark's own.
+if(TARGET spillway_testnodes)
+  set(SPILLWAY_BENCH_PLUGIN_TARGET spillway_testnodes)
+else()
+  add_library(spillway_bench_testnodes MODULE ${PROJECT_SOURCE_DIR}/tests/plugin/test_nodes.cpp)
+  target_link_libraries(spillway_bench_testnodes PRIVATE spillway_core spillway_warnings)
+  set_target_properties(spillway_bench_testnodes PROPERTIES PREFIX "lib"
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
+  set(SPILLWAY_BENCH_PLUGIN_TARGET spillway_bench_testnodes)
+endif()
+
+add_executable(bench_engine bench_engine.cpp)
+target_link_libraries(bench_engine PRIVATE spillway_core spillway_warnings benchmark::benchmark)
+target_compile_definitions(bench_engine PRIVATE
+  "SPILLWAY_BENCH_PLUGIN=\"$<TARGET_FILE:${SPILLWAY_BENCH_PLUGIN_TARGET}>\""
+  "SPILLWAY_BENCH_WORK_DIR=\"${CMAKE_BINARY_DIR}/bench-work\"")
+add_dependencies(bench_engine ${SPILLWAY_BENCH_PLUGIN_TARGET})
+set_target_properties(bench_engine PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -6,21 +6,27 @@ target_link_libraries(spillway_testnodes PRIVATE spillway_core spillway_warnings
 set_target_properties(spillway_testnodes PROPERTIES PREFIX "lib"
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
 
-set(SPILLWAY_TEST_ENV
-  "SPILLWAY_BIN=$<TARGET_FILE:spillway>"
-  "SPILLWAY_TEST_PLUGIN=$<TARGET_FILE:spillway_testnodes>"
-  "SPILLWAY_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
-  "SPILLWAY_SHARED_DIR=${PROJECT_SOURCE_DIR}/../shared")
-
 function(spillway_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE spillway_core spillway_nodes spillway_warnings
                         GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} spillway spillway_testnodes)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "${SPILLWAY_TEST_ENV}")
+  # Where the real program and plugin are; the environment variables of the same
+  # names override these (tests/test_util.hpp).
+  target_compile_definitions(${name} PRIVATE
+    SPILLWAY_BIN_DEFAULT="$<TARGET_FILE:spillway>"
+    SPILLWAY_TEST_PLUGIN_DEFAULT="$<TARGET_FILE:spillway_testnodes>"
+    SPILLWAY_SOURCE_DIR_DEFAULT="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 spillway_test(test_values test_values.cpp)
 spillway_test(test_writer test_writer.cpp)
+spillway_test(test_engine test_engine.cpp)
+spillway_test(test_graph_errors test_graph_errors.cpp)
+spillway_test(test_plugin_example test_plugin_example.cpp)
+
+if(SPILLWAY_FUZZ)
+  add_subdirectory(fuzz)
+endif()

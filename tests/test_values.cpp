@@ -8,6 +8,7 @@
 #include <fstream>
 #include <limits>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "spillway/h5.hpp"
@@ -228,6 +229,43 @@ TEST_F(ValuesTest, ErrorsNameTheFile) {
   } catch (const h5::Error& e) {
     EXPECT_NE(std::string(e.what()).find(text.string()), std::string::npos) << e.what();
   }
+}
+
+TEST_F(ValuesTest, FailuresInAnyThreadPrintNothing) {
+  // HDF5's error printer is per thread; a worker thread's failure must not spray stderr.
+  ::testing::internal::CaptureStderr();
+  std::thread worker([&] { EXPECT_THROW(h5::File::open(dir_ / "missing.h5"), h5::Error); });
+  worker.join();
+  const fs::path text = dir_ / "text.h5";
+  std::ofstream(text) << "not HDF5";
+  std::thread other([&] { EXPECT_THROW(h5::File::open(text), h5::Error); });
+  other.join();
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+}
+
+TEST_F(ValuesTest, ConcurrentFilesFromManyThreads) {
+  std::vector<std::thread> threads;
+  std::vector<int> ok(8, 0);
+  for (int t = 0; t < 8; ++t) {
+    threads.emplace_back([&, t] {
+      std::vector<float> data(10000, static_cast<float>(t));
+      const Array array({100, 100}, data);
+      const fs::path file = dir_ / ("thread" + std::to_string(t) + ".h5");
+      for (int repeat = 0; repeat < 5; ++repeat) {
+        {
+          h5::File out = h5::File::create(file);
+          array.save(out);
+          out.close();
+        }
+        h5::File in = h5::File::open(file);
+        const auto loaded = std::dynamic_pointer_cast<const Array>(load_value("array", in));
+        if (!loaded || loaded->data() != data) return;
+      }
+      ok[static_cast<std::size_t>(t)] = 1;
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  EXPECT_EQ(ok, std::vector<int>(8, 1));
 }
 
 TEST_F(ValuesTest, TruncatedFileThrows) {

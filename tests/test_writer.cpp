@@ -190,7 +190,8 @@ TEST_F(WriterTest, JsonParsesBack) {
   std::vector<std::string> keys;
   for (const auto& item : parsed.items()) keys.push_back(item.key());
   EXPECT_EQ(keys, (std::vector<std::string>{"name", "value"}));
-  EXPECT_EQ(parsed["name"].get<std::vector<std::string>>(), std::get<std::vector<std::string>>(small_table()->column("name")));
+  EXPECT_EQ(parsed["name"].get<std::vector<std::string>>(),
+            std::get<std::vector<std::string>>(small_table()->column("name")));
   EXPECT_EQ(parsed["value"].get<std::vector<double>>(), std::get<std::vector<double>>(small_table()->column("value")));
 }
 

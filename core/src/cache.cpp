@@ -1,13 +1,17 @@
 #include "spillway/cache.hpp"
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <regex>
@@ -114,6 +118,33 @@ std::optional<EntryManifest> read_manifest(const fs::path& dir, std::string* why
   }
 }
 
+// XXH3-64 of an entry's data file, the same digest as file_checksum64. Most entries
+// are small (a scalar's data.h5 is a few KiB), and file_checksum64 streams through a
+// fresh, zero-filled 4 MiB buffer per call: that memset cost more than all the rest of
+// storing or loading such an entry. Files up to that size are read whole into a
+// buffer of their own size instead; larger ones are streamed as before.
+std::string data_checksum(const fs::path& file, std::uint64_t expected_size) {
+  constexpr std::uint64_t kReadWhole = std::uint64_t{4} << 20;
+  if (expected_size > kReadWhole) return file_checksum64(file);
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error("cannot open '" + file.string() + "': " + std::strerror(errno));
+  std::unique_ptr<std::byte[]> buffer(new std::byte[expected_size + 1]);  // +1: notices a longer file
+  std::size_t got = 0;
+  int error = 0;
+  while (got < expected_size + 1) {
+    const ssize_t n = ::read(fd, buffer.get() + got, expected_size + 1 - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) error = errno;
+    if (n <= 0) break;
+    got += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  if (error != 0) throw std::runtime_error("cannot read '" + file.string() + "': " + std::strerror(error));
+  // Not the size expected (it changed under us): the digest of whatever is there now.
+  if (got != expected_size) return file_checksum64(file);
+  return checksum64(std::span<const std::byte>(buffer.get(), got));
+}
+
 // Moves a folder aside under a unique name, then deletes it: a concurrent reader sees
 // either the whole entry or none.
 void remove_entry_dir(const fs::path& dir) {
@@ -166,7 +197,7 @@ std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::
   if (!m) return std::nullopt;
   fs::path dir = entry_dir(node_type, key);
   try {
-    std::string sum = file_checksum64(dir / kData);
+    std::string sum = data_checksum(dir / kData, m->bytes);
     if (sum != m->checksum) {
       if (why) *why = "checksum mismatch (data " + sum + ", manifest " + m->checksum + ")";
       return std::nullopt;
@@ -188,6 +219,16 @@ std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::
   }
 }
 
+bool DiskCache::verified(const std::string& node_type, const std::string& key) const {
+  auto m = probe(node_type, key, nullptr);
+  if (!m) return false;
+  try {
+    return file_checksum64(entry_dir(node_type, key) / kData) == m->checksum;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
   fs::path final_dir = entry_dir(manifest.node_type, manifest.key);
   fs::create_directories(final_dir.parent_path());
@@ -205,7 +246,7 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
     }
     manifest.format = kCacheFormatVersion;
     manifest.bytes = fs::file_size(tmp / kData);
-    manifest.checksum = file_checksum64(tmp / kData);
+    manifest.checksum = data_checksum(tmp / kData, manifest.bytes);
     manifest.created = now_iso8601();
     {
       std::ofstream out(tmp / kManifest);
@@ -217,8 +258,7 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
     fs::rename(tmp, final_dir, ec);
     if (ec) {
       // Someone else published this key first (same key, same content), or an unusable entry sits there.
-      std::string why;
-      if (probe(manifest.node_type, manifest.key, &why)) {
+      if (verified(manifest.node_type, manifest.key)) {
         fs::remove_all(tmp, ec);
         return;
       }
@@ -226,7 +266,7 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
       fs::rename(tmp, final_dir, ec);
       if (ec) {
         fs::remove_all(tmp, ec);
-        if (!probe(manifest.node_type, manifest.key, nullptr))
+        if (!verified(manifest.node_type, manifest.key))
           throw std::runtime_error("cannot publish cache entry " + final_dir.string() + ": " + ec.message());
       }
     }

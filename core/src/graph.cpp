@@ -4,12 +4,14 @@
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
+#include <cstdlib>
 #include <cmath>
 #include <fstream>
 #include <functional>
-#include <regex>
 #include <set>
 #include <sstream>
+#include <string_view>
 
 #include "spillway/registry.hpp"
 
@@ -38,17 +40,37 @@ std::string join_diagnostics(const std::vector<Diagnostic>& diags) {
 GraphError::GraphError(std::vector<Diagnostic> diags)
     : std::runtime_error(join_diagnostics(diags)), diagnostics(std::move(diags)) {}
 
+namespace {
+// Hand-written scanners rather than std::regex: libstdc++'s regex recurses once per
+// character, so a long scalar in a graph file would overflow the stack.
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '\f' || c == '\v'; }
+bool is_digit(char c) { return c >= '0' && c <= '9'; }
+
+// Reads "-?\d{1,18}" at `pos`, skipping blanks around it.
+bool scan_frame(const std::string& s, std::size_t& pos, std::int64_t& out) {
+  while (pos < s.size() && is_space(s[pos])) ++pos;
+  bool negative = pos < s.size() && s[pos] == '-';
+  if (negative) ++pos;
+  std::size_t start = pos;
+  std::int64_t v = 0;
+  while (pos < s.size() && is_digit(s[pos]) && pos - start < 18) v = v * 10 + (s[pos++] - '0');
+  if (pos == start || (pos < s.size() && is_digit(s[pos]))) return false;
+  while (pos < s.size() && is_space(s[pos])) ++pos;
+  out = negative ? -v : v;
+  return true;
+}
+}  // namespace
+
 std::optional<FrameRange> FrameRange::parse(const std::string& text, std::string* error) {
-  static const std::regex single(R"(\s*(-?\d{1,18})\s*)");
-  static const std::regex range(R"(\s*(-?\d{1,18})\s*:\s*(-?\d{1,18})\s*)");
-  std::smatch m;
   FrameRange r;
-  if (std::regex_match(text, m, single)) {
-    r.first = r.last = std::stoll(m[1]);
-  } else if (std::regex_match(text, m, range)) {
-    r.first = std::stoll(m[1]);
-    r.last = std::stoll(m[2]);
-  } else {
+  std::size_t pos = 0;
+  bool ok = scan_frame(text, pos, r.first);
+  r.last = r.first;
+  if (ok && pos < text.size() && text[pos] == ':') {
+    ++pos;
+    ok = scan_frame(text, pos, r.last);
+  }
+  if (!ok || pos != text.size()) {
     if (error) *error = "frame range '" + text + "' is not 'FIRST:LAST' or 'FRAME' (e.g. 0:999)";
     return std::nullopt;
   }
@@ -115,7 +137,11 @@ std::optional<std::string> did_you_mean(const std::string& word, const std::vect
     for (std::size_t i = 1; i <= a.size(); ++i) {
       cur[0] = i;
       for (std::size_t j = 1; j <= b.size(); ++j) {
-        std::size_t sub = prev[j - 1] + (std::tolower(a[i - 1]) == std::tolower(b[j - 1]) ? 0 : 1);
+        // unsigned char: std::tolower of a negative char (UTF-8 bytes) is undefined.
+        std::size_t sub = prev[j - 1] + (std::tolower(static_cast<unsigned char>(a[i - 1])) ==
+                                                 std::tolower(static_cast<unsigned char>(b[j - 1]))
+                                             ? 0
+                                             : 1);
         cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
       }
       std::swap(prev, cur);
@@ -149,8 +175,9 @@ std::string suggestion(const std::string& word, const std::vector<std::string>& 
 }
 
 bool valid_node_name(const std::string& name) {
-  static const std::regex re(R"([A-Za-z_][A-Za-z0-9_\-]*)");
-  return std::regex_match(name, re);
+  auto alpha = [](char c) { return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || c == '_'; };
+  if (name.empty() || !alpha(name[0])) return false;
+  return std::all_of(name.begin(), name.end(), [&](char c) { return alpha(c) || is_digit(c) || c == '-'; });
 }
 
 enum class ScalarKind { Bool, Int, Float, Text, Null };
@@ -161,6 +188,7 @@ struct ScalarInfo {
   std::int64_t i = 0;
   double d = 0;
   std::string text;
+  bool int_overflow = false;  ///< an integer literal outside the 64-bit range
 };
 
 // YAML 1.2 core-schema resolution of a plain scalar; quoted scalars are always text.
@@ -176,20 +204,116 @@ ScalarInfo classify(const YAML::Node& node) {
   if (s == "true" || s == "True" || s == "TRUE") return {ScalarKind::Bool, true, 0, 0, s};
   if (s == "false" || s == "False" || s == "FALSE") return {ScalarKind::Bool, false, 0, 0, s};
   if (s == "~" || s == "null" || s == "Null" || s == "NULL" || s.empty()) return {ScalarKind::Null, false, 0, 0, s};
-  static const std::regex int_re(R"([-+]?[0-9]+)");
-  static const std::regex float_re(R"([-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?)");
-  if (std::regex_match(s, int_re)) {
-    try {
-      return {ScalarKind::Int, false, std::stoll(s), 0, s};
-    } catch (const std::out_of_range&) {
-      return {ScalarKind::Float, false, 0, std::stod(s), s};
+  // [-+]?[0-9]+ is an integer; [-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)? a float.
+  std::size_t pos = (!s.empty() && (s[0] == '-' || s[0] == '+')) ? 1 : 0;
+  auto digits = [&]() {
+    std::size_t start = pos;
+    while (pos < s.size() && is_digit(s[pos])) ++pos;
+    return pos - start;
+  };
+  std::size_t int_digits = digits();
+  bool is_int = int_digits > 0 && pos == s.size();
+  bool is_float = false;
+  if (!is_int) {
+    std::size_t frac_digits = 0;
+    bool dot = pos < s.size() && s[pos] == '.';
+    if (dot) {
+      ++pos;
+      frac_digits = digits();
     }
+    bool mantissa = int_digits > 0 || (dot && frac_digits > 0);
+    bool exponent_ok = true;
+    if (mantissa && pos < s.size() && (s[pos] == 'e' || s[pos] == 'E')) {
+      ++pos;
+      if (pos < s.size() && (s[pos] == '-' || s[pos] == '+')) ++pos;
+      exponent_ok = digits() > 0;
+    }
+    is_float = mantissa && exponent_ok && pos == s.size();
   }
-  if (std::regex_match(s, float_re)) return {ScalarKind::Float, false, 0, std::stod(s), s};
+  if (is_int) {
+    std::int64_t v = 0;
+    const char* first = s.data() + (s[0] == '+' ? 1 : 0);
+    auto [end, ec] = std::from_chars(first, s.data() + s.size(), v);
+    if (ec == std::errc() && end == s.data() + s.size()) return {ScalarKind::Int, false, v, 0, s};
+    // Too large for 64 bits: a float to the caller, flagged so an int parameter can say why.
+    ScalarInfo big{ScalarKind::Float, false, 0, std::strtod(s.c_str(), nullptr), s};
+    big.int_overflow = true;
+    return big;
+  }
+  // strtod, not std::stod: out of range is +-inf or a denormal here, for the range check to report.
+  if (is_float) return {ScalarKind::Float, false, 0, std::strtod(s.c_str(), nullptr), s};
   if (s == ".inf" || s == "+.inf" || s == ".Inf") return {ScalarKind::Float, false, 0, HUGE_VAL, s};
   if (s == "-.inf" || s == "-.Inf") return {ScalarKind::Float, false, 0, -HUGE_VAL, s};
   if (s == ".nan" || s == ".NaN" || s == ".NAN") return {ScalarKind::Float, false, 0, std::nan(""), s};
   return info;
+}
+
+// A value as a message shows it: 'text' (shortened if long), "a list", "a mapping" or "nothing".
+std::string describe(const YAML::Node& v) {
+  if (v.IsScalar()) {
+    const std::string& t = v.Scalar();
+    return "'" + (t.size() > 60 ? t.substr(0, 57) + "..." : t) + "'";
+  }
+  if (v.IsSequence()) return "a list";
+  if (v.IsMap()) return "a mapping";
+  return "nothing";
+}
+
+struct TextPos {
+  std::size_t pos;
+  int line, col;  ///< 0-based, like yaml-cpp's marks
+};
+
+// The last '[' or '{' still open at offset `until`, skipping quoted text and comments.
+std::optional<TextPos> unclosed_flow(const std::string& text, std::size_t until) {
+  std::vector<TextPos> open;
+  int line = 0, col = 0;
+  char quote = 0;
+  bool comment = false;
+  char prev = '\n';  // last character that was not a blank
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    if (i >= until) break;
+    const char c = text[i];
+    if (c == '\n') {
+      ++line;
+      col = 0;
+      comment = false;
+      if (quote == 0) prev = '\n';
+      continue;
+    }
+    ++col;
+    if (comment) continue;
+    if (quote == '"') {
+      if (c == '\\' && i + 1 < text.size() && text[i + 1] != '\n') {
+        ++i;
+        ++col;
+      } else if (c == '"') {
+        quote = 0;
+      }
+      prev = c;
+      continue;
+    }
+    if (quote == '\'') {
+      if (c == '\'') quote = 0;  // '' inside is an escaped quote: closes and reopens, same effect
+      prev = c;
+      continue;
+    }
+    const bool blank_before = i == 0 || text[i - 1] == ' ' || text[i - 1] == '\t' || text[i - 1] == '\n';
+    if (c == '#' && blank_before) {
+      comment = true;
+      continue;
+    }
+    if ((c == '"' || c == '\'') && std::string_view(":[{,-\n?").find(prev) != std::string_view::npos) {
+      quote = c;
+    } else if (c == '[' || c == '{') {
+      open.push_back(TextPos{i, line, col - 1});
+    } else if ((c == ']' || c == '}') && !open.empty()) {
+      open.pop_back();
+    }
+    if (c != ' ' && c != '\t') prev = c;
+  }
+  if (open.empty()) return std::nullopt;
+  return open.back();
 }
 
 class Loader {
@@ -206,12 +330,16 @@ class Loader {
     try {
       root = YAML::Load(text);
     } catch (const YAML::Exception& e) {
-      error(mark_loc(e.mark), "invalid YAML: " + e.msg, "check indentation, colons and quotes near this point");
+      yaml_syntax_error(text, e);
       throw GraphError(diags_);
     }
     if (!root.IsMap()) {
-      error(loc_of(root), "a graph file must be a YAML mapping with keys 'spillway', 'nodes' and 'outputs'",
-            "start the file with 'spillway: 1'");
+      // An empty file (or one of only comments) has no mark: point at its start.
+      error(root.IsNull() ? SourceLoc{display_, 1, 1} : loc_near(root, SourceLoc{display_, 1, 1}),
+            root.IsNull() ? "the graph file is empty"
+                          : "a graph file must be a YAML mapping with keys 'spillway', 'nodes' and 'outputs', got " +
+                                describe(root),
+            "start the file with 'spillway: 1', then 'nodes:' with one indented entry per node");
       throw GraphError(diags_);
     }
     read_top_level(root, g);
@@ -229,6 +357,73 @@ class Loader {
     return SourceLoc{display_, m.line + 1, m.column + 1};
   }
   SourceLoc loc_of(const YAML::Node& n) const { return mark_loc(n.Mark()); }
+
+  // A YAML syntax error, located where the mistake most likely is (yaml-cpp's mark is
+  // where it noticed), with a hint for the usual causes.
+  void yaml_syntax_error(const std::string& text, const YAML::Exception& e) {
+    // yaml-cpp's mark at the end of the input has the right offset but line and column 0.
+    YAML::Mark mark = e.mark;
+    if (mark.line == 0 && mark.column == 0 && mark.pos > 0 && static_cast<std::size_t>(mark.pos) <= text.size()) {
+      mark.line = static_cast<int>(std::count(text.begin(), text.begin() + mark.pos, '\n'));
+      mark.column = static_cast<int>(mark.pos - (text.rfind('\n', mark.pos == 0 ? 0 : mark.pos - 1) + 1));
+      if (mark.line == 0) mark.column = mark.pos;
+    }
+    SourceLoc at = mark_loc(mark);
+    if (at.line == 0) at = SourceLoc{display_, 1, 1};
+    std::string message = "invalid YAML: " + e.msg;
+    std::string hint = "check indentation, colons, quotes and brackets near this point";
+    const std::string noticed = " (noticed at " + std::to_string(at.line) + ":" + std::to_string(at.col) + ")";
+    std::vector<std::string_view> lines;  // the file's lines, to look around the mark
+    for (std::size_t start = 0; start <= text.size();) {
+      std::size_t end = text.find('\n', start);
+      if (end == std::string::npos) end = text.size();
+      lines.emplace_back(text.data() + start, end - start);
+      start = end + 1;
+    }
+    auto indent_of = [](std::string_view l) { return l.find_first_not_of(" \t"); };
+    const std::size_t line = mark.is_null() ? 0 : static_cast<std::size_t>(mark.line);
+    if (e.msg.find("flow not found") != std::string::npos) {
+      // yaml-cpp notices an unclosed '[' or '{' only where the file ends or the next block
+      // starts; the bracket itself is what to fix.
+      if (auto open = unclosed_flow(text, mark.pos >= 0 ? static_cast<std::size_t>(mark.pos) : text.size())) {
+        message += ": the '" + std::string(1, text[open->pos]) + "' here is never closed" + noticed;
+        at = SourceLoc{display_, open->line + 1, open->col + 1};
+        hint = std::string("close it with '") + (text[open->pos] == '[' ? ']' : '}') + "'";
+      }
+    } else if (e.msg.find("illegal map value") != std::string::npos && line > 0 && line < lines.size()) {
+      // "key value" without ':' on the line above makes that line and this key one plain scalar.
+      std::size_t prev = line - 1;
+      while (prev > 0 && (indent_of(lines[prev]) == std::string_view::npos || lines[prev][indent_of(lines[prev])] == '#'))
+        --prev;
+      std::string_view above = lines[prev];
+      const std::size_t indent = indent_of(above);
+      if (indent != std::string_view::npos && indent == indent_of(lines[line]) && above.find(':') == std::string_view::npos &&
+          above[indent] != '-' && above[indent] != '#') {
+        std::string_view content = above.substr(indent);
+        if (content.size() > 40) content = content.substr(0, 40);
+        message += ": missing ':' after the key in '" + std::string(content) + "'?" + noticed;
+        at = SourceLoc{display_, static_cast<int>(prev) + 1, static_cast<int>(indent) + 1};
+        hint = "write 'key: value', with a space after the ':'";
+      } else {
+        hint = "a ':' appears where no key may start: check for a missing ':' above, or quote text that holds ': '";
+      }
+    } else if (line < lines.size() && indent_of(lines[line]) != std::string_view::npos &&
+               lines[line].substr(0, indent_of(lines[line])).find('\t') != std::string_view::npos) {
+      message += ": this line is indented with a tab";
+      at = SourceLoc{display_, static_cast<int>(line) + 1, 1};
+      hint = "YAML indents with spaces only: replace the tab with spaces";
+    } else if (e.msg.find("end of map not found") != std::string::npos ||
+               e.msg.find("end of sequence not found") != std::string::npos) {
+      hint = "check the indentation here: the keys of one mapping (and the '- ' of one list) must line up";
+    }
+    error(at, message, hint);
+  }
+  /// The node's location; `fallback` (usually its key's) for an empty value, whose mark
+  /// yaml-cpp puts on the next token, or none at the end of the file.
+  SourceLoc loc_near(const YAML::Node& n, const SourceLoc& fallback) const {
+    if (n.IsNull() || n.Mark().is_null()) return fallback;
+    return loc_of(n);
+  }
   void error(SourceLoc loc, std::string message, std::string hint = {}) {
     diags_.push_back(Diagnostic{std::move(loc), std::move(message), std::move(hint)});
   }
@@ -240,7 +435,8 @@ class Loader {
     for (auto it = map.begin(); it != map.end(); ++it) {
       const YAML::Node& key = it->first;
       if (!key.IsScalar()) {
-        error(loc_of(key), "a key in " + what + " must be a plain name");
+        error(loc_of(key), "a key in " + what + " must be a plain name, not a list or mapping",
+              "write the key as text followed by ':'");
         continue;
       }
       auto [pos, inserted] = seen.emplace(key.Scalar(), loc_of(key));
@@ -256,24 +452,34 @@ class Loader {
 
   void read_top_level(const YAML::Node& root, GraphIR& g) {
     static const std::vector<std::string> known = {"spillway", "description", "nodes", "outputs", "frames"};
+    // A default-constructed YAML::Node is a defined null, not "absent": presence is tracked apart.
     YAML::Node version, nodes, outputs;
-    SourceLoc version_key_loc;
+    bool has_version = false, has_nodes = false, has_outputs = false;
+    SourceLoc version_key_loc, nodes_key_loc;
+    const SourceLoc file_start = loc_near(root, SourceLoc{display_, 1, 1});  // the first key
     for (const auto& [key, value] : entries(root, "top-level")) {
       const std::string k = key.Scalar();
       if (k == "spillway") {
         version = value;
+        has_version = true;
         version_key_loc = loc_of(key);
       } else if (k == "description") {
-        if (!value.IsScalar()) error(loc_of(value), "'description' must be text");
+        if (!value.IsScalar() && !value.IsNull())
+          error(loc_of(value), "'description' must be text, not a list or mapping",
+                "write it on one line, or as a block after 'description: |'");
         else g.description = value.Scalar();
       } else if (k == "nodes") {
         nodes = value;
+        has_nodes = true;
+        nodes_key_loc = loc_of(key);
       } else if (k == "outputs") {
         outputs = value;
+        has_outputs = true;
       } else if (k == "frames") {
         std::string err;
         if (!value.IsScalar()) {
-          error(loc_of(value), "'frames' must be a range like 0:99");
+          error(loc_near(value, loc_of(key)), "'frames' must be a range like 0:99, got " + describe(value),
+                "write 'frames: FIRST:LAST' (inclusive) or 'frames: FRAME'");
         } else if (auto r = FrameRange::parse(value.Scalar(), &err)) {
           g.frames = r;
         } else {
@@ -283,31 +489,39 @@ class Loader {
         error(loc_of(key), "unknown top-level key '" + k + "'", suggestion(k, known, "keys"));
       }
     }
-    if (!version) {
-      error(SourceLoc{display_, 1, 1}, "missing schema version", "add 'spillway: 1' as the first line");
+    if (!has_version) {
+      error(file_start, "missing schema version", "add 'spillway: " + std::to_string(kGraphSchemaVersion) +
+                                                      "' as the first line");
     } else {
       ScalarInfo s = version.IsScalar() ? classify(version) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
       if (s.kind != ScalarKind::Int) {
-        error(loc_of(version), "schema version must be an integer, got '" + s.text + "'", "write 'spillway: 1'");
+        error(loc_near(version, version_key_loc), "schema version must be an integer, got " + describe(version),
+              "write 'spillway: " + std::to_string(kGraphSchemaVersion) + "'");
       } else if (s.i != kGraphSchemaVersion) {
         error(loc_of(version), "unknown schema version " + std::to_string(s.i) + "; this spillway reads version " +
                                    std::to_string(kGraphSchemaVersion),
-              "write 'spillway: 1', or upgrade spillway");
+              "write 'spillway: " + std::to_string(kGraphSchemaVersion) + "', or upgrade spillway");
       } else {
         g.schema = static_cast<int>(s.i);
       }
     }
-    if (!nodes) {
-      error(SourceLoc{display_, 1, 1}, "missing 'nodes' section", "add 'nodes:' with at least one node");
+    if (!has_nodes) {
+      error(file_start, "missing 'nodes' section", "add 'nodes:' with at least one node");
       return;
     }
-    if (!nodes.IsMap() || nodes.size() == 0) {
-      error(loc_of(nodes), "'nodes' must be a mapping of node names to nodes",
-            "write each node as 'name:' followed by an indented 'type:'");
+    if (nodes.IsNull() || (nodes.IsMap() && nodes.size() == 0)) {
+      error(loc_near(nodes, nodes_key_loc), "'nodes' is empty: a graph needs at least one node",
+            "add an indented entry 'name: {type: NodeType}' under 'nodes:'; 'spillway nodes' lists the types");
+      return;
+    }
+    if (!nodes.IsMap()) {
+      error(loc_of(nodes), "'nodes' must be a mapping of node names to nodes, got " + describe(nodes),
+            "write each node as 'name:' followed by an indented 'type:' (no '- ' list dashes)");
       return;
     }
     for (const auto& [key, value] : entries(nodes, "node")) read_node(key, value, g);
     raw_outputs_ = outputs;
+    has_outputs_ = has_outputs;
   }
 
   void read_node(const YAML::Node& key, const YAML::Node& value, GraphIR& g) {
@@ -320,7 +534,8 @@ class Loader {
             "use letters, digits, '_' and '-', starting with a letter or '_' ('.' separates node and port)");
     }
     if (!value.IsMap()) {
-      error(loc_of(value), "node '" + n.name + "' must be a mapping with at least a 'type'", "add 'type: NodeType'");
+      error(loc_near(value, n.loc), "node '" + n.name + "' must be a mapping with at least a 'type', got " + describe(value),
+            "write 'type: NodeType' indented under '" + n.name + ":'");
       return;
     }
     YAML::Node params, inputs;
@@ -328,7 +543,9 @@ class Loader {
     for (const auto& [k, v] : entries(value, "node '" + n.name + "'")) {
       const std::string field = k.Scalar();
       if (field == "type") {
-        if (!v.IsScalar()) error(loc_of(v), "'type' of node '" + n.name + "' must be a node type name");
+        if (!v.IsScalar())
+          error(loc_near(v, loc_of(k)), "'type' of node '" + n.name + "' must be a node type name, got " + describe(v),
+                "write e.g. 'type: Writer'; 'spillway nodes' lists the types");
         else {
           n.type = v.Scalar();
           type_loc = loc_of(v);
@@ -340,8 +557,8 @@ class Loader {
       } else if (field == "cache") {
         if (v.IsScalar() && v.Scalar() == "disk") n.cache = CachePolicy::Disk;
         else if (v.IsScalar() && v.Scalar() == "memory") n.cache = CachePolicy::Memory;
-        else error(loc_of(v), "'cache' of node '" + n.name + "' must be 'disk' or 'memory'",
-                   "'memory' keeps a cheap stage out of the disk cache");
+        else error(loc_near(v, loc_of(k)), "'cache' of node '" + n.name + "' must be 'disk' or 'memory', got " + describe(v),
+                   "write 'cache: disk' (the default) or 'cache: memory' to keep a cheap stage out of the disk cache");
       } else if (field == "doc") {
         // free text for humans
       } else {
@@ -372,69 +589,81 @@ class Loader {
     return names;
   }
 
+  // What to write instead, e.g. "give a float in [-1000, 1000], in m".
+  static std::string param_hint(const ParamSpec& spec) {
+    if (spec.type == ParamType::Enum) return "choose one of: " + quoted_list(spec.choices);
+    if (spec.type == ParamType::Bool) return "give true or false";
+    const std::string type = to_string(spec.type);
+    std::string hint = std::string("give ") + (type[0] == 'i' || type[0] == 'e' || type[0] == 'o' ? "an " : "a ") + type;
+    if ((spec.type == ParamType::FloatList || spec.type == ParamType::IntList) && spec.size)
+      hint += " of " + std::to_string(spec.size) + " elements";
+    if (spec.min && spec.max) hint += " in [" + format_param(*spec.min) + ", " + format_param(*spec.max) + "]";
+    else if (spec.min) hint += " >= " + format_param(*spec.min);
+    else if (spec.max) hint += " <= " + format_param(*spec.max);
+    if (!spec.units.empty() && spec.units != "1") hint += ", in " + spec.units;  // "1": dimensionless
+    if (!spec.doc.empty()) hint += " (" + spec.doc + ")";
+    return hint;
+  }
+
   // Converts a YAML value to a parameter value of the spec's type; nullopt after reporting.
   std::optional<ParamValue> convert(const NodeIR& n, const ParamSpec& spec, const YAML::Node& v, SourceLoc loc) {
     const std::string what = "parameter '" + spec.name + "' of node '" + n.name + "' (" + n.type + ")";
-    auto fail = [&](const std::string& msg) {
-      std::string hint = std::string("give a ") + to_string(spec.type);
-      if (!spec.units.empty()) hint += " in " + spec.units;
-      if (spec.min || spec.max) {
-        hint += " in [" + (spec.min ? format_param(*spec.min) : std::string("-inf")) + ", " +
-                (spec.max ? format_param(*spec.max) : std::string("inf")) + "]";
-      }
-      if (spec.type == ParamType::Enum) hint = "choose one of: " + quoted_list(spec.choices);
-      error(loc, what + ": " + msg, hint);
+    auto fail_at = [&](const SourceLoc& at, const std::string& msg) {
+      error(at, what + ": " + msg, param_hint(spec));
       return std::nullopt;
     };
-    auto scalar_text = [&]() -> std::string {
-      if (v.IsScalar()) return "'" + v.Scalar() + "'";
-      if (v.IsSequence()) return "a list";
-      if (v.IsMap()) return "a mapping";
-      return "nothing";
+    auto fail = [&](const std::string& msg) { return fail_at(loc, msg); };
+    auto scalar = [](const YAML::Node& node) {
+      return node.IsScalar() ? classify(node) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
     };
     ParamValue value;
     switch (spec.type) {
       case ParamType::Bool: {
-        ScalarInfo s = v.IsScalar() ? classify(v) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
-        if (s.kind != ScalarKind::Bool) return fail("expected true or false, got " + scalar_text());
+        ScalarInfo s = scalar(v);
+        if (s.kind != ScalarKind::Bool) return fail("expected true or false, got " + describe(v));
         value = s.b;
         break;
       }
       case ParamType::Int: {
-        ScalarInfo s = v.IsScalar() ? classify(v) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
-        if (s.kind != ScalarKind::Int) return fail("expected an integer, got " + scalar_text());
+        ScalarInfo s = scalar(v);
+        if (s.int_overflow) return fail("integer " + describe(v) + " is too large");
+        if (s.kind != ScalarKind::Int) return fail("expected an integer, got " + describe(v));
         value = s.i;
         break;
       }
       case ParamType::Float: {
-        ScalarInfo s = v.IsScalar() ? classify(v) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
+        ScalarInfo s = scalar(v);
         if (s.kind == ScalarKind::Int) value = static_cast<double>(s.i);
         else if (s.kind == ScalarKind::Float) value = s.d;
-        else return fail("expected a number, got " + scalar_text());
+        else return fail("expected a number, got " + describe(v));
         break;
       }
       case ParamType::String:
       case ParamType::Enum:
       case ParamType::InputFile:
       case ParamType::OutputPath: {
-        if (!v.IsScalar() || v.IsNull()) return fail("expected text, got " + scalar_text());
+        if (!v.IsScalar() || v.IsNull()) return fail("expected text, got " + describe(v));
         value = v.Scalar();
         break;
       }
       case ParamType::FloatList:
       case ParamType::IntList: {
-        if (!v.IsSequence()) return fail("expected a list like [1, 2, 3], got " + scalar_text());
+        if (!v.IsSequence()) return fail("expected a list like [1, 2, 3], got " + describe(v));
         std::vector<double> ds;
         std::vector<std::int64_t> is;
         for (std::size_t i = 0; i < v.size(); ++i) {
-          ScalarInfo s = v[i].IsScalar() ? classify(v[i]) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
+          const YAML::Node element = v[i];
+          ScalarInfo s = scalar(element);
+          const SourceLoc at = loc_near(element, loc);
+          const std::string which = "element " + std::to_string(i) + " (" + describe(element) + ")";
           if (spec.type == ParamType::IntList) {
-            if (s.kind != ScalarKind::Int) return fail("element " + std::to_string(i) + " is not an integer");
+            if (s.int_overflow) return fail_at(at, which + " is too large");
+            if (s.kind != ScalarKind::Int) return fail_at(at, which + " is not an integer");
             is.push_back(s.i);
           } else {
             if (s.kind == ScalarKind::Int) ds.push_back(static_cast<double>(s.i));
             else if (s.kind == ScalarKind::Float) ds.push_back(s.d);
-            else return fail("element " + std::to_string(i) + " is not a number");
+            else return fail_at(at, which + " is not a number");
           }
         }
         if (spec.type == ParamType::IntList) value = std::move(is);
@@ -450,7 +679,10 @@ class Loader {
     std::map<std::string, ParamEntry> given;
     if (params) {
       if (!params.IsMap()) {
-        if (!params.IsNull()) error(loc_of(params), "'params' of node '" + n.name + "' must be a mapping of name: value");
+        if (!params.IsNull())
+          error(loc_of(params), "'params' of node '" + n.name + "' must be a mapping of name: value, got " + describe(params),
+                "write e.g. 'params: {" + (n.spec->params.empty() ? std::string("name") : n.spec->params[0].name) +
+                    ": VALUE}'" + (n.spec->params.empty() ? "; this node type has no parameters" : ""));
       } else {
         for (const auto& [k, v] : entries(params, "parameter of node '" + n.name + "'")) {
           const std::string name = k.Scalar();
@@ -460,7 +692,9 @@ class Loader {
                   suggestion(name, param_names(*n.spec), "parameters"));
             continue;
           }
-          if (auto value = convert(n, *spec, v, loc_of(v))) given[name] = ParamEntry{*value, loc_of(k)};
+          const SourceLoc value_loc = loc_near(v, loc_of(k));
+          param_value_locs_[n.name + "." + name] = value_loc;
+          if (auto value = convert(n, *spec, v, value_loc)) given[name] = ParamEntry{*value, loc_of(k)};
         }
       }
     }
@@ -484,13 +718,19 @@ class Loader {
   void read_inputs_raw(NodeIR& n, const YAML::Node& inputs) {
     if (!inputs) return;
     if (!inputs.IsMap()) {
-      if (!inputs.IsNull())
-        error(loc_of(inputs), "'inputs' of node '" + n.name + "' must be a mapping of port: node.port");
+      if (!inputs.IsNull()) {
+        error(loc_of(inputs), "'inputs' of node '" + n.name + "' must be a mapping of port: node.port, got " + describe(inputs),
+              "write e.g. 'inputs: {" + (n.spec->inputs.empty() ? std::string("port") : n.spec->inputs[0].name) +
+                  ": node.port}'" + (n.spec->inputs.empty() ? "; this node type has no inputs" : ""));
+        nodes_with_input_errors_.insert(n.name);
+      }
       return;
     }
     for (const auto& [k, v] : entries(inputs, "input of node '" + n.name + "'")) {
       if (!v.IsScalar() || v.IsNull()) {
-        error(loc_of(v), "input '" + k.Scalar() + "' of node '" + n.name + "' must be 'node.port'");
+        error(loc_near(v, loc_of(k)), "input '" + k.Scalar() + "' of node '" + n.name + "' must be 'node.port', got " + describe(v),
+              "connect one output per input port, e.g. '" + k.Scalar() + ": source.out'");
+        nodes_with_input_errors_.insert(n.name);
         continue;
       }
       raw_inputs_.push_back(RawInput{n.name, k.Scalar(), v.Scalar(), loc_of(v)});
@@ -527,7 +767,8 @@ class Loader {
       try {
         v = YAML::Load(value_text);
       } catch (const YAML::Exception& e) {
-        error(loc, "override value '" + value_text + "' is not valid YAML: " + e.msg);
+        error(loc, "override value '" + value_text + "' is not valid YAML: " + e.msg,
+              "VALUE is YAML: 0.5, true, [0, 1, 0], or \"text\" in quotes (quote the whole --set for the shell)");
         continue;
       }
       if (auto value = convert(n, *spec, v, loc)) {
@@ -544,8 +785,9 @@ class Loader {
       const NodeIR& n = g.nodes[*g.find(node)];
       const ParamSpec* spec = n.spec->find_param(param);
       error(n.loc, "node '" + node + "' (" + n.type + ") needs parameter '" + param + "'",
-            "add it under 'params:' (" + std::string(to_string(spec->type)) +
-                (spec->units.empty() ? "" : ", " + spec->units) + (spec->doc.empty() ? "" : ": " + spec->doc) + ")");
+            "add '" + param + ": VALUE' under its 'params:' (" + std::string(to_string(spec->type)) +
+                (spec->units.empty() || spec->units == "1" ? "" : ", in " + spec->units) +
+                (spec->doc.empty() ? "" : ": " + spec->doc) + ")");
     }
     std::vector<std::string> names;
     for (const auto& n : g.nodes) names.push_back(n.name);
@@ -560,13 +802,18 @@ class Loader {
         error(input_key_locs_[raw.node + "." + raw.port],
               "node '" + n.name + "' (" + n.type + ") has no input port '" + raw.port + "'",
               suggestion(raw.port, ports, "input ports"));
+        nodes_with_input_errors_.insert(n.name);
         continue;
       }
       auto dot = raw.source_text.rfind('.');
       if (dot == std::string::npos || dot == 0 || dot + 1 == raw.source_text.size()) {
+        std::string hint = "write 'NODE.PORT', e.g. 'base.out'";
+        if (auto named = g.find(raw.source_text); named && !g.nodes[*named].spec->outputs.empty())
+          hint = "name one of its output ports: '" + raw.source_text + "." + g.nodes[*named].spec->outputs[0].name + "'";
         error(raw.loc, "input '" + raw.port + "' of node '" + n.name + "' must name 'node.port', got '" +
                            raw.source_text + "'",
-              "e.g. 'sim.frames'");
+              hint);
+        nodes_with_input_errors_.insert(n.name);
         continue;
       }
       std::string src_name = raw.source_text.substr(0, dot), src_port = raw.source_text.substr(dot + 1);
@@ -574,6 +821,7 @@ class Loader {
       if (!src) {
         error(raw.loc, "input '" + raw.port + "' of node '" + n.name + "' names unknown node '" + src_name + "'",
               suggestion(src_name, names, "nodes"));
+        nodes_with_input_errors_.insert(n.name);
         continue;
       }
       const NodeIR& s = g.nodes[*src];
@@ -583,21 +831,31 @@ class Loader {
         for (const auto& p : s.spec->outputs) ports.push_back(p.name);
         error(raw.loc, "node '" + src_name + "' (" + s.type + ") has no output port '" + src_port + "'",
               suggestion(src_port, ports, "output ports"));
+        nodes_with_input_errors_.insert(n.name);
         continue;
       }
       if (port->type != kAnyType && port->type != out->type) {
-        error(raw.loc, "type mismatch: output '" + src_name + "." + src_port + "' is " + out->type + " but input '" +
-                           n.name + "." + raw.port + "' (" + n.type + ") takes " + port->type,
-              "connect an output of type " + port->type);
+        std::vector<std::string> fitting;  // outputs in this graph that would fit
+        for (const auto& other : g.nodes)
+          for (const auto& p : other.spec->outputs)
+            if (p.type == port->type && other.name != n.name && fitting.size() < 3)
+              fitting.push_back(other.name + "." + p.name);
+        error(raw.loc, "type mismatch: output '" + src_name + "." + src_port + "' (" + s.type + ") is " + out->type +
+                           " but input '" + n.name + "." + raw.port + "' (" + n.type + ") takes " + port->type,
+              "connect an output of type " + port->type +
+                  (fitting.empty() ? std::string(" ('spillway nodes' lists each type's ports)")
+                                   : ", e.g. " + quoted_list(fitting)));
+        nodes_with_input_errors_.insert(n.name);
         continue;
       }
       n.inputs.push_back(InputEdge{raw.port, *src, src_port, raw.loc});
     }
+    // A node whose inputs already failed above is not also told that they are missing.
     for (auto& n : g.nodes)
       for (const auto& p : n.spec->inputs)
-        if (!p.optional && !n.find_input(p.name))
+        if (!p.optional && !n.find_input(p.name) && !nodes_with_input_errors_.count(n.name))
           error(n.loc, "node '" + n.name + "' (" + n.type + ") needs input '" + p.name + "' (" + p.type + ")",
-                "add 'inputs: {" + p.name + ": node.port}'");
+                "add 'inputs: {" + p.name + ": NODE.PORT}' with an output of type " + p.type);
     if (!diags_.empty()) return;
 
     check_cycles(g);
@@ -615,7 +873,7 @@ class Loader {
             if (g.nodes[e.source].per_frame)
               error(e.loc, "node '" + n.name + "' (" + n.type + ") is computed once, but its input '" + e.port +
                                "' comes from per-frame node '" + g.nodes[e.source].name + "'",
-                    "a static node cannot consume per-frame values");
+                    "a node computed once cannot consume per-frame values: feed it from a static node");
           break;
         case FrameMode::PerFrame: n.per_frame = true; break;
         case FrameMode::Inherit: n.per_frame = any_per_frame; break;
@@ -627,27 +885,35 @@ class Loader {
       for (auto& [name, entry] : n.params) {
         const ParamSpec* spec = n.spec->find_param(name);
         if (spec->type != ParamType::InputFile && spec->type != ParamType::OutputPath) continue;
-        std::filesystem::path p = std::get<std::string>(entry.value);
+        const std::string written = std::get<std::string>(entry.value);
+        std::filesystem::path p = written;
         if (p.is_relative()) p = g.base_dir / p;
         p = p.lexically_normal();
         entry.value = p.string();
         std::error_code ec;
-        if (spec->type == ParamType::InputFile && !std::filesystem::is_regular_file(p, ec))
-          error(entry.loc, "parameter '" + name + "' of node '" + n.name + "': file '" + p.string() + "' not found",
-                "relative paths are relative to the graph file's folder");
+        if (spec->type == ParamType::InputFile && !std::filesystem::is_regular_file(p, ec)) {
+          auto at = param_value_locs_.find(n.name + "." + name);
+          error(entry.overridden || at == param_value_locs_.end() ? entry.loc : at->second,
+                "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): input file '" + written +
+                    "' not found" + (written == p.string() ? "" : " (looked for '" + p.string() + "')"),
+                "relative paths are relative to the graph file's folder, " + g.base_dir.string());
+        }
       }
 
     // Outputs.
-    if (raw_outputs_) {
+    if (has_outputs_) {
+      const std::string hint = "list what to compute: 'outputs: [node, node.port]'";
       if (raw_outputs_.IsScalar()) {
         add_output(g, raw_outputs_.Scalar(), loc_of(raw_outputs_));
       } else if (raw_outputs_.IsSequence()) {
         for (std::size_t i = 0; i < raw_outputs_.size(); ++i) {
-          if (!raw_outputs_[i].IsScalar()) error(loc_of(raw_outputs_[i]), "an output must be 'node' or 'node.port'");
-          else add_output(g, raw_outputs_[i].Scalar(), loc_of(raw_outputs_[i]));
+          const YAML::Node item = raw_outputs_[i];
+          if (!item.IsScalar())
+            error(loc_near(item, loc_of(raw_outputs_)), "an output must be 'node' or 'node.port', got " + describe(item), hint);
+          else add_output(g, item.Scalar(), loc_of(item));
         }
       } else if (!raw_outputs_.IsNull()) {
-        error(loc_of(raw_outputs_), "'outputs' must be a list of 'node' or 'node.port'");
+        error(loc_of(raw_outputs_), "'outputs' must be a list of 'node' or 'node.port', got " + describe(raw_outputs_), hint);
       }
     }
   }
@@ -696,7 +962,10 @@ class Loader {
   std::vector<std::pair<std::string, std::string>> missing_params_;
   std::vector<RawInput> raw_inputs_;
   std::map<std::string, SourceLoc> input_key_locs_;
+  std::map<std::string, SourceLoc> param_value_locs_;  ///< "node.param" -> where its value is written
+  std::set<std::string> nodes_with_input_errors_;
   YAML::Node raw_outputs_;
+  bool has_outputs_ = false;
 };
 
 }  // namespace
@@ -718,7 +987,7 @@ Target parse_target(const GraphIR& g, const std::string& text, const SourceLoc& 
   if (!port.empty() && !g.nodes[*idx].spec->find_output(port)) {
     std::vector<std::string> ports;
     for (const auto& p : g.nodes[*idx].spec->outputs) ports.push_back(p.name);
-    throw GraphError({Diagnostic{loc, "node '" + node + "' has no output port '" + port + "'",
+    throw GraphError({Diagnostic{loc, "node '" + node + "' (" + g.nodes[*idx].type + ") has no output port '" + port + "'",
                                  suggestion(port, ports, "output ports")}});
   }
   return Target{*idx, port, loc};

@@ -8,6 +8,7 @@
 #include "spillway/h5.hpp"
 
 #include <hdf5.h>
+#include <sys/mman.h>
 
 #include <algorithm>
 #include <limits>
@@ -17,8 +18,7 @@
 
 namespace spillway::h5 {
 
-static_assert(std::is_same_v<hid_t, std::int64_t>,
-              "h5.hpp stores hid_t as int64_t, which holds from HDF5 1.10 on");
+static_assert(std::is_same_v<hid_t, std::int64_t>, "h5.hpp stores hid_t as int64_t, which holds from HDF5 1.10 on");
 
 namespace {
 
@@ -210,6 +210,19 @@ std::vector<std::string> read_string_data(hid_t stored_type, hid_t space, std::s
   return out;
 }
 
+/// Asks for transparent huge pages on a fresh buffer before it is first touched.
+/// Filling 100 MB of new memory takes ~25,000 page faults with 4 KiB pages,
+/// which costs more than the read itself; with 2 MiB pages it takes ~50.
+/// A hint only: without THP the call fails and nothing changes.
+void advise_huge_pages(void* data, std::size_t bytes) {
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  if (bytes < 2 * kHuge) return;
+  const auto first = reinterpret_cast<std::uintptr_t>(data);
+  const std::uintptr_t begin = (first + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t end = (first + bytes) & ~(kHuge - 1);
+  if (end > begin) (void)::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+}
+
 std::size_t element_count(hid_t space, const std::string& where) {
   const hssize_t n = H5Sget_simple_extent_npoints(space);
   if (n < 0) fail(where + ": cannot read the dataspace");
@@ -256,6 +269,14 @@ Handle intermediate_groups_lcpl(const std::string& where) {
   return lcpl;
 }
 
+/// Creation properties without object timestamps: the same value must give the
+/// same bytes (reproducible outputs, byte-for-byte comparisons across runs).
+Handle untimed(hid_t property_class, const std::string& where) {
+  Handle plist = checked(H5Pcreate(property_class), H5Pclose, where + ": cannot create properties");
+  if (H5Pset_obj_track_times(plist.get(), 0) < 0) fail(where + ": cannot set properties");
+  return plist;
+}
+
 }  // namespace
 
 Group Group::create_group(const std::string& name) {
@@ -263,7 +284,8 @@ Group Group::create_group(const std::string& name) {
   require_open(id_, where_);
   const std::string target = join_where(where_, name);
   Handle lcpl = intermediate_groups_lcpl(target);
-  const hid_t id = H5Gcreate2(id_, name.c_str(), lcpl.get(), H5P_DEFAULT, H5P_DEFAULT);
+  Handle gcpl = untimed(H5P_GROUP_CREATE, target);
+  const hid_t id = H5Gcreate2(id_, name.c_str(), lcpl.get(), gcpl.get(), H5P_DEFAULT);
   if (id < 0) fail("cannot create group " + target);
   return Group(id, target);
 }
@@ -337,15 +359,15 @@ void write_dataset(hid_t group, const std::string& where, const std::string& nam
   Handle dcpl = checked(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot create properties for " + target);
   // Contiguous so that a read is one plain file read into the caller's buffer;
   // no fill, because the single H5Dwrite below overwrites every element anyway.
-  if (H5Pset_layout(dcpl.get(), H5D_CONTIGUOUS) < 0 || H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER) < 0) {
+  if (H5Pset_layout(dcpl.get(), H5D_CONTIGUOUS) < 0 || H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER) < 0 ||
+      H5Pset_obj_track_times(dcpl.get(), 0) < 0) {
     fail("cannot set properties for " + target);
   }
   Handle lcpl = intermediate_groups_lcpl(target);
-  Handle dataset = checked(H5Dcreate2(group, name.c_str(), Types<T>::file(), space.get(), lcpl.get(), dcpl.get(),
-                                      H5P_DEFAULT),
-                           H5Dclose, "cannot create dataset " + target);
-  if (!data.empty() &&
-      H5Dwrite(dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()) < 0) {
+  Handle dataset =
+      checked(H5Dcreate2(group, name.c_str(), Types<T>::file(), space.get(), lcpl.get(), dcpl.get(), H5P_DEFAULT),
+              H5Dclose, "cannot create dataset " + target);
+  if (!data.empty() && H5Dwrite(dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data()) < 0) {
     fail("cannot write dataset " + target);
   }
   if (!dataset.close()) fail("cannot write dataset " + target);
@@ -413,8 +435,8 @@ void Group::write_strings(const std::string& name, const std::vector<std::string
   Handle space = checked(H5Screate_simple(1, dims, nullptr), H5Sclose, "cannot create dataspace for " + target);
   Handle type = vlen_utf8_type();
   Handle lcpl = intermediate_groups_lcpl(target);
-  Handle dataset = checked(H5Dcreate2(id_, name.c_str(), type.get(), space.get(), lcpl.get(), H5P_DEFAULT,
-                                      H5P_DEFAULT),
+  Handle dcpl = untimed(H5P_DATASET_CREATE, target);
+  Handle dataset = checked(H5Dcreate2(id_, name.c_str(), type.get(), space.get(), lcpl.get(), dcpl.get(), H5P_DEFAULT),
                            H5Dclose, "cannot create dataset " + target);
   if (!pointers.empty() && H5Dwrite(dataset.get(), type.get(), H5S_ALL, H5S_ALL, H5P_DEFAULT, pointers.data()) < 0) {
     fail("cannot write dataset " + target);
@@ -441,11 +463,13 @@ std::vector<T> Group::read(const std::string& name) const {
   Lock lock;
   require_open(id_, where_);
   OpenDataset d = open_dataset(id_, where_, name);
-  std::vector<T> out(d.count);
+  std::vector<T> out;
+  out.reserve(d.count);
+  advise_huge_pages(out.data(), d.count * sizeof(T));
+  out.resize(d.count);
   // One H5Dread straight into the result: for a contiguous dataset of the same
   // type HDF5 reads the file directly into this buffer, with no staging copy.
-  if (d.count != 0 &&
-      H5Dread(d.dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
+  if (d.count != 0 && H5Dread(d.dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
     fail("cannot read dataset " + join_where(where_, name));
   }
   return out;
@@ -461,14 +485,13 @@ void Group::read_into(const std::string& name, std::span<T> out) const {
     throw Error(target + ": dataset has " + std::to_string(d.count) + " elements, the buffer " +
                 std::to_string(out.size()));
   }
-  if (d.count != 0 &&
-      H5Dread(d.dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
+  if (d.count != 0 && H5Dread(d.dataset.get(), Types<T>::memory(), H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0) {
     fail("cannot read dataset " + target);
   }
 }
 
-#define SPILLWAY_H5_INSTANTIATE(T)                                            \
-  template std::vector<T> Group::read<T>(const std::string&) const;           \
+#define SPILLWAY_H5_INSTANTIATE(T)                                  \
+  template std::vector<T> Group::read<T>(const std::string&) const; \
   template void Group::read_into<T>(const std::string&, std::span<T>) const;
 SPILLWAY_H5_INSTANTIATE(float)
 SPILLWAY_H5_INSTANTIATE(double)
@@ -503,8 +526,8 @@ void write_scalar_attr(hid_t object, const std::string& where, const std::string
   if (exists < 0) fail("cannot look up attribute " + target);
   if (exists > 0 && H5Adelete(object, name.c_str()) < 0) fail("cannot replace attribute " + target);
   Handle space = checked(H5Screate(H5S_SCALAR), H5Sclose, "cannot create dataspace for " + target);
-  Handle attr = checked(H5Acreate2(object, name.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT),
-                        H5Aclose, "cannot create attribute " + target);
+  Handle attr = checked(H5Acreate2(object, name.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose,
+                        "cannot create attribute " + target);
   if (H5Awrite(attr.get(), memory_type, value) < 0) fail("cannot write attribute " + target);
   if (!attr.close()) fail("cannot write attribute " + target);
 }
@@ -587,7 +610,9 @@ double Group::attr_double(const std::string& name) const {
   return value;
 }
 
-std::string Group::where() const { return where_; }
+std::string Group::where() const {
+  return where_;
+}
 
 // ---- File
 
@@ -635,7 +660,8 @@ File File::create(const std::filesystem::path& path) {
   Lock lock;
   const std::string name = path.string();
   Handle fapl = file_access(name);
-  Handle file = checked(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()), H5Fclose,
+  Handle fcpl = untimed(H5P_FILE_CREATE, name);
+  Handle file = checked(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose,
                         "cannot create HDF5 file '" + name + "'");
   const hid_t root = H5Gopen2(file.get(), "/", H5P_DEFAULT);
   if (root < 0) fail("cannot open the root group of '" + name + "'");
@@ -646,10 +672,11 @@ File File::open(const std::filesystem::path& path) {
   Lock lock;
   const std::string name = path.string();
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw Error("cannot open HDF5 file '" + name + "': no such file");
+  // Checked first because HDF5's own message for a missing file is long and cryptic.
+  if (!std::filesystem::exists(path, ec) && !ec) throw Error("cannot open HDF5 file '" + name + "': no such file");
   Handle fapl = file_access(name);
-  Handle file = checked(H5Fopen(name.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose,
-                        "cannot open HDF5 file '" + name + "'");
+  Handle file =
+      checked(H5Fopen(name.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose, "cannot open HDF5 file '" + name + "'");
   const hid_t root = H5Gopen2(file.get(), "/", H5P_DEFAULT);
   if (root < 0) fail("cannot open the root group of '" + name + "'");
   return File(file.release(), root, name + ":/");

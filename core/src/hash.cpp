@@ -124,7 +124,9 @@ Hasher& Hasher::bytes(const void* data, std::size_t size) {
   return *this;
 }
 
-Hasher& Hasher::str(std::string_view s) { return bytes(s.data(), s.size()); }
+Hasher& Hasher::str(std::string_view s) {
+  return bytes(s.data(), s.size());
+}
 
 Hasher& Hasher::u64(std::uint64_t v) {
   state_->tag('u');

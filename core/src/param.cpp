@@ -1,5 +1,6 @@
 #include "spillway/param.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <sstream>
 
@@ -21,19 +22,18 @@ const char* to_string(ParamType type) {
 }
 
 namespace {
+// The shortest text that reads back as the same double, e.g. 1000, 0.02, 1e+06.
+// (std::to_chars, not a precision loop through std::stod: stod throws on denormals.)
 std::string format_double(double v) {
-  std::ostringstream os;
-  os.precision(17);
-  os << v;
-  std::string s = os.str();
-  // Round-trip precision without noise for short decimals: prefer the shortest form that parses back.
-  for (int p = 1; p <= 17; ++p) {
-    std::ostringstream t;
-    t.precision(p);
-    t << v;
-    if (std::stod(t.str()) == v) return t.str();
+  char buf[64];
+  auto [end, ec] = std::to_chars(buf, buf + sizeof buf, v);
+  if (ec != std::errc()) {
+    std::ostringstream os;
+    os.precision(17);
+    os << v;
+    return os.str();
   }
-  return s;
+  return std::string(buf, end);
 }
 }  // namespace
 

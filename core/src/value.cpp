@@ -167,7 +167,7 @@ ValuePtr load_value(const std::string& type_name, const h5::Group& group) {
   }
   if (group.has_attr("type")) {
     const std::string stored = group.attr_string("type");
-    if (stored != type_name) corrupt(group, "holds a " + stored + ", expected a " + type_name);
+    if (stored != type_name) corrupt(group, "holds a value of type '" + stored + "', expected '" + type_name + "'");
   }
   ValuePtr value = info->load(group);
   if (!value) corrupt(group, "the " + type_name + " loader returned nothing");
@@ -191,9 +191,13 @@ std::optional<std::string> Scalar::find_non_finite() const {
   return "value is " + describe_non_finite(value);
 }
 
-std::string Scalar::summary() const { return "scalar " + format_number(value); }
+std::string Scalar::summary() const {
+  return "scalar " + format_number(value);
+}
 
-ValuePtr Scalar::load(const h5::Group& group) { return std::make_shared<Scalar>(group.attr_double("value")); }
+ValuePtr Scalar::load(const h5::Group& group) {
+  return std::make_shared<Scalar>(group.attr_double("value"));
+}
 
 // ---- Vector
 
@@ -213,7 +217,9 @@ std::optional<std::string> Vector::find_non_finite() const {
   return "element " + std::to_string(*i) + " is " + describe_non_finite(values[*i]);
 }
 
-std::string Vector::summary() const { return "vector float64[" + std::to_string(values.size()) + "]"; }
+std::string Vector::summary() const {
+  return "vector float64[" + std::to_string(values.size()) + "]";
+}
 
 ValuePtr Vector::load(const h5::Group& group) {
   if (group.shape("values").size() != 1) corrupt(group, "vector 'values' is not 1-D");
@@ -222,7 +228,8 @@ ValuePtr Vector::load(const h5::Group& group) {
 
 // ---- Array
 
-Array::Array(std::vector<std::size_t> shape, std::vector<float> data) : shape_(std::move(shape)), data_(std::move(data)) {
+Array::Array(std::vector<std::size_t> shape, std::vector<float> data)
+    : shape_(std::move(shape)), data_(std::move(data)) {
   std::size_t product = 1;
   for (std::size_t d : shape_) {
     if (d != 0 && product > std::numeric_limits<std::size_t>::max() / d) {
@@ -269,7 +276,9 @@ std::optional<std::string> Array::find_non_finite() const {
   return where + " is " + describe_non_finite(data_[*i]);
 }
 
-std::string Array::summary() const { return "array float32" + format_shape(shape_); }
+std::string Array::summary() const {
+  return "array float32" + format_shape(shape_);
+}
 
 ValuePtr Array::load(const h5::Group& group) {
   const std::int64_t rank = group.attr_int("rank");
@@ -296,7 +305,8 @@ std::size_t Table::bytes() const {
     if (const auto* doubles = std::get_if<std::vector<double>>(&column)) {
       total += doubles->size() * sizeof(double);
     } else {
-      for (const std::string& s : std::get<std::vector<std::string>>(column)) total += sizeof(std::string) + s.capacity();
+      for (const std::string& s : std::get<std::vector<std::string>>(column))
+        total += sizeof(std::string) + s.capacity();
     }
   }
   return total;

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <cstddef>
 #include <cstring>
 #include <filesystem>
@@ -36,9 +37,12 @@ enum class Format { Csv, Json, H5 };
 
 const char* format_name(Format format) {
   switch (format) {
-    case Format::Csv: return "csv";
-    case Format::Json: return "json";
-    case Format::H5: return "h5";
+    case Format::Csv:
+      return "csv";
+    case Format::Json:
+      return "json";
+    case Format::H5:
+      return "h5";
   }
   return "?";
 }
@@ -67,8 +71,13 @@ Format resolve_format(const std::string& requested, const fs::path& target) {
 std::string format_double(double v) {
   // The shortest form that reads back to the same double: exact, and still
   // readable for the 0.1s a person typed in.
-  char buffer[64];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
+  // Fixed notation in the range people read (frame numbers, metres, counts), so
+  // 1000000 stays 1000000 rather than 1e+06.
+  char buffer[400];
+  const double a = std::fabs(v);
+  const bool fixed = a == 0.0 || (a >= 1e-5 && a < 1e16);
+  const auto result = fixed ? std::to_chars(buffer, buffer + sizeof buffer, v, std::chars_format::fixed)
+                            : std::to_chars(buffer, buffer + sizeof buffer, v);
   return std::string(buffer, result.ptr);
 }
 
@@ -241,10 +250,11 @@ class Writer final : public Node {
 
     const std::optional<std::int64_t> frame = ctx.frame();
     if (frame && !has_frame_pattern(path_)) {
-      throw NodeError("the input is per-frame but path '" + path_ + "' has no frame pattern, so every frame would "
-                      "overwrite the same file",
-                      "add {frame:04d} to the path, e.g. 'out/name.{frame:04d}" + fs::path(path_).extension().string() +
-                          "'");
+      fs::path suggestion(path_);
+      suggestion.replace_filename(suggestion.stem().string() + ".{frame:04d}" + suggestion.extension().string());
+      throw NodeError(
+          "the input is per-frame but path '" + path_ + "' has no frame pattern",
+          "add {frame:04d} to the path so that each frame gets its own file, e.g. '" + suggestion.string() + "'");
     }
     if (!frame && has_frame_pattern(path_)) {
       throw NodeError("path '" + path_ + "' has a frame pattern but the input is not per-frame",

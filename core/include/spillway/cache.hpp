@@ -68,11 +68,13 @@ class DiskCache {
   /// key, and data.h5 has the recorded size. The checksum is verified by load().
   /// Returns the manifest, or nullopt with `why` set when an entry exists but is unusable.
   std::optional<EntryManifest> probe(const std::string& node_type, const std::string& key, std::string* why) const;
+  /// probe() plus the checksum of the data file.
+  bool verified(const std::string& node_type, const std::string& key) const;
   /// Full load with checksum verification; nullopt with `why` set if the entry is unusable.
   std::optional<Outputs> load(const std::string& node_type, const std::string& key, EntryManifest* manifest,
                               std::string* why) const;
-  /// Writes an entry atomically. If another process published the same key first, keeps theirs.
-  /// `replace_invalid`: an unusable entry already there is moved aside first.
+  /// Writes an entry atomically. If another process published the same key first, keeps theirs;
+  /// an unusable entry already there is moved aside and replaced.
   void store(EntryManifest manifest, const Outputs& outputs) const;
 
   /// Every valid-looking entry, oldest use first.

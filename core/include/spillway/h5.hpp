@@ -1,7 +1,7 @@
 // A thin RAII layer over the HDF5 C API, just what value (de)serialisation needs.
 //
-// All calls are serialised by one process-wide mutex: Debian's HDF5 is not
-// built thread-safe, and the cache is I/O bound anyway.
+// All calls are serialised by one process-wide mutex: Debian's HDF5 is built
+// thread-safe, but serialises internally anyway, and the cache is I/O bound.
 #pragma once
 
 #include <cstddef>

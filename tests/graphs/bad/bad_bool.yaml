@@ -1,0 +1,7 @@
+# expect 6:14 expected true or false, got 'yes'
+spillway: 1
+nodes:
+  base:
+    type: test.Constant
+    params: {nan: yes}
+outputs: [base]

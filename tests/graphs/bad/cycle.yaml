@@ -1,0 +1,13 @@
+# expect 11:18 cycle in the graph: a -> b -> c -> a
+spillway: 1
+nodes:
+  a:
+    type: test.Scale
+    inputs: {in: c.out}
+  b:
+    type: test.Add
+    inputs: {a: a.out}
+  c:
+    type: test.Scale
+    inputs: {in: b.out}
+outputs: [c]

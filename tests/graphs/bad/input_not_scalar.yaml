@@ -1,0 +1,9 @@
+# expect 7:19 input 'a' of node 'sum' must be 'node.port'
+spillway: 1
+nodes:
+  base:
+    type: test.Constant
+  sum:
+    type: test.Add
+    inputs: {a: [base.out, base.out]}
+outputs: [sum]

@@ -1,0 +1,4 @@
+# expect 3:8 'nodes' is empty
+spillway: 1
+nodes: {}
+outputs: []

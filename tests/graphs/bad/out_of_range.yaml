@@ -1,0 +1,11 @@
+# expect 9:13 must be <= 1000, got 5000
+spillway: 1
+nodes:
+  base:
+    type: test.Constant
+  doubled:
+    type: test.Scale
+    inputs: {in: base.out}
+    params:
+      factor: 5000
+outputs: [doubled]

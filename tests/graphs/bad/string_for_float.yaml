@@ -1,0 +1,7 @@
+# expect 6:16 expected a number, got 'big'
+spillway: 1
+nodes:
+  base:
+    type: test.Constant
+    params: {value: big}
+outputs: [base]

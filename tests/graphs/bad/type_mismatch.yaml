@@ -1,0 +1,10 @@
+# expect 9:11 output 'base.out' is scalar but input 'total.in' (test.Sum) takes array
+spillway: 1
+nodes:
+  base:
+    type: test.Constant
+  total:
+    type: test.Sum
+    inputs:
+      in: base.out
+outputs: [total]

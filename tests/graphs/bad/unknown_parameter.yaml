@@ -1,0 +1,10 @@
+# expect 9:14 unknown parameter 'factr'
+spillway: 1
+nodes:
+  base:
+    type: test.Constant
+  doubled:
+    type: test.Scale
+    inputs: {in: base.out}
+    params: {factr: 3}
+outputs: [doubled]

@@ -1,0 +1,192 @@
+// Malformed graph files, run through the real `spillway` program.
+//
+// The table lives with the files: each tests/graphs/bad/*.yaml starts with
+//   # expect LINE:COL SUBSTRING
+// and the program must exit 2, print nothing on stdout, and print on stderr
+// `FILE:LINE:COL: error:` (FILE as passed on the command line) and SUBSTRING.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+using spillway::testing::ProcessResult;
+using spillway::testing::read_text;
+using spillway::testing::run_spillway;
+using spillway::testing::source_dir;
+using spillway::testing::TempDir;
+using spillway::testing::write_text;
+
+namespace {
+
+fs::path bad_dir() { return source_dir() / "tests" / "graphs" / "bad"; }
+
+struct Expectation {
+  std::string file;  ///< name relative to bad_dir()
+  int line = 0, col = 0;
+  std::string substring;
+  std::string header_error;  ///< non-empty if the header is malformed
+};
+
+Expectation read_expectation(const fs::path& file) {
+  Expectation e;
+  e.file = file.filename().string();
+  std::string text = read_text(file);
+  std::string first = text.substr(0, text.find('\n'));
+  static const std::regex header(R"(#\s*expect\s+(\d+):(\d+)\s+(.+?)\s*)");
+  std::smatch m;
+  if (!std::regex_match(first, m, header)) {
+    e.header_error = "first line must be '# expect LINE:COL SUBSTRING', got '" + first + "'";
+    return e;
+  }
+  e.line = std::stoi(m[1]);
+  e.col = std::stoi(m[2]);
+  e.substring = m[3];
+  return e;
+}
+
+std::vector<Expectation> discover() {
+  std::vector<Expectation> out;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(bad_dir(), ec))
+    if (entry.path().extension() == ".yaml") out.push_back(read_expectation(entry.path()));
+  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.file < b.file; });
+  return out;
+}
+
+const std::vector<Expectation>& cases() {
+  static const std::vector<Expectation> all = discover();
+  return all;
+}
+
+std::string test_name(const ::testing::TestParamInfo<Expectation>& info) {
+  std::string s = fs::path(info.param.file).stem().string();
+  for (char& c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  return s;
+}
+
+// What every graph error must look like, whatever the file.
+void expect_graph_error(const ProcessResult& r, const std::string& location, const std::string& substring) {
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(r.out, "") << "nothing may be written to stdout";
+  EXPECT_NE(r.err.find(location + ": error:"), std::string::npos)
+      << "expected '" << location << ": error:' in:\n" << r.err;
+  EXPECT_NE(r.err.find(substring), std::string::npos) << "expected '" << substring << "' in:\n" << r.err;
+  EXPECT_NE(r.err.find("\n  hint: "), std::string::npos) << "every error says what to change:\n" << r.err;
+  EXPECT_NE(r.err.find("nothing was run"), std::string::npos) << r.err;
+}
+
+class BadGraph : public ::testing::TestWithParam<Expectation> {};
+
+TEST_P(BadGraph, ValidateReportsTheErrorAtItsLocation) {
+  const Expectation& e = GetParam();
+  ASSERT_EQ(e.header_error, "") << e.file;
+  ProcessResult r = run_spillway({"validate", e.file}, bad_dir());
+  expect_graph_error(r, e.file + ":" + std::to_string(e.line) + ":" + std::to_string(e.col), e.substring);
+}
+
+INSTANTIATE_TEST_SUITE_P(Files, BadGraph, ::testing::ValuesIn(cases()), test_name);
+
+TEST(BadGraphFiles, AtLeast25AreFound) {
+  EXPECT_GE(cases().size(), 25u) << "in " << bad_dir();
+}
+
+// Every diagnostic (not only the first) carries file:line:col and a hint.
+TEST(BadGraphFiles, EveryDiagnosticHasALocationAndAHint) {
+  for (const auto& e : cases()) {
+    ProcessResult r = run_spillway({"validate", e.file}, bad_dir());
+    std::size_t errors = 0, hints = 0;
+    std::size_t pos = 0;
+    while ((pos = r.err.find(": error: ", pos)) != std::string::npos) {
+      ++errors;
+      std::size_t line_start = r.err.rfind('\n', pos);
+      line_start = line_start == std::string::npos ? 0 : line_start + 1;
+      std::string prefix = r.err.substr(line_start, pos - line_start);
+      EXPECT_TRUE(std::regex_match(prefix, std::regex(std::regex_replace(e.file, std::regex(R"([.])"), R"(\.)") +
+                                                      R"(:[1-9][0-9]*:[1-9][0-9]*)")))
+          << e.file << ": '" << prefix << "' is not FILE:LINE:COL";
+      pos += 9;
+    }
+    pos = 0;
+    while ((pos = r.err.find("\n  hint: ", pos)) != std::string::npos) {
+      ++hints;
+      pos += 9;
+    }
+    EXPECT_GE(errors, 1u) << e.file;
+    EXPECT_EQ(errors, hints) << e.file << ":\n" << r.err;
+  }
+}
+
+// ---- --set overrides, against a valid graph.
+
+const char* const kValidGraph = R"(spillway: 1
+nodes:
+  base:
+    type: test.Constant
+    params: {value: 1.5}
+  doubled:
+    type: test.Scale
+    inputs: {in: base.out}
+    params: {factor: 2}
+outputs: [doubled]
+)";
+
+ProcessResult validate_with(const std::string& set) {
+  TempDir dir;
+  write_text(dir / "good.yaml", kValidGraph);
+  EXPECT_EQ(run_spillway({"validate", "good.yaml"}, dir.path()).exit_code, 0) << "the graph itself is valid";
+  return run_spillway({"validate", "good.yaml", "--set", set}, dir.path());
+}
+
+void expect_override_error(const ProcessResult& r, const std::string& substring) {
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(r.out, "");
+  EXPECT_NE(r.err.find("--set"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(": error: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(substring), std::string::npos) << "expected '" << substring << "' in:\n" << r.err;
+  EXPECT_NE(r.err.find("\n  hint: "), std::string::npos) << r.err;
+}
+
+TEST(Overrides, UnknownParameterNamesTheOverride) {
+  ProcessResult r = validate_with("doubled.factr=3");
+  expect_override_error(r, "unknown parameter 'factr'");
+  EXPECT_NE(r.err.find("did you mean 'factor'?"), std::string::npos) << r.err;
+}
+
+TEST(Overrides, BadValueType) {
+  ProcessResult r = validate_with("doubled.factor=[1, 2]");
+  expect_override_error(r, "expected a number, got a list");
+}
+
+TEST(Overrides, UnknownNode) {
+  ProcessResult r = validate_with("dubled.factor=3");
+  expect_override_error(r, "unknown node 'dubled'");
+  EXPECT_NE(r.err.find("did you mean 'doubled'?"), std::string::npos) << r.err;
+}
+
+// ---- `run` checks the same things, before anything runs.
+
+TEST(Run, BadGraphExitsTwoBeforeRunning) {
+  TempDir dir;
+  fs::copy_file(bad_dir() / "unknown_parameter.yaml", dir / "unknown_parameter.yaml");
+  Expectation e = read_expectation(dir / "unknown_parameter.yaml");
+  ProcessResult r = run_spillway({"run", "unknown_parameter.yaml"}, dir.path());
+  expect_graph_error(r, "unknown_parameter.yaml:" + std::to_string(e.line) + ":" + std::to_string(e.col), e.substring);
+  EXPECT_FALSE(fs::exists(dir / ".spillway")) << "no cache folder may be created";
+}
+
+TEST(Run, BadOverrideExitsTwoBeforeRunning) {
+  TempDir dir;
+  write_text(dir / "good.yaml", kValidGraph);
+  ProcessResult r = run_spillway({"run", "good.yaml", "--set", "doubled.factr=3"}, dir.path());
+  expect_override_error(r, "unknown parameter 'factr'");
+  EXPECT_FALSE(fs::exists(dir / ".spillway")) << "no cache folder may be created";
+}
+
+}  // namespace
