@@ -553,3 +553,16 @@ TEST_F(Engine, EveryCommandHasHelp) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Docs, NodeReferenceIsUpToDate) {
+  TempDir dir;
+  unsetenv("SPILLWAY_PLUGIN_PATH");
+  ProcessResult r = run_spillway({"nodes", "--markdown"}, dir.path(), /*with_plugin=*/false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.out, read_text(source_dir() / "docs/nodes.md"))
+      << "docs/nodes.md is stale: regenerate it with `build/bin/spillway nodes --markdown > docs/nodes.md`";
+}
+
+}  // namespace

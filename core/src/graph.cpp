@@ -390,6 +390,8 @@ class Loader {
         at = SourceLoc{display_, open->line + 1, open->col + 1};
         hint = std::string("close it with '") + (text[open->pos] == '[' ? ']' : '}') + "'";
       }
+    } else if (e.msg.find("illegal flow end") != std::string::npos) {
+      hint = "this ']' or '}' closes nothing, or closes a bracket of the other kind: match each '[' with ']' and '{' with '}'";
     } else if (e.msg.find("illegal map value") != std::string::npos && line > 0 && line < lines.size()) {
       // "key value" without ':' on the line above makes that line and this key one plain scalar.
       std::size_t prev = line - 1;
@@ -429,20 +431,25 @@ class Loader {
   }
 
   // Keys of a mapping with duplicates reported; returns (key, value) pairs in file order.
-  std::vector<std::pair<YAML::Node, YAML::Node>> entries(const YAML::Node& map, const std::string& what) {
+  // `what` names a key ("parameter"), `owner` where it is ("of node 'sim'"), for messages.
+  std::vector<std::pair<YAML::Node, YAML::Node>> entries(const YAML::Node& map, const std::string& what,
+                                                         const std::string& owner = {}) {
     std::vector<std::pair<YAML::Node, YAML::Node>> out;
     std::map<std::string, SourceLoc> seen;
+    const std::string where = owner.empty() ? "" : " " + owner;
     for (auto it = map.begin(); it != map.end(); ++it) {
       const YAML::Node& key = it->first;
       if (!key.IsScalar()) {
-        error(loc_of(key), "a key in " + what + " must be a plain name, not a list or mapping",
-              "write the key as text followed by ':'");
+        error(loc_near(key, loc_near(it->second, loc_of(map))),
+              "a " + what + where + " must be named by text, got " + describe(key),
+              "write the name as plain text followed by ': ' (quote it if it is 'null' or '~')");
         continue;
       }
       auto [pos, inserted] = seen.emplace(key.Scalar(), loc_of(key));
       if (!inserted) {
-        error(loc_of(key), "duplicate " + what + " key '" + key.Scalar() + "' (first defined at " + pos->second.str() + ")",
-              "give each a unique name");
+        error(loc_of(key), "duplicate " + what + " '" + key.Scalar() + "'" + where + " (first defined at " +
+                               pos->second.str() + ")",
+              "each name may appear once: remove one or rename it");
         continue;
       }
       out.emplace_back(key, it->second);
@@ -457,7 +464,7 @@ class Loader {
     bool has_version = false, has_nodes = false, has_outputs = false;
     SourceLoc version_key_loc, nodes_key_loc;
     const SourceLoc file_start = loc_near(root, SourceLoc{display_, 1, 1});  // the first key
-    for (const auto& [key, value] : entries(root, "top-level")) {
+    for (const auto& [key, value] : entries(root, "top-level key")) {
       const std::string k = key.Scalar();
       if (k == "spillway") {
         version = value;
@@ -540,7 +547,7 @@ class Loader {
     }
     YAML::Node params, inputs;
     SourceLoc type_loc = n.loc;
-    for (const auto& [k, v] : entries(value, "node '" + n.name + "'")) {
+    for (const auto& [k, v] : entries(value, "key", "in node '" + n.name + "'")) {
       const std::string field = k.Scalar();
       if (field == "type") {
         if (!v.IsScalar())
@@ -684,7 +691,7 @@ class Loader {
                 "write e.g. 'params: {" + (n.spec->params.empty() ? std::string("name") : n.spec->params[0].name) +
                     ": VALUE}'" + (n.spec->params.empty() ? "; this node type has no parameters" : ""));
       } else {
-        for (const auto& [k, v] : entries(params, "parameter of node '" + n.name + "'")) {
+        for (const auto& [k, v] : entries(params, "parameter", "of node '" + n.name + "'")) {
           const std::string name = k.Scalar();
           const ParamSpec* spec = n.spec->find_param(name);
           if (!spec) {
@@ -726,7 +733,7 @@ class Loader {
       }
       return;
     }
-    for (const auto& [k, v] : entries(inputs, "input of node '" + n.name + "'")) {
+    for (const auto& [k, v] : entries(inputs, "input", "of node '" + n.name + "'")) {
       if (!v.IsScalar() || v.IsNull()) {
         error(loc_near(v, loc_of(k)), "input '" + k.Scalar() + "' of node '" + n.name + "' must be 'node.port', got " + describe(v),
               "connect one output per input port, e.g. '" + k.Scalar() + ": source.out'");

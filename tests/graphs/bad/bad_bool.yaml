@@ -1,4 +1,4 @@
-# expect 6:14 expected true or false, got 'yes'
+# expect 6:19 expected true or false, got 'yes'
 spillway: 1
 nodes:
   base:

@@ -1,4 +1,4 @@
-# expect 11:18 cycle in the graph: a -> b -> c -> a
+# expect 9:17 cycle in the graph: b -> c -> a -> b
 spillway: 1
 nodes:
   a:

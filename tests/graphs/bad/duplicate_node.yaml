@@ -1,4 +1,4 @@
-# expect 9:3 duplicate node key 'base'
+# expect 10:3 duplicate node 'base' (first defined at duplicate_node.yaml:4:3)
 spillway: 1
 nodes:
   base:

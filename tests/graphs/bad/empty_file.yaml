@@ -1,1 +1,1 @@
-# expect 1:1 must be a YAML mapping
+# expect 1:1 the graph file is empty

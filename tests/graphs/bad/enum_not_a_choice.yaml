@@ -1,4 +1,4 @@
-# expect 10:34 'yaml' is not one of: auto, csv, json, h5
+# expect 11:41 'yaml' is not one of: auto, csv, json, h5
 spillway: 1
 nodes:
   base:

@@ -1,4 +1,5 @@
-# expect 7:18 must name 'node.port', got 'base'
+# expect 9:18 must name 'node.port', got 'base'
+# and name one of its output ports: 'base.out'
 spillway: 1
 nodes:
   base:

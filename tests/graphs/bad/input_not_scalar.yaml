@@ -1,4 +1,4 @@
-# expect 7:19 input 'a' of node 'sum' must be 'node.port'
+# expect 8:17 input 'a' of node 'sum' must be 'node.port', got a list
 spillway: 1
 nodes:
   base:

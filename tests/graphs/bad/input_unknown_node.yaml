@@ -1,4 +1,5 @@
-# expect 9:11 names unknown node 'bsae'
+# expect 10:11 names unknown node 'bsae'
+# and did you mean 'base'?
 spillway: 1
 nodes:
   base:

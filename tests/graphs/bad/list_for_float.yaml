@@ -1,4 +1,4 @@
-# expect 8:15 expected a number, got a list
+# expect 8:13 expected a number, got a list
 spillway: 1
 nodes:
   clock:

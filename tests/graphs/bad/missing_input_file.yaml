@@ -1,4 +1,4 @@
-# expect 6:15 file
+# expect 6:20 input file 'data/does_not_exist.bin' not found
 spillway: 1
 nodes:
   size:

@@ -1,4 +1,4 @@
-# expect 6:17 must be >= 0, got -5
+# expect 6:21 value must be >= 0, got -5
 spillway: 1
 nodes:
   noise:

@@ -1,4 +1,4 @@
-# expect 4:3 'nodes' must be a mapping of node names to nodes
+# expect 4:3 'nodes' must be a mapping of node names to nodes, got a list
 spillway: 1
 nodes:
   - base: {type: test.Constant}

@@ -1,4 +1,4 @@
-# expect 9:13 must be <= 1000, got 5000
+# expect 10:15 value must be <= 1000, got 5000
 spillway: 1
 nodes:
   base:

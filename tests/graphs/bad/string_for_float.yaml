@@ -1,4 +1,4 @@
-# expect 6:16 expected a number, got 'big'
+# expect 6:21 expected a number, got 'big'
 spillway: 1
 nodes:
   base:

@@ -1,4 +1,4 @@
-# expect 9:11 output 'base.out' is scalar but input 'total.in' (test.Sum) takes array
+# expect 9:11 type mismatch: output 'base.out' (test.Constant) is scalar but input 'total.in' (test.Sum) takes array
 spillway: 1
 nodes:
   base:

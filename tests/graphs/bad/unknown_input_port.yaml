@@ -1,4 +1,5 @@
-# expect 7:14 has no input port 'inn'
+# expect 9:14 node 'doubled' (test.Scale) has no input port 'inn'
+# and did you mean 'in'?
 spillway: 1
 nodes:
   base:

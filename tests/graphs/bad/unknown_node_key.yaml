@@ -1,4 +1,5 @@
-# expect 8:5 unknown key 'input' in node 'doubled'
+# expect 9:5 unknown key 'input' in node 'doubled'
+# and did you mean 'inputs'?
 spillway: 1
 nodes:
   base:

@@ -1,4 +1,5 @@
-# expect 7:11 did you mean 'test.Scale'?
+# expect 8:11 did you mean 'test.Scale'?
+# and unknown node type 'test.Scal' for node 'doubled'
 spillway: 1
 nodes:
   base:

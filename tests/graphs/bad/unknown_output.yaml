@@ -1,4 +1,5 @@
-# expect 8:10 output names unknown node 'doubeld'
+# expect 10:11 output names unknown node 'doubeld'
+# and did you mean 'doubled'?
 spillway: 1
 nodes:
   base:

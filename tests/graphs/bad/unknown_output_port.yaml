@@ -1,4 +1,4 @@
-# expect 9:3 node 'doubled' has no output port 'result'
+# expect 10:5 node 'doubled' (test.Scale) has no output port 'result'
 spillway: 1
 nodes:
   base:

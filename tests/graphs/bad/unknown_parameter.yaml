@@ -1,4 +1,5 @@
-# expect 9:14 unknown parameter 'factr'
+# expect 10:14 unknown parameter 'factr'
+# and did you mean 'factor'?
 spillway: 1
 nodes:
   base:

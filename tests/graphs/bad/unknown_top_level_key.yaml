@@ -1,4 +1,5 @@
-# expect 8:1 did you mean 'outputs'?
+# expect 10:1 unknown top-level key 'ouputs'
+# and did you mean 'outputs'?
 spillway: 1
 nodes:
   base:

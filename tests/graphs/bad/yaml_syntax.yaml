@@ -1,4 +1,4 @@
-# expect 7:14 invalid YAML
+# expect 7:12 the '[' here is never closed
 spillway: 1
 nodes:
   base:

@@ -1,0 +1,8 @@
+# expect 4:3 node 'base' must be a mapping with at least a 'type', got nothing
+spillway: 1
+nodes:
+  base:
+  doubled:
+    type: test.Scale
+    inputs: {in: base.out}
+outputs: [doubled]

@@ -1,0 +1,6 @@
+# expect 2:1 schema version must be an integer, got nothing
+spillway:
+nodes:
+  base:
+    type: test.Constant
+outputs: [base]

@@ -1,0 +1,6 @@
+# expect 5:1 this line is indented with a tab
+spillway: 1
+nodes:
+  base:
+	type: test.Constant
+outputs: [base]
