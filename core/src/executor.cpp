@@ -147,6 +147,9 @@ struct NodeState {
 
   std::mutex report_mutex;
   NodeReport report;
+  // Metrics by frame (-1 for static), folded into the report in frame order so that
+  // the aggregates do not depend on which thread finished first.
+  std::map<std::int64_t, std::map<std::string, double>> item_metrics;
 };
 
 struct FrameState {
@@ -257,6 +260,8 @@ class Executor {
     report_.wall_seconds = seconds_since(t0);
     for (std::size_t i = 0; i < nodes_.size(); ++i) {
       NodeState& ns = nodes_[i];
+      for (const auto& [frame, metrics] : ns.item_metrics)
+        for (const auto& [k, v] : metrics) ns.report.metrics[k].add(v);
       ns.report.needed = ns.needed;
       ns.report.constructed = ns.constructed.load();
       ns.report.items = !ns.needed ? 0 : (ns.ir->per_frame ? (frames_ ? frames_->count() : 0) : 1);
@@ -279,7 +284,7 @@ class Executor {
     if (ns.ir->cache != CachePolicy::Disk || !disk_.reads()) return;
     if (auto m = disk_.probe(ns.ir->type, key, nullptr)) {
       std::lock_guard lock(ns.report_mutex);
-      for (const auto& [k, v] : m->metrics) ns.report.metrics[k].add(v);
+      ns.item_metrics[-1] = m->metrics;
       ns.report.compute_seconds += m->compute_seconds;
     }
   }
@@ -486,7 +491,7 @@ class Executor {
     ++ns.report.disk_hits;
     ns.report.wall_seconds += seconds_since(t0);
     ns.report.compute_seconds += manifest.compute_seconds;
-    for (const auto& [k, v] : manifest.metrics) ns.report.metrics[k].add(v);
+    ns.item_metrics[frame.value_or(-1)] = manifest.metrics;
     for (const auto& [p, v] : *outputs) ns.report.bytes += v->bytes();
     return outputs;
   }
@@ -538,7 +543,7 @@ class Executor {
     ++ns.report.ran;
     ns.report.wall_seconds += seconds_since(t0);
     ns.report.compute_seconds += compute_s;
-    for (const auto& [k, v] : ctx.metrics_) ns.report.metrics[k].add(v);
+    ns.item_metrics[frame.value_or(-1)] = ctx.metrics_;
     for (const auto& [p, v] : ctx.outputs_) ns.report.bytes += v->bytes();
     return std::move(ctx.outputs_);
   }
