@@ -19,6 +19,7 @@
 // posix_fadvise(POSIX_FADV_DONTNEED) (no root needed; a VM host may still cache).
 #include <benchmark/benchmark.h>
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -187,18 +188,29 @@ Counts counts(const RunReport& r) {
   return c;
 }
 
-/// Checks that a run did what the benchmark claims it measures; else the benchmark errors.
-bool expect(benchmark::State& state, const RunReport& r, Counts want) {
+/// What is wrong with a run, if it did not do what the benchmark claims to measure; empty if fine.
+std::string unexpected(const RunReport& r, Counts want) {
   Counts c = counts(r);
   if (c.ran == want.ran && c.disk == want.disk && c.memory == want.memory && c.elided == want.elided &&
       r.warnings.empty())
-    return true;
+    return {};
   std::ostringstream m;
   m << "unexpected run: ran " << c.ran << ", disk hits " << c.disk << ", memory hits " << c.memory << ", elided "
     << c.elided << ", warnings " << r.warnings.size() << (r.warnings.empty() ? "" : " (" + r.warnings[0] + ")");
-  state.SkipWithError(m.str().c_str());
-  return false;
+  return m.str();
 }
+
+// Checks a run's report outside the timed region; on a mismatch, fails the benchmark.
+#define SPILLWAY_EXPECT_RUN(state, report, ...)                  \
+  {                                                              \
+    state.PauseTiming();                                         \
+    const std::string problem = unexpected(report, __VA_ARGS__); \
+    state.ResumeTiming();                                        \
+    if (!problem.empty()) {                                      \
+      state.SkipWithError(problem.c_str());                      \
+      break;                                                     \
+    }                                                            \
+  }
 
 /// Throughput counters for a graph of `nodes` nodes: items/s and the time per node.
 void per_node(benchmark::State& state, int nodes) {
@@ -253,9 +265,7 @@ void BM_Run_Cold_CacheOff(benchmark::State& state, Shape s) {
   RunOptions o = options(CacheMode::Off, work_dir() / "cache-unused");
   for (auto _ : state) {
     RunReport r = run(g, o);
-    state.PauseTiming();
-    if (!expect(state, r, {kNodes, 0, 0, 0})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {kNodes, 0, 0, 0})
   }
   per_node(state, kNodes);
 }
@@ -272,9 +282,7 @@ void BM_Run_Cold_CacheAuto(benchmark::State& state, Shape s) {
     RunOptions o = options(CacheMode::Auto, dir);
     state.ResumeTiming();
     RunReport r = run(g, o);
-    state.PauseTiming();
-    if (!expect(state, r, {kNodes, 0, 0, 0})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {kNodes, 0, 0, 0})
   }
   fs::remove_all(base);
   per_node(state, kNodes);
@@ -286,9 +294,7 @@ void BM_Run_Warm_Disk(benchmark::State& state, Shape s) {
   RunOptions o = options(CacheMode::Auto, full_cache(s));
   for (auto _ : state) {
     RunReport r = run(g, o);
-    state.PauseTiming();
-    if (!expect(state, r, {0, 1, 0, kNodes - 1})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {0, 1, 0, kNodes - 1})
   }
   per_node(state, kNodes);
 }
@@ -300,9 +306,7 @@ void BM_Run_Warm_Disk_AllTargets(benchmark::State& state, Shape s) {
   o.targets = all_node_names(g);
   for (auto _ : state) {
     RunReport r = run(g, o);
-    state.PauseTiming();
-    if (!expect(state, r, {0, kNodes, 0, 0})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {0, kNodes, 0, 0})
   }
   per_node(state, kNodes);
 }
@@ -315,9 +319,7 @@ void BM_Run_Warm_Memory(benchmark::State& state, Shape s) {
   run(g, o);
   for (auto _ : state) {
     RunReport r = run(g, o);
-    state.PauseTiming();
-    if (!expect(state, r, {0, 0, 1, kNodes - 1})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {0, 0, 1, kNodes - 1})
   }
   per_node(state, kNodes);
 }
@@ -331,9 +333,20 @@ void BM_Run_Warm_Memory_AllTargets(benchmark::State& state, Shape s) {
   o.targets = all_node_names(g);
   for (auto _ : state) {
     RunReport r = run(g, o);
-    state.PauseTiming();
-    if (!expect(state, r, {0, 0, kNodes, 0})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {0, 0, kNodes, 0})
+  }
+  per_node(state, kNodes);
+}
+
+// parse_target of every node's name: what a run with every node as a target pays first.
+void BM_ParseTargets_All(benchmark::State& state, Shape s) {
+  const GraphIR& g = graph(s);
+  const std::vector<std::string> names = all_node_names(g);
+  for (auto _ : state) {
+    for (const auto& name : names) {
+      Target t = parse_target(g, name, SourceLoc{"--target", 0, 0});
+      benchmark::DoNotOptimize(t.node);
+    }
   }
   per_node(state, kNodes);
 }
@@ -348,6 +361,130 @@ void BM_LoadAndRun_CacheOff(benchmark::State& state, Shape s) {
     benchmark::DoNotOptimize(r.nodes.data());
   }
   per_node(state, kNodes);
+}
+
+// ---- One small entry (a scalar, as every node of the graphs above stores): where a
+// per-node store or hit goes. Plain timers over the public API, one step at a time.
+
+struct SmallEntry {
+  fs::path cache_dir;
+  std::string key = "0123456789abcdef0123456789abcdef";
+  Outputs outputs;
+  fs::path data;
+};
+
+EntryManifest small_manifest(const SmallEntry& e) {
+  EntryManifest m;
+  m.key = e.key;
+  m.node_type = "test.Constant";
+  m.node_version = "1";
+  m.node_name = "c";
+  m.params_json = R"({"nan":false,"value":1.5})";
+  return m;
+}
+
+const SmallEntry& small_entry() {
+  static const SmallEntry entry = [] {
+    SmallEntry e;
+    e.cache_dir = work_dir() / "cache-small";
+    e.outputs["out"] = std::make_shared<Scalar>(1.5);
+    DiskCache cache(e.cache_dir, CacheMode::Auto);
+    cache.store(small_manifest(e), e.outputs);
+    e.data = cache.entry_dir("test.Constant", e.key) / "data.h5";
+    return e;
+  }();
+  return entry;
+}
+
+// DiskCache::probe: stat the folder, read and parse manifest.json, stat data.h5.
+void BM_SmallEntry_Probe(benchmark::State& state) {
+  const SmallEntry& e = small_entry();
+  DiskCache cache(e.cache_dir, CacheMode::Auto);
+  for (auto _ : state) {
+    auto m = cache.probe("test.Constant", e.key, nullptr);
+    if (!m) {
+      state.SkipWithError("probe failed");
+      break;
+    }
+  }
+}
+
+// DiskCache::load: probe, checksum, HDF5 open and read, touch the manifest.
+void BM_SmallEntry_Load(benchmark::State& state) {
+  const SmallEntry& e = small_entry();
+  DiskCache cache(e.cache_dir, CacheMode::Auto);
+  for (auto _ : state) {
+    auto out = cache.load("test.Constant", e.key, nullptr, nullptr);
+    if (!out) {
+      state.SkipWithError("load failed");
+      break;
+    }
+  }
+}
+
+// The HDF5 part of a load: open the file, open the group, load the value.
+void BM_SmallEntry_H5Open(benchmark::State& state) {
+  const SmallEntry& e = small_entry();
+  for (auto _ : state) {
+    h5::File file = h5::File::open(e.data);
+    ValuePtr v = load_value("scalar", file.open_group("out"));
+    benchmark::DoNotOptimize(v.get());
+  }
+}
+
+// The checksum part of a load (through file_checksum64, as before the small-file path).
+void BM_SmallEntry_FileChecksum64(benchmark::State& state) {
+  const SmallEntry& e = small_entry();
+  for (auto _ : state) {
+    std::string sum = file_checksum64(e.data);
+    benchmark::DoNotOptimize(sum.data());
+  }
+}
+
+// DiskCache::store into a fresh folder each time: HDF5 file, checksum, manifest, rename.
+void BM_SmallEntry_Store(benchmark::State& state) {
+  const SmallEntry& e = small_entry();
+  const fs::path base = work_dir() / "cache-small-store";
+  fs::remove_all(base);
+  DiskCache cache(base, CacheMode::Auto);
+  EntryManifest m = small_manifest(e);
+  std::uint64_t n = 0;
+  for (auto _ : state) {
+    m.key = std::to_string(n++);  // a new entry each time, as a cold run makes
+    cache.store(m, e.outputs);
+  }
+  fs::remove_all(base);  // after the loop: not timed
+}
+
+// The HDF5 part of a store: create the file, save the value, close.
+void BM_SmallEntry_H5Create(benchmark::State& state) {
+  const SmallEntry& e = small_entry();
+  const fs::path file = work_dir() / "small-create.h5";
+  for (auto _ : state) {
+    h5::File f = h5::File::create(file);
+    h5::Group g = f.create_group("out");
+    e.outputs.at("out")->save(g);
+    f.close();
+  }
+}
+
+// The file-system part of a store: mkdir, write a 600-byte manifest, rename into place.
+void BM_SmallEntry_FsPublish(benchmark::State& state) {
+  const fs::path base = work_dir() / "fs-publish";
+  fs::remove_all(base);
+  fs::create_directories(base);
+  const std::string text(600, 'x');
+  std::uint64_t n = 0;
+  for (auto _ : state) {
+    const fs::path tmp = base / (".tmp-" + std::to_string(n));
+    fs::create_directory(tmp);
+    {
+      std::ofstream out(tmp / "manifest.json");
+      out << text;
+    }
+    fs::rename(tmp, base / std::to_string(n++));
+  }
+  fs::remove_all(base);  // after the loop: not timed
 }
 
 // ---- The 100 MB cache hit
@@ -391,13 +528,11 @@ void BM_CacheHit100MB_Run(benchmark::State& state) {
   RunOptions o = options(CacheMode::Auto, e.cache_dir);
   for (auto _ : state) {
     RunReport r = run(e.graph, o);
-    state.PauseTiming();
-    if (!expect(state, r, {0, 1, 0, 0})) break;
+    SPILLWAY_EXPECT_RUN(state, r, {0, 1, 0, 0})
     if (r.nodes[0].bytes != kNoiseBytes) {
       state.SkipWithError("the hit did not load 100 MB");
       break;
     }
-    state.ResumeTiming();
   }
   bytes(state, kNoiseBytes);
 }
@@ -411,9 +546,7 @@ void BM_CacheHit100MB_Run_Evicted(benchmark::State& state) {
     evict_from_page_cache(e.data);
     state.ResumeTiming();
     RunReport r = run(e.graph, o);
-    state.PauseTiming();
-    if (!expect(state, r, {0, 1, 0, 0})) break;
-    state.ResumeTiming();
+    SPILLWAY_EXPECT_RUN(state, r, {0, 1, 0, 0})
   }
   bytes(state, kNoiseBytes);
 }
@@ -440,6 +573,33 @@ void BM_Baseline100MB_Fread_FreshBuffer(benchmark::State& state) {
   const std::size_t size = fs::file_size(e.data);
   for (auto _ : state) {
     std::unique_ptr<char[]> buffer(new char[size]);  // uninitialised: first touched by the read
+    std::FILE* f = std::fopen(e.data.c_str(), "rb");
+    if (!f || std::fread(buffer.get(), 1, size, f) != size) {
+      state.SkipWithError("fread failed");
+      if (f) std::fclose(f);
+      break;
+    }
+    std::fclose(f);
+    benchmark::DoNotOptimize(buffer.get());
+  }
+  bytes(state, size);
+}
+
+// Baseline: as FreshBuffer, with the transparent-huge-page hint that h5::Group::read gives
+// its fresh buffers (2 MiB pages: ~50 page faults for 100 MB instead of ~25,000).
+void BM_Baseline100MB_Fread_FreshBufferTHP(benchmark::State& state) {
+  const NoiseEntry& e = noise();
+  const std::size_t size = fs::file_size(e.data);
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  const std::size_t rounded = (size + kHuge - 1) / kHuge * kHuge;
+  for (auto _ : state) {
+    std::unique_ptr<char, decltype(&std::free)> buffer(static_cast<char*>(std::aligned_alloc(kHuge, rounded)),
+                                                       &std::free);
+    if (!buffer) {
+      state.SkipWithError("aligned_alloc failed");
+      break;
+    }
+    (void)::madvise(buffer.get(), rounded, MADV_HUGEPAGE);
     std::FILE* f = std::fopen(e.data.c_str(), "rb");
     if (!f || std::fread(buffer.get(), 1, size, f) != size) {
       state.SkipWithError("fread failed");
@@ -545,9 +705,19 @@ void register_all() {
         ->Unit(kMillisecond)->UseRealTime();
     benchmark::RegisterBenchmark(("BM_Run_Warm_Memory_AllTargets/" + n).c_str(), BM_Run_Warm_Memory_AllTargets, s)
         ->Unit(kMillisecond)->UseRealTime();
+    benchmark::RegisterBenchmark(("BM_ParseTargets_All/" + n).c_str(), BM_ParseTargets_All, s)
+        ->Unit(kMillisecond)->UseRealTime();
     benchmark::RegisterBenchmark(("BM_LoadAndRun_CacheOff/" + n).c_str(), BM_LoadAndRun_CacheOff, s)
         ->Unit(kMillisecond)->UseRealTime();
   }
+  for (auto* b : {benchmark::RegisterBenchmark("BM_SmallEntry_Probe", BM_SmallEntry_Probe),
+                  benchmark::RegisterBenchmark("BM_SmallEntry_Load", BM_SmallEntry_Load),
+                  benchmark::RegisterBenchmark("BM_SmallEntry_H5Open", BM_SmallEntry_H5Open),
+                  benchmark::RegisterBenchmark("BM_SmallEntry_FileChecksum64", BM_SmallEntry_FileChecksum64),
+                  benchmark::RegisterBenchmark("BM_SmallEntry_Store", BM_SmallEntry_Store),
+                  benchmark::RegisterBenchmark("BM_SmallEntry_H5Create", BM_SmallEntry_H5Create),
+                  benchmark::RegisterBenchmark("BM_SmallEntry_FsPublish", BM_SmallEntry_FsPublish)})
+    b->Unit(kMicrosecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_CacheHit100MB_Run", BM_CacheHit100MB_Run)->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_CacheHit100MB_Run_Evicted", BM_CacheHit100MB_Run_Evicted)
       ->Unit(kMillisecond)->UseRealTime()->Iterations(5);
@@ -555,13 +725,14 @@ void register_all() {
       ->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_Fread_FreshBuffer", BM_Baseline100MB_Fread_FreshBuffer)
       ->Unit(kMillisecond)->UseRealTime();
+  benchmark::RegisterBenchmark("BM_Baseline100MB_Fread_FreshBufferTHP", BM_Baseline100MB_Fread_FreshBufferTHP)
+      ->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_Fread_ReusedBuffer", BM_Baseline100MB_Fread_ReusedBuffer)
       ->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_H5Read", BM_Baseline100MB_H5Read)->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_Checksum", BM_Baseline100MB_Checksum)
       ->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_CacheStore100MB", BM_CacheStore100MB)->Unit(kMillisecond)->UseRealTime();
-  (void)kMicrosecond;
 }
 
 }  // namespace
@@ -570,8 +741,9 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   try {
-    const char* plugin = std::getenv("SPILLWAY_BENCH_PLUGIN");
-    Registry::instance().load_plugin(plugin && *plugin ? plugin : SPILLWAY_BENCH_PLUGIN);
+    const char* env_plugin = std::getenv("SPILLWAY_BENCH_PLUGIN");
+    const std::string plugin = env_plugin && *env_plugin ? env_plugin : SPILLWAY_BENCH_PLUGIN;
+    Registry::instance().load_plugin(plugin);
     // Emptied only if it is ours (holds the marker) or already empty: never a folder of someone else's.
     const fs::path marker = work_dir() / ".spillway-bench-work";
     if (fs::exists(work_dir()) && !fs::is_empty(work_dir()) && !fs::exists(marker))
@@ -584,6 +756,7 @@ int main(int argc, char** argv) {
     write_file(noise_file(), kNoiseYaml);
     benchmark::AddCustomContext("spillway.work_dir", work_dir().string());
     benchmark::AddCustomContext("spillway.graph_nodes", std::to_string(kNodes));
+    benchmark::AddCustomContext("spillway.plugin", plugin);
   } catch (const std::exception& e) {
     die(e.what());
   }

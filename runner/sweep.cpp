@@ -45,6 +45,20 @@ std::string csv_field(const std::string& s) {
   return r + "\"";
 }
 
+// A --vary value as JSON: a number or bool when it reads as one, else text.
+nlohmann::json typed_value(const std::string& text) {
+  if (text == "true") return true;
+  if (text == "false") return false;
+  char* end = nullptr;
+  double d = std::strtod(text.c_str(), &end);
+  if (end && *end == '\0' && end != text.c_str()) {
+    if (text.find_first_of(".eE") == std::string::npos && d == static_cast<double>(static_cast<long long>(d)))
+      return static_cast<long long>(d);
+    return d;
+  }
+  return text;
+}
+
 std::string number_text(double v) {
   std::ostringstream os;
   os.precision(10);
@@ -81,6 +95,8 @@ int cmd_sweep(Args& args) {
         std::fputs(kGraphOptionsHelp, stdout);
         return kExitOk;
       }
+      if (option == "--report")
+        throw UsageError("sweep writes its own table (--out PREFIX gives PREFIX.csv and PREFIX.json); --report is for run");
       if (option == "--vary") axes.push_back(parse_vary(args.value_of(option)));
       else if (option == "--out") out_prefix = args.value_of(option);
       else if (!parse_graph_option(args, option, g)) throw UsageError("unknown option '" + option + "'");
@@ -150,26 +166,27 @@ int cmd_sweep(Args& args) {
     jrow["point"] = i;
     for (std::size_t k = 0; k < axes.size(); ++k) {
       row[axes[k].target] = points[i][k];
-      jrow["params"][axes[k].target] = points[i][k];
+      jrow["params"][axes[k].target] = typed_value(points[i][k]);
     }
     row["status"] = status;
     jrow["status"] = status;
     jrow["error"] = r.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(r.error);
     row["wall_seconds"] = number_text(r.wall_seconds);
     jrow["wall_seconds"] = r.wall_seconds;
+    // Node columns are NODE:FIELD, so that they cannot clash with a varied NODE.PARAM.
     for (const auto& n : r.nodes) {
       if (!n.needed) continue;
-      add_col(n.name + ".status");
-      add_col(n.name + ".wall_seconds");
-      add_col(n.name + ".compute_seconds");
-      row[n.name + ".status"] = n.status();
-      row[n.name + ".wall_seconds"] = number_text(n.wall_seconds);
-      row[n.name + ".compute_seconds"] = number_text(n.compute_seconds);
+      add_col(n.name + ":status");
+      add_col(n.name + ":wall_seconds");
+      add_col(n.name + ":compute_seconds");
+      row[n.name + ":status"] = n.status();
+      row[n.name + ":wall_seconds"] = number_text(n.wall_seconds);
+      row[n.name + ":compute_seconds"] = number_text(n.compute_seconds);
       nlohmann::json jn = {{"status", n.status()}, {"wall_seconds", n.wall_seconds},
                            {"compute_seconds", n.compute_seconds}};
       for (const auto& [m, s] : n.metrics) {
-        add_col(n.name + "." + m);
-        row[n.name + "." + m] = number_text(s.mean());
+        add_col(n.name + ":" + m);
+        row[n.name + ":" + m] = number_text(s.mean());
         jn["metrics"][m] = s.mean();
       }
       jrow["nodes"][n.name] = jn;

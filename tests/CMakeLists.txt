@@ -1,3 +1,10 @@
+# tools/fuzz.sh configures with SPILLWAY_FUZZ_ONLY: the fuzz targets, none of the GoogleTest suite.
+option(SPILLWAY_FUZZ_ONLY "Configure only the fuzz targets under tests/ (tools/fuzz.sh)" OFF)
+if(SPILLWAY_FUZZ_ONLY)
+  add_subdirectory(fuzz)
+  return()
+endif()
+
 include(GoogleTest)
 
 # The engine's test nodes live in a real plugin, so plugin loading is tested for real.
@@ -26,6 +33,7 @@ spillway_test(test_writer test_writer.cpp)
 spillway_test(test_engine test_engine.cpp)
 spillway_test(test_graph_errors test_graph_errors.cpp)
 spillway_test(test_plugin_example test_plugin_example.cpp)
+include(${PROJECT_SOURCE_DIR}/docs/examples/plugin/in_tree.cmake)
 
 if(SPILLWAY_FUZZ)
   add_subdirectory(fuzz)

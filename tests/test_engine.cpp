@@ -432,12 +432,47 @@ TEST_F(Engine, DeletedOutputFilesAreWrittenAgain) {
   EXPECT_TRUE(fs::exists(dir_ / "out/row.0001.csv"));
 }
 
-TEST_F(Engine, NonFiniteInputIsRejectedNamingTheNode) {
+TEST_F(Engine, NonFiniteValueIsRejectedWhereItIsMadeNamingTheNode) {
   RunResult r = run({"--set", "base.nan=true"});
   EXPECT_EQ(r.proc.exit_code, 1);
-  EXPECT_NE(r.proc.err.find("node 'doubled'"), std::string::npos) << r.proc.err;
+  EXPECT_NE(r.proc.err.find("node 'base'"), std::string::npos) << r.proc.err;
   EXPECT_NE(r.proc.err.find("non-finite"), std::string::npos) << r.proc.err;
   EXPECT_FALSE(fs::exists(dir_ / "out/row.0000.csv"));
+  EXPECT_TRUE(entries_of("test.Constant").empty());  // nothing non-finite enters the cache
+  // Nodes the failure stopped are not reported as elided.
+  EXPECT_NE(node(r.report, "doubled").at("status"), "elided");
+  // Also when the bad node is itself the target.
+  RunResult t = run({"--set", "base.nan=true", "--target", "base"});
+  EXPECT_EQ(t.proc.exit_code, 1);
+  EXPECT_NE(t.proc.err.find("node 'base'"), std::string::npos) << t.proc.err;
+}
+
+TEST_F(Engine, RenamingANodeDoesNotChangeItsValue) {
+  RunResult a = run({"--target", "total"});
+  ASSERT_EQ(a.proc.exit_code, 0) << a.proc.err;
+  std::string g = kGraph;
+  for (std::string::size_type at = 0; (at = g.find("noise", at)) != std::string::npos; at += 7) g.replace(at, 5, "grain_");
+  write_text(dir_ / "renamed.yaml", g);
+  RunResult b = run({"--target", "total", "--cache", "off"}, "renamed.yaml");
+  ASSERT_EQ(b.proc.exit_code, 0) << b.proc.err;
+  EXPECT_EQ(node(a.report, "total").at("metrics").at("sum").at("last"),
+            node(b.report, "total").at("metrics").at("sum").at("last"));
+}
+
+TEST_F(Engine, WriterPathProblemsAreFoundBeforeRunning) {
+  std::string g = kGraph;
+  g.replace(g.find("\"out/row.{frame:04d}.csv\""), std::string("\"out/row.{frame:04d}.csv\"").size(), "out/rows.csv");
+  write_text(dir_ / "graph.yaml", g);
+  ProcessResult v = run_spillway({"validate", "graph.yaml"}, dir_.path());
+  EXPECT_EQ(v.exit_code, 2);
+  EXPECT_NE(v.err.find("graph.yaml:29:14: error: parameter 'path' of node 'write_rows'"), std::string::npos) << v.err;
+  EXPECT_NE(v.err.find("{frame:04d}"), std::string::npos) << v.err;
+  g = kGraph;
+  g.replace(g.find("out/total.h5"), std::string("out/total.h5").size(), "out/total.csv");
+  write_text(dir_ / "graph.yaml", g);
+  ProcessResult c = run_spillway({"validate", "graph.yaml"}, dir_.path());
+  EXPECT_EQ(c.exit_code, 2);
+  EXPECT_NE(c.err.find("holds only tables, and the input is a scalar"), std::string::npos) << c.err;
 }
 
 TEST_F(Engine, FailingNodeStopsTheRunWithItsNameAndHint) {
@@ -527,6 +562,8 @@ TEST_F(Engine, SweepTabulatesEveryPointAndReusesTheCache) {
   std::string csv = read_text(dir_ / "study.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7);
   EXPECT_EQ(csv.rfind("point,base.value,noise.count,status,wall_seconds", 0), 0u) << csv;
+  EXPECT_NE(csv.find("doubled:factor"), std::string::npos) << csv;
+  EXPECT_EQ(doc.at("rows")[0].at("params").at("noise.count"), 1000);
   ProcessResult bad = run_spillway({"sweep", "graph.yaml", "--vary", "base.valu=1,2"}, dir_.path());
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("did you mean 'value'"), std::string::npos) << bad.err;

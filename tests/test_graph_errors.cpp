@@ -2,13 +2,16 @@
 //
 // The table lives with the files: each tests/graphs/bad/*.yaml starts with
 //   # expect LINE:COL SUBSTRING
+// optionally followed by lines `# and SUBSTRING` for more text the messages must hold,
 // and the program must exit 2, print nothing on stdout, and print on stderr
-// `FILE:LINE:COL: error:` (FILE as passed on the command line) and SUBSTRING.
+// `FILE:LINE:COL: error:` (FILE as passed on the command line) and every SUBSTRING.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <filesystem>
+#include <ostream>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -29,15 +32,18 @@ fs::path bad_dir() { return source_dir() / "tests" / "graphs" / "bad"; }
 struct Expectation {
   std::string file;  ///< name relative to bad_dir()
   int line = 0, col = 0;
-  std::string substring;
-  std::string header_error;  ///< non-empty if the header is malformed
+  std::vector<std::string> substrings;  ///< the first from the `# expect` line, then the `# and` lines
+  std::string header_error;              ///< non-empty if the header is malformed
 };
+
+void PrintTo(const Expectation& e, std::ostream* os) { *os << e.file; }
 
 Expectation read_expectation(const fs::path& file) {
   Expectation e;
   e.file = file.filename().string();
-  std::string text = read_text(file);
-  std::string first = text.substr(0, text.find('\n'));
+  std::istringstream text(read_text(file));
+  std::string first;
+  std::getline(text, first);
   static const std::regex header(R"(#\s*expect\s+(\d+):(\d+)\s+(.+?)\s*)");
   std::smatch m;
   if (!std::regex_match(first, m, header)) {
@@ -46,7 +52,9 @@ Expectation read_expectation(const fs::path& file) {
   }
   e.line = std::stoi(m[1]);
   e.col = std::stoi(m[2]);
-  e.substring = m[3];
+  e.substrings.push_back(m[3]);
+  static const std::regex more(R"(#\s*and\s+(.+?)\s*)");
+  for (std::string line; std::getline(text, line) && std::regex_match(line, m, more);) e.substrings.push_back(m[1]);
   return e;
 }
 
@@ -72,12 +80,13 @@ std::string test_name(const ::testing::TestParamInfo<Expectation>& info) {
 }
 
 // What every graph error must look like, whatever the file.
-void expect_graph_error(const ProcessResult& r, const std::string& location, const std::string& substring) {
+void expect_graph_error(const ProcessResult& r, const std::string& location, const std::vector<std::string>& substrings) {
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_EQ(r.out, "") << "nothing may be written to stdout";
   EXPECT_NE(r.err.find(location + ": error:"), std::string::npos)
       << "expected '" << location << ": error:' in:\n" << r.err;
-  EXPECT_NE(r.err.find(substring), std::string::npos) << "expected '" << substring << "' in:\n" << r.err;
+  for (const auto& substring : substrings)
+    EXPECT_NE(r.err.find(substring), std::string::npos) << "expected '" << substring << "' in:\n" << r.err;
   EXPECT_NE(r.err.find("\n  hint: "), std::string::npos) << "every error says what to change:\n" << r.err;
   EXPECT_NE(r.err.find("nothing was run"), std::string::npos) << r.err;
 }
@@ -88,7 +97,7 @@ TEST_P(BadGraph, ValidateReportsTheErrorAtItsLocation) {
   const Expectation& e = GetParam();
   ASSERT_EQ(e.header_error, "") << e.file;
   ProcessResult r = run_spillway({"validate", e.file}, bad_dir());
-  expect_graph_error(r, e.file + ":" + std::to_string(e.line) + ":" + std::to_string(e.col), e.substring);
+  expect_graph_error(r, e.file + ":" + std::to_string(e.line) + ":" + std::to_string(e.col), e.substrings);
 }
 
 INSTANTIATE_TEST_SUITE_P(Files, BadGraph, ::testing::ValuesIn(cases()), test_name);
@@ -177,7 +186,7 @@ TEST(Run, BadGraphExitsTwoBeforeRunning) {
   fs::copy_file(bad_dir() / "unknown_parameter.yaml", dir / "unknown_parameter.yaml");
   Expectation e = read_expectation(dir / "unknown_parameter.yaml");
   ProcessResult r = run_spillway({"run", "unknown_parameter.yaml"}, dir.path());
-  expect_graph_error(r, "unknown_parameter.yaml:" + std::to_string(e.line) + ":" + std::to_string(e.col), e.substring);
+  expect_graph_error(r, "unknown_parameter.yaml:" + std::to_string(e.line) + ":" + std::to_string(e.col), e.substrings);
   EXPECT_FALSE(fs::exists(dir / ".spillway")) << "no cache folder may be created";
 }
 

@@ -192,7 +192,7 @@ std::optional<EntryManifest> DiskCache::probe(const std::string& node_type, cons
 }
 
 std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::string& key, EntryManifest* out_manifest,
-                                       std::string* why) const {
+                                       std::string* why, bool touch) const {
   auto m = probe(node_type, key, why);
   if (!m) return std::nullopt;
   fs::path dir = entry_dir(node_type, key);
@@ -210,7 +210,7 @@ std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::
     }
     // Touch the manifest so that gc keeps recently used entries.
     std::error_code ec;
-    fs::last_write_time(dir / kManifest, fs::file_time_type::clock::now(), ec);
+    if (touch) fs::last_write_time(dir / kManifest, fs::file_time_type::clock::now(), ec);
     if (out_manifest) *out_manifest = *m;
     return outputs;
   } catch (const std::exception& e) {
@@ -339,17 +339,22 @@ void DiskCache::remove_stale_temporaries(std::chrono::seconds min_age) const {
   }
 }
 
-std::optional<Outputs> MemoryStore::get(const std::string& key) {
+std::optional<Recorded> MemoryStore::get(const std::string& key) {
   std::lock_guard lock(mutex_);
   auto it = index_.find(key);
   if (it == index_.end()) return std::nullopt;
   lru_.splice(lru_.begin(), lru_, it->second);
-  return it->second->outputs;
+  return it->second->recorded;
 }
 
-void MemoryStore::put(const std::string& key, const Outputs& outputs) {
+bool MemoryStore::contains(const std::string& key) const {
+  std::lock_guard lock(mutex_);
+  return index_.count(key) != 0;
+}
+
+void MemoryStore::put(const std::string& key, Recorded recorded) {
   std::uint64_t bytes = 0;
-  for (const auto& [port, v] : outputs) bytes += v ? v->bytes() : 0;
+  for (const auto& [port, v] : recorded.outputs) bytes += v ? v->bytes() : 0;
   std::lock_guard lock(mutex_);
   if (bytes > budget_) return;
   auto it = index_.find(key);
@@ -358,7 +363,7 @@ void MemoryStore::put(const std::string& key, const Outputs& outputs) {
     lru_.erase(it->second);
     index_.erase(it);
   }
-  lru_.push_front(Item{key, outputs, bytes});
+  lru_.push_front(Item{key, std::move(recorded), bytes});
   index_[key] = lru_.begin();
   used_ += bytes;
   while (used_ > budget_ && !lru_.empty()) {

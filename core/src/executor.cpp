@@ -110,7 +110,8 @@ class ExecContext final : public ComputeContext {
   const std::string& node_name() const override { return ir_.name; }
   std::uint64_t derive_seed(std::uint64_t base) const override {
     Hasher h;
-    h.u64(base).str(ir_.name).i64(frame_.value_or(-1));
+    // The node's type, not its name: a key does not depend on names, so neither may a value.
+    h.str("seed").u64(base).str(ir_.type).i64(frame_.value_or(-1));
     return std::stoull(h.hex().substr(0, 16), nullptr, 16);
   }
 
@@ -239,18 +240,19 @@ class Executor {
         run_frames();
       });
     } catch (...) {
-      finish(t0);
+      finish(t0, false);
       throw;
     }
-    finish(t0);
+    finish(t0, true);
   }
 
  private:
-  void finish(Clock::time_point t0) {
+  void finish(Clock::time_point t0, bool completed) {
     // Items planned but never touched were elided: their consumers all hit the cache.
+    // (After a failure, untouched items were simply not reached.)
     for (std::size_t i : order_) {
       NodeState& ns = nodes_[i];
-      if (ns.ir->per_frame) continue;
+      if (ns.ir->per_frame || !completed) continue;
       if (!ns.done && ns.plan != Plan::None) {
         if (planning_) count_plan(ns, ns.plan);
         else ++ns.report.elided;
@@ -345,7 +347,7 @@ class Executor {
   Plan probe(std::size_t i, const std::string& key, std::optional<std::int64_t> frame) {
     NodeState& ns = nodes_[i];
     if (opt_.cache_mode == CacheMode::Refresh) return Plan::Run;
-    if (memory_.get(key)) return Plan::MemoryHit;
+    if (memory_.contains(key)) return Plan::MemoryHit;
     if (!disk_enabled(ns) || !disk_.reads()) return Plan::Run;
     std::string why;
     auto m = disk_.probe(ns.ir->type, key, &why);
@@ -355,7 +357,7 @@ class Executor {
              " is unusable (" + why + "); recomputing it");
       return Plan::Run;
     }
-    if (ns.ir->spec->writes_files) {
+    if (ns.ir->spec->writes_files && !planning_) {
       // A writer's cached result is only good while its files are still as it wrote them.
       std::string load_why;
       auto outputs = disk_.load(ns.ir->type, key, nullptr, &load_why);
@@ -468,8 +470,10 @@ class Executor {
       std::lock_guard lock(ns.report_mutex);
       ++ns.report.memory_hits;
       ns.report.wall_seconds += seconds_since(t0);
-      for (const auto& [p, v] : *m) ns.report.bytes += v->bytes();
-      return m;
+      ns.report.compute_seconds += m->compute_seconds;
+      ns.item_metrics[frame.value_or(-1)] = m->metrics;
+      for (const auto& [p, v] : m->outputs) ns.report.bytes += v->bytes();
+      return std::move(m->outputs);
     }
     if (!disk_enabled(ns) || !disk_.reads()) return std::nullopt;
     std::string why;
@@ -486,7 +490,7 @@ class Executor {
         warn("cache entry of node '" + ns.ir->name + "' lacks output '" + port.name + "'; recomputing it");
         return std::nullopt;
       }
-    memory_.put(key, *outputs);
+    memory_.put(key, Recorded{*outputs, manifest.metrics, manifest.compute_seconds});
     std::lock_guard lock(ns.report_mutex);
     ++ns.report.disk_hits;
     ns.report.wall_seconds += seconds_since(t0);
@@ -502,10 +506,6 @@ class Executor {
     if (cancellation::requested()) throw Interrupted();
     auto t0 = Clock::now();
     Node* node = construct(i);
-    for (const auto& [port, value] : inputs)
-      if (auto bad = value->find_non_finite())
-        throw RunError(ns.ir->name, frame, "input '" + port + "' holds a non-finite number: " + *bad,
-                       "fix the node that produced it (" + ns.ir->find_input(port)->loc.str() + ")");
     ExecContext ctx(*ns.ir, ns.params, frame, inputs, opt_.progress);
     auto tc = Clock::now();
     try {
@@ -520,8 +520,14 @@ class Executor {
       if (!ctx.outputs_.count(port.name))
         throw RunError(ns.ir->name, frame, "the node did not produce its output '" + port.name + "'",
                        "this is a bug in node type " + ns.ir->type);
+    // Every value is checked where it is made, so no node ever receives NaN or infinity.
+    for (const auto& [port, value] : ctx.outputs_)
+      if (auto bad = value->find_non_finite())
+        throw RunError(ns.ir->name, frame, "output '" + port + "' holds a non-finite number (" + *bad + ")",
+                       "the computation diverged or divided by zero; check the parameters of '" + ns.ir->name +
+                           "' and the values it was given");
     if (cancellation::requested()) throw Interrupted();
-    memory_.put(key, ctx.outputs_);
+    memory_.put(key, Recorded{ctx.outputs_, ctx.metrics_, compute_s});
     if (disk_enabled(ns) && disk_.writes()) {
       EntryManifest m;
       m.key = key;

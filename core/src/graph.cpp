@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <charconv>
 #include <cstdlib>
 #include <cmath>
@@ -189,7 +190,16 @@ struct ScalarInfo {
   double d = 0;
   std::string text;
   bool int_overflow = false;  ///< an integer literal outside the 64-bit range
+  bool out_of_range = false;  ///< a number a double cannot hold: `d` became infinite or 0
 };
+
+// strtod, not std::stod (which throws on overflow, underflow and even denormals): the
+// caller reports a number that does not fit, with the number as written.
+void parse_double(const std::string& s, ScalarInfo& info) {
+  errno = 0;
+  info.d = std::strtod(s.c_str(), nullptr);
+  info.out_of_range = errno == ERANGE && (info.d == 0 || std::isinf(info.d));
+}
 
 // YAML 1.2 core-schema resolution of a plain scalar; quoted scalars are always text.
 ScalarInfo classify(const YAML::Node& node) {
@@ -236,12 +246,16 @@ ScalarInfo classify(const YAML::Node& node) {
     auto [end, ec] = std::from_chars(first, s.data() + s.size(), v);
     if (ec == std::errc() && end == s.data() + s.size()) return {ScalarKind::Int, false, v, 0, s};
     // Too large for 64 bits: a float to the caller, flagged so an int parameter can say why.
-    ScalarInfo big{ScalarKind::Float, false, 0, std::strtod(s.c_str(), nullptr), s};
+    ScalarInfo big{ScalarKind::Float, false, 0, 0, s};
+    parse_double(s, big);
     big.int_overflow = true;
     return big;
   }
-  // strtod, not std::stod: out of range is +-inf or a denormal here, for the range check to report.
-  if (is_float) return {ScalarKind::Float, false, 0, std::strtod(s.c_str(), nullptr), s};
+  if (is_float) {
+    ScalarInfo f{ScalarKind::Float, false, 0, 0, s};
+    parse_double(s, f);
+    return f;
+  }
   if (s == ".inf" || s == "+.inf" || s == ".Inf") return {ScalarKind::Float, false, 0, HUGE_VAL, s};
   if (s == "-.inf" || s == "-.Inf") return {ScalarKind::Float, false, 0, -HUGE_VAL, s};
   if (s == ".nan" || s == ".NaN" || s == ".NAN") return {ScalarKind::Float, false, 0, std::nan(""), s};
@@ -323,6 +337,7 @@ class Loader {
   }
 
   GraphIR load(const std::string& text, const std::vector<Override>& overrides) {
+    text_ = text;
     GraphIR g;
     g.file = file_.is_absolute() ? file_ : std::filesystem::absolute(file_);
     g.base_dir = g.file.parent_path();
@@ -423,7 +438,13 @@ class Loader {
   /// The node's location; `fallback` (usually its key's) for an empty value, whose mark
   /// yaml-cpp puts on the next token, or none at the end of the file.
   SourceLoc loc_near(const YAML::Node& n, const SourceLoc& fallback) const {
-    if (n.IsNull() || n.Mark().is_null()) return fallback;
+    const YAML::Mark m = n.Mark();
+    if (m.is_null() || m.pos < 0) return fallback;
+    if (n.IsNull()) {  // only a written '~' or 'null' is where its mark says
+      std::string_view at = std::string_view(text_).substr(std::min<std::size_t>(static_cast<std::size_t>(m.pos), text_.size()));
+      bool written = at.substr(0, 1) == "~" || at.substr(0, 4) == "null" || at.substr(0, 4) == "Null" || at.substr(0, 4) == "NULL";
+      if (!written) return fallback;
+    }
     return loc_of(n);
   }
   void error(SourceLoc loc, std::string message, std::string hint = {}) {
@@ -438,9 +459,12 @@ class Loader {
     std::map<std::string, SourceLoc> seen;
     const std::string where = owner.empty() ? "" : " " + owner;
     for (auto it = map.begin(); it != map.end(); ++it) {
-      const YAML::Node& key = it->first;
+      // Copies: yaml-cpp's iterator yields a temporary pair, so a reference to
+      // it->first dangles after this statement (found by the fuzzer, under ASan).
+      const YAML::Node key = it->first;
+      const YAML::Node value = it->second;
       if (!key.IsScalar()) {
-        error(loc_near(key, loc_near(it->second, loc_of(map))),
+        error(loc_near(key, loc_near(value, loc_of(map))),
               "a " + what + where + " must be named by text, got " + describe(key),
               "write the name as plain text followed by ': ' (quote it if it is 'null' or '~')");
         continue;
@@ -452,7 +476,7 @@ class Loader {
               "each name may appear once: remove one or rename it");
         continue;
       }
-      out.emplace_back(key, it->second);
+      out.emplace_back(key, value);
     }
     return out;
   }
@@ -640,6 +664,7 @@ class Loader {
       }
       case ParamType::Float: {
         ScalarInfo s = scalar(v);
+        if (s.out_of_range) return fail("number " + describe(v) + " is outside the range of a double");
         if (s.kind == ScalarKind::Int) value = static_cast<double>(s.i);
         else if (s.kind == ScalarKind::Float) value = s.d;
         else return fail("expected a number, got " + describe(v));
@@ -661,13 +686,15 @@ class Loader {
         for (std::size_t i = 0; i < v.size(); ++i) {
           const YAML::Node element = v[i];
           ScalarInfo s = scalar(element);
-          const SourceLoc at = loc_near(element, loc);
+          // An override's value was parsed from the command line: its marks are not in the file.
+          const SourceLoc at = loc.line > 0 ? loc_near(element, loc) : loc;
           const std::string which = "element " + std::to_string(i) + " (" + describe(element) + ")";
           if (spec.type == ParamType::IntList) {
             if (s.int_overflow) return fail_at(at, which + " is too large");
             if (s.kind != ScalarKind::Int) return fail_at(at, which + " is not an integer");
             is.push_back(s.i);
           } else {
+            if (s.out_of_range) return fail_at(at, which + " is outside the range of a double");
             if (s.kind == ScalarKind::Int) ds.push_back(static_cast<double>(s.i));
             else if (s.kind == ScalarKind::Float) ds.push_back(s.d);
             else return fail_at(at, which + " is not a number");
@@ -907,6 +934,27 @@ class Loader {
         }
       }
 
+    // The nodes' own checks across parameters and wiring.
+    for (const auto& n : g.nodes) {
+      if (!n.spec->check) continue;
+      std::map<std::string, std::string> input_types;
+      for (const auto& e : n.inputs) input_types[e.port] = g.nodes[e.source].spec->find_output(e.source_port)->type;
+      Params params = n.resolved_params();
+      std::vector<ParamProblem> problems;
+      try {
+        problems = n.spec->check(NodeCheckContext{params, n.per_frame, input_types});
+      } catch (const std::exception& e) {
+        problems.push_back(ParamProblem{"", std::string("check failed: ") + e.what(), ""});
+      }
+      for (const auto& p : problems) {
+        auto it = n.params.find(p.param);
+        SourceLoc at = it != n.params.end() && !it->second.defaulted ? it->second.loc : n.loc;
+        std::string what = p.param.empty() ? "node '" + n.name + "' (" + n.type + ")"
+                                           : "parameter '" + p.param + "' of node '" + n.name + "' (" + n.type + ")";
+        error(at, what + ": " + p.message, p.hint);
+      }
+    }
+
     // Outputs.
     if (has_outputs_) {
       const std::string hint = "list what to compute: 'outputs: [node, node.port]'";
@@ -964,6 +1012,7 @@ class Loader {
 
   std::filesystem::path file_;
   std::string display_;
+  std::string text_;  ///< the file's text, to look at what a mark points to
   const Registry& registry_;
   std::vector<Diagnostic> diags_;
   std::vector<std::pair<std::string, std::string>> missing_params_;

@@ -96,10 +96,10 @@ std::string RunReport::summary() const {
   }
   std::ostringstream os;
   char buf[256];
-  std::snprintf(buf, sizeof buf, "spillway: %s %s in %.3f s: %lld computed, %lld cache hits, %lld elided, %lld nodes not needed",
+  std::snprintf(buf, sizeof buf, "spillway: %s %s in %.3f s: %lld computed, %lld cache hits, %lld elided, %lld node%s not needed",
                 interrupted ? "interrupted" : (error.empty() ? "finished" : "failed"), graph.c_str(), wall_seconds,
                 static_cast<long long>(ran), static_cast<long long>(hits), static_cast<long long>(elided),
-                static_cast<long long>(skipped));
+                static_cast<long long>(skipped), skipped == 1 ? "" : "s");
   os << buf;
   if (first_frame) os << ", frames " << *first_frame << ":" << *last_frame;
   os << "\n";

@@ -241,6 +241,41 @@ class Writer final : public Node {
     s.frames = FrameMode::Inherit;
     s.disk_cache = true;
     s.writes_files = true;
+    s.check = [](const NodeCheckContext& c) {
+      std::vector<ParamProblem> problems;
+      const std::string pattern = c.params.get_string("path");
+      if (c.per_frame && !has_frame_pattern(pattern)) {
+        fs::path suggestion(pattern);
+        suggestion.replace_filename(suggestion.stem().string() + ".{frame:04d}" + suggestion.extension().string());
+        problems.push_back({"path", "the input is per-frame but the path has no frame pattern",
+                            "add {frame:04d} so that each frame gets its own file, e.g. \"" +
+                                suggestion.filename().string() + "\" (quote it in YAML)"});
+        return problems;
+      }
+      if (!c.per_frame && has_frame_pattern(pattern)) {
+        problems.push_back({"path", "the path has a frame pattern but the input is not per-frame",
+                            "remove the pattern, or connect a per-frame input"});
+        return problems;
+      }
+      try {
+        expand_frame_pattern(pattern, c.per_frame ? std::optional<std::int64_t>(0) : std::nullopt);
+      } catch (const std::invalid_argument& e) {
+        problems.push_back({"path", e.what(), "use {frame}, {frame:04d} or #### in the path"});
+        return problems;
+      }
+      try {
+        const Format chosen = resolve_format(c.params.get_string("format"), fs::path(pattern));
+        auto it = c.input_types.find("value");
+        if (chosen != Format::H5 && it != c.input_types.end() && it->second != Table::type() &&
+            it->second != kAnyType)
+          problems.push_back({"format", std::string(format_name(chosen)) + " holds only tables, and the input is a " +
+                                            it->second,
+                              "write it to an .h5 file instead"});
+      } catch (const NodeError& e) {
+        problems.push_back({"path", e.what(), e.hint});
+      }
+      return problems;
+    };
     return s;
   }
 

@@ -45,7 +45,6 @@ class Constant final : public Node {
     s.doc = "Outputs a constant scalar.";
     s.outputs = {{"out", "scalar", "the value"}};
     ParamSpec v = float_param("value", 1.0, "the value");
-    v.units = "1";
     v.min = -1e6;
     v.max = 1e6;
     ParamSpec nan;

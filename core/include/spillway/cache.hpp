@@ -71,8 +71,9 @@ class DiskCache {
   /// probe() plus the checksum of the data file.
   bool verified(const std::string& node_type, const std::string& key) const;
   /// Full load with checksum verification; nullopt with `why` set if the entry is unusable.
+  /// `touch`: mark the entry used (for gc's least-recently-used order).
   std::optional<Outputs> load(const std::string& node_type, const std::string& key, EntryManifest* manifest,
-                              std::string* why) const;
+                              std::string* why, bool touch = true) const;
   /// Writes an entry atomically. If another process published the same key first, keeps theirs;
   /// an unusable entry already there is moved aside and replaced.
   void store(EntryManifest manifest, const Outputs& outputs) const;
@@ -93,20 +94,28 @@ class DiskCache {
   CacheMode mode_;
 };
 
+/// Outputs with what was recorded when they were computed.
+struct Recorded {
+  Outputs outputs;
+  std::map<std::string, double> metrics;
+  double compute_seconds = 0;
+};
+
 /// In-memory store of recent outputs by key, evicting least recently used past a byte budget.
 /// Thread-safe. Shared by consecutive runs in one process (e.g. the points of a sweep).
 class MemoryStore {
  public:
   explicit MemoryStore(std::uint64_t budget_bytes) : budget_(budget_bytes) {}
-  std::optional<Outputs> get(const std::string& key);
-  void put(const std::string& key, const Outputs& outputs);
+  std::optional<Recorded> get(const std::string& key);
+  bool contains(const std::string& key) const;
+  void put(const std::string& key, Recorded recorded);
   std::uint64_t bytes() const;
   std::uint64_t budget() const { return budget_; }
 
  private:
   struct Item {
     std::string key;
-    Outputs outputs;
+    Recorded recorded;
     std::uint64_t bytes;
   };
   mutable std::mutex mutex_;

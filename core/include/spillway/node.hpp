@@ -32,6 +32,20 @@ enum class FrameMode {
   Inherit,   ///< per-frame exactly when one of its inputs is per-frame (e.g. a Writer)
 };
 
+/// What the loader knows of a node instance before anything runs (see NodeSpec::check).
+struct NodeCheckContext {
+  const Params& params;  ///< resolved: defaults applied, paths absolute
+  bool per_frame;        ///< whether this instance is evaluated per frame
+  std::map<std::string, std::string> input_types;  ///< connected input port -> type of its source
+};
+
+/// A problem NodeSpec::check found: the parameter it concerns (empty: the node), what and what to change.
+struct ParamProblem {
+  std::string param;
+  std::string message;
+  std::string hint;
+};
+
 struct NodeSpec {
   std::string type;          ///< registry name, e.g. "Writer" or "test.Scale"
   std::string version = "1"; ///< bump when the output for the same inputs changes
@@ -45,6 +59,10 @@ struct NodeSpec {
   /// The node writes files outside the cache. On a cache hit the executor asks
   /// Node::cached_outputs_valid whether those files are still as written.
   bool writes_files = false;
+  /// Optional checks across parameters and wiring that the schema cannot express
+  /// (e.g. a per-frame writer needs a frame pattern in its path). Run by the loader,
+  /// so `validate` reports them with file:line:col before anything runs.
+  std::function<std::vector<ParamProblem>(const NodeCheckContext&)> check;
 
   const ParamSpec* find_param(const std::string& name) const;
   const PortSpec* find_input(const std::string& name) const;

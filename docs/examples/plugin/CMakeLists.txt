@@ -1,9 +1,9 @@
 # Builds hello_plugin.cpp out of tree, against a Spillway source tree and build tree:
 #
-#   cmake -S docs/examples/plugin -B /tmp/hello-build \
+#   cmake -S docs/examples/plugin -B build-hello \
 #         -DSPILLWAY_SOURCE_DIR=$PWD -DSPILLWAY_BUILD_DIR=$PWD/build
-#   cmake --build /tmp/hello-build
-#   build/bin/spillway --plugin /tmp/hello-build/libhello_plugin.so nodes example.Wave
+#   cmake --build build-hello
+#   build/bin/spillway --plugin build-hello/libhello_plugin.so nodes example.Wave
 cmake_minimum_required(VERSION 3.25)
 project(hello_plugin LANGUAGES CXX)
 

@@ -4,5 +4,5 @@ nodes:
   clock:
     type: test.Ramp
     params:
-      step: 1e999
+      step: .inf
 outputs: [clock]

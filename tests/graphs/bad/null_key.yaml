@@ -1,4 +1,4 @@
-# expect 6:7 a parameter of node 'base' must be named by text, got nothing
+# expect 7:7 a parameter of node 'base' must be named by text, got nothing
 spillway: 1
 nodes:
   base:

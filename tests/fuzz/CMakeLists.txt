@@ -1,0 +1,50 @@
+# libFuzzer targets (clang only). tools/fuzz.sh configures a separate build with
+#   -DSPILLWAY_FUZZ=ON -DSPILLWAY_FUZZ_ONLY=ON
+#   CMAKE_CXX_FLAGS="-fsanitize=fuzzer-no-link,address,undefined ..."
+# so that everything compiled here is instrumented for coverage and sanitizers.
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(FATAL_ERROR "SPILLWAY_FUZZ needs clang (libFuzzer): configure with CC=clang CXX=clang++, "
+                      "or run tools/fuzz.sh")
+endif()
+
+# Only the engine sources that loading a graph needs (not the executor or the cache),
+# so the fuzz build stays small and fast. A static library: the fuzzer holds the one
+# registry, and the nodes below register into it.
+set(core_dir ${PROJECT_SOURCE_DIR}/core)
+add_library(spillway_fuzz_core STATIC
+  ${core_dir}/src/graph.cpp
+  ${core_dir}/src/param.cpp
+  ${core_dir}/src/registry.cpp
+  ${core_dir}/src/value.cpp
+  ${core_dir}/src/hash.cpp
+  ${core_dir}/src/h5.cpp)
+target_include_directories(spillway_fuzz_core PUBLIC ${core_dir}/include
+  PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(spillway_fuzz_core PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
+target_link_libraries(spillway_fuzz_core PUBLIC Threads::Threads yaml-cpp ${HDF5_C_LIBRARIES} xxhash::xxhash
+                      nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+
+# The built-in nodes (the sources of the spillway_nodes library, whatever they are) and the
+# engine's test nodes, compiled in so that their static registration runs in the fuzzer.
+get_target_property(node_sources spillway_nodes SOURCES)
+get_target_property(node_dir spillway_nodes SOURCE_DIR)
+set(node_files)
+foreach(src IN LISTS node_sources)
+  if(IS_ABSOLUTE "${src}")
+    list(APPEND node_files "${src}")
+  else()
+    list(APPEND node_files "${node_dir}/${src}")
+  endif()
+endforeach()
+get_target_property(node_libs spillway_nodes LINK_LIBRARIES)
+list(REMOVE_ITEM node_libs spillway_core spillway::core spillway_warnings)
+
+add_executable(fuzz_graph_loader
+  fuzz_graph_loader.cpp
+  ${node_files}
+  ${PROJECT_SOURCE_DIR}/tests/plugin/test_nodes.cpp)
+target_include_directories(fuzz_graph_loader PRIVATE ${node_dir})
+target_link_libraries(fuzz_graph_loader PRIVATE spillway_fuzz_core ${node_libs})
+target_compile_options(fuzz_graph_loader PRIVATE -fsanitize=fuzzer)
+target_link_options(fuzz_graph_loader PRIVATE -fsanitize=fuzzer)
+set_target_properties(fuzz_graph_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -1,0 +1,4 @@
+spillway: 1
+nodes:
+  base: {type: test.Constant, params: {value: 2.5}}
+outputs: [base]
