@@ -109,7 +109,9 @@ def aim_ms(label, key, limit=50.0):
 for shape in ("chain", "tree"):
     aim_ms(f"plan+run, {shape}, cache off (cold)", f"BM_Run_Cold_CacheOff/{shape}")
     aim_ms(f"plan+run, {shape}, cache auto into a fresh folder (cold)", f"BM_Run_Cold_CacheAuto/{shape}")
+    aim_ms(f"  same, all but the output `cache: memory`", f"BM_Run_Cold_CacheAuto_MemoryPolicy/{shape}")
     aim_ms(f"plan+run, {shape}, all on disk (warm)", f"BM_Run_Warm_Disk/{shape}")
+    aim_ms(f"  same, all but the output `cache: memory`", f"BM_Run_Warm_Disk_MemoryPolicy/{shape}")
     aim_ms(f"plan+run, {shape}, shared MemoryStore (warm)", f"BM_Run_Warm_Memory/{shape}")
     aim_ms(f"load+plan+run, {shape}, cache off", f"BM_LoadAndRun_CacheOff/{shape}")
 key = "BM_CacheHit100MB_Run"

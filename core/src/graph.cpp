@@ -944,7 +944,8 @@ class Loader {
       try {
         problems = n.spec->check(NodeCheckContext{params, n.per_frame, input_types});
       } catch (const std::exception& e) {
-        problems.push_back(ParamProblem{"", std::string("check failed: ") + e.what(), ""});
+        problems.push_back(ParamProblem{"", std::string("check failed: ") + e.what(),
+                                        "this is a bug in the node type's own check: please report it"});
       }
       for (const auto& p : problems) {
         auto it = n.params.find(p.param);
