@@ -422,6 +422,18 @@ TEST_F(Engine, MemoryCachedStageStaysOutOfTheDiskCache) {
   EXPECT_EQ(entries_of("test.Add").size(), 5u);
 }
 
+TEST_F(Engine, AGraphCanKeepAllPerFrameStagesOutOfTheDiskCache) {
+  std::string g = "cache: {per_frame: memory}\n" + std::string(kGraph);
+  g.replace(g.find("  row:\n    type: test.ToTable\n"), std::string("  row:\n    type: test.ToTable\n").size(),
+            "  row:\n    type: test.ToTable\n    cache: disk\n");
+  write_text(dir_ / "graph.yaml", g);
+  ASSERT_EQ(run({}).proc.exit_code, 0);
+  EXPECT_TRUE(entries_of("test.Ramp").empty());
+  EXPECT_TRUE(entries_of("test.Add").empty());
+  EXPECT_EQ(entries_of("test.ToTable").size(), 5u);  // the node's own `cache: disk` wins
+  EXPECT_EQ(entries_of("test.Noise").size(), 1u);    // static stages keep their disk cache
+}
+
 TEST_F(Engine, DeletedOutputFilesAreWrittenAgain) {
   ASSERT_EQ(run({}).proc.exit_code, 0);
   fs::remove(dir_ / "out/row.0001.csv");

@@ -273,6 +273,16 @@ std::string describe(const YAML::Node& v) {
   return "nothing";
 }
 
+// " (quoted, so it is text)" for a quoted scalar that would read as a number or bool unquoted.
+std::string quoted_note(const YAML::Node& v) {
+  if (!v.IsScalar() || v.Tag() != "!") return "";
+  YAML::Node plain(v.Scalar());  // a node built from a string has the plain tag "?"
+  ScalarKind k = classify(plain).kind;
+  if (k == ScalarKind::Int || k == ScalarKind::Float || k == ScalarKind::Bool)
+    return " (in quotes, so it is text: remove the quotes)";
+  return "";
+}
+
 struct TextPos {
   std::size_t pos;
   int line, col;  ///< 0-based, like yaml-cpp's marks
@@ -482,7 +492,7 @@ class Loader {
   }
 
   void read_top_level(const YAML::Node& root, GraphIR& g) {
-    static const std::vector<std::string> known = {"spillway", "description", "nodes", "outputs", "frames"};
+    static const std::vector<std::string> known = {"spillway", "description", "nodes", "outputs", "frames", "cache"};
     // A default-constructed YAML::Node is a defined null, not "absent": presence is tracked apart.
     YAML::Node version, nodes, outputs;
     bool has_version = false, has_nodes = false, has_outputs = false;
@@ -506,6 +516,8 @@ class Loader {
       } else if (k == "outputs") {
         outputs = value;
         has_outputs = true;
+      } else if (k == "cache") {
+        read_graph_cache(key, value);
       } else if (k == "frames") {
         std::string err;
         if (!value.IsScalar()) {
@@ -526,7 +538,8 @@ class Loader {
     } else {
       ScalarInfo s = version.IsScalar() ? classify(version) : ScalarInfo{ScalarKind::Null, false, 0, 0, {}};
       if (s.kind != ScalarKind::Int) {
-        error(loc_near(version, version_key_loc), "schema version must be an integer, got " + describe(version),
+        error(loc_near(version, version_key_loc),
+              "schema version must be an integer, got " + describe(version) + quoted_note(version),
               "write 'spillway: " + std::to_string(kGraphSchemaVersion) + "'");
       } else if (s.i != kGraphSchemaVersion) {
         error(loc_of(version), "unknown schema version " + std::to_string(s.i) + "; this spillway reads version " +
@@ -555,6 +568,25 @@ class Loader {
     has_outputs_ = has_outputs;
   }
 
+  // Graph-level cache policy: `cache: {per_frame: memory}` keeps every per-frame stage out of
+  // the disk cache (a node's own `cache:` still wins).
+  void read_graph_cache(const YAML::Node& key, const YAML::Node& value) {
+    const std::string hint = "write 'cache: {per_frame: memory}' (or disk, the default)";
+    if (!value.IsMap()) {
+      error(loc_near(value, loc_of(key)), "'cache' must be a mapping, got " + describe(value), hint);
+      return;
+    }
+    for (const auto& [k, v] : entries(value, "key", "in 'cache'")) {
+      if (k.Scalar() != "per_frame") {
+        error(loc_of(k), "unknown key '" + k.Scalar() + "' in 'cache'", suggestion(k.Scalar(), {"per_frame"}, "keys"));
+        continue;
+      }
+      if (v.IsScalar() && v.Scalar() == "disk") per_frame_cache_ = CachePolicy::Disk;
+      else if (v.IsScalar() && v.Scalar() == "memory") per_frame_cache_ = CachePolicy::Memory;
+      else error(loc_near(v, loc_of(k)), "'per_frame' must be 'disk' or 'memory', got " + describe(v), hint);
+    }
+  }
+
   void read_node(const YAML::Node& key, const YAML::Node& value, GraphIR& g) {
     static const std::vector<std::string> known = {"type", "params", "inputs", "cache", "doc"};
     NodeIR n;
@@ -571,13 +603,15 @@ class Loader {
     }
     YAML::Node params, inputs;
     SourceLoc type_loc = n.loc;
+    bool type_reported = false;
     for (const auto& [k, v] : entries(value, "key", "in node '" + n.name + "'")) {
       const std::string field = k.Scalar();
       if (field == "type") {
-        if (!v.IsScalar())
+        if (!v.IsScalar() || v.IsNull()) {
           error(loc_near(v, loc_of(k)), "'type' of node '" + n.name + "' must be a node type name, got " + describe(v),
                 "write e.g. 'type: Writer'; 'spillway nodes' lists the types");
-        else {
+          type_reported = true;
+        } else {
           n.type = v.Scalar();
           type_loc = loc_of(v);
         }
@@ -586,8 +620,8 @@ class Loader {
       } else if (field == "inputs") {
         inputs = v;
       } else if (field == "cache") {
-        if (v.IsScalar() && v.Scalar() == "disk") n.cache = CachePolicy::Disk;
-        else if (v.IsScalar() && v.Scalar() == "memory") n.cache = CachePolicy::Memory;
+        if (v.IsScalar() && v.Scalar() == "disk") explicit_cache_.insert(n.name), n.cache = CachePolicy::Disk;
+        else if (v.IsScalar() && v.Scalar() == "memory") explicit_cache_.insert(n.name), n.cache = CachePolicy::Memory;
         else error(loc_near(v, loc_of(k)), "'cache' of node '" + n.name + "' must be 'disk' or 'memory', got " + describe(v),
                    "write 'cache: disk' (the default) or 'cache: memory' to keep a cheap stage out of the disk cache");
       } else if (field == "doc") {
@@ -597,6 +631,7 @@ class Loader {
       }
     }
     if (n.type.empty()) {
+      if (type_reported) return;
       error(n.loc, "node '" + n.name + "' has no 'type'", "add 'type: NodeType'; 'spillway nodes' lists them");
       return;
     }
@@ -607,8 +642,7 @@ class Loader {
       return;
     }
     n.spec = &reg->spec;
-    if (!reg->spec.disk_cache) n.cache = CachePolicy::Memory;
-    if (value["cache"] && value["cache"].IsScalar() && value["cache"].Scalar() == "disk") n.cache = CachePolicy::Disk;
+    if (!reg->spec.disk_cache && !explicit_cache_.count(n.name)) n.cache = CachePolicy::Memory;
     read_params(n, params);
     read_inputs_raw(n, inputs);
     g.nodes.push_back(std::move(n));
@@ -651,14 +685,14 @@ class Loader {
     switch (spec.type) {
       case ParamType::Bool: {
         ScalarInfo s = scalar(v);
-        if (s.kind != ScalarKind::Bool) return fail("expected true or false, got " + describe(v));
+        if (s.kind != ScalarKind::Bool) return fail("expected true or false, got " + describe(v) + quoted_note(v));
         value = s.b;
         break;
       }
       case ParamType::Int: {
         ScalarInfo s = scalar(v);
         if (s.int_overflow) return fail("integer " + describe(v) + " is too large");
-        if (s.kind != ScalarKind::Int) return fail("expected an integer, got " + describe(v));
+        if (s.kind != ScalarKind::Int) return fail("expected an integer, got " + describe(v) + quoted_note(v));
         value = s.i;
         break;
       }
@@ -667,7 +701,7 @@ class Loader {
         if (s.out_of_range) return fail("number " + describe(v) + " is outside the range of a double");
         if (s.kind == ScalarKind::Int) value = static_cast<double>(s.i);
         else if (s.kind == ScalarKind::Float) value = s.d;
-        else return fail("expected a number, got " + describe(v));
+        else return fail("expected a number, got " + describe(v) + quoted_note(v));
         break;
       }
       case ParamType::String:
@@ -912,6 +946,7 @@ class Loader {
         case FrameMode::PerFrame: n.per_frame = true; break;
         case FrameMode::Inherit: n.per_frame = any_per_frame; break;
       }
+      if (n.per_frame && per_frame_cache_ && !explicit_cache_.count(n.name)) n.cache = *per_frame_cache_;
     }
 
     // Paths resolve against the graph's folder; input files must exist.
@@ -1023,6 +1058,8 @@ class Loader {
   std::set<std::string> nodes_with_input_errors_;
   YAML::Node raw_outputs_;
   bool has_outputs_ = false;
+  std::optional<CachePolicy> per_frame_cache_;
+  std::set<std::string> explicit_cache_;  ///< nodes with their own `cache:`
 };
 
 }  // namespace
@@ -1040,7 +1077,9 @@ Target parse_target(const GraphIR& g, const std::string& text, const SourceLoc& 
   }
   auto idx = g.find(node);
   if (!idx)
-    throw GraphError({Diagnostic{loc, "output names unknown node '" + node + "'", suggestion(node, names, "nodes")}});
+    throw GraphError({Diagnostic{loc, std::string(loc.file.rfind("--target", 0) == 0 ? "target" : "output") +
+                                          " names unknown node '" + node + "'",
+                                 suggestion(node, names, "nodes")}});
   if (!port.empty() && !g.nodes[*idx].spec->find_output(port)) {
     std::vector<std::string> ports;
     for (const auto& p : g.nodes[*idx].spec->outputs) ports.push_back(p.name);

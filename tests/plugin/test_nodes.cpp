@@ -318,4 +318,22 @@ class FileSize final : public Node {
 };
 SPILLWAY_REGISTER_NODE(FileSize);
 
+// Static on purpose: computed once, so it cannot take a per-frame input.
+class Hold final : public Node {
+ public:
+  explicit Hold(const Params&) {}
+  static NodeSpec spec() {
+    NodeSpec s;
+    s.type = "test.Hold";
+    s.category = "test";
+    s.doc = "Passes a scalar through; always static (computed once per run).";
+    s.frames = FrameMode::Static;
+    s.inputs = {{"in", "scalar", "the value"}};
+    s.outputs = {{"out", "scalar", "the same value"}};
+    return s;
+  }
+  void compute(ComputeContext& ctx) override { ctx.set_output("out", ctx.input("in")); }
+};
+SPILLWAY_REGISTER_NODE(Hold);
+
 }  // namespace
