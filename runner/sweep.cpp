@@ -1,4 +1,5 @@
 // spillway sweep: the instrument behind every "error against run time" figure.
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -45,16 +46,18 @@ std::string csv_field(const std::string& s) {
   return r + "\"";
 }
 
-// A --vary value as JSON: a number or bool when it reads as one, else text.
-nlohmann::json typed_value(const std::string& text) {
-  if (text == "true") return true;
-  if (text == "false") return false;
-  char* end = nullptr;
-  double d = std::strtod(text.c_str(), &end);
-  if (end && *end == '\0' && end != text.c_str()) {
-    if (text.find_first_of(".eE") == std::string::npos && d == static_cast<double>(static_cast<long long>(d)))
-      return static_cast<long long>(d);
-    return d;
+// A varied value as JSON, typed as the parameter is (as the loader parsed it for this point).
+nlohmann::json typed_value(const GraphIR& graph, const std::string& target, const std::string& text) {
+  auto dot = target.find('.');
+  auto node = graph.find(target.substr(0, dot));
+  if (node) {
+    auto it = graph.nodes[*node].params.find(target.substr(dot + 1));
+    if (it != graph.nodes[*node].params.end()) {
+      nlohmann::json j;
+      std::visit([&](const auto& v) { j = v; }, it->second.value);
+      if (j.is_number_float() && !std::isfinite(j.get<double>())) return text;
+      return j;
+    }
   }
   return text;
 }
@@ -92,7 +95,11 @@ int cmd_sweep(Args& args) {
       }
       if (option == "--help" || option == "-h") {
         std::fputs(usage, stdout);
-        std::fputs(kGraphOptionsHelp, stdout);
+        // The shared options, less --report: a sweep writes its own table.
+        std::string options = kGraphOptionsHelp;
+        auto at = options.find("  --report");
+        if (at != std::string::npos) options.erase(at, options.find('\n', at) - at + 1);
+        std::fputs(options.c_str(), stdout);
         return kExitOk;
       }
       if (option == "--report")
@@ -166,7 +173,7 @@ int cmd_sweep(Args& args) {
     jrow["point"] = i;
     for (std::size_t k = 0; k < axes.size(); ++k) {
       row[axes[k].target] = points[i][k];
-      jrow["params"][axes[k].target] = typed_value(points[i][k]);
+      jrow["params"][axes[k].target] = typed_value(graphs[i], axes[k].target, points[i][k]);
     }
     row["status"] = status;
     jrow["status"] = status;

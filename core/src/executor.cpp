@@ -354,7 +354,7 @@ class Executor {
     if (!m) {
       if (!why.empty())
         warn("cache entry of node '" + ns.ir->name + "'" + (frame ? " frame " + std::to_string(*frame) : "") +
-             " is unusable (" + why + "); recomputing it");
+             " is unusable (" + why + (planning_ ? "); a run would recompute it" : "); recomputing it"));
       return Plan::Run;
     }
     if (ns.ir->spec->writes_files && !planning_) {

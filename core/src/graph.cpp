@@ -571,7 +571,8 @@ class Loader {
   // Graph-level cache policy: `cache: {per_frame: memory}` keeps every per-frame stage out of
   // the disk cache (a node's own `cache:` still wins).
   void read_graph_cache(const YAML::Node& key, const YAML::Node& value) {
-    const std::string hint = "write 'cache: {per_frame: memory}' (or disk, the default)";
+    const std::string hint =
+        "write 'cache: {per_frame: memory}', or 'disk' to put every per-frame stage in the disk cache";
     if (!value.IsMap()) {
       error(loc_near(value, loc_of(key)), "'cache' must be a mapping, got " + describe(value), hint);
       return;

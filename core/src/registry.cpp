@@ -48,7 +48,7 @@ std::optional<std::string> spec_problem(const NodeSpec& spec) {
 }
 }  // namespace
 
-bool Registry::add(NodeSpec spec, NodeFactory factory) {
+bool Registry::add_node_abi2(NodeSpec spec, NodeFactory factory) {
   if (auto problem = spec_problem(spec)) {
     problems_.push_back("node type '" + spec.type + "' (" + current_origin_ + "): " + *problem);
     return true;
@@ -92,7 +92,11 @@ void Registry::load_plugin(const std::filesystem::path& path) {
   void* handle = dlopen(canonical.c_str(), RTLD_NOW | RTLD_LOCAL);
   if (!handle) {
     current_origin_ = "built-in";
-    throw std::runtime_error("cannot load plugin '" + path.string() + "': " + dlerror());
+    std::string why = dlerror();
+    std::string hint = why.find("undefined symbol") != std::string::npos && why.find("spillway") != std::string::npos
+                           ? " (it was built against another version of Spillway: rebuild it)"
+                           : "";
+    throw std::runtime_error("cannot load plugin '" + path.string() + "': " + why + hint);
   }
   current_origin_ = "built-in";
   using AbiFn = int (*)();

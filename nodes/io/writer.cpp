@@ -268,7 +268,9 @@ class Writer final : public Node {
         auto it = c.input_types.find("value");
         if (chosen != Format::H5 && it != c.input_types.end() && it->second != Table::type() &&
             it->second != kAnyType)
-          problems.push_back({"format", std::string(format_name(chosen)) + " holds only tables, and the input is a " +
+          // Blame what chose the format: the extension of `path`, unless `format` was set.
+          problems.push_back({c.params.get_string("format") == "auto" ? "path" : "format",
+                              std::string(format_name(chosen)) + " holds only tables, and the input is a " +
                                             it->second,
                               "write it to an .h5 file instead"});
       } catch (const NodeError& e) {

@@ -148,7 +148,7 @@ class Noise final : public Node {
     NodeSpec s;
     s.type = "test.Noise";
     s.category = "test";
-    s.doc = "An array of `count` pseudo-random floats in [0,1), from a seed derived per node and frame.";
+    s.doc = "An array of `count` pseudo-random floats in [0,1), from `seed` mixed with the node type and the frame.";
     s.frames = FrameMode::Inherit;
     s.inputs = {{"clock", "scalar", "connect a per-frame value to make this per frame", true}};
     s.outputs = {{"out", "array", "count x 1 floats"}};

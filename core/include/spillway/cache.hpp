@@ -18,7 +18,8 @@
 
 namespace spillway {
 
-inline constexpr int kCacheFormatVersion = 1;
+/// 2: every stored value is finite (checked when computed); entries of format 1 are recomputed.
+inline constexpr int kCacheFormatVersion = 2;
 
 enum class CacheMode {
   Auto,      ///< read hits, write misses

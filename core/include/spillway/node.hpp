@@ -111,7 +111,8 @@ class ComputeContext {
   virtual void check_cancelled() const = 0;
   /// Name of this node in the graph, for messages.
   virtual const std::string& node_name() const = 0;
-  /// A seed derived from `base`, the node's name and the frame: independent of thread order.
+  /// A seed derived from `base`, the node's type and the frame: independent of thread order and
+  /// of the node's name (equal type, params and inputs give an equal value, as the cache assumes).
   virtual std::uint64_t derive_seed(std::uint64_t base) const = 0;
 };
 
