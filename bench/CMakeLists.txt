@@ -7,14 +7,15 @@
 # The test nodes (test.Constant, test.Add, test.Scale, test.Noise...) are loaded
 # from the real test plugin, as the runner would load any plugin. When the test
 # suite is not configured (SPILLWAY_BUILD_TESTS=OFF) the same source is built
-# here as a plugin of the benchmark's own.
+# here as a plugin of the benchmark's own, in a folder of its own: the tests load
+# every plugin in <build>/plugins, and must not find a second copy there.
 if(TARGET spillway_testnodes)
   set(SPILLWAY_BENCH_PLUGIN_TARGET spillway_testnodes)
 else()
   add_library(spillway_bench_testnodes MODULE ${PROJECT_SOURCE_DIR}/tests/plugin/test_nodes.cpp)
   target_link_libraries(spillway_bench_testnodes PRIVATE spillway_core spillway_warnings)
   set_target_properties(spillway_bench_testnodes PROPERTIES PREFIX "lib"
-    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench-plugins)
   set(SPILLWAY_BENCH_PLUGIN_TARGET spillway_bench_testnodes)
 endif()
 

@@ -119,7 +119,7 @@ std::string chain_yaml(bool memory_policy) {
 }
 
 // 333 Constants, each scaled (333 Scales), summed pairwise by a tree of 332 Adds,
-// then two Scales on top: 1,000 nodes, depth 12, up to 333 independent nodes.
+// then two Scales on top: 1,000 nodes, depth 13, up to 333 independent nodes.
 std::string tree_yaml(bool memory_policy) {
   constexpr int kLeaves = 333;
   std::vector<NodeText> nodes;
@@ -678,6 +678,23 @@ void BM_Baseline100MB_Fread_ReusedBuffer(benchmark::State& state) {
   bytes(state, size);
 }
 
+// Baseline: what h5::Group::read does to its buffer before H5Dread: a new std::vector,
+// the huge-page hint, and resize() (which value-initialises: page faults plus a memset).
+void BM_Baseline100MB_VectorResizeTHP(benchmark::State& state) {
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  for (auto _ : state) {
+    std::vector<float> out;
+    out.reserve(static_cast<std::size_t>(kNoiseFloats));
+    const auto first = reinterpret_cast<std::uintptr_t>(out.data());
+    const std::uintptr_t begin = (first + kHuge - 1) & ~(kHuge - 1);
+    const std::uintptr_t end = (first + kNoiseBytes) & ~(kHuge - 1);
+    if (end > begin) (void)::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+    out.resize(static_cast<std::size_t>(kNoiseFloats));
+    benchmark::DoNotOptimize(out.data());
+  }
+  bytes(state, kNoiseBytes);
+}
+
 // Baseline: HDF5 open + read<float>, no checksum (what the cache does after verifying).
 void BM_Baseline100MB_H5Read(benchmark::State& state) {
   const NoiseEntry& e = noise();
@@ -781,6 +798,8 @@ void register_all() {
   benchmark::RegisterBenchmark("BM_Baseline100MB_Fread_FreshBufferTHP", BM_Baseline100MB_Fread_FreshBufferTHP)
       ->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_Fread_ReusedBuffer", BM_Baseline100MB_Fread_ReusedBuffer)
+      ->Unit(kMillisecond)->UseRealTime();
+  benchmark::RegisterBenchmark("BM_Baseline100MB_VectorResizeTHP", BM_Baseline100MB_VectorResizeTHP)
       ->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_H5Read", BM_Baseline100MB_H5Read)->Unit(kMillisecond)->UseRealTime();
   benchmark::RegisterBenchmark("BM_Baseline100MB_Checksum", BM_Baseline100MB_Checksum)

@@ -14,7 +14,8 @@
 # Results (not committed; they live in the build folder):
 #   <build>/bench-results/engine.json   Google Benchmark JSON (every repetition's aggregates)
 #   <build>/bench-results/engine.txt    the console table
-#   <build>/bench-results/cli.json      whole-process `spillway run` timings
+#   <build>/bench-results/cli.json      whole-process `spillway run` timings (and noise-report.json,
+#                                       the last 100 MB hit's --report)
 #   <build>/bench-results/summary.txt   what this script prints at the end
 set -euo pipefail
 
@@ -71,7 +72,23 @@ if os.path.exists(os.path.join(work, "chain.yaml")):
         cli[f"spillway run {shape}.yaml, cache auto, all cached"] = median_of(
             base + ["run", graph, "--cache-dir", cache, "-q"])
         fresh()
-    json.dump({k: v for k, v in cli.items()}, open(os.path.join(results, "cli.json"), "w"), indent=2)
+noise_cache = os.path.join(work, "cache-noise")
+single = []  # the 100 MB hit, once per new process: (process seconds, run() seconds from --report)
+if os.path.isdir(noise_cache):
+    report = os.path.join(results, "noise-report.json")
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        subprocess.run([spillway, "--plugin", plugin, "run", os.path.join(work, "noise.yaml"), "--cache-dir",
+                        noise_cache, "-q", "--report", report], check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        elapsed = time.perf_counter() - t0
+        r = json.load(open(report))
+        if r["nodes"][0]["disk_hits"] != 1:
+            sys.exit("noise.yaml was not a disk hit: " + json.dumps(r["nodes"][0]))
+        single.append((elapsed, r["wall_seconds"]))
+    cli["spillway run noise.yaml, 100 MB cache hit"] = statistics.median(e for e, _ in single)
+if cli:
+    json.dump({"medians_s": cli, "noise_hit_runs_s": single}, open(os.path.join(results, "cli.json"), "w"), indent=2)
 
 med = {}
 for b in data["benchmarks"]:
@@ -99,6 +116,10 @@ if cli:
     print("whole process (median of %d runs)" % runs)
     for k, v in cli.items():
         print(f"  {k:54} {v * 1e3:8.1f} ms")
+if single:
+    runs_ms = sorted(w * 1e3 for _, w in single)
+    print(f"  100 MB hit, run() as its report gives it, one per process: median {statistics.median(runs_ms):.1f} ms "
+          f"({100 / statistics.median(runs_ms):.2f} GB/s), range {runs_ms[0]:.1f}-{runs_ms[-1]:.1f} ms")
 
 print()
 print("== aims")
@@ -118,4 +139,7 @@ key = "BM_CacheHit100MB_Run"
 if key in med:
     g = med[key]["bytes_per_second"] / 1e9
     print(f"  {'cache hit of 100 MB, whole run() (page cache warm)':58} {g:8.2f} GB/s {'meets' if g >= 1 else 'MISSES'} >= 1 GB/s")
+if single:
+    g = 0.1 / statistics.median(w for _, w in single)
+    print(f"  {'  same, once per new spillway process (median)':58} {g:8.2f} GB/s {'meets' if g >= 1 else 'MISSES'} >= 1 GB/s")
 PY
