@@ -250,15 +250,20 @@ class Executor {
   void finish(Clock::time_point t0, bool completed) {
     // Items planned but never touched were elided: their consumers all hit the cache.
     // (After a failure, untouched items were simply not reached.)
+    std::vector<std::size_t> recorded;
     for (std::size_t i : order_) {
       NodeState& ns = nodes_[i];
       if (ns.ir->per_frame || !completed) continue;
       if (!ns.done && ns.plan != Plan::None) {
         if (planning_) count_plan(ns, ns.plan);
         else ++ns.report.elided;
-        if (ns.plan == Plan::Elided) add_recorded_metrics(ns, ns.static_key);
+        if (ns.plan == Plan::Elided) recorded.push_back(i);
       }
     }
+    // Their recorded metrics still belong in the report (a sweep tabulates them); reading
+    // one manifest each is I/O bound, so read them in parallel.
+    tbb::parallel_for(std::size_t{0}, recorded.size(),
+                      [&](std::size_t k) { add_recorded_metrics(nodes_[recorded[k]], nodes_[recorded[k]].static_key); });
     report_.wall_seconds = seconds_since(t0);
     for (std::size_t i = 0; i < nodes_.size(); ++i) {
       NodeState& ns = nodes_[i];

@@ -103,6 +103,8 @@ Params NodeIR::resolved_params() const {
 }
 
 std::optional<std::size_t> GraphIR::find(const std::string& name) const {
+  auto it = index.find(name);
+  if (it != index.end() && it->second < nodes.size() && nodes[it->second].name == name) return it->second;
   for (std::size_t i = 0; i < nodes.size(); ++i)
     if (nodes[i].name == name) return i;
   return std::nullopt;
@@ -647,6 +649,7 @@ class Loader {
     read_params(n, params);
     read_inputs_raw(n, inputs);
     g.nodes.push_back(std::move(n));
+    g.index.emplace(g.nodes.back().name, g.nodes.size() - 1);
   }
 
   std::vector<std::string> param_names(const NodeSpec& spec) const {

@@ -13,6 +13,7 @@
 #include <xxhash.h>
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <array>
@@ -76,16 +77,22 @@ void stream_file(const std::filesystem::path& file, Consume&& consume) {
   // Only a hint to the kernel's read-ahead; failure changes nothing.
   (void)::posix_fadvise(fd.get(), 0, 0, POSIX_FADV_SEQUENTIAL);
 
+  // No bigger than the file (plus one byte to see its end in one read), and not
+  // zero-filled: small cache entries are checksummed on every store and load.
   constexpr std::size_t kChunk = std::size_t{4} << 20;
-  std::vector<unsigned char> buffer(kChunk);
+  struct stat st {};
+  std::size_t size = kChunk;
+  if (::fstat(fd.get(), &st) == 0 && st.st_size >= 0)
+    size = std::min(kChunk, static_cast<std::size_t>(st.st_size) + 1);
+  std::unique_ptr<unsigned char[]> buffer(new unsigned char[size]);
   for (;;) {
-    const ssize_t got = ::read(fd.get(), buffer.data(), buffer.size());
+    const ssize_t got = ::read(fd.get(), buffer.get(), size);
     if (got < 0) {
       if (errno == EINTR) continue;
       throw_io_error("read", file, errno);
     }
     if (got == 0) break;
-    consume(buffer.data(), static_cast<std::size_t>(got));
+    consume(buffer.get(), static_cast<std::size_t>(got));
   }
 }
 

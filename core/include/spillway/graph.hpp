@@ -8,6 +8,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "spillway/node.hpp"
@@ -95,6 +96,9 @@ struct GraphIR {
   std::vector<Target> outputs;
   std::optional<FrameRange> frames;
 
+  std::unordered_map<std::string, std::size_t> index;  ///< name -> position, filled by the loader
+
+  /// The node of that name; uses `index`, and a scan when the index is out of date.
   std::optional<std::size_t> find(const std::string& name) const;
   /// Indices in an order where every node follows its inputs (file order breaks ties).
   std::vector<std::size_t> topological_order() const;
