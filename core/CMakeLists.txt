@@ -4,6 +4,7 @@ add_library(spillway_core SHARED
   src/hash.cpp
   src/h5.cpp
   src/value.cpp
+  src/particles.cpp
   src/param.cpp
   src/registry.cpp
   src/graph.cpp

@@ -2,5 +2,10 @@
 # node's static registration is linked into the programs that use it.
 add_library(spillway_nodes OBJECT
   io/writer.cpp
+  io/ply.cpp
+  sph/neighbor_grid.cpp
+  sph/boundary.cpp sph/solver.cpp
 )
-target_link_libraries(spillway_nodes PUBLIC spillway_core PRIVATE spillway_warnings nlohmann_json::nlohmann_json)
+# Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it, and the tests include it.
+target_link_libraries(spillway_nodes PUBLIC spillway_core Eigen3::Eigen
+                      PRIVATE spillway_warnings nlohmann_json::nlohmann_json TBB::tbb)

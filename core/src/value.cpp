@@ -20,6 +20,7 @@
 #include <stdexcept>
 
 #include "spillway/hash.hpp"
+#include "spillway/particles.hpp"
 
 namespace spillway {
 
@@ -121,6 +122,7 @@ void register_core_types(TypeRegistry& registry) {
   registry.add({Vector::type(), "A 1-D vector of doubles.", &Vector::load});
   registry.add({Array::type(), "An N-d array of float32 in row-major order.", &Array::load});
   registry.add({Table::type(), "Named columns of equal length, each of doubles or strings.", &Table::load});
+  registry.add({Particles::type(), "A particle frame: ids, positions, velocities, density, weight.", &Particles::load});
 }
 
 }  // namespace

@@ -1,8 +1,9 @@
 // The built-in Writer: saves any value to a file outside the cache.
 //
-// Tables go to CSV or JSON for spreadsheets and plotting scripts; any value goes
-// to HDF5. Every file is written to a temporary beside its final name and renamed
-// over it, so an interrupted run never leaves a half-written output behind.
+// Tables go to CSV or JSON for spreadsheets and plotting scripts; particles to
+// binary PLY for ParaView and Blender; any value goes to HDF5. Every file is
+// written to a temporary beside its final name and renamed over it, so an
+// interrupted run never leaves a half-written output behind.
 #include <unistd.h>
 
 #include <algorithm>
@@ -21,9 +22,11 @@
 #include <nlohmann/json.hpp>
 
 #include "frame_path.hpp"
+#include "ply.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
+#include "spillway/particles.hpp"
 #include "spillway/registry.hpp"
 #include "spillway/value.hpp"
 
@@ -33,7 +36,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-enum class Format { Csv, Json, H5 };
+enum class Format { Csv, Json, H5, Ply };
 
 const char* format_name(Format format) {
   switch (format) {
@@ -43,6 +46,8 @@ const char* format_name(Format format) {
       return "json";
     case Format::H5:
       return "h5";
+    case Format::Ply:
+      return "ply";
   }
   return "?";
 }
@@ -56,16 +61,45 @@ Format resolve_format(const std::string& requested, const fs::path& target) {
   if (requested == "csv") return Format::Csv;
   if (requested == "json") return Format::Json;
   if (requested == "h5") return Format::H5;
+  if (requested == "ply") return Format::Ply;
   if (requested != "auto") {
-    throw NodeError("unknown format '" + requested + "'", "set format to one of auto, csv, json, h5");
+    throw NodeError("unknown format '" + requested + "'", "set format to one of auto, csv, json, h5, ply");
   }
   const std::string extension = lower(target.extension().string());
   if (extension == ".csv") return Format::Csv;
   if (extension == ".json") return Format::Json;
   if (extension == ".h5" || extension == ".hdf5") return Format::H5;
+  if (extension == ".ply") return Format::Ply;
   const std::string shown = extension.empty() ? "no extension" : "extension '" + target.extension().string() + "'";
   throw NodeError("cannot tell the output format of '" + target.string() + "' from its " + shown,
-                  "end the path in .csv, .json, .h5 or .hdf5, or set format to csv, json or h5");
+                  "end the path in .csv, .json, .h5, .hdf5 or .ply, or set format to csv, json, h5 or ply");
+}
+
+/// The one value type a format other than HDF5 holds, and how messages say it.
+const std::string& holds_type(Format format) {
+  return format == Format::Ply ? Particles::type() : Table::type();
+}
+const char* holds_what(Format format) {
+  return format == Format::Ply ? "particles" : "tables";
+}
+
+bool format_holds(Format format, const Value& value) {
+  switch (format) {
+    case Format::H5:
+      return true;
+    case Format::Ply:
+      return dynamic_cast<const Particles*>(&value) != nullptr;
+    case Format::Csv:
+    case Format::Json:
+      return dynamic_cast<const Table*>(&value) != nullptr;
+  }
+  return false;
+}
+
+std::string alternative_for(const std::string& type) {
+  if (type == Particles::type()) return "write it to a .ply or .h5 file instead";
+  if (type == Table::type()) return "write it to a .csv, .json or .h5 file instead";
+  return "write it to an .h5 file instead";
 }
 
 std::string format_double(double v) {
@@ -194,6 +228,10 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, Format for
     file.close();
     written.bytes = fs::file_size(output.temporary());
     written.checksum = file_checksum64(output.temporary());
+  } else if (format == Format::Ply) {
+    write_particles_ply(dynamic_cast<const Particles&>(value), output.temporary());
+    written.bytes = fs::file_size(output.temporary());
+    written.checksum = file_checksum64(output.temporary());
   } else {
     const auto& table = dynamic_cast<const Table&>(value);
     const std::string content = format == Format::Csv ? table_to_csv(table) : table_to_json(table);
@@ -207,7 +245,7 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, Format for
 
 }  // namespace
 
-/// Writes its input to a file (CSV or JSON for tables, HDF5 for any value),
+/// Writes its input to a file (CSV or JSON for tables, PLY for particles, HDF5 for any value),
 /// atomically, with frame-numbered paths for per-frame inputs.
 class Writer final : public Node {
  public:
@@ -220,7 +258,8 @@ class Writer final : public Node {
     s.version = "1";
     s.category = "io";
     s.doc =
-        "Writes its input to a file outside the cache: tables as CSV or JSON, any value as HDF5. "
+        "Writes its input to a file outside the cache: tables as CSV or JSON, particles as binary PLY, "
+        "any value as HDF5. "
         "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####). "
         "Files are written to a temporary and renamed, so an interrupted run leaves no partial file.";
     s.inputs = {PortSpec{"value", kAnyType, "the value to write", false}};
@@ -234,8 +273,8 @@ class Writer final : public Node {
     format.name = "format";
     format.type = ParamType::Enum;
     format.default_value = std::string("auto");
-    format.choices = {"auto", "csv", "json", "h5"};
-    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5)";
+    format.choices = {"auto", "csv", "json", "h5", "ply"};
+    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply)";
     s.params = {path, format};
 
     s.frames = FrameMode::Inherit;
@@ -266,13 +305,13 @@ class Writer final : public Node {
       try {
         const Format chosen = resolve_format(c.params.get_string("format"), fs::path(pattern));
         auto it = c.input_types.find("value");
-        if (chosen != Format::H5 && it != c.input_types.end() && it->second != Table::type() &&
-            it->second != kAnyType)
+        if (chosen != Format::H5 && it != c.input_types.end() && it->second != kAnyType &&
+            it->second != holds_type(chosen))
           // Blame what chose the format: the extension of `path`, unless `format` was set.
           problems.push_back({c.params.get_string("format") == "auto" ? "path" : "format",
-                              std::string(format_name(chosen)) + " holds only tables, and the input is a " +
-                                            it->second,
-                              "write it to an .h5 file instead"});
+                              std::string(format_name(chosen)) + " holds only " + holds_what(chosen) +
+                                  ", and the input is a " + it->second,
+                              alternative_for(it->second)});
       } catch (const NodeError& e) {
         problems.push_back({"path", e.what(), e.hint});
       }
@@ -305,10 +344,10 @@ class Writer final : public Node {
     }
 
     const Format format = resolve_format(format_, target);
-    if (format != Format::H5 && dynamic_cast<const Table*>(value.get()) == nullptr) {
-      throw NodeError(std::string("format ") + format_name(format) + " can only hold tables, and the input is a " +
-                          value->type_name(),
-                      "write it to an .h5 file instead");
+    if (!format_holds(format, *value)) {
+      throw NodeError(std::string("format ") + format_name(format) + " can only hold " + holds_what(format) +
+                          ", and the input is a " + value->type_name(),
+                      alternative_for(value->type_name()));
     }
     if (const auto bad = value->find_non_finite()) {
       throw NodeError("refusing to write '" + target.string() + "': " + *bad,

@@ -79,8 +79,12 @@ class Particles final : public Value {
   bool has_density() const { return density_.has_value(); }
   bool has_weight() const { return weight_.has_value(); }
   /// Empty when absent.
-  std::span<const float> density() const { return density_ ? std::span<const float>(*density_) : std::span<const float>(); }
-  std::span<const float> weight() const { return weight_ ? std::span<const float>(*weight_) : std::span<const float>(); }
+  std::span<const float> density() const {
+    return density_ ? std::span<const float>(*density_) : std::span<const float>();
+  }
+  std::span<const float> weight() const {
+    return weight_ ? std::span<const float>(*weight_) : std::span<const float>();
+  }
 
   /// origin + offset of particle i, in double.
   std::array<double, 3> absolute_position(std::size_t i) const {

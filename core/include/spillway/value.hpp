@@ -63,7 +63,8 @@ class TypeRegistry {
 
 inline constexpr const char* kAnyType = "any";
 
-// ---- The core's own types. Domain types (particles, meshes...) live in nodes/.
+// ---- The core's own types. `particles` (spillway/particles.hpp) is core too: points with
+// attributes, no physics. Types that need heavy libraries (meshes, volumes) register from nodes/.
 
 /// One double.
 class Scalar final : public Value {

@@ -1,0 +1,281 @@
+// The particle-frame value type (layout documented in particles.hpp).
+#include "spillway/particles.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <stdexcept>
+#include <utility>
+
+#include "spillway/hash.hpp"
+
+namespace spillway {
+
+namespace {
+
+/// Elements hashed per Hasher::bytes call (fixed: the chunking is part of the hashed stream).
+constexpr std::size_t kHashChunk = 8192;
+
+void hash_floats(Hasher& hasher, std::span<const float> values) {
+  hasher.u64(values.size());
+  std::vector<std::uint32_t> chunk;
+  chunk.reserve(std::min(values.size(), kHashChunk));
+  for (std::size_t start = 0; start < values.size(); start += kHashChunk) {
+    const std::size_t end = std::min(values.size(), start + kHashChunk);
+    chunk.clear();
+    for (std::size_t i = start; i < end; ++i) {
+      float v = values[i];
+      // -0/+0 and NaN payloads compare alike, so they hash alike.
+      if (v == 0.0f) v = 0.0f;
+      if (std::isnan(v)) v = std::numeric_limits<float>::quiet_NaN();
+      chunk.push_back(std::bit_cast<std::uint32_t>(v));
+    }
+    hasher.bytes(chunk.data(), chunk.size() * sizeof(std::uint32_t));
+  }
+}
+
+void hash_ids(Hasher& hasher, std::span<const std::uint64_t> ids) {
+  hasher.u64(ids.size());
+  for (std::size_t start = 0; start < ids.size(); start += kHashChunk) {
+    const std::size_t count = std::min(ids.size() - start, kHashChunk);
+    if constexpr (std::endian::native == std::endian::little) {
+      hasher.bytes(ids.data() + start, count * sizeof(std::uint64_t));
+    } else {
+      for (std::size_t i = start; i < start + count; ++i) hasher.u64(ids[i]);
+    }
+  }
+}
+
+std::string format_number(double v) {
+  char buffer[64];
+  const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
+  return std::string(buffer, result.ptr);
+}
+
+std::string describe_non_finite(double v) {
+  if (std::isnan(v)) return "NaN";
+  return v > 0 ? "+inf" : "-inf";
+}
+
+constexpr const char* kAxis[3] = {"x", "y", "z"};
+
+void check_size(const char* what, std::size_t got, std::size_t expected, std::size_t n, const char* per) {
+  if (got != expected) {
+    throw std::invalid_argument(std::string("particles: ") + what + " has " + std::to_string(got) +
+                                " values, expected " + std::to_string(expected) + " (" + per + " for " +
+                                std::to_string(n) + " ids)");
+  }
+}
+
+void check_unique_ids(std::span<const std::uint64_t> ids) {
+  // Solvers emit ids in increasing order: check that in one pass, sort only otherwise.
+  bool increasing = true;
+  for (std::size_t i = 1; i < ids.size() && increasing; ++i) increasing = ids[i - 1] < ids[i];
+  if (increasing) return;
+  std::vector<std::pair<std::uint64_t, std::size_t>> order(ids.size());
+  for (std::size_t i = 0; i < ids.size(); ++i) order[i] = {ids[i], i};
+  std::sort(order.begin(), order.end());
+  for (std::size_t i = 1; i < order.size(); ++i) {
+    if (order[i - 1].first == order[i].first) {
+      throw std::invalid_argument("particles: duplicate id " + std::to_string(order[i].first) + " (particles " +
+                                  std::to_string(order[i - 1].second) + " and " + std::to_string(order[i].second) +
+                                  ")");
+    }
+  }
+}
+
+[[noreturn]] void corrupt(const h5::Group& group, const std::string& why) {
+  throw h5::Error(group.where() + ": " + why);
+}
+
+std::optional<std::string> first_non_finite_in(std::span<const float> values, std::size_t width, const char* what,
+                                               std::span<const std::uint64_t> ids) {
+  for (std::size_t k = 0; k < values.size(); ++k) {
+    if (std::isfinite(values[k])) continue;
+    const std::size_t i = k / width;
+    std::string where =
+        std::string(what) + " of particle " + std::to_string(i) + " (id " + std::to_string(ids[i]) + ")";
+    if (width == 3) where += std::string(" ") + kAxis[k % 3];
+    return where + " is " + describe_non_finite(values[k]);
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+Particles::Particles(ParticleFields fields)
+    : origin_(fields.origin),
+      time_(fields.time),
+      ids_(std::move(fields.ids)),
+      positions_(std::move(fields.positions)),
+      velocities_(std::move(fields.velocities)),
+      density_(std::move(fields.density)),
+      weight_(std::move(fields.weight)) {
+  const std::size_t n = ids_.size();
+  if (n > std::numeric_limits<std::size_t>::max() / 3) throw std::invalid_argument("particles: too many ids");
+  check_size("positions", positions_.size(), 3 * n, n, "3 per particle");
+  check_size("velocities", velocities_.size(), 3 * n, n, "3 per particle");
+  if (density_) check_size("density", density_->size(), n, n, "1 per particle");
+  if (weight_) check_size("weight", weight_->size(), n, n, "1 per particle");
+  check_unique_ids(ids_);
+}
+
+std::size_t Particles::bytes() const {
+  return ids_.size() * sizeof(std::uint64_t) + (positions_.size() + velocities_.size()) * sizeof(float) +
+         (density_ ? density_->size() * sizeof(float) : 0) + (weight_ ? weight_->size() * sizeof(float) : 0);
+}
+
+void Particles::save(h5::Group& group) const {
+  const std::size_t n = ids_.size();
+  group.set_attr("type", type());
+  group.set_attr("time", time_);
+  group.write("origin", std::span<const double>(origin_));
+  group.write("ids", std::span<const std::uint64_t>(ids_));
+  group.write("positions", std::span<const float>(positions_), {n, 3});
+  group.write("velocities", std::span<const float>(velocities_), {n, 3});
+  if (density_) group.write("density", std::span<const float>(*density_));
+  if (weight_) group.write("weight", std::span<const float>(*weight_));
+}
+
+void Particles::hash(Hasher& hasher) const {
+  hasher.str(type());
+  for (double o : origin_) hasher.f64(o);
+  hasher.f64(time_);
+  hash_ids(hasher, ids_);
+  hash_floats(hasher, positions_);
+  hash_floats(hasher, velocities_);
+  // A flag before each optional column, so that "absent" and "empty" differ.
+  hasher.u64(density_ ? 1 : 0);
+  if (density_) hash_floats(hasher, *density_);
+  hasher.u64(weight_ ? 1 : 0);
+  if (weight_) hash_floats(hasher, *weight_);
+}
+
+std::optional<std::string> Particles::find_non_finite() const {
+  for (std::size_t k = 0; k < 3; ++k) {
+    if (!std::isfinite(origin_[k])) return std::string("origin ") + kAxis[k] + " is " + describe_non_finite(origin_[k]);
+  }
+  if (!std::isfinite(time_)) return "time is " + describe_non_finite(time_);
+  if (auto bad = first_non_finite_in(positions_, 3, "position", ids_)) return bad;
+  if (auto bad = first_non_finite_in(velocities_, 3, "velocity", ids_)) return bad;
+  if (density_) {
+    if (auto bad = first_non_finite_in(*density_, 1, "density", ids_)) return bad;
+  }
+  if (weight_) {
+    if (auto bad = first_non_finite_in(*weight_, 1, "weight", ids_)) return bad;
+  }
+  return std::nullopt;
+}
+
+std::string Particles::summary() const {
+  std::string out = "particles " + std::to_string(size()) + " at t=" + format_number(time_) + " s";
+  if (density_ || weight_) {
+    out += " with ";
+    out += density_ ? (weight_ ? "density, weight" : "density") : "weight";
+  }
+  out += ", origin (" + format_number(origin_[0]) + ", " + format_number(origin_[1]) + ", " +
+         format_number(origin_[2]) + ")";
+  return out;
+}
+
+ValuePtr Particles::load(const h5::Group& group) {
+  const std::vector<std::size_t> ids_shape = group.shape("ids");
+  if (ids_shape.size() != 1) corrupt(group, "particles 'ids' is not 1-D");
+  const std::size_t n = ids_shape[0];
+  const std::vector<std::size_t> xyz{n, 3};
+  if (group.shape("positions") != xyz) corrupt(group, "particles 'positions' is not [" + std::to_string(n) + ",3]");
+  if (group.shape("velocities") != xyz) corrupt(group, "particles 'velocities' is not [" + std::to_string(n) + ",3]");
+  const std::vector<double> origin = group.read<double>("origin");
+  if (origin.size() != 3) corrupt(group, "particles 'origin' does not hold 3 values");
+
+  ParticleFields fields;
+  fields.origin = {origin[0], origin[1], origin[2]};
+  fields.time = group.attr_double("time");
+  fields.ids = group.read<std::uint64_t>("ids");
+  fields.positions = group.read<float>("positions");
+  fields.velocities = group.read<float>("velocities");
+  for (const char* name : {"density", "weight"}) {
+    if (!group.has(name)) continue;
+    if (group.shape(name) != std::vector<std::size_t>{n}) {
+      corrupt(group, std::string("particles '") + name + "' is not [" + std::to_string(n) + "]");
+    }
+    (std::string(name) == "density" ? fields.density : fields.weight) = group.read<float>(name);
+  }
+  try {
+    return std::make_shared<Particles>(std::move(fields));
+  } catch (const std::invalid_argument& e) {
+    corrupt(group, e.what());
+  }
+}
+
+// ---- ParticlesBuilder
+
+ParticlesBuilder& ParticlesBuilder::reserve(std::size_t n) {
+  ids_.reserve(n);
+  positions_.reserve(3 * n);
+  velocities_.reserve(3 * n);
+  return *this;
+}
+
+ParticlesBuilder& ParticlesBuilder::time(double t) {
+  time_ = t;
+  return *this;
+}
+
+ParticlesBuilder& ParticlesBuilder::origin(const std::array<double, 3>& o) {
+  origin_ = o;
+  return *this;
+}
+
+ParticlesBuilder& ParticlesBuilder::add(std::uint64_t id, const std::array<double, 3>& position,
+                                        const std::array<double, 3>& velocity, std::optional<float> density,
+                                        std::optional<float> weight) {
+  ids_.push_back(id);
+  positions_.insert(positions_.end(), position.begin(), position.end());
+  for (double v : velocity) velocities_.push_back(static_cast<float>(v));
+  if (density) density_.push_back(*density);
+  if (weight) weight_.push_back(*weight);
+  return *this;
+}
+
+Particles ParticlesBuilder::build() && {
+  const std::size_t n = ids_.size();
+  if (!density_.empty() && density_.size() != n) {
+    throw std::invalid_argument("particles: density given for " + std::to_string(density_.size()) + " of " +
+                                std::to_string(n) + " particles");
+  }
+  if (!weight_.empty() && weight_.size() != n) {
+    throw std::invalid_argument("particles: weight given for " + std::to_string(weight_.size()) + " of " +
+                                std::to_string(n) + " particles");
+  }
+  std::array<double, 3> origin{0.0, 0.0, 0.0};
+  if (origin_) {
+    origin = *origin_;
+  } else if (n != 0) {
+    for (std::size_t k = 0; k < 3; ++k) {
+      double lo = std::numeric_limits<double>::infinity();
+      double hi = -lo;
+      for (std::size_t i = 0; i < n; ++i) {
+        lo = std::min(lo, positions_[3 * i + k]);
+        hi = std::max(hi, positions_[3 * i + k]);
+      }
+      const double centre = lo + 0.5 * (hi - lo);
+      origin[k] = std::isfinite(centre) ? std::round(centre * 1024.0) / 1024.0 : 0.0;
+    }
+  }
+  ParticleFields fields;
+  fields.origin = origin;
+  fields.time = time_;
+  fields.ids = std::move(ids_);
+  fields.positions.resize(3 * n);
+  for (std::size_t i = 0; i < 3 * n; ++i) fields.positions[i] = static_cast<float>(positions_[i] - origin[i % 3]);
+  fields.velocities = std::move(velocities_);
+  if (!density_.empty()) fields.density = std::move(density_);
+  if (!weight_.empty()) fields.weight = std::move(weight_);
+  return Particles(std::move(fields));
+}
+
+}  // namespace spillway

@@ -1,0 +1,430 @@
+// Uniform-grid neighbour search (see neighbor_grid.hpp for the design).
+#include "neighbor_grid.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+namespace spillway::sph {
+
+namespace {
+
+constexpr std::uint64_t kEmptyKey = std::numeric_limits<std::uint64_t>::max();
+/// Work is split into fixed chunks (never by thread count), so every result is
+/// the same whatever the number of threads; below one chunk everything is serial.
+constexpr std::size_t kChunk = 16384;
+constexpr int kMaxDigitBits = 11;
+
+std::size_t chunks_of(std::size_t n) {
+  return (n + kChunk - 1) / kChunk;
+}
+
+template <class Body>
+void for_chunks(std::size_t n, const Body& body) {
+  const std::size_t chunks = chunks_of(n);
+  if (chunks <= 1) {
+    if (n != 0) body(std::size_t{0}, std::size_t{0}, n);
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t c = r.begin(); c != r.end(); ++c) body(c, c * kChunk, std::min(n, (c + 1) * kChunk));
+  });
+}
+
+/// SplitMix64's finaliser: consecutive cell keys land far apart in the table.
+std::uint64_t mix(std::uint64_t x) {
+  x ^= x >> 30;
+  x *= 0xbf58476d1ce4e5b9ULL;
+  x ^= x >> 27;
+  x *= 0x94d049bb133111ebULL;
+  x ^= x >> 31;
+  return x;
+}
+
+/// Stable LSD radix sort of (keys, values) by key; keys <= max_key. A stable
+/// sort has one result, so it is the same for any thread count. The scratch
+/// buffers are kept by the caller so that rebuilding every step reuses memory.
+void radix_sort(std::vector<std::uint64_t>& keys, std::vector<NeighborGrid::Index>& values, std::uint64_t max_key,
+                std::vector<std::uint64_t>& keys_out, std::vector<NeighborGrid::Index>& values_out) {
+  const std::size_t n = keys.size();
+  const int bits = static_cast<int>(std::bit_width(max_key));
+  if (bits == 0 || n < 2) return;
+  const int passes = (bits + kMaxDigitBits - 1) / kMaxDigitBits;
+  const int digit_bits = (bits + passes - 1) / passes;
+  const std::size_t buckets = std::size_t{1} << digit_bits;
+  const std::uint64_t digit_mask = buckets - 1;
+  const std::size_t chunks = std::max<std::size_t>(1, chunks_of(n));
+
+  keys_out.resize(n);
+  values_out.resize(n);
+  std::vector<std::size_t> histogram(chunks * buckets);
+  for (int pass = 0; pass < passes; ++pass) {
+    const int shift = pass * digit_bits;
+    std::fill(histogram.begin(), histogram.end(), 0);
+    for_chunks(n, [&](std::size_t c, std::size_t begin, std::size_t end) {
+      std::size_t* h = &histogram[c * buckets];
+      for (std::size_t i = begin; i < end; ++i) ++h[(keys[i] >> shift) & digit_mask];
+    });
+    // Exclusive prefix in (digit, chunk) order: chunk c's items of digit d go
+    // after every smaller digit and after earlier chunks' items of digit d.
+    std::size_t running = 0;
+    for (std::size_t d = 0; d < buckets; ++d) {
+      for (std::size_t c = 0; c < chunks; ++c) {
+        const std::size_t count = histogram[c * buckets + d];
+        histogram[c * buckets + d] = running;
+        running += count;
+      }
+    }
+    for_chunks(n, [&](std::size_t c, std::size_t begin, std::size_t end) {
+      std::size_t* next = &histogram[c * buckets];
+      for (std::size_t i = begin; i < end; ++i) {
+        const std::size_t to = next[(keys[i] >> shift) & digit_mask]++;
+        keys_out[to] = keys[i];
+        values_out[to] = values[i];
+      }
+    });
+    keys.swap(keys_out);
+    values.swap(values_out);
+  }
+}
+
+struct Bounds {
+  std::array<double, 3> lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                           std::numeric_limits<double>::infinity()};
+  std::array<double, 3> hi{-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                           -std::numeric_limits<double>::infinity()};
+  bool finite = true;
+  void join(const Bounds& o) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(lo[k], o.lo[k]);
+      hi[k] = std::max(hi[k], o.hi[k]);
+    }
+    finite = finite && o.finite;
+  }
+};
+
+template <class Coord>
+Bounds bounds_of(std::span<const Coord> xyz, std::size_t begin, std::size_t end) {
+  Bounds b;
+  for (std::size_t i = begin; i < end; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      const double v = static_cast<double>(xyz[3 * i + k]);
+      if (!std::isfinite(v)) b.finite = false;
+      b.lo[k] = std::min(b.lo[k], v);
+      b.hi[k] = std::max(b.hi[k], v);
+    }
+  }
+  return b;
+}
+
+}  // namespace
+
+void NeighborGrid::build(std::span<const double> xyz, double radius) {
+  build_impl(xyz, radius);
+}
+void NeighborGrid::build(std::span<const float> xyz, double radius) {
+  build_impl(xyz, radius);
+}
+
+template <class Coord>
+void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
+  if (!(radius > 0.0) || !std::isfinite(radius)) {
+    throw std::invalid_argument("neighbour search radius must be positive and finite, got " + std::to_string(radius));
+  }
+  if (xyz.size() % 3 != 0) {
+    throw std::invalid_argument("neighbour search: " + std::to_string(xyz.size()) +
+                                " coordinates is not a whole number of xyz triples");
+  }
+  const std::size_t n = xyz.size() / 3;
+  if (n >= kNone) {
+    throw std::invalid_argument("neighbour search: " + std::to_string(n) + " particles, at most " +
+                                std::to_string(kNone - 1) + " supported");
+  }
+
+  // Bounds; min and max are exact and order-independent, so any split gives the same box.
+  Bounds box = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, n, kChunk), Bounds{},
+      [&](const tbb::blocked_range<std::size_t>& r, Bounds b) {
+        b.join(bounds_of(xyz, r.begin(), r.end()));
+        return b;
+      },
+      [](Bounds a, const Bounds& b) {
+        a.join(b);
+        return a;
+      });
+  if (!box.finite) {
+    for (std::size_t i = 0; i < 3 * n; ++i) {
+      if (!std::isfinite(static_cast<double>(xyz[i]))) {
+        throw std::invalid_argument("neighbour search: particle " + std::to_string(i / 3) + " has a non-finite " +
+                                    "xyz"[i % 3] + " coordinate");
+      }
+    }
+  }
+
+  n_ = n;
+  radius_ = radius;
+  radius2_ = radius * radius;
+  if (n == 0) {
+    sorted_pos_.clear();
+    sorted_index_.clear();
+    slot_of_.clear();
+    slot_cell_.clear();
+    cell_keys_.clear();
+    cell_start_.assign(1, 0);
+    cell_ranges_.clear();
+    table_keys_.assign(1, kEmptyKey);
+    table_cells_.assign(1, kNone);
+    table_mask_ = 0;
+    dims_ = {0, 0, 0};
+    return;
+  }
+
+  // A cell a hair wider than the radius: (x - lower) * inv_cell carries a rounding
+  // error of a few ulps of the box's extent in cells, and this margin keeps any pair
+  // closer than the radius in adjacent cells despite it.
+  double extent = 0.0;
+  for (int k = 0; k < 3; ++k) extent = std::max(extent, box.hi[k] - box.lo[k]);
+  const double eps = std::numeric_limits<double>::epsilon();
+  const double cell = radius * (1.0 + 8.0 * eps * (2.0 + extent / radius));
+  inv_cell_ = 1.0 / cell;
+  lower_ = box.lo;
+  double total_cells = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    const double cells = std::floor((box.hi[k] - box.lo[k]) * inv_cell_) + 1.0;
+    total_cells *= cells;
+    dims_[k] = static_cast<std::int64_t>(std::min(cells, 9.0e18));
+  }
+  if (total_cells >= 9.0e18) {
+    throw std::invalid_argument("neighbour search: the particles' bounding box spans " + std::to_string(total_cells) +
+                                " cells of the search radius " + std::to_string(radius) +
+                                ", more than can be keyed (2^63); the cloud is too spread out for this radius");
+  }
+  const std::uint64_t nx = static_cast<std::uint64_t>(dims_[0]);
+  const std::uint64_t nxy = nx * static_cast<std::uint64_t>(dims_[1]);
+
+  // Cell key of every particle (row-major: x fastest).
+  std::vector<std::uint64_t>& keys = keys_;
+  std::vector<Index>& order = sorted_index_;
+  keys.resize(n);
+  order.resize(n);
+  for_chunks(n, [&](std::size_t, std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; ++i) {
+      std::uint64_t c[3];
+      for (int k = 0; k < 3; ++k) {
+        const double t = std::floor((static_cast<double>(xyz[3 * i + k]) - lower_[k]) * inv_cell_);
+        c[k] = static_cast<std::uint64_t>(std::clamp<double>(t, 0.0, static_cast<double>(dims_[k] - 1)));
+      }
+      keys[i] = c[0] + nx * c[1] + nxy * c[2];
+      order[i] = static_cast<Index>(i);
+    }
+  });
+  radix_sort(keys, order, static_cast<std::uint64_t>(total_cells) - 1, key_scratch_, index_scratch_);
+
+  // Positions in grid order, and the inverse permutation.
+  sorted_pos_.resize(3 * n);
+  slot_of_.resize(n);
+  for_chunks(n, [&](std::size_t, std::size_t begin, std::size_t end) {
+    for (std::size_t s = begin; s < end; ++s) {
+      const std::size_t i = sorted_index_[s];
+      for (int k = 0; k < 3; ++k) sorted_pos_[3 * s + k] = static_cast<double>(xyz[3 * i + k]);
+      slot_of_[i] = static_cast<Index>(s);
+    }
+  });
+
+  // Occupied cells: runs of equal keys.
+  cell_keys_.clear();
+  cell_start_.clear();
+  slot_cell_.resize(n);
+  for (std::size_t s = 0; s < n; ++s) {
+    if (s == 0 || keys[s] != keys[s - 1]) {
+      cell_keys_.push_back(keys[s]);
+      cell_start_.push_back(static_cast<Index>(s));
+    }
+    slot_cell_[s] = static_cast<Index>(cell_keys_.size() - 1);
+  }
+  cell_start_.push_back(static_cast<Index>(n));
+  const std::size_t cells = cell_keys_.size();
+
+  // Hash table of occupied cells, load factor <= 1/2, linear probing.
+  const std::size_t capacity = std::bit_ceil(std::max<std::size_t>(2 * cells, 16));
+  table_mask_ = capacity - 1;
+  table_keys_.assign(capacity, kEmptyKey);
+  table_cells_.assign(capacity, kNone);
+  for (std::size_t c = 0; c < cells; ++c) {
+    std::uint64_t b = mix(cell_keys_[c]) & table_mask_;
+    while (table_keys_[b] != kEmptyKey) b = (b + 1) & table_mask_;
+    table_keys_[b] = cell_keys_[c];
+    table_cells_[b] = static_cast<Index>(c);
+  }
+
+  // For each cell, its 9 rows of (up to) 3 cells along x as slot ranges. Cells
+  // are visited in key order, so for each of the 9 row offsets the wanted keys
+  // only grow: one forward-moving cursor per offset finds them, no hashing.
+  cell_ranges_.resize(18 * cells);
+  const std::int64_t sx = dims_[0];
+  const std::int64_t sxy = dims_[0] * dims_[1];
+  const auto ranges_of_cells = [&](std::size_t begin, std::size_t end) {
+    std::array<std::size_t, 9> cursor;
+    for (int row = 0; row < 9; ++row) {
+      const std::int64_t offset = (row % 3 - 1) * sx + (row / 3 - 1) * sxy;
+      const std::int64_t first = static_cast<std::int64_t>(cell_keys_[begin]) + offset - 1;
+      cursor[row] =
+          static_cast<std::size_t>(std::lower_bound(cell_keys_.begin(), cell_keys_.end(),
+                                                    static_cast<std::uint64_t>(std::max<std::int64_t>(first, 0))) -
+                                   cell_keys_.begin());
+    }
+    for (std::size_t c = begin; c < end; ++c) {
+      const std::int64_t key = static_cast<std::int64_t>(cell_keys_[c]);
+      const std::int64_t x = key % sx;
+      const std::int64_t y = (key / sx) % dims_[1];
+      const std::int64_t z = key / sxy;
+      Index* out = &cell_ranges_[18 * c];
+      for (int row = 0; row < 9; ++row) {
+        const int dy = row % 3 - 1;
+        const int dz = row / 3 - 1;
+        out[2 * row] = out[2 * row + 1] = 0;
+        if (y + dy < 0 || y + dy >= dims_[1] || z + dz < 0 || z + dz >= dims_[2]) continue;
+        const std::int64_t middle = key + dy * sx + dz * sxy;
+        const auto lo = static_cast<std::uint64_t>(middle - (x > 0 ? 1 : 0));
+        const auto hi = static_cast<std::uint64_t>(middle + (x + 1 < sx ? 1 : 0));
+        std::size_t& p = cursor[row];
+        while (p < cells && cell_keys_[p] < lo) ++p;
+        std::size_t q = p;
+        while (q < cells && cell_keys_[q] <= hi) ++q;
+        if (q > p) {
+          // Cells of one row are consecutive keys, hence consecutive slots.
+          out[2 * row] = cell_start_[p];
+          out[2 * row + 1] = cell_start_[q];
+        }
+      }
+    }
+  };
+  constexpr std::size_t kCellChunk = 2048;
+  if (cells <= kCellChunk) {
+    ranges_of_cells(0, cells);
+  } else {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, (cells + kCellChunk - 1) / kCellChunk, 1),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t b = r.begin(); b != r.end(); ++b) {
+                          ranges_of_cells(b * kCellChunk, std::min(cells, (b + 1) * kCellChunk));
+                        }
+                      });
+  }
+}
+
+void NeighborGrid::cell_range(std::uint64_t key, Index& begin, Index& end) const {
+  std::uint64_t b = mix(key) & table_mask_;
+  while (true) {
+    const std::uint64_t k = table_keys_[b];
+    if (k == key) {
+      const Index c = table_cells_[b];
+      begin = cell_start_[c];
+      end = cell_start_[c + 1];
+      return;
+    }
+    if (k == kEmptyKey) {
+      begin = end = 0;
+      return;
+    }
+    b = (b + 1) & table_mask_;
+  }
+}
+
+void NeighborGrid::point_ranges(const std::array<double, 3>& point, std::array<Index, 18>& ranges) const {
+  // Cell coordinates in double: a point far outside the box must not overflow an integer.
+  std::array<double, 3> c;
+  for (int k = 0; k < 3; ++k) c[k] = std::floor((point[k] - lower_[k]) * inv_cell_);
+  cell_ranges_around(c, ranges);
+}
+
+void NeighborGrid::cell_ranges_around(const std::array<double, 3>& c, std::array<Index, 18>& ranges) const {
+  ranges.fill(0);
+  const auto inside = [&](double v, int k) { return v >= 0.0 && v < static_cast<double>(dims_[k]); };
+  const std::uint64_t nx = static_cast<std::uint64_t>(dims_[0]);
+  const std::uint64_t nxy = nx * static_cast<std::uint64_t>(dims_[1]);
+  int row = 0;
+  for (int dz = -1; dz <= 1; ++dz) {
+    for (int dy = -1; dy <= 1; ++dy, ++row) {
+      const double y = c[1] + dy;
+      const double z = c[2] + dz;
+      if (!inside(y, 1) || !inside(z, 2)) continue;
+      const std::uint64_t base = nx * static_cast<std::uint64_t>(y) + nxy * static_cast<std::uint64_t>(z);
+      Index first = 0, last = 0;
+      bool found = false;
+      for (int dx = -1; dx <= 1; ++dx) {
+        const double x = c[0] + dx;
+        if (!inside(x, 0)) continue;
+        Index b = 0, e = 0;
+        cell_range(base + static_cast<std::uint64_t>(x), b, e);
+        if (b == e) continue;
+        // Cells of one row are consecutive keys, hence consecutive in the sorted order.
+        if (!found) first = b;
+        last = e;
+        found = true;
+      }
+      if (found) {
+        ranges[2 * row] = first;
+        ranges[2 * row + 1] = last;
+      }
+    }
+  }
+}
+
+void NeighborGrid::find_all(std::vector<Index>& offsets, std::vector<Index>& indices) const {
+  offsets.assign(n_ + 1, 0);
+  indices.clear();
+  if (n_ == 0) return;
+  // Queried in grid order (fixed blocks of slots, each gathering its lists
+  // locally), which keeps the scans in cache even when the particle order is
+  // random; then each list is moved to its particle's place.
+  constexpr std::size_t kBlock = 2048;
+  const std::size_t blocks = (n_ + kBlock - 1) / kBlock;
+  std::vector<std::vector<Index>> local(blocks);
+  std::vector<Index> local_start(n_ + blocks);  // per block: its slots' starts, then its end
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) {
+      std::vector<Index>& out = local[b];
+      const std::size_t begin = b * kBlock;
+      const std::size_t end = std::min(n_, begin + kBlock);
+      Index* starts = &local_start[begin + b];
+      for (std::size_t s = begin; s < end; ++s) {
+        const std::size_t start = out.size();
+        starts[s - begin] = static_cast<Index>(start);
+        for_each_neighbor_of_slot(s, [&](Index j) { out.push_back(j); });
+        std::sort(out.begin() + static_cast<std::ptrdiff_t>(start), out.end());
+        offsets[sorted_index_[s] + 1] = static_cast<Index>(out.size() - start);
+      }
+      starts[end - begin] = static_cast<Index>(out.size());
+    }
+  });
+  std::uint64_t total = 0;
+  for (std::size_t i = 1; i <= n_; ++i) {
+    total += offsets[i];
+    if (total > kNone) {
+      throw std::length_error("neighbour search: more than " + std::to_string(kNone) +
+                              " neighbour pairs; use for_each_neighbor instead of find_all");
+    }
+    offsets[i] = static_cast<Index>(total);
+  }
+  indices.resize(static_cast<std::size_t>(total));
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) {
+      const std::size_t begin = b * kBlock;
+      const std::size_t end = std::min(n_, begin + kBlock);
+      const Index* starts = &local_start[begin + b];
+      for (std::size_t s = begin; s < end; ++s) {
+        const auto from = local[b].begin() + starts[s - begin];
+        const auto to = local[b].begin() + starts[s - begin + 1];
+        std::copy(from, to, indices.begin() + offsets[sorted_index_[s]]);
+      }
+    }
+  });
+}
+
+}  // namespace spillway::sph

@@ -1,0 +1,161 @@
+// Fixed-radius neighbour search on a uniform grid with compact cell storage.
+//
+// build() sorts the particles by grid cell (cell size = search radius) with a
+// parallel, stable LSD radix sort (a counting sort per digit) on a row-major
+// cell key, and keeps a copy of the positions in that sorted order. Only
+// occupied cells are stored: a sorted list of their keys, and an
+// open-addressing hash table (capacity 2-4x the occupied cells) that finds the
+// cell of any point. Memory is O(N) whatever the domain size: a cloud at 1e5 m,
+// or one spread over kilometres, costs no more than one at the origin.
+//
+// Rows of three cells along x have consecutive keys, so their particles are
+// contiguous in the sorted order: a particle's query scans 9 contiguous slot
+// ranges, precomputed per cell at build time (a merge-like walk over the sorted
+// cell keys, no hashing), not 27 cells.
+//
+// Complexity: build O(N) (radix passes over the key bits: 2 up to ~4M cells in
+// the bounding box, 3 up to ~8.6e9) plus O(C) for C occupied cells; a query
+// O(k) for the k candidates in the 27 surrounding cells (k ~ 6.4x the
+// neighbours for a uniform cloud: 27 h^3 against 4/3 pi h^3).
+//
+// Performance: queries are bound by memory access. Reordering the particle
+// arrays by sorted_order() every step (or every few) keeps the scans in cache:
+// for 1M particles that made queries ~3-4x faster than a random order.
+//
+// Determinism: the sorted order, the cells and every neighbour list depend only
+// on the positions and the radius, never on the thread count or scheduling.
+// for_each_neighbor visits neighbours in grid order (by cell, then particle
+// index); find_all returns each list sorted by particle index.
+//
+// Coordinates: positions are taken as doubles, or as float offsets from a
+// common origin (the Particles storage); distances are computed in double from
+// the given coordinates, so a cloud 1e5 m from the origin is searched as
+// precisely as one at the origin. Cell coordinates are taken relative to the
+// cloud's bounding box, with a cell a few ulps wider than the radius so that
+// rounding can never put a pair closer than the radius two cells apart.
+// An Eigen::Vector3d array passes as std::span<const double>(v.data()->data(), 3 * v.size()).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <type_traits>
+#include <vector>
+
+namespace spillway::sph {
+
+class NeighborGrid {
+ public:
+  /// Index of a particle (the position in the arrays given to build()).
+  using Index = std::uint32_t;
+  static constexpr Index kNone = std::numeric_limits<Index>::max();
+
+  /// Builds from N*3 interleaved xyz doubles. Throws std::invalid_argument on a
+  /// radius that is not positive and finite, a non-finite coordinate (naming the
+  /// particle), more than 2^32-2 particles, or a cloud so large against the radius
+  /// (> 2^63 cells in its bounding box) that cells cannot be keyed.
+  void build(std::span<const double> xyz, double radius);
+  /// Builds from N*3 interleaved float offsets from any common origin (e.g. Particles::positions()).
+  void build(std::span<const float> xyz, double radius);
+
+  std::size_t size() const { return n_; }
+  double radius() const { return radius_; }
+  /// Occupied cells.
+  std::size_t cell_count() const { return cell_keys_.size(); }
+
+  /// The particles in grid order (sorted by cell, then index): reordering particle
+  /// arrays by it makes neighbours neighbours in memory as well.
+  std::span<const Index> sorted_order() const { return sorted_index_; }
+
+  /// Calls f(j, r2) — or f(j) — for every particle j != i with |x_i - x_j|^2 < radius^2,
+  /// r2 = |x_i - x_j|^2 in double. Coincident particles (r2 = 0) are neighbours.
+  /// Pairs at exactly the radius are left out: every compact kernel is 0 there.
+  /// Thread-safe (const): call it from a parallel loop over i.
+  template <class F>
+  void for_each_neighbor(std::size_t i, F&& f) const {
+    for_each_neighbor_of_slot(slot_of_[i], f);
+  }
+
+  /// As for_each_neighbor, around any point in the coordinates given to build()
+  /// (for float input: the same offsets); every particle within the radius counts.
+  template <class F>
+  void for_each_neighbor_of_point(const std::array<double, 3>& point, F&& f) const {
+    if (n_ == 0) return;
+    std::array<Index, 18> ranges;
+    point_ranges(point, ranges);
+    scan(ranges.data(), point[0], point[1], point[2], kNoSlot, f);
+  }
+
+  /// All neighbour lists at once (in parallel): the neighbours of i are
+  /// indices[offsets[i] .. offsets[i+1]), sorted by index; offsets has N+1 entries.
+  /// Throws std::length_error past 2^32-1 neighbour pairs in all.
+  void find_all(std::vector<Index>& offsets, std::vector<Index>& indices) const;
+
+ private:
+  static constexpr std::size_t kNoSlot = std::numeric_limits<std::size_t>::max();
+
+  template <class Coord>
+  void build_impl(std::span<const Coord> xyz, double radius);
+  void point_ranges(const std::array<double, 3>& point, std::array<Index, 18>& ranges) const;
+  /// The 9 rows x [begin, end) of slots around integer cell coordinates c (given as doubles).
+  void cell_ranges_around(const std::array<double, 3>& c, std::array<Index, 18>& ranges) const;
+  /// [begin, end) of the sorted slots of a cell key; begin == end when empty.
+  void cell_range(std::uint64_t key, Index& begin, Index& end) const;
+
+  /// for_each_neighbor for the particle at a slot of the grid order.
+  template <class F>
+  void for_each_neighbor_of_slot(std::size_t s, F&& f) const {
+    const double* p = &sorted_pos_[3 * s];
+    scan(cell_ranges_.data() + 18 * static_cast<std::size_t>(slot_cell_[s]), p[0], p[1], p[2], s, f);
+  }
+
+  template <class F>
+  void scan(const Index* ranges, double px, double py, double pz, std::size_t self, F& f) const {
+    for (int row = 0; row < 9; ++row) {
+      const Index begin = ranges[2 * row];
+      const Index end = ranges[2 * row + 1];
+      for (Index t = begin; t < end; ++t) {
+        if (t == self) continue;
+        const double* q = &sorted_pos_[3 * static_cast<std::size_t>(t)];
+        const double dx = q[0] - px;
+        const double dy = q[1] - py;
+        const double dz = q[2] - pz;
+        const double r2 = dx * dx + dy * dy + dz * dz;
+        if (r2 < radius2_) {
+          if constexpr (std::is_invocable_v<F&, Index, double>) {
+            f(sorted_index_[t], r2);
+          } else {
+            f(sorted_index_[t]);
+          }
+        }
+      }
+    }
+  }
+
+  std::size_t n_ = 0;
+  double radius_ = 0.0;
+  double radius2_ = 0.0;
+  double inv_cell_ = 0.0;
+  std::array<double, 3> lower_{0.0, 0.0, 0.0};  ///< bounding-box corner: cell (0,0,0) starts here
+  std::array<std::int64_t, 3> dims_{0, 0, 0};   ///< cells per axis in the bounding box
+
+  std::vector<double> sorted_pos_;         ///< xyz in grid order
+  std::vector<Index> sorted_index_;        ///< slot -> particle
+  std::vector<Index> slot_of_;             ///< particle -> slot
+  std::vector<Index> slot_cell_;           ///< slot -> occupied cell
+  std::vector<std::uint64_t> cell_keys_;   ///< occupied cells, ascending
+  std::vector<Index> cell_start_;          ///< cell -> first slot; C+1 entries
+  std::vector<Index> cell_ranges_;         ///< cell -> 9 rows x [begin, end) of slots
+  std::vector<std::uint64_t> table_keys_;  ///< hash table: cell key or kEmptyKey
+  std::vector<Index> table_cells_;         ///< hash table: occupied cell index
+  std::uint64_t table_mask_ = 0;
+
+  // Build scratch, kept so that a rebuild every time step reuses its memory.
+  std::vector<std::uint64_t> keys_;
+  std::vector<std::uint64_t> key_scratch_;
+  std::vector<Index> index_scratch_;
+};
+
+}  // namespace spillway::sph

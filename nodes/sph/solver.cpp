@@ -1,0 +1,604 @@
+// The SPH solver (see solver.hpp for the methods and their references).
+#include "solver.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "kernels.hpp"
+#include "neighbor_grid.hpp"
+
+namespace spillway::sph {
+
+namespace {
+
+using Index = NeighborGrid::Index;
+
+/// Sums over particles are reduced in fixed chunks (never by thread), then the
+/// chunk sums in order: the result does not depend on the thread count.
+constexpr std::size_t kReduceChunk = 2048;
+
+template <class F>
+void parallel_each(std::size_t n, const F& f) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) f(i);
+  });
+}
+
+/// Returns {sum, max} of f(i) over [0, n), deterministic.
+template <class F>
+std::pair<double, double> parallel_sum_max(std::size_t n, const F& f) {
+  const std::size_t chunks = (n + kReduceChunk - 1) / kReduceChunk;
+  std::vector<double> sums(chunks, 0.0), maxs(chunks, -std::numeric_limits<double>::infinity());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, chunks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t c = r.begin(); c != r.end(); ++c) {
+      double s = 0.0, m = -std::numeric_limits<double>::infinity();
+      const std::size_t end = std::min(n, (c + 1) * kReduceChunk);
+      for (std::size_t i = c * kReduceChunk; i < end; ++i) {
+        const double value = f(i);
+        s += value;
+        m = std::max(m, value);
+      }
+      sums[c] = s;
+      maxs[c] = m;
+    }
+  });
+  double s = 0.0, m = -std::numeric_limits<double>::infinity();
+  for (std::size_t c = 0; c < chunks; ++c) {
+    s += sums[c];
+    m = std::max(m, maxs[c]);
+  }
+  return {s, m};
+}
+
+Eigen::Vector3d load(const std::vector<double>& a, std::size_t i) { return {a[3 * i], a[3 * i + 1], a[3 * i + 2]}; }
+void store(std::vector<double>& a, std::size_t i, const Eigen::Vector3d& v) {
+  a[3 * i] = v.x();
+  a[3 * i + 1] = v.y();
+  a[3 * i + 2] = v.z();
+}
+
+void require(bool ok, const std::string& message) {
+  if (!ok) throw std::invalid_argument("SPH solver: " + message);
+}
+bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
+
+/// Neighbour counts below this (3-D) are treated as under-supported: no
+/// divergence correction and no low-density blow-up test (Bender's SPlisHSPlasH uses 20).
+constexpr Index kFullSupport = 20;
+
+}  // namespace
+
+struct Solver::Work {
+  explicit Work(double h) : kernel(h) {}
+  CubicSpline kernel;
+  NeighborGrid fluid_grid, boundary_grid;
+  std::vector<Index> f_offsets, f_indices;  ///< fluid-fluid neighbours, sorted by index
+  std::vector<double> f_grad;               ///< gradW_ij per pair, xyz
+  std::vector<Index> b_offsets, b_indices;  ///< fluid-boundary neighbours
+  std::vector<double> b_grad;
+  std::vector<double> alpha;                ///< DFSPH factor
+  std::vector<double> accel;                ///< N*3
+  std::vector<double> source;               ///< per-particle solver source term
+  std::vector<double> kappa;                ///< per-iteration stiffness
+};
+
+Solver::Solver(const SolverParams& params) : params_(params) {
+  const SolverParams& p = params_;
+  require(finite_positive(p.particle_radius), "particle_radius must be positive and finite");
+  require(finite_positive(p.rest_density), "rest_density must be positive and finite");
+  require(std::isfinite(p.gravity[0]) && std::isfinite(p.gravity[1]) && std::isfinite(p.gravity[2]),
+          "gravity must be finite");
+  require(std::isfinite(p.viscosity) && p.viscosity >= 0.0, "viscosity must be >= 0 and finite");
+  require(finite_positive(p.cfl) && p.cfl <= 1.0, "cfl must be in (0, 1]");
+  require(finite_positive(p.viscous_factor), "viscous_factor must be positive");
+  require(finite_positive(p.force_factor), "force_factor must be positive");
+  require(finite_positive(p.dt_min), "dt_min must be positive");
+  require(finite_positive(p.dt_max), "dt_max must be positive");
+  require(p.dt_max >= p.dt_min, "dt_max (" + std::to_string(p.dt_max) + ") must be >= dt_min (" +
+                                    std::to_string(p.dt_min) + ")");
+  require(finite_positive(p.density_tolerance_percent), "density_tolerance_percent must be positive");
+  require(finite_positive(p.divergence_tolerance_percent_per_s), "divergence_tolerance_percent_per_s must be positive");
+  require(p.max_density_iterations >= 1 && p.max_divergence_iterations >= 1, "max iterations must be >= 1");
+  require(p.max_retries >= 0, "max_retries must be >= 0");
+  require(finite_positive(p.speed_limit), "speed_limit must be positive");
+  require(p.bad_density_share >= 0.0 && p.bad_density_share < 1.0, "bad_density_share must be in [0, 1)");
+  if (p.has_domain) {
+    for (int a = 0; a < 3; ++a) {
+      require(std::isfinite(p.domain.lower[a]) && std::isfinite(p.domain.upper[a]) &&
+                  p.domain.upper[a] > p.domain.lower[a],
+              "domain must be finite with upper > lower on every axis");
+    }
+  }
+  if (p.speed_of_sound > 0.0) {
+    require(std::isfinite(p.speed_of_sound), "speed_of_sound must be finite");
+    sound_speed_ = p.speed_of_sound;
+  } else {
+    require(finite_positive(p.expected_max_speed) && finite_positive(p.sound_speed_factor),
+            "set speed_of_sound, or expected_max_speed and sound_speed_factor, positive");
+    sound_speed_ = p.sound_speed_factor * p.expected_max_speed;
+  }
+  work_ = std::make_unique<Work>(support_radius());
+  // Mass from the kernel sum over a full cubic lattice at the rest spacing.
+  const double d = spacing();
+  double lattice_sum = 0.0;
+  for (int k = -2; k <= 2; ++k)
+    for (int j = -2; j <= 2; ++j)
+      for (int i = -2; i <= 2; ++i) lattice_sum += work_->kernel.W(d * std::sqrt(double(i * i + j * j + k * k)));
+  mass_ = p.rest_density / lattice_sum;
+}
+
+Solver::~Solver() = default;
+Solver::Solver(Solver&&) noexcept = default;
+Solver& Solver::operator=(Solver&&) noexcept = default;
+
+void Solver::add_boundary(std::span<const double> xyz) {
+  require(xyz.size() % 3 == 0, "boundary positions must be N*3 numbers");
+  for (std::size_t i = 0; i < xyz.size(); ++i) {
+    require(std::isfinite(xyz[i]), "boundary particle " + std::to_string(i / 3) + " has a non-finite coordinate");
+  }
+  boundary_xyz_.insert(boundary_xyz_.end(), xyz.begin(), xyz.end());
+  const std::size_t nb = boundary_size();
+  Work& w = *work_;
+  w.boundary_grid.build(std::span<const double>(boundary_xyz_), support_radius());
+  boundary_psi_.assign(nb, 0.0);
+  parallel_each(nb, [&](std::size_t b) {
+    double sum = w.kernel.W0();
+    w.boundary_grid.for_each_neighbor(b, [&](Index, double r2) { sum += w.kernel.W(std::sqrt(r2)); });
+    boundary_psi_[b] = params_.rest_density / sum;
+  });
+  neighbors_valid_ = false;
+}
+
+std::uint64_t Solver::add_fluid(std::span<const double> xyz, std::span<const double> velocity) {
+  require(xyz.size() % 3 == 0, "fluid positions must be N*3 numbers");
+  require(velocity.empty() || velocity.size() == xyz.size(), "fluid velocities must be empty or as many as positions");
+  for (std::size_t i = 0; i < xyz.size(); ++i) {
+    require(std::isfinite(xyz[i]), "fluid particle " + std::to_string(i / 3) + " (of those added) has a non-finite position");
+    require(velocity.empty() || std::isfinite(velocity[i]),
+            "fluid particle " + std::to_string(i / 3) + " (of those added) has a non-finite velocity");
+  }
+  const std::size_t n = xyz.size() / 3;
+  const std::uint64_t first = next_id_;
+  for (std::size_t i = 0; i < n; ++i) ids_.push_back(next_id_++);
+  x_.insert(x_.end(), xyz.begin(), xyz.end());
+  if (velocity.empty()) {
+    v_.resize(x_.size(), 0.0);
+  } else {
+    v_.insert(v_.end(), velocity.begin(), velocity.end());
+  }
+  rho_.resize(ids_.size(), params_.rest_density);
+  p_.resize(ids_.size(), 0.0);
+  kappa_density_.resize(ids_.size(), 0.0);
+  kappa_divergence_.resize(ids_.size(), 0.0);
+  metrics_.particles_added += n;
+  neighbors_valid_ = false;
+  return first;
+}
+
+const SolverMetrics& Solver::metrics() const {
+  metrics_.particles_alive = ids_.size();
+  return metrics_;
+}
+
+void Solver::ensure_neighbors() {
+  if (!neighbors_valid_) update_neighbors_and_density();
+}
+
+void Solver::update_neighbors_and_density() {
+  Work& w = *work_;
+  const std::size_t n = size();
+  const double h = support_radius();
+  w.fluid_grid.build(std::span<const double>(x_), h);
+  w.fluid_grid.find_all(w.f_offsets, w.f_indices);
+  w.f_grad.resize(3 * w.f_indices.size());
+  // Fluid-boundary lists: count, prefix, fill (each particle's list in grid order).
+  w.b_offsets.assign(n + 1, 0);
+  const bool has_boundary = boundary_size() > 0;
+  if (has_boundary) {
+    parallel_each(n, [&](std::size_t i) {
+      Index count = 0;
+      w.boundary_grid.for_each_neighbor_of_point({x_[3 * i], x_[3 * i + 1], x_[3 * i + 2]}, [&](Index) { ++count; });
+      w.b_offsets[i + 1] = count;
+    });
+    for (std::size_t i = 0; i < n; ++i) w.b_offsets[i + 1] += w.b_offsets[i];
+  }
+  w.b_indices.resize(w.b_offsets[n]);
+  w.b_grad.resize(3 * w.b_indices.size());
+  rho_.resize(n);
+  parallel_each(n, [&](std::size_t i) {
+    const Eigen::Vector3d xi = load(x_, i);
+    double rho = mass_ * w.kernel.W0();
+    for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+      const Eigen::Vector3d xij = xi - load(x_, w.f_indices[k]);
+      const double r = xij.norm();
+      rho += mass_ * w.kernel.W(r);
+      const Eigen::Vector3d g = w.kernel.grad_factor(r) * xij;
+      store(w.f_grad, k, g);
+    }
+    if (has_boundary) {
+      Index k = w.b_offsets[i];
+      w.boundary_grid.for_each_neighbor_of_point({xi.x(), xi.y(), xi.z()}, [&](Index b) {
+        const Eigen::Vector3d xib = xi - load(boundary_xyz_, b);
+        const double r = xib.norm();
+        rho += boundary_psi_[b] * w.kernel.W(r);
+        w.b_indices[k] = b;
+        store(w.b_grad, k, w.kernel.grad_factor(r) * xib);
+        ++k;
+      });
+    }
+    rho_[i] = rho;
+  });
+  if (params_.method == Method::dfsph) {
+    w.alpha.resize(n);
+    parallel_each(n, [&](std::size_t i) {
+      Eigen::Vector3d fluid = Eigen::Vector3d::Zero(), wall = Eigen::Vector3d::Zero();
+      double sum_sq = 0.0;
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+        const Eigen::Vector3d g = mass_ * load(w.f_grad, k);
+        fluid += g;
+        sum_sq += g.squaredNorm();
+      }
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += boundary_psi_[w.b_indices[k]] * load(w.b_grad, k);
+      const double denom = (fluid + wall).squaredNorm() + sum_sq;
+      // alpha_i = rho_i / denom (Bender and Koschier 2017, eq. 11); 0 for an isolated particle.
+      w.alpha[i] = denom > 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8) ? rho_[i] / denom : 0.0;
+    });
+  }
+  neighbors_valid_ = true;
+}
+
+void Solver::compute_viscosity_and_gravity(std::vector<double>& accel) const {
+  const Work& w = *work_;
+  const std::size_t n = size();
+  accel.resize(3 * n);
+  const Eigen::Vector3d g(params_.gravity[0], params_.gravity[1], params_.gravity[2]);
+  const double nu = params_.viscosity;
+  const double h = support_radius();
+  parallel_each(n, [&](std::size_t i) {
+    Eigen::Vector3d a = g;
+    if (nu > 0.0) {
+      const Eigen::Vector3d xi = load(x_, i), vi = load(v_, i);
+      Eigen::Vector3d visc = Eigen::Vector3d::Zero();
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+        const Index j = w.f_indices[k];
+        const Eigen::Vector3d xij = xi - load(x_, j);
+        const Eigen::Vector3d vij = vi - load(v_, j);
+        visc += (mass_ / rho_[j]) * vij.dot(xij) / (xij.squaredNorm() + 0.01 * h * h) * load(w.f_grad, k);
+      }
+      a += 10.0 * nu * visc;  // 2(d+2) with d = 3
+    }
+    store(accel, i, a);
+  });
+}
+
+double Solver::choose_dt(double v_max, double a_max, double dt_cap, double t_limit) const {
+  const double d = spacing();
+  double dt = params_.dt_max;
+  const double signal = params_.method == Method::wcsph ? sound_speed_ + v_max : v_max;
+  if (signal > 0.0) dt = std::min(dt, params_.cfl * d / signal);
+  if (params_.viscosity > 0.0) dt = std::min(dt, params_.viscous_factor * d * d / params_.viscosity);
+  if (a_max > 0.0) dt = std::min(dt, params_.force_factor * std::sqrt(d / a_max));
+  dt = std::max(dt, params_.dt_min);
+  dt = std::min(dt, dt_cap);  // a retry may go below dt_min only as far as try_step allows
+  return std::min(dt, t_limit - time_);
+}
+
+int Solver::density_solve(double dt) {
+  Work& w = *work_;
+  const std::size_t n = size();
+  const double rho0 = params_.rest_density;
+  w.source.resize(n);
+  w.kappa.resize(n);
+  const auto apply = [&](const std::vector<double>& kappa) {
+    // v_i -= dt sum_j m (kappa_i/rho_i + kappa_j/rho_j) gradW_ij + dt psi_b kappa_i/rho_i gradW_ib
+    parallel_each(n, [&](std::size_t i) {
+      const double ki = kappa[i] / rho_[i];
+      Eigen::Vector3d dv = Eigen::Vector3d::Zero();
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+        const Index j = w.f_indices[k];
+        dv += mass_ * (ki + kappa[j] / rho_[j]) * load(w.f_grad, k);
+      }
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) dv += boundary_psi_[w.b_indices[k]] * ki * load(w.b_grad, k);
+      store(w.accel, i, load(w.accel, i) - dt * dv);
+    });
+  };
+  // w.accel holds the predicted velocities v* during the solve.
+  w.accel = v_;
+  // Warm start with half the previous stiffness (as SPlisHSPlasH does): part of
+  // it corrected a position-level error of the last step and must not be repeated.
+  if (params_.warm_start) {
+    parallel_each(n, [&](std::size_t i) { kappa_density_[i] *= 0.5; });
+    apply(kappa_density_);
+  } else {
+    std::fill(kappa_density_.begin(), kappa_density_.end(), 0.0);
+  }
+  const double tolerance = params_.density_tolerance_percent * 0.01;
+  int iterations = 0;
+  while (iterations < params_.max_density_iterations) {
+    // Predicted density rho* = rho + dt sum m (v_i - v_j).gradW (+ boundary), compression only.
+    const auto [sum, max] = parallel_sum_max(n, [&](std::size_t i) {
+      const Eigen::Vector3d vi = load(w.accel, i);
+      double drho = 0.0;
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+        drho += mass_ * (vi - load(w.accel, w.f_indices[k])).dot(load(w.f_grad, k));
+      }
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += boundary_psi_[w.b_indices[k]] * vi.dot(load(w.b_grad, k));
+      const double predicted = std::max(rho_[i] + dt * drho, rho0);
+      w.source[i] = predicted - rho0;
+      return (predicted - rho0) / rho0;
+    });
+    (void)max;
+    const double mean_error = n ? sum / static_cast<double>(n) : 0.0;
+    if (iterations >= 2 && mean_error <= tolerance) break;
+    if (mean_error <= tolerance * 1e-3) break;  // nothing to correct (e.g. no compressed particle)
+    parallel_each(n, [&](std::size_t i) {
+      w.kappa[i] = w.source[i] / (dt * dt) * w.alpha[i];
+      kappa_density_[i] += w.kappa[i];
+    });
+    apply(w.kappa);
+    ++iterations;
+  }
+  v_.swap(w.accel);
+  return iterations;
+}
+
+int Solver::divergence_solve(double dt) {
+  Work& w = *work_;
+  const std::size_t n = size();
+  const double rho0 = params_.rest_density;
+  w.source.resize(n);
+  w.kappa.resize(n);
+  const auto apply = [&](const std::vector<double>& kappa) {
+    parallel_each(n, [&](std::size_t i) {
+      const double ki = kappa[i] / rho_[i];
+      Eigen::Vector3d dv = Eigen::Vector3d::Zero();
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+        const Index j = w.f_indices[k];
+        dv += mass_ * (ki + kappa[j] / rho_[j]) * load(w.f_grad, k);
+      }
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) dv += boundary_psi_[w.b_indices[k]] * ki * load(w.b_grad, k);
+      store(w.accel, i, load(w.accel, i) - dt * dv);
+    });
+  };
+  w.accel = v_;
+  // The divergence stiffness removes a rate in one step, so it scales with 1/dt:
+  // kappa_divergence_ is kept as kappa * dt and rescaled for this step.
+  if (params_.warm_start) {
+    parallel_each(n, [&](std::size_t i) { w.kappa[i] = 0.5 * kappa_divergence_[i] / dt; });
+    apply(w.kappa);
+  }
+  parallel_each(n, [&](std::size_t i) { kappa_divergence_[i] = params_.warm_start ? w.kappa[i] * dt : 0.0; });
+  const double tolerance = params_.divergence_tolerance_percent_per_s * 0.01;
+  int iterations = 0;
+  while (iterations < params_.max_divergence_iterations) {
+    const auto [sum, max] = parallel_sum_max(n, [&](std::size_t i) {
+      const Eigen::Vector3d vi = load(w.accel, i);
+      double drho = 0.0;
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+        drho += mass_ * (vi - load(w.accel, w.f_indices[k])).dot(load(w.f_grad, k));
+      }
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += boundary_psi_[w.b_indices[k]] * vi.dot(load(w.b_grad, k));
+      const Index neighbours = (w.f_offsets[i + 1] - w.f_offsets[i]) + (w.b_offsets[i + 1] - w.b_offsets[i]);
+      // Only compression, and only for fully supported particles (free surface).
+      const double rate = (neighbours >= kFullSupport) ? std::max(drho, 0.0) : 0.0;
+      w.source[i] = rate;
+      return rate / rho0;
+    });
+    (void)max;
+    const double mean_error = n ? sum / static_cast<double>(n) : 0.0;
+    if (iterations >= 1 && mean_error <= tolerance) break;
+    if (mean_error <= tolerance * 1e-3) break;
+    parallel_each(n, [&](std::size_t i) {
+      w.kappa[i] = w.source[i] / dt * w.alpha[i];
+      kappa_divergence_[i] += w.kappa[i] * dt;
+    });
+    apply(w.kappa);
+    ++iterations;
+  }
+  v_.swap(w.accel);
+  return iterations;
+}
+
+double Solver::step_dfsph(double dt_cap, double t_limit) {
+  Work& w = *work_;
+  const std::size_t n = size();
+  ensure_neighbors();
+  compute_viscosity_and_gravity(w.accel);
+  const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
+  const auto [a_sum, a_max] = parallel_sum_max(n, [&](std::size_t i) { return load(w.accel, i).norm(); });
+  (void)v_sum;
+  (void)a_sum;
+  const double dt = choose_dt(v_max, a_max, dt_cap, t_limit);
+  parallel_each(n, [&](std::size_t i) { store(v_, i, load(v_, i) + dt * load(w.accel, i)); });
+  const int density_iterations = density_solve(dt);
+  parallel_each(n, [&](std::size_t i) { store(x_, i, load(x_, i) + dt * load(v_, i)); });
+  update_neighbors_and_density();
+  const int divergence_iterations = divergence_solve(dt);
+  parallel_each(n, [&](std::size_t i) { p_[i] = rho_[i] * (kappa_density_[i] + kappa_divergence_[i] / dt); });
+  density_iter_sum_ += density_iterations;
+  divergence_iter_sum_ += divergence_iterations;
+  metrics_.density_iterations_max = std::max(metrics_.density_iterations_max, density_iterations);
+  metrics_.divergence_iterations_max = std::max(metrics_.divergence_iterations_max, divergence_iterations);
+  return dt;
+}
+
+double Solver::step_wcsph(double dt_cap, double t_limit) {
+  Work& w = *work_;
+  const std::size_t n = size();
+  ensure_neighbors();
+  const double rho0 = params_.rest_density;
+  const double stiffness = rho0 * sound_speed_ * sound_speed_ / 7.0;
+  parallel_each(n, [&](std::size_t i) {
+    const double ratio = rho_[i] / rho0;
+    const double r2 = ratio * ratio;
+    p_[i] = std::max(0.0, stiffness * (r2 * r2 * r2 * ratio - 1.0));
+  });
+  compute_viscosity_and_gravity(w.accel);
+  parallel_each(n, [&](std::size_t i) {
+    const double pi = p_[i] / (rho_[i] * rho_[i]);
+    Eigen::Vector3d a = Eigen::Vector3d::Zero();
+    for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+      const Index j = w.f_indices[k];
+      a -= mass_ * (pi + p_[j] / (rho_[j] * rho_[j])) * load(w.f_grad, k);
+    }
+    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) a -= boundary_psi_[w.b_indices[k]] * pi * load(w.b_grad, k);
+    store(w.accel, i, load(w.accel, i) + a);
+  });
+  const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
+  const auto [a_sum, a_max] = parallel_sum_max(n, [&](std::size_t i) { return load(w.accel, i).norm(); });
+  (void)v_sum;
+  (void)a_sum;
+  const double dt = choose_dt(v_max, a_max, dt_cap, t_limit);
+  parallel_each(n, [&](std::size_t i) {
+    const Eigen::Vector3d v = load(v_, i) + dt * load(w.accel, i);
+    store(v_, i, v);
+    store(x_, i, load(x_, i) + dt * v);
+  });
+  update_neighbors_and_density();
+  return dt;
+}
+
+double Solver::try_step(double dt_cap, double t_limit) {
+  if (size() == 0) {
+    // Nothing to simulate: time advances in one step.
+    const double dt = t_limit - time_;
+    return dt;
+  }
+  return params_.method == Method::dfsph ? step_dfsph(dt_cap, t_limit) : step_wcsph(dt_cap, t_limit);
+}
+
+std::string Solver::check_blow_up() const {
+  const std::size_t n = size();
+  const Work& w = *work_;
+  const double rho0 = params_.rest_density;
+  const double limit2 = params_.speed_limit * params_.speed_limit;
+  std::size_t non_finite = 0, too_fast = 0, bad_density = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    bool finite = true;
+    for (int a = 0; a < 3; ++a) finite = finite && std::isfinite(x_[3 * i + a]) && std::isfinite(v_[3 * i + a]);
+    if (!finite || !std::isfinite(rho_[i])) {
+      ++non_finite;
+      continue;
+    }
+    const double speed2 = v_[3 * i] * v_[3 * i] + v_[3 * i + 1] * v_[3 * i + 1] + v_[3 * i + 2] * v_[3 * i + 2];
+    if (speed2 > limit2) ++too_fast;
+    const Index neighbours = (w.f_offsets[i + 1] - w.f_offsets[i]) + (w.b_offsets[i + 1] - w.b_offsets[i]);
+    if (rho_[i] > 2.0 * rho0 || (rho_[i] < 0.5 * rho0 && neighbours >= kFullSupport)) ++bad_density;
+  }
+  std::ostringstream why;
+  if (non_finite > 0) why << non_finite << " particles with NaN or infinite position, velocity or density; ";
+  if (too_fast > 0) why << too_fast << " particles faster than speed_limit " << params_.speed_limit << " m/s; ";
+  if (n > 0 && static_cast<double>(bad_density) > params_.bad_density_share * static_cast<double>(n)) {
+    why << bad_density << " of " << n << " particles with density outside [0.5, 2] x rest density (allowed share "
+        << params_.bad_density_share << "); ";
+  }
+  return why.str();
+}
+
+void Solver::remove_outside_domain() {
+  if (!params_.has_domain) return;
+  const Aabb& d = params_.domain;
+  std::size_t kept = 0;
+  const std::size_t n = size();
+  for (std::size_t i = 0; i < n; ++i) {
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) inside = inside && x_[3 * i + a] >= d.lower[a] && x_[3 * i + a] <= d.upper[a];
+    if (!inside) continue;
+    if (kept != i) {
+      ids_[kept] = ids_[i];
+      for (int a = 0; a < 3; ++a) {
+        x_[3 * kept + a] = x_[3 * i + a];
+        v_[3 * kept + a] = v_[3 * i + a];
+      }
+      rho_[kept] = rho_[i];
+      p_[kept] = p_[i];
+      kappa_density_[kept] = kappa_density_[i];
+      kappa_divergence_[kept] = kappa_divergence_[i];
+    }
+    ++kept;
+  }
+  if (kept == n) return;
+  metrics_.particles_lost += n - kept;
+  ids_.resize(kept);
+  x_.resize(3 * kept);
+  v_.resize(3 * kept);
+  rho_.resize(kept);
+  p_.resize(kept);
+  kappa_density_.resize(kept);
+  kappa_divergence_.resize(kept);
+  neighbors_valid_ = false;
+}
+
+double Solver::step(double t_limit) {
+  if (!(t_limit > time_)) return 0.0;
+  // Saved state for a retry.
+  const std::vector<double> x0 = x_, v0 = v_, kd0 = kappa_density_, kv0 = kappa_divergence_;
+  double dt_cap = params_.dt_max;
+  double dt = 0.0;
+  for (int attempt = 0;; ++attempt) {
+    dt = try_step(dt_cap, t_limit);
+    const std::string why = check_blow_up();
+    if (why.empty()) break;
+    const double next_cap = 0.5 * dt;
+    if (attempt >= params_.max_retries || next_cap < params_.dt_min) {
+      std::ostringstream message;
+      message << "SPH simulation blew up at t = " << time_ << " s, step " << metrics_.steps + 1 << " (" << size()
+              << " particles, dt = " << dt << " s, after " << attempt << " retries with halved dt): " << why
+              << "what to change: lower dt_max or cfl, lower dt_min so the step may shrink further, raise "
+                 "max_retries, lower the speed of sound (WCSPH) or raise the viscosity; check the initial "
+                 "particles do not overlap the boundary";
+      throw SimulationBlowUp(message.str());
+    }
+    ++metrics_.retries;
+    x_ = x0;
+    v_ = v0;
+    kappa_density_ = kd0;
+    kappa_divergence_ = kv0;
+    neighbors_valid_ = false;
+    dt_cap = next_cap;
+  }
+  time_ = (t_limit - time_ <= dt) ? t_limit : time_ + dt;
+  last_dt_ = dt;
+  if (size() == 0) return dt;  // no-op: no step counted
+  // Metrics of the accepted step.
+  const double rho0 = params_.rest_density;
+  const auto [err_sum, err_max] =
+      parallel_sum_max(size(), [&](std::size_t i) { return std::max(rho_[i] / rho0 - 1.0, 0.0); });
+  const double err_mean = err_sum / static_cast<double>(size());
+  SolverMetrics& m = metrics_;
+  m.dt_min = m.steps == 0 ? dt : std::min(m.dt_min, dt);
+  m.dt_max = std::max(m.dt_max, dt);
+  ++m.steps;
+  dt_sum_ += dt;
+  density_error_sum_ += err_mean;
+  m.dt_mean = dt_sum_ / static_cast<double>(m.steps);
+  m.density_error_mean = density_error_sum_ / static_cast<double>(m.steps);
+  m.density_error_max = std::max(m.density_error_max, err_mean);
+  m.density_error_particle_max = std::max(m.density_error_particle_max, err_max);
+  m.density_iterations_mean = density_iter_sum_ / static_cast<double>(m.steps);
+  m.divergence_iterations_mean = divergence_iter_sum_ / static_cast<double>(m.steps);
+  remove_outside_domain();
+  return dt;
+}
+
+void Solver::step_to(double t) {
+  require(std::isfinite(t), "step_to: the target time must be finite");
+  while (time_ < t) step(t);
+}
+
+Particles Solver::frame() const {
+  ParticlesBuilder builder;
+  builder.reserve(size()).time(time_);
+  for (std::size_t i = 0; i < size(); ++i) {
+    builder.add(ids_[i], {x_[3 * i], x_[3 * i + 1], x_[3 * i + 2]}, {v_[3 * i], v_[3 * i + 1], v_[3 * i + 2]},
+                static_cast<float>(rho_[i]));
+  }
+  return std::move(builder).build();
+}
+
+}  // namespace spillway::sph

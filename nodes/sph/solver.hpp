@@ -1,0 +1,193 @@
+// The SPH solver as a library: DFSPH (default) and WCSPH, Akinci boundary
+// particles, adaptive time step, blow-up detection with retries.
+//
+// Methods.
+//  - DFSPH: Bender and Koschier 2015 ("Divergence-free smoothed particle
+//    hydrodynamics", SCA) / 2017 (TVCG 23(3)): a constant-density solver on the
+//    predicted velocities and a divergence-free solver after the position
+//    update, both with the alpha factors (Jacobi-style, unrelaxed); optional
+//    warm start from half the previous step's stiffness (the factor
+//    SPlisHSPlasH uses; the full value was unstable against Akinci walls).
+//    Minimum iterations: 2 (density), 1 (divergence); the divergence solve
+//    corrects only compression of particles with >= 20 neighbours. Pressure of
+//    a particle: p_i = rho_i * kappa_i, the kappa the two solvers applied in
+//    the step (p/rho^2 = kappa/rho in the symmetric pressure force).
+//  - WCSPH: Becker and Teschner 2007, Tait equation p = B((rho/rho0)^7 - 1),
+//    B = rho0 c^2 / 7, clamped at p >= 0 (no tension at the free surface);
+//    symmetric pressure force -sum m (p_i/rho_i^2 + p_j/rho_j^2) gradW.
+//  - Viscosity (both): the explicit Laplacian of Monaghan 2005 as used in
+//    SPlisHSPlasH ("Standard"), a_i += 2(d+2) nu sum_j (m/rho_j)
+//    (v_ij . x_ij)/(|x_ij|^2 + 0.01 h^2) gradW_ij, d = 3, nu the kinematic
+//    viscosity; fluid-fluid only (the walls are free-slip).
+//  - Boundaries: Akinci et al. 2012 boundary particles, static; their volume
+//    psi_b = rho0 / sum_k W_bk enters the density, the alpha factors and the
+//    pressure force -psi_b (p_i/rho_i^2) gradW_ib (Akinci eq. 10, no mirrored term).
+//  - Kernel: cubic spline, support radius h = 4 r (two particle spacings).
+//    Mass m = rho0 / sum W over a full cubic lattice of spacing d = 2r, so a
+//    particle inside a lattice block is at rest density exactly.
+//  - Integration: symplectic Euler.
+//
+// Time step: dt = min(cfl * d / v, viscous_factor * d^2 / nu, force_factor *
+// sqrt(d / |a|max)), clamped to [dt_min, dt_max], with d = 2r the particle
+// spacing (the cubic spline's smoothing length h/2). v is the maximum speed for
+// DFSPH and speed of sound + maximum speed for WCSPH (acoustic CFL).
+//
+// Determinism: every loop writes per-particle results in a fixed neighbour
+// order, and every sum over particles is reduced in fixed chunks: the state
+// after N steps is bit-identical for any number of threads.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "spillway/particles.hpp"
+#include "boundary.hpp"
+
+namespace spillway::sph {
+
+enum class Method { dfsph, wcsph };
+
+struct SolverParams {
+  Method method = Method::dfsph;
+  double particle_radius = 0.01;    ///< r, metres; spacing d = 2r, kernel support 4r
+  double rest_density = 1000.0;     ///< rho0, kg/m^3
+  std::array<double, 3> gravity{0.0, 0.0, -9.81};
+  double viscosity = 0.0;           ///< kinematic nu, m^2/s (explicit Laplacian)
+
+  // Time step.
+  double cfl = 0.4;
+  double viscous_factor = 0.125;    ///< dt <= viscous_factor d^2 / nu
+  double force_factor = 0.25;       ///< dt <= force_factor sqrt(d / |a|max)
+  double dt_min = 1e-6;
+  double dt_max = 5e-3;
+
+  // WCSPH: c = speed_of_sound if > 0, else sound_speed_factor * expected_max_speed.
+  double speed_of_sound = 0.0;
+  double expected_max_speed = 5.0;  ///< m/s
+  double sound_speed_factor = 10.0;
+
+  // DFSPH.
+  double density_tolerance_percent = 0.05;     ///< mean compression, % of rho0
+  double divergence_tolerance_percent_per_s = 1.0;  ///< mean d(rho)/dt, % of rho0 per second
+  int max_density_iterations = 100;
+  int max_divergence_iterations = 100;
+  bool warm_start = true;           ///< start each solve from half the last step's stiffness
+
+  // Blow-up detection and recovery.
+  int max_retries = 4;              ///< each halves the step; then SimulationBlowUp
+  double speed_limit = 100.0;       ///< m/s: any particle faster counts as blown up
+  double bad_density_share = 0.01;  ///< share of particles with rho outside [0.5, 2] rho0
+
+  /// Particles outside this box are removed and counted as lost (through the
+  /// walls or out of the domain). No box: none are removed.
+  bool has_domain = false;
+  Aabb domain;
+};
+
+/// Thrown when a step cannot be completed stably even after the retries.
+class SimulationBlowUp : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct SolverMetrics {
+  std::uint64_t steps = 0;
+  std::uint64_t retries = 0;           ///< steps redone with a smaller dt
+  double dt_min = 0.0, dt_mean = 0.0, dt_max = 0.0;
+  /// Per step: mean over particles of max(rho/rho0 - 1, 0) after the step.
+  double density_error_mean = 0.0;     ///< mean over steps
+  double density_error_max = 0.0;      ///< max over steps of the per-step mean
+  double density_error_particle_max = 0.0;  ///< max over steps and particles
+  double density_iterations_mean = 0.0;
+  int density_iterations_max = 0;
+  double divergence_iterations_mean = 0.0;
+  int divergence_iterations_max = 0;
+  std::uint64_t particles_added = 0;
+  std::uint64_t particles_alive = 0;
+  std::uint64_t particles_lost = 0;    ///< removed outside the domain
+};
+
+class Solver {
+ public:
+  /// Throws std::invalid_argument naming the parameter on an invalid value.
+  explicit Solver(const SolverParams& params);
+  ~Solver();
+  Solver(Solver&&) noexcept;
+  Solver& operator=(Solver&&) noexcept;
+
+  const SolverParams& params() const { return params_; }
+  double spacing() const { return 2.0 * params_.particle_radius; }
+  double support_radius() const { return 4.0 * params_.particle_radius; }
+  double particle_mass() const { return mass_; }
+  /// The WCSPH speed of sound (also defined for DFSPH, unused there).
+  double speed_of_sound() const { return sound_speed_; }
+
+  /// Adds static boundary particles (N*3 xyz); volumes are recomputed over all
+  /// of them. Throws std::invalid_argument on a non-finite coordinate.
+  void add_boundary(std::span<const double> xyz);
+  /// Adds fluid particles (N*3 positions and velocities; empty velocities: at
+  /// rest). Returns the id of the first (ids are consecutive, never reused).
+  /// Throws std::invalid_argument on mismatched sizes or a non-finite number,
+  /// naming the particle.
+  std::uint64_t add_fluid(std::span<const double> xyz, std::span<const double> velocity = {});
+
+  /// Advances to time t (no-op when t <= time()). Throws SimulationBlowUp.
+  void step_to(double t);
+  /// One step of the adaptive size (never past t_limit). Returns the dt taken.
+  double step(double t_limit = 1e300);
+
+  double time() const { return time_; }
+  std::size_t size() const { return ids_.size(); }
+  std::size_t boundary_size() const { return boundary_xyz_.size() / 3; }
+  std::span<const std::uint64_t> ids() const { return ids_; }
+  std::span<const double> positions() const { return x_; }    ///< N*3
+  std::span<const double> velocities() const { return v_; }   ///< N*3
+  std::span<const double> densities() const { return rho_; }  ///< kg/m^3, at positions()
+  std::span<const double> pressures() const { return p_; }    ///< Pa, of the last step
+  std::span<const double> boundary_positions() const { return boundary_xyz_; }
+  std::span<const double> boundary_volumes() const { return boundary_psi_; }  ///< psi_b, kg
+  const SolverMetrics& metrics() const;
+  /// The last step's dt (0 before the first step).
+  double last_dt() const { return last_dt_; }
+
+  /// The current state as the engine's particle frame (float offsets from an origin).
+  Particles frame() const;
+
+ private:
+  struct Work;
+  void ensure_neighbors();
+  void update_neighbors_and_density();
+  double try_step(double dt_cap, double t_limit);
+  double choose_dt(double v_max, double a_max, double dt_cap, double t_limit) const;
+  double step_dfsph(double dt_cap, double t_limit);
+  double step_wcsph(double dt_cap, double t_limit);
+  void compute_viscosity_and_gravity(std::vector<double>& accel) const;
+  int density_solve(double dt);
+  int divergence_solve(double dt);
+  void remove_outside_domain();
+  std::string check_blow_up() const;
+
+  SolverParams params_;
+  double mass_ = 0.0;
+  double sound_speed_ = 0.0;
+  double time_ = 0.0;
+  double last_dt_ = 0.0;
+  std::uint64_t next_id_ = 0;
+  std::vector<std::uint64_t> ids_;
+  std::vector<double> x_, v_, rho_, p_;
+  std::vector<double> kappa_density_, kappa_divergence_;  ///< warm start, per particle
+  std::vector<double> boundary_xyz_, boundary_psi_;
+  std::unique_ptr<Work> work_;
+  bool neighbors_valid_ = false;
+  // Running sums behind the metrics.
+  mutable SolverMetrics metrics_;
+  double dt_sum_ = 0.0, density_error_sum_ = 0.0, density_iter_sum_ = 0.0, divergence_iter_sum_ = 0.0;
+};
+
+}  // namespace spillway::sph
