@@ -60,9 +60,9 @@ std::vector<std::vector<double>> parse_csv(const std::string& text, std::string*
 class PluginExample : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (example_plugin().empty())
-      GTEST_SKIP() << "the example plugin is not built: include docs/examples/plugin/in_tree.cmake from "
-                      "tests/CMakeLists.txt, or set SPILLWAY_EXAMPLE_PLUGIN";
+    ASSERT_FALSE(example_plugin().empty())
+        << "the example plugin is not built: include docs/examples/plugin/in_tree.cmake from "
+           "tests/CMakeLists.txt, or set SPILLWAY_EXAMPLE_PLUGIN";
     ASSERT_TRUE(std::filesystem::exists(example_plugin())) << example_plugin();
   }
   TempDir dir;

@@ -16,6 +16,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cerrno>
@@ -148,6 +149,55 @@ Hasher& Hasher::f64(double v) {
   if (std::isnan(v)) v = std::numeric_limits<double>::quiet_NaN();
   state_->tag('f');
   state_->word(std::bit_cast<std::uint64_t>(v));
+  return *this;
+}
+
+namespace {
+
+/// Elements hashed per bytes() call (fixed: the chunking is part of the hashed stream).
+constexpr std::size_t kBulkChunk = 8192;
+
+template <class T, class Bits>
+void hash_normalised(Hasher& hasher, std::span<const T> values) {
+  hasher.u64(values.size());
+  std::vector<Bits> chunk;
+  chunk.reserve(std::min(values.size(), kBulkChunk));
+  for (std::size_t start = 0; start < values.size(); start += kBulkChunk) {
+    const std::size_t end = std::min(values.size(), start + kBulkChunk);
+    chunk.clear();
+    for (std::size_t i = start; i < end; ++i) {
+      T v = values[i];
+      // -0/+0 and NaN payloads compare alike, so they hash alike.
+      if (v == T(0)) v = T(0);
+      if (std::isnan(v)) v = std::numeric_limits<T>::quiet_NaN();
+      chunk.push_back(std::bit_cast<Bits>(v));
+    }
+    hasher.bytes(chunk.data(), chunk.size() * sizeof(Bits));
+  }
+}
+
+}  // namespace
+
+Hasher& Hasher::f64s(std::span<const double> values) {
+  hash_normalised<double, std::uint64_t>(*this, values);
+  return *this;
+}
+
+Hasher& Hasher::f32s(std::span<const float> values) {
+  hash_normalised<float, std::uint32_t>(*this, values);
+  return *this;
+}
+
+Hasher& Hasher::u64s(std::span<const std::uint64_t> values) {
+  u64(values.size());
+  for (std::size_t start = 0; start < values.size(); start += kBulkChunk) {
+    const std::size_t count = std::min(values.size() - start, kBulkChunk);
+    if constexpr (std::endian::native == std::endian::little) {
+      bytes(values.data() + start, count * sizeof(std::uint64_t));
+    } else {
+      for (std::size_t i = start; i < start + count; ++i) u64(values[i]);
+    }
+  }
   return *this;
 }
 

@@ -16,39 +16,6 @@ namespace spillway {
 
 namespace {
 
-/// Elements hashed per Hasher::bytes call (fixed: the chunking is part of the hashed stream).
-constexpr std::size_t kHashChunk = 8192;
-
-void hash_floats(Hasher& hasher, std::span<const float> values) {
-  hasher.u64(values.size());
-  std::vector<std::uint32_t> chunk;
-  chunk.reserve(std::min(values.size(), kHashChunk));
-  for (std::size_t start = 0; start < values.size(); start += kHashChunk) {
-    const std::size_t end = std::min(values.size(), start + kHashChunk);
-    chunk.clear();
-    for (std::size_t i = start; i < end; ++i) {
-      float v = values[i];
-      // -0/+0 and NaN payloads compare alike, so they hash alike.
-      if (v == 0.0f) v = 0.0f;
-      if (std::isnan(v)) v = std::numeric_limits<float>::quiet_NaN();
-      chunk.push_back(std::bit_cast<std::uint32_t>(v));
-    }
-    hasher.bytes(chunk.data(), chunk.size() * sizeof(std::uint32_t));
-  }
-}
-
-void hash_ids(Hasher& hasher, std::span<const std::uint64_t> ids) {
-  hasher.u64(ids.size());
-  for (std::size_t start = 0; start < ids.size(); start += kHashChunk) {
-    const std::size_t count = std::min(ids.size() - start, kHashChunk);
-    if constexpr (std::endian::native == std::endian::little) {
-      hasher.bytes(ids.data() + start, count * sizeof(std::uint64_t));
-    } else {
-      for (std::size_t i = start; i < start + count; ++i) hasher.u64(ids[i]);
-    }
-  }
-}
-
 std::string format_number(double v) {
   char buffer[64];
   const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
@@ -144,14 +111,14 @@ void Particles::hash(Hasher& hasher) const {
   hasher.str(type());
   for (double o : origin_) hasher.f64(o);
   hasher.f64(time_);
-  hash_ids(hasher, ids_);
-  hash_floats(hasher, positions_);
-  hash_floats(hasher, velocities_);
+  hasher.u64s(ids_);
+  hasher.f32s(positions_);
+  hasher.f32s(velocities_);
   // A flag before each optional column, so that "absent" and "empty" differ.
   hasher.u64(density_ ? 1 : 0);
-  if (density_) hash_floats(hasher, *density_);
+  if (density_) hasher.f32s(*density_);
   hasher.u64(weight_ ? 1 : 0);
-  if (weight_) hash_floats(hasher, *weight_);
+  if (weight_) hasher.f32s(*weight_);
 }
 
 std::optional<std::string> Particles::find_non_finite() const {

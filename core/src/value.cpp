@@ -26,9 +26,6 @@ namespace spillway {
 
 namespace {
 
-/// Elements hashed per Hasher::bytes call. Fixed, because the chunking is part
-/// of the hashed byte stream.
-constexpr std::size_t kHashChunk = 8192;
 
 std::string format_number(double v) {
   char buffer[64];
@@ -50,41 +47,6 @@ std::string format_shape(const std::vector<std::size_t>& shape) {
   return out + "]";
 }
 
-/// Hashes doubles as their normalised bits, so that -0.0/+0.0 and different
-/// NaN payloads, which compare alike, also hash alike.
-void hash_doubles(Hasher& hasher, std::span<const double> values) {
-  hasher.u64(values.size());
-  std::vector<std::uint64_t> chunk;
-  chunk.reserve(std::min(values.size(), kHashChunk));
-  for (std::size_t start = 0; start < values.size(); start += kHashChunk) {
-    const std::size_t end = std::min(values.size(), start + kHashChunk);
-    chunk.clear();
-    for (std::size_t i = start; i < end; ++i) {
-      double v = values[i];
-      if (v == 0.0) v = 0.0;
-      if (std::isnan(v)) v = std::numeric_limits<double>::quiet_NaN();
-      chunk.push_back(std::bit_cast<std::uint64_t>(v));
-    }
-    hasher.bytes(chunk.data(), chunk.size() * sizeof(std::uint64_t));
-  }
-}
-
-void hash_floats(Hasher& hasher, std::span<const float> values) {
-  hasher.u64(values.size());
-  std::vector<std::uint32_t> chunk;
-  chunk.reserve(std::min(values.size(), kHashChunk));
-  for (std::size_t start = 0; start < values.size(); start += kHashChunk) {
-    const std::size_t end = std::min(values.size(), start + kHashChunk);
-    chunk.clear();
-    for (std::size_t i = start; i < end; ++i) {
-      float v = values[i];
-      if (v == 0.0f) v = 0.0f;
-      if (std::isnan(v)) v = std::numeric_limits<float>::quiet_NaN();
-      chunk.push_back(std::bit_cast<std::uint32_t>(v));
-    }
-    hasher.bytes(chunk.data(), chunk.size() * sizeof(std::uint32_t));
-  }
-}
 
 template <class T>
 std::optional<std::size_t> first_non_finite(std::span<const T> values) {
@@ -210,7 +172,7 @@ void Vector::save(h5::Group& group) const {
 
 void Vector::hash(Hasher& hasher) const {
   hasher.str(type());
-  hash_doubles(hasher, values);
+  hasher.f64s(values);
 }
 
 std::optional<std::string> Vector::find_non_finite() const {
@@ -256,7 +218,7 @@ void Array::hash(Hasher& hasher) const {
   hasher.str(type());
   hasher.u64(shape_.size());
   for (std::size_t d : shape_) hasher.u64(d);
-  hash_floats(hasher, data_);
+  hasher.f32s(data_);
 }
 
 std::optional<std::string> Array::find_non_finite() const {
@@ -371,7 +333,7 @@ void Table::hash(Hasher& hasher) const {
     hasher.str(names_[i]);
     if (const auto* doubles = std::get_if<std::vector<double>>(&columns_[i])) {
       hasher.u64(0);
-      hash_doubles(hasher, *doubles);
+      hasher.f64s(*doubles);
     } else {
       const auto& strings = std::get<std::vector<std::string>>(columns_[i]);
       hasher.u64(1);

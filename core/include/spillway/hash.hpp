@@ -25,6 +25,10 @@ class Hasher {
   Hasher& u64(std::uint64_t v);
   Hasher& i64(std::int64_t v) { return u64(static_cast<std::uint64_t>(v)); }
   Hasher& f64(double v);  ///< -0.0 is hashed as +0.0; all NaNs alike
+  /// Bulk data: the count, then the elements' normalised bits (as f64) in fixed-size chunks.
+  Hasher& f64s(std::span<const double> values);
+  Hasher& f32s(std::span<const float> values);
+  Hasher& u64s(std::span<const std::uint64_t> values);
 
   /// 32 lowercase hex digits.
   std::string hex() const;
