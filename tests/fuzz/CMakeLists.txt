@@ -16,6 +16,7 @@ add_library(spillway_fuzz_core STATIC
   ${core_dir}/src/param.cpp
   ${core_dir}/src/registry.cpp
   ${core_dir}/src/value.cpp
+  ${core_dir}/src/particles.cpp
   ${core_dir}/src/hash.cpp
   ${core_dir}/src/h5.cpp)
 target_include_directories(spillway_fuzz_core PUBLIC ${core_dir}/include
