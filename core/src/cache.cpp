@@ -118,33 +118,6 @@ std::optional<EntryManifest> read_manifest(const fs::path& dir, std::string* why
   }
 }
 
-// XXH3-64 of an entry's data file, the same digest as file_checksum64. Most entries
-// are small (a scalar's data.h5 is a few KiB), and file_checksum64 streams through a
-// fresh, zero-filled 4 MiB buffer per call: that memset cost more than all the rest of
-// storing or loading such an entry. Files up to that size are read whole into a
-// buffer of their own size instead; larger ones are streamed as before.
-std::string data_checksum(const fs::path& file, std::uint64_t expected_size) {
-  constexpr std::uint64_t kReadWhole = std::uint64_t{4} << 20;
-  if (expected_size > kReadWhole) return file_checksum64(file);
-  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw std::runtime_error("cannot open '" + file.string() + "': " + std::strerror(errno));
-  std::unique_ptr<std::byte[]> buffer(new std::byte[expected_size + 1]);  // +1: notices a longer file
-  std::size_t got = 0;
-  int error = 0;
-  while (got < expected_size + 1) {
-    const ssize_t n = ::read(fd, buffer.get() + got, expected_size + 1 - got);
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0) error = errno;
-    if (n <= 0) break;
-    got += static_cast<std::size_t>(n);
-  }
-  ::close(fd);
-  if (error != 0) throw std::runtime_error("cannot read '" + file.string() + "': " + std::strerror(error));
-  // Not the size expected (it changed under us): the digest of whatever is there now.
-  if (got != expected_size) return file_checksum64(file);
-  return checksum64(std::span<const std::byte>(buffer.get(), got));
-}
-
 // Moves a folder aside under a unique name, then deletes it: a concurrent reader sees
 // either the whole entry or none.
 void remove_entry_dir(const fs::path& dir) {
@@ -197,7 +170,7 @@ std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::
   if (!m) return std::nullopt;
   fs::path dir = entry_dir(node_type, key);
   try {
-    std::string sum = data_checksum(dir / kData, m->bytes);
+    std::string sum = file_checksum64(dir / kData);
     if (sum != m->checksum) {
       if (why) *why = "checksum mismatch (data " + sum + ", manifest " + m->checksum + ")";
       return std::nullopt;
@@ -246,7 +219,7 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
     }
     manifest.format = kCacheFormatVersion;
     manifest.bytes = fs::file_size(tmp / kData);
-    manifest.checksum = data_checksum(tmp / kData, manifest.bytes);
+    manifest.checksum = file_checksum64(tmp / kData);
     manifest.created = now_iso8601();
     {
       std::ofstream out(tmp / kManifest);
