@@ -211,12 +211,24 @@ int cmd_run(Args& args, bool plan_only) {
 
 int cmd_validate(Args& args) {
   GraphOptions g;
+  auto extra = [&](Args& a, const std::string& option) {
+    // Targets and a frame range are checked the way run would use them.
+    return (option == "--target" || option == "--frames") && parse_graph_option(a, option, g);
+  };
   if (!parse_graph_command(args, g,
-                           "usage: spillway validate GRAPH [--set NODE.PARAM=VALUE]...\n\n"
-                           "Loads and checks the graph (types, connections, parameters, cycles) and runs nothing.\n",
-                           false))
+                           "usage: spillway validate GRAPH [--set NODE.PARAM=VALUE]... [--target NODE[.PORT]]...\n"
+                           "                         [--frames FIRST:LAST]\n\n"
+                           "Loads and checks the graph (types, connections, parameters, cycles, the nodes' own\n"
+                           "checks) and runs nothing. With --target or --frames it also checks the targets and\n"
+                           "that every per-frame node they need has a frame range. The cache is not touched.\n",
+                           false, extra))
     return kExitOk;
   GraphIR graph = load(g);
+  if (!g.targets.empty() || g.frames) {
+    RunOptions o = to_run_options(g, graph, nullptr);
+    o.cache_mode = CacheMode::Off;
+    plan(graph, o);  // throws GraphError on a bad target or a missing frame range
+  }
   std::printf("%s: ok (%zu nodes)\n", g.graph.c_str(), graph.nodes.size());
   return kExitOk;
 }

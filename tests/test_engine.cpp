@@ -581,6 +581,16 @@ TEST_F(Engine, SweepTabulatesEveryPointAndReusesTheCache) {
   EXPECT_NE(bad.err.find("did you mean 'value'"), std::string::npos) << bad.err;
 }
 
+TEST_F(Engine, ValidateChecksTargetsAndFramesWhenGiven) {
+  ProcessResult ok = run_spillway({"validate", "graph.yaml", "--target", "row", "--frames", "3:4"}, dir_.path());
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  ProcessResult bad = run_spillway({"validate", "graph.yaml", "--target", "rw"}, dir_.path());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("target names unknown node 'rw'"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("did you mean 'row'"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(dir_ / ".spillway"));  // validate never touches the cache
+}
+
 TEST_F(Engine, DotNamesEveryEdge) {
   ProcessResult d = run_spillway({"dot", "graph.yaml"}, dir_.path());
   ASSERT_EQ(d.exit_code, 0) << d.err;
