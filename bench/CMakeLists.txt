@@ -27,3 +27,10 @@ target_compile_definitions(bench_engine PRIVATE
 add_dependencies(bench_engine ${SPILLWAY_BENCH_PLUGIN_TARGET})
 set_target_properties(bench_engine PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# bench_sph: the SPH neighbour search per particle (docs/performance.md, "SPH building blocks").
+add_executable(bench_sph bench_sph.cpp)
+target_link_libraries(bench_sph PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
+target_include_directories(bench_sph PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(bench_sph PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
