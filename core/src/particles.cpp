@@ -11,21 +11,15 @@
 #include <utility>
 
 #include "spillway/hash.hpp"
+#include "value_detail.hpp"
 
 namespace spillway {
 
 namespace {
 
-std::string format_number(double v) {
-  char buffer[64];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
-  return std::string(buffer, result.ptr);
-}
-
-std::string describe_non_finite(double v) {
-  if (std::isnan(v)) return "NaN";
-  return v > 0 ? "+inf" : "-inf";
-}
+using detail::corrupt;
+using detail::describe_non_finite;
+using detail::format_number;
 
 constexpr const char* kAxis[3] = {"x", "y", "z"};
 
@@ -52,10 +46,6 @@ void check_unique_ids(std::span<const std::uint64_t> ids) {
                                   ")");
     }
   }
-}
-
-[[noreturn]] void corrupt(const h5::Group& group, const std::string& why) {
-  throw h5::Error(group.where() + ": " + why);
 }
 
 std::optional<std::string> first_non_finite_in(std::span<const float> values, std::size_t width, const char* what,

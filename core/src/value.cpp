@@ -20,6 +20,7 @@
 #include <stdexcept>
 
 #include "spillway/hash.hpp"
+#include "value_detail.hpp"
 #include "spillway/particles.hpp"
 
 namespace spillway {
@@ -27,16 +28,9 @@ namespace spillway {
 namespace {
 
 
-std::string format_number(double v) {
-  char buffer[64];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
-  return std::string(buffer, result.ptr);
-}
-
-std::string describe_non_finite(double v) {
-  if (std::isnan(v)) return "NaN";
-  return v > 0 ? "+inf" : "-inf";
-}
+using detail::corrupt;
+using detail::describe_non_finite;
+using detail::format_number;
 
 std::string format_shape(const std::vector<std::size_t>& shape) {
   std::string out = "[";
@@ -54,12 +48,6 @@ std::optional<std::size_t> first_non_finite(std::span<const T> values) {
     if (!std::isfinite(values[i])) return i;
   }
   return std::nullopt;
-}
-
-/// A stored group that does not hold what its type promises: report it as an
-/// HDF5 error so that the cache treats it like any other unreadable entry.
-[[noreturn]] void corrupt(const h5::Group& group, const std::string& why) {
-  throw h5::Error(group.where() + ": " + why);
 }
 
 /// HDF5 link names cannot contain '/' nor be ".", but column names may.
