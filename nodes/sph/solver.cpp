@@ -102,9 +102,11 @@ Solver::Solver(const SolverParams& params) : params_(params) {
   require(p.dt_max >= p.dt_min, "dt_max (" + std::to_string(p.dt_max) + ") must be >= dt_min (" +
                                     std::to_string(p.dt_min) + ")");
   require(finite_positive(p.density_tolerance_percent), "density_tolerance_percent must be positive");
-  require(finite_positive(p.divergence_tolerance_percent_per_s), "divergence_tolerance_percent_per_s must be positive");
+  require(finite_positive(p.divergence_tolerance_percent), "divergence_tolerance_percent must be positive");
   require(p.max_density_iterations >= 1 && p.max_divergence_iterations >= 1, "max iterations must be >= 1");
   require(p.max_retries >= 0, "max_retries must be >= 0");
+  require(std::isfinite(p.settle_time) && p.settle_time >= 0.0, "settle_time must be >= 0");
+  require(std::isfinite(p.settle_rate) && p.settle_rate >= 0.0, "settle_rate must be >= 0");
   require(finite_positive(p.speed_limit), "speed_limit must be positive");
   require(p.bad_density_share >= 0.0 && p.bad_density_share < 1.0, "bad_density_share must be in [0, 1)");
   if (p.has_domain) {
@@ -149,7 +151,12 @@ void Solver::add_boundary(std::span<const double> xyz) {
   parallel_each(nb, [&](std::size_t b) {
     double sum = w.kernel.W0();
     w.boundary_grid.for_each_neighbor(b, [&](Index, double r2) { sum += w.kernel.W(std::sqrt(r2)); });
-    boundary_psi_[b] = params_.rest_density / sum;
+    // Akinci's psi corrects over-dense sampling. Shells are sampled at least a
+    // kernel support thick, so a wall particle's missing neighbours beyond the
+    // shell are not a sampling deficit: psi never exceeds a fluid particle's
+    // rest volume times rho0 (its mass), which keeps a fluid lattice next to a
+    // lattice wall at rest density instead of a few % over it.
+    boundary_psi_[b] = std::min(params_.rest_density / sum, mass_);
   });
   neighbors_valid_ = false;
 }
@@ -285,7 +292,13 @@ double Solver::choose_dt(double v_max, double a_max, double dt_cap, double t_lim
   if (a_max > 0.0) dt = std::min(dt, params_.force_factor * std::sqrt(d / a_max));
   dt = std::max(dt, params_.dt_min);
   dt = std::min(dt, dt_cap);  // a retry may go below dt_min only as far as try_step allows
-  return std::min(dt, t_limit - time_);
+  // Never end on a sliver before t_limit (a DFSPH step corrects the whole
+  // position error of a step, so a tiny step means huge corrective speeds):
+  // the last two steps before t_limit share the remaining time.
+  const double remaining = t_limit - time_;
+  if (remaining <= dt) return remaining;
+  if (remaining < 2.0 * dt) return 0.5 * remaining;
+  return dt;
 }
 
 int Solver::density_solve(double dt) {
@@ -334,6 +347,7 @@ int Solver::density_solve(double dt) {
     });
     (void)max;
     const double mean_error = n ? sum / static_cast<double>(n) : 0.0;
+    predicted_error_ = mean_error;
     if (iterations >= 2 && mean_error <= tolerance) break;
     if (mean_error <= tolerance * 1e-3) break;  // nothing to correct (e.g. no compressed particle)
     parallel_each(n, [&](std::size_t i) {
@@ -373,7 +387,7 @@ int Solver::divergence_solve(double dt) {
     apply(w.kappa);
   }
   parallel_each(n, [&](std::size_t i) { kappa_divergence_[i] = params_.warm_start ? w.kappa[i] * dt : 0.0; });
-  const double tolerance = params_.divergence_tolerance_percent_per_s * 0.01;
+  const double tolerance = params_.divergence_tolerance_percent * 0.01 / dt;
   int iterations = 0;
   while (iterations < params_.max_divergence_iterations) {
     const auto [sum, max] = parallel_sum_max(n, [&](std::size_t i) {
@@ -421,6 +435,8 @@ double Solver::step_dfsph(double dt_cap, double t_limit) {
   const int divergence_iterations = divergence_solve(dt);
   parallel_each(n, [&](std::size_t i) { p_[i] = rho_[i] * (kappa_density_[i] + kappa_divergence_[i] / dt); });
   density_iter_sum_ += density_iterations;
+  predicted_error_sum_ += predicted_error_;
+  metrics_.density_error_predicted_max = std::max(metrics_.density_error_predicted_max, predicted_error_);
   divergence_iter_sum_ += divergence_iterations;
   metrics_.density_iterations_max = std::max(metrics_.density_iterations_max, density_iterations);
   metrics_.divergence_iterations_max = std::max(metrics_.divergence_iterations_max, divergence_iterations);
@@ -562,7 +578,11 @@ double Solver::step(double t_limit) {
     neighbors_valid_ = false;
     dt_cap = next_cap;
   }
-  time_ = (t_limit - time_ <= dt) ? t_limit : time_ + dt;
+  if (time_ < params_.settle_time) {
+    const double keep = std::exp(-params_.settle_rate * dt);
+    parallel_each(v_.size(), [&](std::size_t i) { v_[i] *= keep; });
+  }
+  time_ = (t_limit - time_ <= dt * (1.0 + 1e-9)) ? t_limit : time_ + dt;
   last_dt_ = dt;
   if (size() == 0) return dt;  // no-op: no step counted
   // Metrics of the accepted step.
@@ -582,8 +602,31 @@ double Solver::step(double t_limit) {
   m.density_error_particle_max = std::max(m.density_error_particle_max, err_max);
   m.density_iterations_mean = density_iter_sum_ / static_cast<double>(m.steps);
   m.divergence_iterations_mean = divergence_iter_sum_ / static_cast<double>(m.steps);
+  m.density_error_predicted_mean = predicted_error_sum_ / static_cast<double>(m.steps);
   remove_outside_domain();
   return dt;
+}
+
+std::array<double, 3> Solver::boundary_force(const Aabb& patch) const {
+  const Work& w = *work_;
+  Eigen::Vector3d force = Eigen::Vector3d::Zero();
+  if (!neighbors_valid_) return {0.0, 0.0, 0.0};
+  const auto inside = [&](Index b) {
+    for (int a = 0; a < 3; ++a) {
+      const double x = boundary_xyz_[3 * b + a];
+      if (x < patch.lower[a] || x > patch.upper[a]) return false;
+    }
+    return true;
+  };
+  for (std::size_t i = 0; i < size(); ++i) {
+    // The wall's pressure acceleration on i is -psi_b (p_i/rho_i^2) gradW_ib; the wall feels the opposite.
+    const double pi = p_[i] / (rho_[i] * rho_[i]);
+    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
+      const Index b = w.b_indices[k];
+      if (inside(b)) force += mass_ * boundary_psi_[b] * pi * load(w.b_grad, k);
+    }
+  }
+  return {force.x(), force.y(), force.z()};
 }
 
 void Solver::step_to(double t) {

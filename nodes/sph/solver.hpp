@@ -20,8 +20,12 @@
 //    (v_ij . x_ij)/(|x_ij|^2 + 0.01 h^2) gradW_ij, d = 3, nu the kinematic
 //    viscosity; fluid-fluid only (the walls are free-slip).
 //  - Boundaries: Akinci et al. 2012 boundary particles, static; their volume
-//    psi_b = rho0 / sum_k W_bk enters the density, the alpha factors and the
-//    pressure force -psi_b (p_i/rho_i^2) gradW_ib (Akinci eq. 10, no mirrored term).
+//    psi_b = min(rho0 / sum_k W_bk, m) enters the density, the alpha factors
+//    and the pressure force -psi_b (p_i/rho_i^2) gradW_ib (Akinci eq. 10, no
+//    mirrored term). The cap at the fluid mass m: shells are sampled at least
+//    a kernel support thick (shapes.hpp), so a wall particle's missing
+//    neighbours are not a sampling deficit; without it a fluid lattice at a
+//    lattice wall starts a few % compressed and a 20k-particle column blows up.
 //  - Kernel: cubic spline, support radius h = 4 r (two particle spacings).
 //    Mass m = rho0 / sum W over a full cubic lattice of spacing d = 2r, so a
 //    particle inside a lattice block is at rest density exactly.
@@ -74,7 +78,9 @@ struct SolverParams {
 
   // DFSPH.
   double density_tolerance_percent = 0.05;     ///< mean compression, % of rho0
-  double divergence_tolerance_percent_per_s = 1.0;  ///< mean d(rho)/dt, % of rho0 per second
+  /// Mean density change one step of the remaining divergence would cause, % of
+  /// rho0 (per step, as SPlisHSPlasH's maxErrorV: a rate tolerance of this / dt).
+  double divergence_tolerance_percent = 0.1;
   int max_density_iterations = 100;
   int max_divergence_iterations = 100;
   bool warm_start = true;           ///< start each solve from half the last step's stiffness
@@ -83,6 +89,12 @@ struct SolverParams {
   int max_retries = 4;              ///< each halves the step; then SimulationBlowUp
   double speed_limit = 100.0;       ///< m/s: any particle faster counts as blown up
   double bad_density_share = 0.01;  ///< share of particles with rho outside [0.5, 2] rho0
+
+  /// Start-up damping: while time < settle_time, velocities decay by
+  /// exp(-settle_rate * dt) each step (a pre-roll that lets a lattice-sampled
+  /// block settle into its hydrostatic state; no physical meaning). 0: off.
+  double settle_time = 0.0;         ///< s
+  double settle_rate = 20.0;        ///< 1/s
 
   /// Particles outside this box are removed and counted as lost (through the
   /// walls or out of the domain). No box: none are removed.
@@ -104,6 +116,10 @@ struct SolverMetrics {
   double density_error_mean = 0.0;     ///< mean over steps
   double density_error_max = 0.0;      ///< max over steps of the per-step mean
   double density_error_particle_max = 0.0;  ///< max over steps and particles
+  /// DFSPH: the mean compression the density solver predicted when it stopped
+  /// (what its tolerance bounds), mean over steps and the worst step.
+  double density_error_predicted_mean = 0.0;
+  double density_error_predicted_max = 0.0;
   double density_iterations_mean = 0.0;
   int density_iterations_max = 0;
   double divergence_iterations_mean = 0.0;
@@ -156,6 +172,11 @@ class Solver {
   /// The last step's dt (0 before the first step).
   double last_dt() const { return last_dt_; }
 
+  /// The force (N) the fluid's pressure exerts on the boundary particles inside
+  /// `patch`, from the last step's pressures (a pressure gauge: divide by the
+  /// patch's area). Deterministic: a serial sum in particle order.
+  std::array<double, 3> boundary_force(const Aabb& patch) const;
+
   /// The current state as the engine's particle frame (float offsets from an origin).
   Particles frame() const;
 
@@ -187,6 +208,7 @@ class Solver {
   bool neighbors_valid_ = false;
   // Running sums behind the metrics.
   mutable SolverMetrics metrics_;
+  double predicted_error_ = 0.0, predicted_error_sum_ = 0.0;
   double dt_sum_ = 0.0, density_error_sum_ = 0.0, density_iter_sum_ = 0.0, divergence_iter_sum_ = 0.0;
 };
 
