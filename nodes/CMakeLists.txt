@@ -5,7 +5,9 @@ add_library(spillway_nodes OBJECT
   io/ply.cpp
   sph/neighbor_grid.cpp
   sph/boundary.cpp sph/solver.cpp
+  sph/scene.cpp sph/emitter_node.cpp sph/boundary_node.cpp sph/solver_node.cpp
+  sph/shapes.cpp sph/mesh_boundary.cpp
 )
 # Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it, and the tests include it.
 target_link_libraries(spillway_nodes PUBLIC spillway_core Eigen3::Eigen
-                      PRIVATE spillway_warnings nlohmann_json::nlohmann_json TBB::tbb)
+                      PRIVATE spillway_warnings nlohmann_json::nlohmann_json TBB::tbb CGAL::CGAL)

@@ -168,6 +168,81 @@ ValuePtr Particles::load(const h5::Group& group) {
   }
 }
 
+// ---- ParticleFrames
+
+ParticleFrames::ParticleFrames(double fps, double start_time, std::vector<FramePtr> frames)
+    : fps_(fps), start_time_(start_time), frames_(std::move(frames)) {
+  if (!(std::isfinite(fps_) && fps_ > 0.0)) throw std::invalid_argument("particle_frames: fps must be positive");
+  if (!std::isfinite(start_time_)) throw std::invalid_argument("particle_frames: start_time must be finite");
+  for (std::size_t k = 0; k < frames_.size(); ++k) {
+    if (!frames_[k]) throw std::invalid_argument("particle_frames: frame " + std::to_string(k) + " is null");
+  }
+}
+
+std::string ParticleFrames::group_name(std::size_t k) {
+  std::string digits = std::to_string(k);
+  if (digits.size() < 6) digits.insert(0, 6 - digits.size(), '0');
+  return "frame_" + digits;
+}
+
+std::size_t ParticleFrames::bytes() const {
+  std::size_t total = sizeof(*this);
+  for (const auto& f : frames_) total += f->bytes();
+  return total;
+}
+
+void ParticleFrames::save(h5::Group& group) const {
+  group.set_attr("type", type());
+  group.set_attr("fps", fps_);
+  group.set_attr("start_time", start_time_);
+  group.set_attr("count", static_cast<std::int64_t>(frames_.size()));
+  for (std::size_t k = 0; k < frames_.size(); ++k) {
+    h5::Group g = group.create_group(group_name(k));
+    frames_[k]->save(g);
+  }
+}
+
+void ParticleFrames::hash(Hasher& hasher) const {
+  hasher.str(type());
+  hasher.f64(fps_);
+  hasher.f64(start_time_);
+  hasher.u64(frames_.size());
+  for (const auto& f : frames_) f->hash(hasher);
+}
+
+std::optional<std::string> ParticleFrames::find_non_finite() const {
+  for (std::size_t k = 0; k < frames_.size(); ++k) {
+    if (auto bad = frames_[k]->find_non_finite()) return "frame " + std::to_string(k) + ": " + *bad;
+  }
+  return std::nullopt;
+}
+
+std::string ParticleFrames::summary() const {
+  std::size_t most = 0;
+  for (const auto& f : frames_) most = std::max(most, f->size());
+  return "particle_frames " + std::to_string(frames_.size()) + " at " + format_number(fps_) + " fps, up to " +
+         std::to_string(most) + " particles";
+}
+
+ValuePtr ParticleFrames::load(const h5::Group& group) {
+  const double fps = group.attr_double("fps");
+  const double start = group.attr_double("start_time");
+  const std::int64_t count = group.attr_int("count");
+  if (count < 0) corrupt(group, "particle_frames 'count' is negative");
+  std::vector<FramePtr> frames;
+  frames.reserve(static_cast<std::size_t>(count));
+  for (std::int64_t k = 0; k < count; ++k) {
+    const std::string name = group_name(static_cast<std::size_t>(k));
+    if (!group.has(name)) corrupt(group, "particle_frames is missing group '" + name + "'");
+    frames.push_back(std::static_pointer_cast<const Particles>(Particles::load(group.open_group(name))));
+  }
+  try {
+    return std::make_shared<ParticleFrames>(fps, start, std::move(frames));
+  } catch (const std::invalid_argument& e) {
+    corrupt(group, e.what());
+  }
+}
+
 // ---- ParticlesBuilder
 
 ParticlesBuilder& ParticlesBuilder::reserve(std::size_t n) {

@@ -73,6 +73,8 @@ void register_core_types(TypeRegistry& registry) {
   registry.add({Array::type(), "An N-d array of float32 in row-major order.", &Array::load});
   registry.add({Table::type(), "Named columns of equal length, each of doubles or strings.", &Table::load});
   registry.add({Particles::type(), "A particle frame: ids, positions, velocities, density, weight.", &Particles::load});
+  registry.add({ParticleFrames::type(), "A sequence of particle frames at a frame rate (a simulation).",
+                &ParticleFrames::load});
 }
 
 }  // namespace

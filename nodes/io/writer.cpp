@@ -88,7 +88,7 @@ bool format_holds(Format format, const Value& value) {
     case Format::H5:
       return true;
     case Format::Ply:
-      return dynamic_cast<const Particles*>(&value) != nullptr;
+      return dynamic_cast<const Particles*>(&value) != nullptr;  // (a sequence is written frame by frame)
     case Format::Csv:
     case Format::Json:
       return dynamic_cast<const Table*>(&value) != nullptr;
@@ -260,7 +260,8 @@ class Writer final : public Node {
     s.doc =
         "Writes its input to a file outside the cache: tables as CSV or JSON, particles as binary PLY, "
         "any value as HDF5. "
-        "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####). "
+        "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####); a sequence of "
+        "particle frames (an SPHSolver's output) goes to one file per frame with a pattern, or to one .h5 without. "
         "Files are written to a temporary and renamed, so an interrupted run leaves no partial file.";
     s.inputs = {PortSpec{"value", kAnyType, "the value to write", false}};
     s.outputs = {PortSpec{"files", Table::type(), "the files written: path, bytes, checksum (XXH3-64)", false}};
@@ -291,13 +292,20 @@ class Writer final : public Node {
                                 suggestion.filename().string() + "\" (quote it in YAML)"});
         return problems;
       }
-      if (!c.per_frame && has_frame_pattern(pattern)) {
+      const auto input = c.input_types.find("value");
+      const bool sequence = input != c.input_types.end() && input->second == ParticleFrames::type();
+      if (!c.per_frame && !sequence && has_frame_pattern(pattern)) {
         problems.push_back({"path", "the path has a frame pattern but the input is not per-frame",
                             "remove the pattern, or connect a per-frame input"});
         return problems;
       }
+      if (sequence && !has_frame_pattern(pattern) && lower(fs::path(pattern).extension().string()) == ".ply") {
+        problems.push_back({"path", "the input is a sequence of particle frames but the path has no frame pattern",
+                            "add {frame:04d} so that each frame gets its own PLY file, or write one .h5 file"});
+        return problems;
+      }
       try {
-        expand_frame_pattern(pattern, c.per_frame ? std::optional<std::int64_t>(0) : std::nullopt);
+        expand_frame_pattern(pattern, c.per_frame || sequence ? std::optional<std::int64_t>(0) : std::nullopt);
       } catch (const std::invalid_argument& e) {
         problems.push_back({"path", e.what(), "use {frame}, {frame:04d} or #### in the path"});
         return problems;
@@ -306,7 +314,7 @@ class Writer final : public Node {
         const Format chosen = resolve_format(c.params.get_string("format"), fs::path(pattern));
         auto it = c.input_types.find("value");
         if (chosen != Format::H5 && it != c.input_types.end() && it->second != kAnyType &&
-            it->second != holds_type(chosen))
+            it->second != holds_type(chosen) && !(chosen == Format::Ply && sequence))
           // Blame what chose the format: the extension of `path`, unless `format` was set.
           problems.push_back({c.params.get_string("format") == "auto" ? "path" : "format",
                               std::string(format_name(chosen)) + " holds only " + holds_what(chosen) +
@@ -324,6 +332,11 @@ class Writer final : public Node {
     const ValuePtr value = ctx.input("value");
     if (!value) throw NodeError("input 'value' is not connected", "connect the value to write to 'value'");
 
+    if (const auto* sequence = dynamic_cast<const ParticleFrames*>(value.get());
+        sequence != nullptr && has_frame_pattern(path_)) {
+      write_sequence(ctx, *sequence);
+      return;
+    }
     const std::optional<std::int64_t> frame = ctx.frame();
     if (frame && !has_frame_pattern(path_)) {
       fs::path suggestion(path_);
@@ -371,6 +384,52 @@ class Writer final : public Node {
     files->add("bytes", std::vector<double>{static_cast<double>(written.bytes)});
     files->add("checksum", std::vector<std::string>{written.checksum});
     ctx.metric("bytes_written", static_cast<double>(written.bytes));
+    ctx.set_output("files", std::move(files));
+  }
+
+  /// A sequence of particle frames to one file per frame (PLY or HDF5), frame k to the pattern at k.
+  void write_sequence(ComputeContext& ctx, const ParticleFrames& sequence) {
+    std::vector<std::string> paths, checksums;
+    std::vector<double> bytes;
+    double total = 0.0;
+    for (std::size_t k = 0; k < sequence.size(); ++k) {
+      fs::path target;
+      try {
+        target = expand_frame_pattern(path_, static_cast<std::int64_t>(k));
+      } catch (const std::invalid_argument& e) {
+        throw NodeError(e.what(), "use {frame}, {frame:04d} or #### in the path");
+      }
+      const Format format = resolve_format(format_, target);
+      if (format != Format::Ply && format != Format::H5) {
+        throw NodeError(std::string("format ") + format_name(format) + " cannot hold particle frames",
+                        "write them to .ply files (one per frame) or .h5");
+      }
+      const Particles& frame = sequence.frame(k);
+      if (const auto bad = frame.find_non_finite()) {
+        throw NodeError("refusing to write '" + target.string() + "': " + *bad,
+                        "find the node upstream that produced the non-finite value");
+      }
+      Written written;
+      try {
+        written = write_file(ctx, target, format, frame);
+      } catch (const Cancelled&) {
+        throw;
+      } catch (const std::exception& e) {
+        throw NodeError("cannot write '" + target.string() + "': " + e.what(),
+                        "check that the folder is writable and the disk is not full");
+      }
+      paths.push_back(target.string());
+      bytes.push_back(static_cast<double>(written.bytes));
+      checksums.push_back(written.checksum);
+      total += static_cast<double>(written.bytes);
+      ctx.progress(static_cast<double>(k + 1) / static_cast<double>(sequence.size()));
+    }
+    auto files = std::make_shared<Table>();
+    files->add("path", std::move(paths));
+    files->add("bytes", std::move(bytes));
+    files->add("checksum", std::move(checksums));
+    ctx.metric("bytes_written", total);
+    ctx.metric("files_written", static_cast<double>(sequence.size()));
     ctx.set_output("files", std::move(files));
   }
 

@@ -517,13 +517,38 @@ std::string Solver::check_blow_up() const {
 }
 
 void Solver::remove_outside_domain() {
-  if (!params_.has_domain) return;
-  const Aabb& d = params_.domain;
+  const SolverParams& p = params_;
+  if (!p.has_domain && p.terminal == SolverParams::Terminal::none) return;
+  const Aabb& d = p.domain;
+  const auto in_terminal = [&](std::size_t i) {
+    switch (p.terminal) {
+      case SolverParams::Terminal::none:
+        return false;
+      case SolverParams::Terminal::box:
+        for (int a = 0; a < 3; ++a) {
+          if (x_[3 * i + a] < p.terminal_box.lower[a] || x_[3 * i + a] > p.terminal_box.upper[a]) return false;
+        }
+        return true;
+      case SolverParams::Terminal::halfspace: {
+        double s = 0.0;
+        for (int a = 0; a < 3; ++a) s += (x_[3 * i + a] - p.terminal_point[a]) * p.terminal_normal[a];
+        return s > 0.0;
+      }
+    }
+    return false;
+  };
+  std::uint64_t removed = 0;
   std::size_t kept = 0;
   const std::size_t n = size();
   for (std::size_t i = 0; i < n; ++i) {
+    if (in_terminal(i)) {
+      ++removed;
+      continue;
+    }
     bool inside = true;
-    for (int a = 0; a < 3; ++a) inside = inside && x_[3 * i + a] >= d.lower[a] && x_[3 * i + a] <= d.upper[a];
+    if (p.has_domain) {
+      for (int a = 0; a < 3; ++a) inside = inside && x_[3 * i + a] >= d.lower[a] && x_[3 * i + a] <= d.upper[a];
+    }
     if (!inside) continue;
     if (kept != i) {
       ids_[kept] = ids_[i];
@@ -539,7 +564,8 @@ void Solver::remove_outside_domain() {
     ++kept;
   }
   if (kept == n) return;
-  metrics_.particles_lost += n - kept;
+  metrics_.particles_removed += removed;
+  metrics_.particles_lost += n - kept - removed;
   ids_.resize(kept);
   x_.resize(3 * kept);
   v_.resize(3 * kept);

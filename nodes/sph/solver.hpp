@@ -100,6 +100,13 @@ struct SolverParams {
   /// walls or out of the domain). No box: none are removed.
   bool has_domain = false;
   Aabb domain;
+
+  /// The terminal boundary: particles that reach it are removed and counted as
+  /// removed (not lost): a box they enter, or the half-space (x - point).normal > 0.
+  enum class Terminal { none, box, halfspace } terminal = Terminal::none;
+  Aabb terminal_box;
+  std::array<double, 3> terminal_point{0.0, 0.0, 0.0};
+  std::array<double, 3> terminal_normal{1.0, 0.0, 0.0};
 };
 
 /// Thrown when a step cannot be completed stably even after the retries.
@@ -126,7 +133,8 @@ struct SolverMetrics {
   int divergence_iterations_max = 0;
   std::uint64_t particles_added = 0;
   std::uint64_t particles_alive = 0;
-  std::uint64_t particles_lost = 0;    ///< removed outside the domain
+  std::uint64_t particles_lost = 0;    ///< removed outside the domain (through a wall or out of the scene)
+  std::uint64_t particles_removed = 0; ///< removed at the terminal boundary
 };
 
 class Solver {

@@ -21,6 +21,7 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -104,6 +105,46 @@ class Particles final : public Value {
   std::vector<float> velocities_;
   std::optional<std::vector<float>> density_;
   std::optional<std::vector<float>> weight_;
+};
+
+/// A sequence of particle frames at a fixed frame rate (a simulation's output):
+/// frame k is at time start_time + k / fps. Frames are shared, not copied.
+///
+/// HDF5 layout (ParticleFrames::save), in the value's group:
+///   attribute "type"        "particle_frames"
+///   attribute "fps"         f64, frames per second
+///   attribute "start_time"  f64, seconds (the time of frame 0)
+///   attribute "count"       i64, number of frames
+///   groups    "frame_000000", "frame_000001", ...: each a particles group as above
+class ParticleFrames final : public Value {
+ public:
+  using FramePtr = std::shared_ptr<const Particles>;
+  /// Throws std::invalid_argument on a non-positive or non-finite fps, or a null frame.
+  ParticleFrames(double fps, double start_time, std::vector<FramePtr> frames);
+  static const std::string& type() {
+    static const std::string n = "particle_frames";
+    return n;
+  }
+  const std::string& type_name() const override { return type(); }
+  std::size_t bytes() const override;
+  void save(h5::Group& group) const override;
+  void hash(Hasher& hasher) const override;
+  std::optional<std::string> find_non_finite() const override;
+  std::string summary() const override;
+  static ValuePtr load(const h5::Group& group);
+
+  double fps() const { return fps_; }
+  double start_time() const { return start_time_; }
+  std::size_t size() const { return frames_.size(); }
+  const Particles& frame(std::size_t k) const { return *frames_.at(k); }
+  const FramePtr& frame_ptr(std::size_t k) const { return frames_.at(k); }
+  /// The HDF5 group name of frame k ("frame_000042").
+  static std::string group_name(std::size_t k);
+
+ private:
+  double fps_;
+  double start_time_;
+  std::vector<FramePtr> frames_;
 };
 
 /// Builds a frame one particle at a time from absolute (double) positions.
