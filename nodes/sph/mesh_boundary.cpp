@@ -139,8 +139,8 @@ Soup load_soup(const MeshBoundaryOptions& o) {
                   " vertices, 0 faces); boundary sampling needs a closed surface mesh, not a point cloud");
     }
     if (ok) fail(o, "has no faces (0 vertices, 0 faces); export the mesh again");
-    fail(o, "could not be parsed as " + format + "; check that the file is a valid " + format +
-                " mesh (for PLY: a 'vertex' element with x, y, z and a 'face' element with vertex_indices)");
+    fail(o, "could not be parsed as " + format + "; check that the file is a valid " + format + " mesh" +
+                (format == "PLY" ? " (a 'vertex' element with x, y, z and a 'face' element with vertex_indices)" : ""));
   }
   for (std::size_t f = 0; f < s.polygons.size(); ++f) {
     const Polygon& poly = s.polygons[f];
@@ -240,7 +240,8 @@ void require_closed(const MeshBoundaryOptions& o, const EdgeReport& r, const Sou
   }
   if (r.pinched_vertices > 0) {
     fail(o, "is not 2-manifold: " + std::to_string(r.pinched_vertices) +
-                " vertices where separate sheets of the surface touch, or the faces cannot be oriented consistently; " +
+                (r.pinched_vertices == 1 ? " vertex" : " vertices") +
+                " where separate sheets of the surface touch, or the faces cannot be oriented consistently; " +
                 why + ", so separate the parts that share vertices");
   }
 }

@@ -81,7 +81,7 @@ std::vector<double> lipschitz_band(const Sdf& sdf, const Clip& clip, const Aabb&
       },
       [&](const Vec3& c, double half_diagonal) {
         const double s = sdf(c);
-        return s - 0.5 * half_diagonal <= band + tol && s + half_diagonal > -tol;
+        return s - half_diagonal <= band + tol && s + half_diagonal > -tol;
       },
       what);
 }

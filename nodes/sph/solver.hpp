@@ -161,6 +161,13 @@ class Solver {
   /// naming the particle.
   std::uint64_t add_fluid(std::span<const double> xyz, std::span<const double> velocity = {});
 
+  /// Sets particle i's velocity (e.g. a kinematic inlet holding its particles
+  /// at the inflow speed). Throws std::out_of_range past size().
+  void set_velocity(std::size_t i, const std::array<double, 3>& v) {
+    if (i >= size()) throw std::out_of_range("SPH solver: set_velocity past the last particle");
+    for (int a = 0; a < 3; ++a) v_[3 * i + a] = v[a];
+  }
+
   /// Advances to time t (no-op when t <= time()). Throws SimulationBlowUp.
   void step_to(double t);
   /// One step of the adaptive size (never past t_limit). Returns the dt taken.

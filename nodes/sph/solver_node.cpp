@@ -113,6 +113,8 @@ constexpr double kBytesPerFluidParticle = 1400.0;
 constexpr double kBytesPerBoundaryParticle = 120.0;
 /// Per particle and stored frame: id, float position and velocity, density.
 constexpr double kBytesPerFrameParticle = 36.0;
+/// Emission times closer than this to the current time count as now (s).
+constexpr double kEmitSlack = 1e-7;
 
 }  // namespace
 
@@ -405,8 +407,9 @@ void SPHSolver::compute(ComputeContext& ctx) {
       const EmitterSpec& e = *f.spec;
       std::vector<double> xyz, vel;
       // Every layer due by t, placed where it has got to since it was due.
-      while (f.next_time <= t && f.next_time < e.stop && f.next_time <= duration) {
-        const double advance = e.speed * (t - f.next_time);
+      // (kEmitSlack: an emission due within a rounding error of t is due now, so no sliver step is taken for it.)
+      while (f.next_time <= t + kEmitSlack && f.next_time < e.stop && f.next_time <= duration) {
+        const double advance = e.speed * std::max(0.0, t - f.next_time);
         for (std::size_t i = 0; i < f.points.size(); ++i) {
           const auto [a, b] = f.points[i];
           for (int c = 0; c < 3; ++c) {
@@ -442,6 +445,35 @@ void SPHSolver::compute(ComputeContext& ctx) {
   double gauge_sum = 0.0;
   std::uint64_t gauge_samples = 0;
 
+  // Kinematic inlets: particles within kInletDepth spacings downstream of an
+  // active inlet, inside its cross-section, keep the inflow velocity (no
+  // backflow through the open inlet, no pile-up against the next layer).
+  constexpr double kInletDepth = 2.0;
+  const auto hold_inlets = [&] {
+    const double t = solver.time();
+    for (const Inflow& f : inflows) {
+      const EmitterSpec& e = *f.spec;
+      if (t < e.start || t >= e.stop) continue;
+      const double half_u = e.shape == "disk" ? e.radius : 0.5 * e.width;
+      const double half_w = e.shape == "disk" ? e.radius : 0.5 * e.height;
+      const Vec3 v{e.speed * e.direction[0], e.speed * e.direction[1], e.speed * e.direction[2]};
+      const auto x = solver.positions();
+      for (std::size_t i = 0; i < solver.size(); ++i) {
+        double along = 0.0, a = 0.0, b = 0.0;
+        for (int c = 0; c < 3; ++c) {
+          const double r = x[3 * i + c] - e.center[c];
+          along += r * e.direction[c];
+          a += r * f.u[c];
+          b += r * f.w[c];
+        }
+        if (along < -0.5 * d || along > kInletDepth * d) continue;
+        const bool inside = e.shape == "disk" ? a * a + b * b <= e.radius * e.radius
+                                              : std::abs(a) <= half_u && std::abs(b) <= half_w;
+        if (inside) solver.set_velocity(i, v);
+      }
+    }
+  };
+
   // Frames.
   std::vector<ParticleFrames::FramePtr> frames;
   frames.reserve(frame_count);
@@ -455,7 +487,7 @@ void SPHSolver::compute(ComputeContext& ctx) {
       // Steps end at the next emission so new layers enter at their exact place.
       double t_next = t_frame;
       for (const Inflow& f : inflows) {
-        if (f.next_time > solver.time() && f.next_time < f.spec->stop) t_next = std::min(t_next, std::max(f.next_time, solver.time()));
+        if (f.next_time > solver.time() + kEmitSlack && f.next_time < f.spec->stop) t_next = std::min(t_next, f.next_time);
       }
       try {
         solver.step(t_next > solver.time() ? t_next : t_frame);
@@ -470,6 +502,7 @@ void SPHSolver::compute(ComputeContext& ctx) {
                         "see the message for what to change");
       }
       emit_due(solver.time());
+      hold_inlets();
     }
     frames.push_back(std::make_shared<Particles>(solver.frame()));
     ctx.progress(static_cast<double>(k) / static_cast<double>(frame_count - 1));

@@ -1,0 +1,37 @@
+# The river (simulation part): an open channel 3 m long and 0.4 m wide, fed at
+# its upstream end by a 0.4 x 0.12 m inlet at 1.2 m/s; particles that reach the
+# downstream end are removed by a terminal half-space. About 20,000 particles in
+# flight once the channel has filled; 200 frames at 30 fps.
+spillway: 1
+description: An endless river's source simulation (open channel, inflow, terminal boundary).
+nodes:
+  inflow:
+    type: Emitter
+    params:
+      kind: inflow
+      shape: box
+      center: [0.04, 0.2, 0.08]
+      direction: [1, 0, 0]
+      width: 0.4
+      height: 0.12
+      speed: 1.2
+  channel:
+    type: Boundary
+    params: {shape: open_channel, a: [0, 0, 0], b: [3.0, 0.4, 0.4]}
+  sim:
+    type: SPHSolver
+    inputs: {emitters: inflow.emitters, boundaries: channel.boundaries}
+    params:
+      particle_radius: 0.01
+      domain_lower: [-0.2, -0.1, -0.1]
+      domain_upper: [3.2, 0.5, 1.0]
+      terminal: halfspace
+      terminal_point: [2.9, 0, 0]
+      terminal_normal: [1, 0, 0]
+      duration: 6.6334
+      fps: 30
+  write:
+    type: Writer
+    inputs: {value: sim.frames}
+    params: {path: "out/river/particles.{frame:04d}.ply"}
+outputs: [write]

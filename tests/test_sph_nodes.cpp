@@ -1,0 +1,194 @@
+// Emitter, Boundary and SPHSolver as a user runs them: YAML graphs on disk,
+// the real spillway program, real PLY and JSON report files.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "test_util.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using spillway::testing::ProcessResult;
+using spillway::testing::run_spillway;
+using spillway::testing::TempDir;
+using spillway::testing::write_text;
+
+/// A tank `w` m square filled `h` m deep, offset by `offset` on every axis.
+std::string tank_graph(double w, double h, double offset, const std::string& extra_sim = "", double duration = 0.6,
+                       const std::string& method = "dfsph") {
+  auto v = [&](double x, double y, double z) {
+    return "[" + std::to_string(x + offset) + ", " + std::to_string(y + offset) + ", " + std::to_string(z + offset) + "]";
+  };
+  const double rho_g_h = 1000.0 * 9.81 * h;
+  return "spillway: 1\nnodes:\n"
+         "  water:\n    type: Emitter\n    params: {kind: block, lower: " + v(0, 0, 0) + ", upper: " + v(w, w, h) + "}\n"
+         "  tank:\n    type: Boundary\n    params: {shape: box_container, a: " + v(0, 0, 0) + ", b: " + v(w, w, 1.5 * h) + "}\n"
+         "  sim:\n    type: SPHSolver\n    inputs: {emitters: water.emitters, boundaries: tank.boundaries}\n"
+         "    params:\n      method: " + method + "\n      particle_radius: 0.01\n"
+         "      domain_lower: " + v(-0.1, -0.1, -0.1) + "\n      domain_upper: " + v(w + 0.1, w + 0.1, 2 * h + 0.1) + "\n"
+         "      duration: " + std::to_string(duration) + "\n      fps: 10\n      settle_time: 0.3\n"
+         "      gauge_lower: " + v(0.04, 0.04, -0.05) + "\n      gauge_upper: " + v(w - 0.04, w - 0.04, 0.0) + "\n"
+         "      gauge_from: 0.4\n      gauge_expected: " + std::to_string(rho_g_h) + "\n" + extra_sim +
+         "  write:\n    type: Writer\n    inputs: {value: sim.frames}\n    params: {path: \"out/p.{frame:04d}.ply\"}\n"
+         "outputs: [write]\n";
+}
+
+nlohmann::json run_graph(const TempDir& dir, const std::string& graph, const std::vector<std::string>& extra = {}) {
+  write_text(dir.path() / "g.yaml", graph);
+  std::vector<std::string> args = {"run", "g.yaml", "--cache", "off", "--report", "report.json"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  const ProcessResult r = run_spillway(args, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(dir.path() / "report.json");
+  return nlohmann::json::parse(in);
+}
+
+double metric(const nlohmann::json& report, const std::string& node, const std::string& name) {
+  for (const auto& n : report["nodes"]) {
+    if (n["name"] == node) return n["metrics"].at(name)["last"].get<double>();
+  }
+  ADD_FAILURE() << "no node " << node;
+  return NAN;
+}
+
+TEST(SphNodes, HydrostaticTankHoldsItsPressureAndLosesNothing) {
+  TempDir dir;
+  const auto report = run_graph(dir, tank_graph(0.2, 0.2, 0.0));
+  const double error = metric(report, "sim", "gauge_error");
+  std::printf("[hydrostatic node] gauge pressure %.1f Pa, error %.2f%%, density error %.4f%%\n",
+              metric(report, "sim", "gauge_pressure"), 100 * error, 100 * metric(report, "sim", "density_error_mean"));
+  EXPECT_LT(error, 0.10);  // a-priori bound at 10 particles across (docs/validation.md has the resolution study)
+  EXPECT_EQ(metric(report, "sim", "particles_lost"), 0.0);
+  EXPECT_EQ(metric(report, "sim", "particles_alive"), 1000.0);
+  EXPECT_LE(metric(report, "sim", "density_error_predicted_mean"), 0.05 * 0.01);
+  // 0.6 s at 10 fps: frames 0..6, one PLY each.
+  for (int k = 0; k <= 6; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "out/p.%04d.ply", k);
+    EXPECT_TRUE(fs::is_regular_file(dir.path() / name)) << name;
+  }
+  EXPECT_FALSE(fs::exists(dir.path() / "out/p.0007.ply"));
+}
+
+TEST(SphNodes, FarFromTheOriginGivesTheSamePressure) {
+  // The same tank at 1e5 m: positions are double in the solver and float offsets in frames.
+  TempDir near_dir, far_dir;
+  const auto near = run_graph(near_dir, tank_graph(0.2, 0.2, 0.0));
+  const auto far = run_graph(far_dir, tank_graph(0.2, 0.2, 1e5));
+  const double p_near = metric(near, "sim", "gauge_pressure");
+  const double p_far = metric(far, "sim", "gauge_pressure");
+  std::printf("[1e5 m] gauge pressure %.2f Pa at the origin, %.2f Pa at 1e5 m\n", p_near, p_far);
+  EXPECT_NEAR(p_far, p_near, 0.01 * p_near);
+  EXPECT_EQ(metric(far, "sim", "particles_lost"), 0.0);
+}
+
+TEST(SphNodes, OneAndTwoThreadsWriteIdenticalFrames) {
+  TempDir a, b;
+  run_graph(a, tank_graph(0.2, 0.1, 0.0, "", 0.3), {"--threads", "1"});
+  run_graph(b, tank_graph(0.2, 0.1, 0.0, "", 0.3), {"--threads", "2"});
+  for (int k = 0; k <= 3; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "out/p.%04d.ply", k);
+    EXPECT_EQ(spillway::testing::read_text(a.path() / name), spillway::testing::read_text(b.path() / name)) << name;
+  }
+}
+
+std::string channel_graph(const std::string& emitter_params, const std::string& sim_extra = "", double duration = 1.0) {
+  return "spillway: 1\nnodes:\n"
+         "  inflow:\n    type: Emitter\n    params: {" + emitter_params + "}\n"
+         "  channel:\n    type: Boundary\n    params: {shape: open_channel, a: [0, 0, 0], b: [1.0, 0.2, 0.3]}\n"
+         "  sim:\n    type: SPHSolver\n    inputs: {emitters: inflow.emitters, boundaries: channel.boundaries}\n"
+         "    params:\n      particle_radius: 0.01\n      domain_lower: [-0.2, -0.1, -0.1]\n"
+         "      domain_upper: [1.2, 0.3, 0.6]\n      terminal: halfspace\n      terminal_point: [0.8, 0, 0]\n"
+         "      terminal_normal: [1, 0, 0]\n      duration: " + std::to_string(duration) + "\n      fps: 10\n" + sim_extra +
+         "outputs: [sim]\n";
+}
+
+TEST(SphNodes, InflowEmitsLayersAndTheTerminalBoundaryRemovesThem) {
+  TempDir dir;
+  // A 0.2 x 0.1 m inlet at 1 m/s: 10 x 5 particles per layer, a layer per 0.02 s.
+  const auto report = run_graph(
+      dir, channel_graph("kind: inflow, center: [0.04, 0.1, 0.06], direction: [1, 0, 0], width: 0.2, height: 0.1, speed: 1.0"));
+  const double emitted = metric(report, "sim", "particles_emitted");
+  const double removed = metric(report, "sim", "particles_removed");
+  const double alive = metric(report, "sim", "particles_alive");
+  const double lost = metric(report, "sim", "particles_lost");
+  std::printf("[inflow] emitted %.0f, alive %.0f, removed %.0f, lost %.0f\n", emitted, alive, removed, lost);
+  // Layers at t = 0, 0.02, ..., 1.0: 51 layers of 50.
+  EXPECT_EQ(emitted, 51.0 * 50.0);
+  EXPECT_GT(removed, 0.0);  // the front passes x = 0.8 m within the second
+  EXPECT_EQ(emitted, alive + removed + lost);
+  EXPECT_LT(lost, 0.01 * emitted);
+}
+
+TEST(SphNodes, AnInflowThatNeverStartsGivesEmptyFrames) {
+  TempDir dir;
+  const auto report = run_graph(dir, channel_graph("kind: inflow, center: [0.04, 0.1, 0.06], width: 0.2, height: 0.1, "
+                                                   "speed: 1.0, start: 5.0"));
+  EXPECT_EQ(metric(report, "sim", "particles_emitted"), 0.0);
+  EXPECT_EQ(metric(report, "sim", "particles_alive"), 0.0);
+}
+
+TEST(SphNodes, ASingleParticleFallsFreely) {
+  TempDir dir;
+  // A block smaller than two spacings holds one lattice point.
+  const auto report = run_graph(
+      dir, channel_graph("kind: block, lower: [0.5, 0.095, 0.2], upper: [0.52, 0.115, 0.22]", "", 0.2));
+  EXPECT_EQ(metric(report, "sim", "particles_emitted"), 1.0);
+  EXPECT_EQ(metric(report, "sim", "particles_lost"), 0.0);
+}
+
+ProcessResult run_failing(const TempDir& dir, const std::string& graph) {
+  write_text(dir.path() / "g.yaml", graph);
+  return run_spillway({"run", "g.yaml", "--cache", "off"}, dir.path(), false);
+}
+
+TEST(SphNodes, AnEmitterOutsideTheDomainIsAClearError) {
+  TempDir dir;
+  const ProcessResult r = run_failing(
+      dir, channel_graph("kind: inflow, center: [5.0, 0.1, 0.06], width: 0.2, height: 0.1, speed: 1.0"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("emitter 0 (inflow): the inlet centre (5, 0.1, 0.06) is outside the solver's domain"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("widen domain_lower/domain_upper"), std::string::npos) << r.err;
+}
+
+TEST(SphNodes, AParticleCountOverTheMemoryBudgetIsRefusedBeforeAllocating) {
+  TempDir dir;
+  const ProcessResult r = run_failing(
+      dir, channel_graph("kind: block, lower: [0, 0, 0], upper: [1.0, 0.2, 0.3]", "      memory_limit_mb: 10\n"));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("MiB"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("over memory_limit_mb 10"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("raise particle_radius"), std::string::npos) << r.err;
+}
+
+TEST(SphNodes, AMeshThatIsMissingFailsAtLoadTime) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml",
+             "spillway: 1\nnodes:\n  m:\n    type: MeshBoundary\n    params: {file: nowhere.obj}\noutputs: [m]\n");
+  const ProcessResult r = run_spillway({"validate", "g.yaml"}, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("g.yaml:5:20"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("input file 'nowhere.obj' not found"), std::string::npos) << r.err;
+}
+
+TEST(SphNodes, AnOpenMeshIsAClearErrorNamingTheFile) {
+  TempDir dir;
+  const fs::path mesh = spillway::testing::source_dir() / "tests/data/meshes/open_cube.obj";
+  const ProcessResult r = run_failing(
+      dir, "spillway: 1\nnodes:\n  water:\n    type: Emitter\n    params: {kind: block, lower: [0, 0, 0], upper: [0.1, 0.1, 0.1]}\n"
+           "  m:\n    type: MeshBoundary\n    params: {file: \"" + mesh.string() + "\"}\n"
+           "  sim:\n    type: SPHSolver\n    inputs: {emitters: water.emitters, boundaries: m.boundaries}\n"
+           "    params: {domain_lower: [-1, -1, -1], domain_upper: [2, 2, 2], duration: 0.1}\noutputs: [sim]\n");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("boundary 0 (mesh): mesh '" + mesh.string() + "'"), std::string::npos) << r.err;
+}
+
+}  // namespace
