@@ -1,6 +1,7 @@
 // Short builders for node parameter schemas, so a node's spec() reads as a list.
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 #include <utility>
@@ -46,6 +47,12 @@ inline ParamSpec vec3_param(std::string name, std::optional<std::vector<double>>
   p.units = std::move(units);
   p.doc = std::move(doc);
   return p;
+}
+
+/// The value of a 3-vector parameter (its schema fixes the length at 3).
+inline std::array<double, 3> vec3_value(const Params& p, const std::string& name) {
+  const auto& v = p.get_floats(name);
+  return {v[0], v[1], v[2]};
 }
 
 inline ParamSpec enum_param(std::string name, std::string def, std::vector<std::string> choices, std::string doc) {

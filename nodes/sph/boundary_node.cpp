@@ -17,10 +17,7 @@ using nodes::file_param;
 using nodes::float_param;
 using nodes::vec3_param;
 
-Vec3 vec3(const Params& p, const std::string& name) {
-  const auto& v = p.get_floats(name);
-  return {v[0], v[1], v[2]};
-}
+Vec3 vec3(const Params& p, const std::string& name) { return nodes::vec3_value(p, name); }
 
 double norm(const std::vector<double>& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); }
 

@@ -15,10 +15,7 @@ using nodes::float_param;
 using nodes::int_param;
 using nodes::vec3_param;
 
-Vec3 vec3(const Params& p, const std::string& name) {
-  const auto& v = p.get_floats(name);
-  return {v[0], v[1], v[2]};
-}
+Vec3 vec3(const Params& p, const std::string& name) { return nodes::vec3_value(p, name); }
 
 }  // namespace
 
