@@ -40,6 +40,7 @@ spillway_test(test_ply test_ply.cpp)
 spillway_test(test_sph_solver test_sph_solver.cpp)
 spillway_test(test_sph_shapes test_sph_shapes.cpp)
 spillway_test(test_sph_nodes test_sph_nodes.cpp)
+spillway_test(test_sph_validation test_sph_validation.cpp)
 include(${PROJECT_SOURCE_DIR}/docs/examples/plugin/in_tree.cmake)
 
 if(SPILLWAY_FUZZ)

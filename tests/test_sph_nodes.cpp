@@ -143,6 +143,56 @@ TEST(SphNodes, ASingleParticleFallsFreely) {
   EXPECT_EQ(metric(report, "sim", "particles_lost"), 0.0);
 }
 
+TEST(SphNodes, WaterIsNotEmittedInsideAnObstacle) {
+  // A block filling a tank that holds a sphere: the samples inside the sphere
+  // (and its shell) are left out and counted; nothing explodes out of the tank.
+  TempDir dir;
+  const auto report = run_graph(
+      dir,
+      "spillway: 1\nnodes:\n"
+      "  water:\n    type: Emitter\n    params: {kind: block, lower: [0, 0, 0], upper: [0.2, 0.2, 0.2]}\n"
+      "  tank:\n    type: Boundary\n    params: {shape: box_container, a: [0, 0, 0], b: [0.2, 0.2, 0.3]}\n"
+      "  ball:\n    type: Boundary\n    inputs: {append: tank.boundaries}\n"
+      "    params: {shape: sphere, a: [0.1, 0.1, 0.08], radius: 0.05}\n"
+      "  sim:\n    type: SPHSolver\n    inputs: {emitters: water.emitters, boundaries: ball.boundaries}\n"
+      "    params: {domain_lower: [-0.1, -0.1, -0.1], domain_upper: [0.3, 0.3, 0.5], duration: 0.5, fps: 10}\n"
+      "outputs: [sim]\n");
+  const double skipped = metric(report, "sim", "particles_skipped_in_solid");
+  // Lattice points within 0.05 m of the centre: 4/3 pi (0.05/0.02)^3 ~ 65 of 1000.
+  EXPECT_GT(skipped, 40.0);
+  EXPECT_LT(skipped, 100.0);
+  EXPECT_EQ(metric(report, "sim", "particles_emitted") + skipped, 1000.0);
+  EXPECT_EQ(metric(report, "sim", "particles_lost"), 0.0);
+  EXPECT_EQ(metric(report, "sim", "retries"), 0.0);
+}
+
+TEST(SphNodes, HighViscosityIsStableWithTheViscousStepBound) {
+  // nu = 0.2 m^2/s (20x the default): explicit viscosity needs dt <= 0.125 d^2 / nu = 2.5e-4 s.
+  TempDir dir;
+  const auto report =
+      run_graph(dir, channel_graph("kind: block, lower: [0.0, 0.0, 0.0], upper: [0.2, 0.2, 0.2]",
+                                   "      viscosity: 0.2\n", 0.2));
+  EXPECT_LE(metric(report, "sim", "dt_max"), 0.125 * 0.02 * 0.02 / 0.2 * (1 + 1e-9));
+  EXPECT_EQ(metric(report, "sim", "retries"), 0.0);
+  EXPECT_EQ(metric(report, "sim", "particles_lost"), 0.0);
+  EXPECT_EQ(metric(report, "sim", "particles_alive"), 1000.0);
+}
+
+TEST(SphNodes, ABlockEntirelyInsideAnObstacleIsAClearError) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml",
+             "spillway: 1\nnodes:\n"
+             "  water:\n    type: Emitter\n    params: {kind: block, lower: [0.4, 0.4, 0.4], upper: [0.6, 0.6, 0.6]}\n"
+             "  rock:\n    type: Boundary\n    params: {shape: box, a: [0.2, 0.2, 0.2], b: [0.8, 0.8, 0.8]}\n"
+             "  sim:\n    type: SPHSolver\n    inputs: {emitters: water.emitters, boundaries: rock.boundaries}\n"
+             "    params: {domain_lower: [0, 0, 0], domain_upper: [1, 1, 1], duration: 0.1}\n"
+             "outputs: [sim]\n");
+  const ProcessResult r = run_spillway({"run", "g.yaml", "--cache", "off"}, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("emitter 0 (block): all 1000 of its particles lie inside a boundary's solid"), std::string::npos)
+      << r.err;
+}
+
 ProcessResult run_failing(const TempDir& dir, const std::string& graph) {
   write_text(dir.path() / "g.yaml", graph);
   return run_spillway({"run", "g.yaml", "--cache", "off"}, dir.path(), false);

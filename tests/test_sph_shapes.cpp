@@ -714,3 +714,16 @@ TEST(MeshBoundary, ErrorsNameThePathAndSayWhatIsWrong) {
   auto bad_lattice = mesh_options(mesh_path("cube.obj"), MeshRole::obstacle, lattice(0.0));
   expect_error(bad_lattice, "spacing must be positive", false);
 }
+
+TEST(MeshBoundary, SolidContainsTellsInsideFromOutside) {
+  const sph::LatticeSpec l;
+  const std::vector<double> points = {0.5, 0.5, 0.5,  0.01, 0.99, 0.5,  1.5, 0.5, 0.5,  0.5, 0.5, -0.01};
+  const auto obstacle = sph::mesh_solid_contains(mesh_options(mesh_path("cube.obj"), sph::MeshRole::obstacle, l), points);
+  EXPECT_EQ(obstacle, (std::vector<std::uint8_t>{1, 1, 0, 0}));
+  // A container's solid is outside the mesh.
+  const auto container = sph::mesh_solid_contains(mesh_options(mesh_path("cube.obj"), sph::MeshRole::container, l), points);
+  EXPECT_EQ(container, (std::vector<std::uint8_t>{0, 0, 1, 1}));
+  // An open mesh has no inside: the same error as sampling it.
+  EXPECT_THROW(sph::mesh_solid_contains(mesh_options(mesh_path("open_cube.obj"), sph::MeshRole::obstacle, l), points),
+               std::invalid_argument);
+}

@@ -326,4 +326,26 @@ std::vector<double> sample_mesh_boundary(const MeshBoundaryOptions& options) {
   }
 }
 
+std::vector<std::uint8_t> mesh_solid_contains(const MeshBoundaryOptions& options, std::span<const double> points) {
+  const MeshBoundaryOptions& o = options;
+  if (points.size() % 3 != 0) fail(o, "points must be N*3 coordinates");
+  Soup s = load_soup(o);
+  const EdgeReport edges = check_edges(s);
+  require_closed(o, edges, s);
+  Mesh mesh;
+  PMP::polygon_soup_to_polygon_mesh(s.points, s.polygons, mesh);
+  PMP::triangulate_faces(mesh);
+  if (!CGAL::is_closed(mesh)) fail(o, "is not closed after conversion to a surface mesh; repair it and export again");
+  Tree tree(faces(mesh).first, faces(mesh).second, mesh);
+  tree.build();
+  const Side side(tree);
+  const CGAL::Bounded_side solid = o.role == MeshRole::obstacle ? CGAL::ON_BOUNDED_SIDE : CGAL::ON_UNBOUNDED_SIDE;
+  std::vector<std::uint8_t> out(points.size() / 3, 0);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    const Point q(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
+    out[i] = side(q) == solid ? 1 : 0;
+  }
+  return out;
+}
+
 }  // namespace spillway::sph

@@ -5,6 +5,8 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
+#include <span>
 #include <optional>
 #include <string>
 #include <vector>
@@ -70,5 +72,12 @@ MeshInfo inspect_mesh(const MeshBoundaryOptions& options);
 /// sample count exceeds lattice.max_particles (estimated from the surface area
 /// before sampling, and checked exactly while sampling).
 std::vector<double> sample_mesh_boundary(const MeshBoundaryOptions& options);
+
+/// For each of `points` (N*3 xyz, metres): 1 when it lies in the mesh's solid
+/// (inside the closed mesh for MeshRole::obstacle, outside it for
+/// MeshRole::container), else 0. Loads and checks the mesh as
+/// sample_mesh_boundary() does (the lattice is not used) and throws as it does.
+/// The solver uses it to leave out water emitted inside an obstacle.
+std::vector<std::uint8_t> mesh_solid_contains(const MeshBoundaryOptions& options, std::span<const double> points);
 
 }  // namespace spillway::sph

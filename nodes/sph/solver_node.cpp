@@ -3,12 +3,15 @@
 // numerics; this file turns a scene into solver calls).
 #include <algorithm>
 #include <chrono>
+#include <functional>
+#include <span>
 #include <cmath>
 #include <numbers>
 #include <sstream>
 
 #include "../common/param_builders.hpp"
 #include "mesh_boundary.hpp"
+#include "neighbor_grid.hpp"
 #include "scene.hpp"
 #include "shapes.hpp"
 #include "solver.hpp"
@@ -133,8 +136,9 @@ class SPHSolver final : public Node {
         "(0.125 d^2 / nu), forces and [dt_min, dt_max]. A blow-up (NaN, speeds over speed_limit, densities far "
         "from rest) is retried with halved steps, then stops the run with a diagnosis; no frame past it is output. "
         "Particles that reach the terminal boundary are removed and counted; particles leaving the domain are "
-        "counted as lost. Metrics: steps, dt statistics, density errors, solver iterations, particles emitted, "
-        "alive, removed, lost.";
+        "counted as lost. Water is never emitted inside a solid: samples in a wall's shell or inside an obstacle "
+        "are left out and counted (a block may enclose an obstacle). Metrics: steps, dt statistics, density "
+        "errors, solver iterations, particles emitted, alive, removed, lost, skipped in solids.";
     s.inputs = {PortSpec{"emitters", Table::type(), "the water sources (Emitter)", false},
                 PortSpec{"boundaries", Table::type(), "walls and obstacles (Boundary, MeshBoundary)", true}};
     s.outputs = {PortSpec{"frames", ParticleFrames::type(), "the particle frames", false}};
@@ -325,6 +329,10 @@ void SPHSolver::compute(ComputeContext& ctx) {
   lattice.layers = 2;
   lattice.max_particles = static_cast<std::size_t>(std::min(lattice_max, 5e8));
   std::size_t boundary_count = 0;
+  std::vector<double> all_boundary;  // every boundary particle, for the in-solid filter below
+  // Tests for "inside an obstacle's solid" beyond its sampled shell (box, sphere,
+  // cylinder and mesh obstacles, and outside a container mesh).
+  std::vector<std::function<std::vector<std::uint8_t>(std::span<const double>)>> solid_tests;
   for (std::size_t k = 0; k < boundaries.size(); ++k) {
     const BoundarySpec& b = boundaries[k];
     std::vector<double> xyz;
@@ -364,9 +372,80 @@ void SPHSolver::compute(ComputeContext& ctx) {
     }
     boundary_count += xyz.size() / 3;
     check_budget(static_cast<double>(boundary_count));
+    all_boundary.insert(all_boundary.end(), xyz.begin(), xyz.end());
+    if (b.shape == "box" || b.shape == "sphere" || b.shape == "cylinder") {
+      solid_tests.push_back([b](std::span<const double> pts) {
+        std::vector<std::uint8_t> in(pts.size() / 3, 0);
+        for (std::size_t i = 0; i < in.size(); ++i) {
+          const Vec3 p{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]};
+          bool inside = false;
+          if (b.shape == "box") {
+            inside = true;
+            for (int a = 0; a < 3; ++a) inside = inside && p[a] >= b.a[a] && p[a] <= b.b[a];
+          } else if (b.shape == "sphere") {
+            double r2 = 0.0;
+            for (int a = 0; a < 3; ++a) r2 += (p[a] - b.a[a]) * (p[a] - b.a[a]);
+            inside = r2 <= b.radius * b.radius;
+          } else {
+            Vec3 u{b.b[0] - b.a[0], b.b[1] - b.a[1], b.b[2] - b.a[2]};
+            const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+            for (double& c : u) c /= len;
+            double t = 0.0, q2 = 0.0;
+            for (int a = 0; a < 3; ++a) t += (p[a] - b.a[a]) * u[a];
+            for (int a = 0; a < 3; ++a) {
+              const double r = p[a] - b.a[a] - t * u[a];
+              q2 += r * r;
+            }
+            inside = t >= 0.0 && t <= len && q2 <= b.radius * b.radius;
+          }
+          in[i] = inside ? 1 : 0;
+        }
+        return in;
+      });
+    } else if (b.shape == "mesh") {
+      MeshBoundaryOptions options;
+      options.path = b.path;
+      options.role = b.role == "container" ? MeshRole::container : MeshRole::obstacle;
+      options.scale = b.scale;
+      options.translate = b.translate;
+      solid_tests.push_back([options](std::span<const double> pts) { return mesh_solid_contains(options, pts); });
+    }
     if (!xyz.empty()) solver.add_boundary(xyz);
     ctx.check_cancelled();
   }
+
+  // Water is never emitted inside a solid: a sample within half a spacing of a
+  // boundary particle (in a wall's shell) or inside an obstacle is left out and
+  // counted. (A block may so enclose an obstacle, as a fill around it.)
+  NeighborGrid boundary_grid;
+  if (!all_boundary.empty()) boundary_grid.build(std::span<const double>(all_boundary), 0.5 * d);
+  std::uint64_t skipped_in_solid = 0;
+  const auto drop_in_solid = [&](std::vector<double>& xyz, std::vector<double>* vel) {
+    const std::size_t n = xyz.size() / 3;
+    std::vector<std::uint8_t> solid(n, 0);
+    if (!all_boundary.empty()) {
+      for (std::size_t i = 0; i < n; ++i) {
+        boundary_grid.for_each_neighbor_of_point({xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]},
+                                                 [&](NeighborGrid::Index) { solid[i] = 1; });
+      }
+    }
+    for (const auto& test : solid_tests) {
+      const auto in = test(xyz);
+      for (std::size_t i = 0; i < n; ++i) solid[i] |= in[i];
+    }
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (solid[i]) continue;
+      for (int c = 0; c < 3; ++c) {
+        xyz[3 * kept + c] = xyz[3 * i + c];
+        if (vel) (*vel)[3 * kept + c] = (*vel)[3 * i + c];
+      }
+      ++kept;
+    }
+    skipped_in_solid += n - kept;
+    xyz.resize(3 * kept);
+    if (vel) vel->resize(3 * kept);
+  };
 
   // Initial blocks, then the inflow layers as the simulation runs.
   for (std::size_t k = 0; k < emitters.size(); ++k) {
@@ -375,6 +454,13 @@ void SPHSolver::compute(ComputeContext& ctx) {
     std::vector<double> xyz = block_points(e, origin, d);
     if (e.jitter > 0.0) {
       for (std::size_t i = 0; i < xyz.size(); ++i) xyz[i] += e.jitter * d * unit_noise(e.seed, k, i);
+    }
+    const std::size_t sampled = xyz.size() / 3;
+    drop_in_solid(xyz, nullptr);
+    if (sampled > 0 && xyz.empty()) {
+      throw NodeError("emitter " + std::to_string(k) + " (block): all " + std::to_string(sampled) +
+                          " of its particles lie inside a boundary's solid",
+                      "move the block out of the obstacle or wall");
     }
     if (!xyz.empty()) solver.add_fluid(xyz);
   }
@@ -419,6 +505,7 @@ void SPHSolver::compute(ComputeContext& ctx) {
         ++f.layers;
         f.next_time = e.start + static_cast<double>(f.layers) * d / e.speed;
       }
+      drop_in_solid(xyz, &vel);
       if (!xyz.empty()) solver.add_fluid(xyz, vel);
     }
   };
@@ -524,6 +611,7 @@ void SPHSolver::compute(ComputeContext& ctx) {
   ctx.metric("particles_removed", static_cast<double>(m.particles_removed));
   ctx.metric("particles_lost", static_cast<double>(m.particles_lost));
   ctx.metric("boundary_particles", static_cast<double>(solver.boundary_size()));
+  ctx.metric("particles_skipped_in_solid", static_cast<double>(skipped_in_solid));
   ctx.metric("simulation_seconds", seconds);
   double particle_steps = 0.0;
   for (const auto& f : frames) particle_steps += static_cast<double>(f->size());
