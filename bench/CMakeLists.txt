@@ -28,7 +28,8 @@ add_dependencies(bench_engine ${SPILLWAY_BENCH_PLUGIN_TARGET})
 set_target_properties(bench_engine PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
-# bench_sph: the SPH neighbour search per particle (docs/performance.md, "SPH building blocks").
+# bench_sph: the SPH neighbour search and solver steps per particle (docs/performance.md;
+# bench/run_sph_bench.sh runs it and the river scene).
 add_executable(bench_sph bench_sph.cpp)
 target_link_libraries(bench_sph PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
 target_include_directories(bench_sph PRIVATE ${PROJECT_SOURCE_DIR}/nodes)

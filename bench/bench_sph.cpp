@@ -1,7 +1,8 @@
-// SPH building blocks, per particle. So far the neighbour search: building the grid
-// and all neighbour lists for a block of water on a lattice (spacing 0.02 m, search
-// radius two spacings, as the solver uses). Solver steps per particle follow when the
-// solver is stable at these sizes (see the SPH issue's notes).
+// SPH cost per particle: the neighbour search (building the grid and all neighbour
+// lists for a block of water on a lattice, spacing 0.02 m, search radius two
+// spacings, as the solver uses), and whole solver steps of a dam break (a column
+// twice as high as wide released against a wall of its tank) for DFSPH and WCSPH at
+// about 20k and 100k particles. docs/performance.md holds the figures.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -9,6 +10,8 @@
 
 #include "sph/boundary.hpp"
 #include "sph/neighbor_grid.hpp"
+#include "sph/shapes.hpp"
+#include "sph/solver.hpp"
 
 namespace {
 
@@ -45,6 +48,49 @@ void BM_NeighborGrid_BuildFindAll(benchmark::State& state) {
       benchmark::Counter(n * 1e-6, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_NeighborGrid_BuildFindAll)->Arg(20000)->Arg(100000)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// Solver steps of a dam break: warm-up steps untimed, then one timed step per
+/// iteration. Counters: µs per particle-step, particle updates per second, the
+/// mean step, and the cost per particle per simulated millisecond (what compares
+/// the two methods at equal simulated time, since WCSPH takes far smaller steps).
+void BM_Solver_DamBreak(benchmark::State& state) {
+  const double spacing = 0.02;
+  const Scene s = scene_for(state.range(1), spacing);
+  SolverParams p;
+  p.method = state.range(0) == 0 ? Method::dfsph : Method::wcsph;
+  p.particle_radius = 0.5 * spacing;
+  p.viscosity = 0.01;
+  p.expected_max_speed = std::sqrt(2.0 * 9.81 * (s.block.upper[2] - s.block.lower[2]));
+  Solver solver(p);
+  LatticeSpec lattice;
+  lattice.spacing = spacing;
+  solver.add_boundary(sample_box_container_open_top(s.container, lattice));
+  solver.add_fluid(sample_box_lattice(s.block, spacing));
+  for (int k = 0; k < 5; ++k) solver.step();
+  double simulated = 0.0;
+  std::uint64_t steps = 0;
+  for (auto _ : state) {
+    simulated += solver.step();
+    ++steps;
+  }
+  const double n = static_cast<double>(solver.size());
+  state.counters["particles"] = n;
+  state.counters["us_per_particle_step"] =
+      benchmark::Counter(n * 1e-6, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["particle_updates_per_s"] = benchmark::Counter(n, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["dt_mean_ms"] = 1e3 * simulated / static_cast<double>(steps);
+  const auto& m = solver.metrics();
+  state.counters["density_iterations"] = m.density_iterations_mean;
+}
+BENCHMARK(BM_Solver_DamBreak)
+    ->ArgNames({"wcsph", "n"})
+    ->Args({0, 20000})
+    ->Args({1, 20000})
+    ->Args({0, 100000})
+    ->Args({1, 100000})
+    ->Iterations(10)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 
