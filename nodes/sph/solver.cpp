@@ -56,6 +56,14 @@ std::pair<double, double> parallel_sum_max(std::size_t n, const F& f) {
 }
 
 Eigen::Vector3d load(const std::vector<double>& a, std::size_t i) { return {a[3 * i], a[3 * i + 1], a[3 * i + 2]}; }
+Eigen::Vector3d loadf(const std::vector<float>& a, std::size_t i) {
+  return {static_cast<double>(a[3 * i]), static_cast<double>(a[3 * i + 1]), static_cast<double>(a[3 * i + 2])};
+}
+void storef(std::vector<float>& a, std::size_t i, const Eigen::Vector3d& v) {
+  a[3 * i] = static_cast<float>(v.x());
+  a[3 * i + 1] = static_cast<float>(v.y());
+  a[3 * i + 2] = static_cast<float>(v.z());
+}
 void store(std::vector<double>& a, std::size_t i, const Eigen::Vector3d& v) {
   a[3 * i] = v.x();
   a[3 * i + 1] = v.y();
@@ -78,9 +86,10 @@ struct Solver::Work {
   CubicSpline kernel;
   NeighborGrid fluid_grid, boundary_grid;
   std::vector<Index> f_offsets, f_indices;  ///< fluid-fluid neighbours, sorted by index
-  std::vector<double> f_grad;               ///< gradW_ij per pair, xyz
+  std::vector<float> f_grad;                ///< m gradW_ij per pair, xyz (float: half the memory traffic)
   std::vector<Index> b_offsets, b_indices;  ///< fluid-boundary neighbours
-  std::vector<double> b_grad;
+  std::vector<float> b_grad;                ///< psi_b gradW_ib per pair, xyz
+  std::vector<double> kappa_over_rho;       ///< per-iteration kappa_i / rho_i
   std::vector<double> alpha;                ///< DFSPH factor
   std::vector<double> accel;                ///< N*3
   std::vector<double> source;               ///< per-particle solver source term
@@ -224,8 +233,7 @@ void Solver::update_neighbors_and_density() {
       const Eigen::Vector3d xij = xi - load(x_, w.f_indices[k]);
       const double r = xij.norm();
       rho += mass_ * w.kernel.W(r);
-      const Eigen::Vector3d g = w.kernel.grad_factor(r) * xij;
-      store(w.f_grad, k, g);
+      storef(w.f_grad, k, (mass_ * w.kernel.grad_factor(r)) * xij);
     }
     if (has_boundary) {
       Index k = w.b_offsets[i];
@@ -234,7 +242,7 @@ void Solver::update_neighbors_and_density() {
         const double r = xib.norm();
         rho += boundary_psi_[b] * w.kernel.W(r);
         w.b_indices[k] = b;
-        store(w.b_grad, k, w.kernel.grad_factor(r) * xib);
+        storef(w.b_grad, k, (boundary_psi_[b] * w.kernel.grad_factor(r)) * xib);
         ++k;
       });
     }
@@ -246,11 +254,11 @@ void Solver::update_neighbors_and_density() {
       Eigen::Vector3d fluid = Eigen::Vector3d::Zero(), wall = Eigen::Vector3d::Zero();
       double sum_sq = 0.0;
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        const Eigen::Vector3d g = mass_ * load(w.f_grad, k);
+        const Eigen::Vector3d g = loadf(w.f_grad, k);
         fluid += g;
         sum_sq += g.squaredNorm();
       }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += boundary_psi_[w.b_indices[k]] * load(w.b_grad, k);
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
       const double denom = (fluid + wall).squaredNorm() + sum_sq;
       // alpha_i = rho_i / denom (Bender and Koschier 2017, eq. 11); 0 for an isolated particle.
       w.alpha[i] = denom > 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8) ? rho_[i] / denom : 0.0;
@@ -275,7 +283,7 @@ void Solver::compute_viscosity_and_gravity(std::vector<double>& accel) const {
         const Index j = w.f_indices[k];
         const Eigen::Vector3d xij = xi - load(x_, j);
         const Eigen::Vector3d vij = vi - load(v_, j);
-        visc += (mass_ / rho_[j]) * vij.dot(xij) / (xij.squaredNorm() + 0.01 * h * h) * load(w.f_grad, k);
+        visc += (vij.dot(xij) / (rho_[j] * (xij.squaredNorm() + 0.01 * h * h))) * loadf(w.f_grad, k);
       }
       a += 10.0 * nu * visc;  // 2(d+2) with d = 3
     }
@@ -309,15 +317,16 @@ int Solver::density_solve(double dt) {
   w.kappa.resize(n);
   const auto apply = [&](const std::vector<double>& kappa) {
     // v_i -= dt sum_j m (kappa_i/rho_i + kappa_j/rho_j) gradW_ij + dt psi_b kappa_i/rho_i gradW_ib
+    std::vector<double>& kr = w.kappa_over_rho;
+    kr.resize(n);
+    parallel_each(n, [&](std::size_t i) { kr[i] = kappa[i] / rho_[i]; });
     parallel_each(n, [&](std::size_t i) {
-      const double ki = kappa[i] / rho_[i];
+      const double ki = kr[i];
       Eigen::Vector3d dv = Eigen::Vector3d::Zero();
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        const Index j = w.f_indices[k];
-        dv += mass_ * (ki + kappa[j] / rho_[j]) * load(w.f_grad, k);
-      }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) dv += boundary_psi_[w.b_indices[k]] * ki * load(w.b_grad, k);
-      store(w.accel, i, load(w.accel, i) - dt * dv);
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
+      Eigen::Vector3d wall = Eigen::Vector3d::Zero();
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
+      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * wall));
     });
   };
   // w.accel holds the predicted velocities v* during the solve.
@@ -338,9 +347,9 @@ int Solver::density_solve(double dt) {
       const Eigen::Vector3d vi = load(w.accel, i);
       double drho = 0.0;
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        drho += mass_ * (vi - load(w.accel, w.f_indices[k])).dot(load(w.f_grad, k));
+        drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
       }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += boundary_psi_[w.b_indices[k]] * vi.dot(load(w.b_grad, k));
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += vi.dot(loadf(w.b_grad, k));
       const double predicted = std::max(rho_[i] + dt * drho, rho0);
       w.source[i] = predicted - rho0;
       return (predicted - rho0) / rho0;
@@ -368,15 +377,16 @@ int Solver::divergence_solve(double dt) {
   w.source.resize(n);
   w.kappa.resize(n);
   const auto apply = [&](const std::vector<double>& kappa) {
+    std::vector<double>& kr = w.kappa_over_rho;
+    kr.resize(n);
+    parallel_each(n, [&](std::size_t i) { kr[i] = kappa[i] / rho_[i]; });
     parallel_each(n, [&](std::size_t i) {
-      const double ki = kappa[i] / rho_[i];
+      const double ki = kr[i];
       Eigen::Vector3d dv = Eigen::Vector3d::Zero();
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        const Index j = w.f_indices[k];
-        dv += mass_ * (ki + kappa[j] / rho_[j]) * load(w.f_grad, k);
-      }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) dv += boundary_psi_[w.b_indices[k]] * ki * load(w.b_grad, k);
-      store(w.accel, i, load(w.accel, i) - dt * dv);
+      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
+      Eigen::Vector3d wall = Eigen::Vector3d::Zero();
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
+      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * wall));
     });
   };
   w.accel = v_;
@@ -394,9 +404,9 @@ int Solver::divergence_solve(double dt) {
       const Eigen::Vector3d vi = load(w.accel, i);
       double drho = 0.0;
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        drho += mass_ * (vi - load(w.accel, w.f_indices[k])).dot(load(w.f_grad, k));
+        drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
       }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += boundary_psi_[w.b_indices[k]] * vi.dot(load(w.b_grad, k));
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += vi.dot(loadf(w.b_grad, k));
       const Index neighbours = (w.f_offsets[i + 1] - w.f_offsets[i]) + (w.b_offsets[i + 1] - w.b_offsets[i]);
       // Only compression, and only for fully supported particles (free surface).
       const double rate = (neighbours >= kFullSupport) ? std::max(drho, 0.0) : 0.0;
@@ -460,9 +470,9 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
     Eigen::Vector3d a = Eigen::Vector3d::Zero();
     for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
       const Index j = w.f_indices[k];
-      a -= mass_ * (pi + p_[j] / (rho_[j] * rho_[j])) * load(w.f_grad, k);
+      a -= (pi + p_[j] / (rho_[j] * rho_[j])) * loadf(w.f_grad, k);
     }
-    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) a -= boundary_psi_[w.b_indices[k]] * pi * load(w.b_grad, k);
+    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) a -= pi * loadf(w.b_grad, k);
     store(w.accel, i, load(w.accel, i) + a);
   });
   const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
@@ -649,7 +659,7 @@ std::array<double, 3> Solver::boundary_force(const Aabb& patch) const {
     const double pi = p_[i] / (rho_[i] * rho_[i]);
     for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
       const Index b = w.b_indices[k];
-      if (inside(b)) force += mass_ * boundary_psi_[b] * pi * load(w.b_grad, k);
+      if (inside(b)) force += mass_ * pi * loadf(w.b_grad, k);
     }
   }
   return {force.x(), force.y(), force.z()};
