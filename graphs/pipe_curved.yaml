@@ -18,9 +18,13 @@ nodes:
       bend_radius: 0.5
       angle: 90
       radius: 0.1
+  cap:   # closes the pipe's start behind the inlet
+    type: Boundary
+    inputs: {append: pipe.boundaries}
+    params: {shape: box, a: [0.36, -0.04, -0.14], b: [0.64, 0, 0.14]}
   sim:
     type: SPHSolver
-    inputs: {emitters: inflow.emitters, boundaries: pipe.boundaries}
+    inputs: {emitters: inflow.emitters, boundaries: cap.boundaries}
     params:
       particle_radius: 0.01
       domain_lower: [-0.8, -0.3, -0.3]

@@ -10,9 +10,13 @@ nodes:
   pipe:
     type: Boundary
     params: {shape: pipe, a: [0, 0, 0], b: [1.6, 0, 0], radius: 0.1}
-  ball:
+  cap:   # closes the pipe's start behind the inlet
     type: Boundary
     inputs: {append: pipe.boundaries}
+    params: {shape: box, a: [-0.04, -0.14, -0.14], b: [0, 0.14, 0.14]}
+  ball:
+    type: Boundary
+    inputs: {append: cap.boundaries}
     params: {shape: sphere, a: [0.8, 0, 0], radius: 0.04}
   sim:
     type: SPHSolver

@@ -1,5 +1,5 @@
 # The river (simulation part): an open channel 3 m long and 0.4 m wide, fed at
-# its upstream end by a 0.4 x 0.12 m inlet at 1.2 m/s; particles that reach the
+# its upstream end (closed by a wall) by a 0.4 x 0.12 m inlet at 1.2 m/s; particles that reach the
 # downstream end are removed by a terminal half-space. About 20,000 particles in
 # flight once the channel has filled; 200 frames at 30 fps.
 spillway: 1
@@ -18,9 +18,13 @@ nodes:
   channel:
     type: Boundary
     params: {shape: open_channel, a: [0, 0, 0], b: [3.0, 0.4, 0.4]}
+  back_wall:   # closes the upstream end behind the inlet, so no water flows back out of it
+    type: Boundary
+    inputs: {append: channel.boundaries}
+    params: {shape: box, a: [-0.04, -0.04, -0.04], b: [0, 0.44, 0.4]}
   sim:
     type: SPHSolver
-    inputs: {emitters: inflow.emitters, boundaries: channel.boundaries}
+    inputs: {emitters: inflow.emitters, boundaries: back_wall.boundaries}
     params:
       particle_radius: 0.01
       domain_lower: [-0.2, -0.1, -0.1]

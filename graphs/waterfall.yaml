@@ -9,9 +9,13 @@ nodes:
   ledge:
     type: Boundary
     params: {shape: ledge, a: [0, 0, 0.4], b: [2.4, 0.4, 0.8], ledge_x: 1.2, drop: 0.4}
+  back_wall:   # closes the upstream end behind the inlet
+    type: Boundary
+    inputs: {append: ledge.boundaries}
+    params: {shape: box, a: [-0.04, -0.04, 0.36], b: [0, 0.44, 0.8]}
   sim:
     type: SPHSolver
-    inputs: {emitters: inflow.emitters, boundaries: ledge.boundaries}
+    inputs: {emitters: inflow.emitters, boundaries: back_wall.boundaries}
     params:
       particle_radius: 0.01
       domain_lower: [-0.2, -0.1, -0.1]

@@ -216,6 +216,23 @@ TEST(SphSolver, ParticlesLeavingTheDomainAreCountedAndRemoved) {
   EXPECT_EQ(solver.ids()[0], 1u);  // the survivor keeps its id
 }
 
+TEST(SphSolver, ARoundingGapBeforeATargetTimeIsNotAStep) {
+  // A frame time reached through a sum of steps and an emission time computed
+  // another way can differ by 1e-17 s; stepping that gap would make DFSPH
+  // correct a whole step's position error in it (speeds of 1e15 m/s).
+  const Tank tank = make_tank(6, 6, 6);
+  Solver solver(tank_params(Method::dfsph, tank));
+  fill_tank(solver, tank);
+  solver.step_to(0.2);
+  const std::uint64_t steps = solver.metrics().steps;
+  const double t = solver.time() + 3e-17;
+  EXPECT_EQ(solver.step(t), 0.0);
+  EXPECT_EQ(solver.time(), t);
+  EXPECT_EQ(solver.metrics().steps, steps);
+  solver.step_to(0.3);  // and it goes on normally
+  EXPECT_EQ(solver.metrics().retries, 0u);
+}
+
 TEST(SphSolver, ZeroParticlesIsANoOp) {
   Solver solver{SolverParams{}};
   solver.step_to(1.0);

@@ -1,10 +1,14 @@
 # Dam break (Martin and Moyce 1952, n^2 = 2): a water column a = 0.1 m wide and
 # 2a high at the left wall of a 0.8 m long tank, released at t = 0; a thin slab
-# (0.06 m deep) so the flow is 2-D-like. Compare the surge-front position
-# Z = x / a against T = t sqrt(2 g / a) with ../../../shared/data/martin_moyce_1952.csv
+# (0.06 m deep) so the flow is 2-D-like. The SurgeFront node compares the
+# surge-front position Z = x / a against T = t sqrt(2 g / a) with
+# martin_moyce_1952.csv (Table 2) for T = 0.4 to 3.3, i.e. t up to 0.236 s
 # (docs/validation.md).
+#
+#   spillway run graphs/validation/dam_break.yaml --report dam_break.json
+#   spillway run graphs/validation/dam_break.yaml --target particles   # PLY frames too
 spillway: 1
-description: Dam break with a column twice as high as wide (validation).
+description: Dam break with a column twice as high as wide (validation against Martin and Moyce 1952).
 nodes:
   column:
     type: Emitter
@@ -19,10 +23,29 @@ nodes:
       particle_radius: 0.0025
       domain_lower: [-0.05, -0.05, -0.05]
       domain_upper: [0.85, 0.11, 0.5]
-      duration: 0.5
-      fps: 100
-  write:
+      duration: 0.26     # T = 3.3 is t = 0.2356 s; 10% margin
+      fps: 200
+  front:
+    type: SurgeFront
+    inputs: {frames: sim.frames}
+    params:
+      reference: martin_moyce_1952.csv
+      column_width: 0.1
+      wall_x: 0.0
+      particle_radius: 0.0025   # keep equal to sim.particle_radius
+      floor_z: 0.0
+      tongue_height: 0.05       # a / 2: splashes above the tongue do not count
+  front_csv:
+    type: Writer
+    inputs: {value: front.front}
+    params: {path: "out/dam_break/front.csv"}
+  trajectory_csv:
+    type: Writer
+    inputs: {value: front.trajectory}
+    params: {path: "out/dam_break/trajectory.csv"}
+  # Not in `outputs`: 53 PLY frames of 9,600 particles; ask for them with --target particles.
+  particles:
     type: Writer
     inputs: {value: sim.frames}
     params: {path: "out/dam_break/particles.{frame:04d}.ply"}
-outputs: [write]
+outputs: [front_csv, trajectory_csv]

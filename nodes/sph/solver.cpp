@@ -588,6 +588,13 @@ void Solver::remove_outside_domain() {
 
 double Solver::step(double t_limit) {
   if (!(t_limit > time_)) return 0.0;
+  // A gap below rounding (a frame time reached through a sum of steps, an
+  // emission time computed another way) is not a step: DFSPH would correct the
+  // whole position error in it.
+  if (t_limit - time_ <= 1e-12 * std::max(1.0, std::abs(t_limit))) {
+    time_ = t_limit;
+    return 0.0;
+  }
   // Saved state for a retry.
   const std::vector<double> x0 = x_, v0 = v_, kd0 = kappa_density_, kv0 = kappa_divergence_;
   double dt_cap = params_.dt_max;
