@@ -8,6 +8,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "spillway/h5.hpp"
+#include "spillway/particles.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -191,6 +193,42 @@ TEST(SphNodes, ABlockEntirelyInsideAnObstacleIsAClearError) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("emitter 0 (block): all 1000 of its particles lie inside a boundary's solid"), std::string::npos)
       << r.err;
+}
+
+TEST(SphNodes, FramesGoToHdf5PerFrameOrAsOneSequence) {
+  TempDir dir;
+  std::string graph = tank_graph(0.2, 0.1, 0.0, "", 0.3);
+  graph.replace(graph.find("outputs: [write]"), std::string::npos,
+                "  per_frame:\n    type: Writer\n    inputs: {value: sim.frames}\n    params: {path: \"out/f.{frame:04d}.h5\"}\n"
+                "  whole:\n    type: Writer\n    inputs: {value: sim.frames}\n    params: {path: out/all.h5}\n"
+                "outputs: [per_frame, whole]\n");
+  run_graph(dir, graph);
+  // Frame 3 alone, and the sequence, read back through the value loaders.
+  const auto f3 = spillway::h5::File::open(dir.path() / "out/f.0003.h5");
+  const auto frame = std::dynamic_pointer_cast<const spillway::Particles>(spillway::load_value("particles", f3));
+  ASSERT_TRUE(frame);
+  EXPECT_EQ(frame->size(), 500u);  // 0.2 x 0.2 x 0.1 m at spacing 0.02
+  EXPECT_NEAR(frame->time(), 0.3, 1e-12);
+  const auto all = spillway::h5::File::open(dir.path() / "out/all.h5");
+  const auto seq = std::dynamic_pointer_cast<const spillway::ParticleFrames>(spillway::load_value("particle_frames", all));
+  ASSERT_TRUE(seq);
+  ASSERT_EQ(seq->size(), 4u);
+  EXPECT_EQ(seq->fps(), 10.0);
+  // Ids are stable: the same ids, in the same order, in every frame (no particle left).
+  for (std::size_t k = 0; k < seq->size(); ++k) {
+    ASSERT_EQ(seq->frame(k).size(), 500u);
+    EXPECT_TRUE(std::equal(seq->frame(k).ids().begin(), seq->frame(k).ids().end(), frame->ids().begin()));
+  }
+}
+
+TEST(SphNodes, ASceneWithoutBoundariesDoesNoBoundaryWork) {
+  TempDir dir;
+  const auto report = run_graph(
+      dir, "spillway: 1\nnodes:\n  water:\n    type: Emitter\n    params: {kind: block, lower: [0, 0, 0], upper: [0.1, 0.1, 0.1]}\n"
+           "  sim:\n    type: SPHSolver\n    inputs: {emitters: water.emitters}\n"
+           "    params: {domain_lower: [-1, -1, -5], domain_upper: [1, 1, 1], duration: 0.3}\noutputs: [sim]\n");
+  EXPECT_EQ(metric(report, "sim", "boundary_particles"), 0.0);
+  EXPECT_EQ(metric(report, "sim", "particles_alive"), 125.0);
 }
 
 ProcessResult run_failing(const TempDir& dir, const std::string& graph) {
