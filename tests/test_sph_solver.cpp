@@ -233,6 +233,28 @@ TEST(SphSolver, ARoundingGapBeforeATargetTimeIsNotAStep) {
   EXPECT_EQ(solver.metrics().retries, 0u);
 }
 
+TEST(SphSolver, ABurstOfParticlesLeavingTheDomainIsABlowUp) {
+  // A block thrown at 50 m/s against the side of its domain: many leave in one
+  // step, which is diagnosed (not silently counted as lost).
+  SolverParams p;
+  p.particle_radius = kRadius;
+  p.has_domain = true;
+  p.domain.lower = {0.0, 0.0, 0.0};
+  p.domain.upper = {0.11, 1.0, 1.0};
+  Solver solver(p);
+  const std::vector<double> xyz = spillway::sph::sample_box_lattice(Aabb{{0, 0.4, 0.4}, {0.1, 0.5, 0.5}}, solver.spacing());
+  std::vector<double> v(xyz.size(), 0.0);
+  for (std::size_t i = 0; i < v.size(); i += 3) v[i] = 50.0;
+  solver.add_fluid(xyz, v);
+  try {
+    solver.step_to(0.05);
+    FAIL() << "no blow-up reported; lost " << solver.metrics().particles_lost;
+  } catch (const SimulationBlowUp& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("left the domain in one step"), std::string::npos) << what;
+  }
+}
+
 TEST(SphSolver, ZeroParticlesIsANoOp) {
   Solver solver{SolverParams{}};
   solver.step_to(1.0);

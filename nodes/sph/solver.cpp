@@ -503,8 +503,9 @@ std::string Solver::check_blow_up() const {
   const Work& w = *work_;
   const double rho0 = params_.rest_density;
   const double limit2 = params_.speed_limit * params_.speed_limit;
-  std::size_t non_finite = 0, too_fast = 0, bad_density = 0;
+  std::size_t non_finite = 0, too_fast = 0, bad_density = 0, escaped = 0;
   for (std::size_t i = 0; i < n; ++i) {
+    if (outside_domain(i) && !in_terminal(i)) ++escaped;
     bool finite = true;
     for (int a = 0; a < 3; ++a) finite = finite && std::isfinite(x_[3 * i + a]) && std::isfinite(v_[3 * i + a]);
     if (!finite || !std::isfinite(rho_[i])) {
@@ -523,30 +524,45 @@ std::string Solver::check_blow_up() const {
     why << bad_density << " of " << n << " particles with density outside [0.5, 2] x rest density (allowed share "
         << params_.bad_density_share << "); ";
   }
+  // A burst of particles leaving the domain in one step: through a wall, or thrown out.
+  if (n > 0 && escaped > 3 && static_cast<double>(escaped) > params_.bad_density_share * static_cast<double>(n)) {
+    why << escaped << " of " << n << " particles left the domain in one step (through a wall or thrown out; allowed "
+        << "share " << params_.bad_density_share << "); ";
+  }
   return why.str();
+}
+
+bool Solver::in_terminal(std::size_t i) const {
+  const SolverParams& p = params_;
+  switch (p.terminal) {
+    case SolverParams::Terminal::none:
+      return false;
+    case SolverParams::Terminal::box:
+      for (int a = 0; a < 3; ++a) {
+        if (x_[3 * i + a] < p.terminal_box.lower[a] || x_[3 * i + a] > p.terminal_box.upper[a]) return false;
+      }
+      return true;
+    case SolverParams::Terminal::halfspace: {
+      double s = 0.0;
+      for (int a = 0; a < 3; ++a) s += (x_[3 * i + a] - p.terminal_point[a]) * p.terminal_normal[a];
+      return s > 0.0;
+    }
+  }
+  return false;
+}
+
+bool Solver::outside_domain(std::size_t i) const {
+  if (!params_.has_domain) return false;
+  const Aabb& d = params_.domain;
+  for (int a = 0; a < 3; ++a) {
+    if (!(x_[3 * i + a] >= d.lower[a] && x_[3 * i + a] <= d.upper[a])) return true;
+  }
+  return false;
 }
 
 void Solver::remove_outside_domain() {
   const SolverParams& p = params_;
   if (!p.has_domain && p.terminal == SolverParams::Terminal::none) return;
-  const Aabb& d = p.domain;
-  const auto in_terminal = [&](std::size_t i) {
-    switch (p.terminal) {
-      case SolverParams::Terminal::none:
-        return false;
-      case SolverParams::Terminal::box:
-        for (int a = 0; a < 3; ++a) {
-          if (x_[3 * i + a] < p.terminal_box.lower[a] || x_[3 * i + a] > p.terminal_box.upper[a]) return false;
-        }
-        return true;
-      case SolverParams::Terminal::halfspace: {
-        double s = 0.0;
-        for (int a = 0; a < 3; ++a) s += (x_[3 * i + a] - p.terminal_point[a]) * p.terminal_normal[a];
-        return s > 0.0;
-      }
-    }
-    return false;
-  };
   std::uint64_t removed = 0;
   std::size_t kept = 0;
   const std::size_t n = size();
@@ -555,11 +571,7 @@ void Solver::remove_outside_domain() {
       ++removed;
       continue;
     }
-    bool inside = true;
-    if (p.has_domain) {
-      for (int a = 0; a < 3; ++a) inside = inside && x_[3 * i + a] >= d.lower[a] && x_[3 * i + a] <= d.upper[a];
-    }
-    if (!inside) continue;
+    if (outside_domain(i)) continue;
     if (kept != i) {
       ids_[kept] = ids_[i];
       for (int a = 0; a < 3; ++a) {

@@ -88,7 +88,9 @@ struct SolverParams {
   // Blow-up detection and recovery.
   int max_retries = 4;              ///< each halves the step; then SimulationBlowUp
   double speed_limit = 100.0;       ///< m/s: any particle faster counts as blown up
-  double bad_density_share = 0.01;  ///< share of particles with rho outside [0.5, 2] rho0
+  /// Share of particles with rho outside [0.5, 2] rho0, or leaving the domain
+  /// (other than at the terminal boundary) in one step, that counts as a blow-up.
+  double bad_density_share = 0.01;
 
   /// Start-up damping: while time < settle_time, velocities decay by
   /// exp(-settle_rate * dt) each step (a pre-roll that lets a lattice-sampled
@@ -207,6 +209,8 @@ class Solver {
   int density_solve(double dt);
   int divergence_solve(double dt);
   void remove_outside_domain();
+  bool in_terminal(std::size_t i) const;
+  bool outside_domain(std::size_t i) const;
   std::string check_blow_up() const;
 
   SolverParams params_;
