@@ -49,7 +49,7 @@ void BM_NeighborGrid_BuildFindAll(benchmark::State& state) {
 }
 BENCHMARK(BM_NeighborGrid_BuildFindAll)->Arg(20000)->Arg(100000)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-/// Solver steps of a dam break: warm-up steps untimed, then one timed step per
+/// Solver steps of a dam break: 20 warm-up steps untimed, then one timed step per
 /// iteration. Counters: µs per particle-step, particle updates per second, the
 /// mean step, and the cost per particle per simulated millisecond (what compares
 /// the two methods at equal simulated time, since WCSPH takes far smaller steps).
@@ -66,7 +66,7 @@ void BM_Solver_DamBreak(benchmark::State& state) {
   lattice.spacing = spacing;
   solver.add_boundary(sample_box_container_open_top(s.container, lattice));
   solver.add_fluid(sample_box_lattice(s.block, spacing));
-  for (int k = 0; k < 5; ++k) solver.step();
+  for (int k = 0; k < 20; ++k) solver.step();  // past the first instants of the release
   double simulated = 0.0;
   std::uint64_t steps = 0;
   for (auto _ : state) {
@@ -88,7 +88,7 @@ BENCHMARK(BM_Solver_DamBreak)
     ->Args({1, 20000})
     ->Args({0, 100000})
     ->Args({1, 100000})
-    ->Iterations(10)
+    ->Iterations(20)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

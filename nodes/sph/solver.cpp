@@ -90,6 +90,7 @@ struct Solver::Work {
   std::vector<Index> b_offsets, b_indices;  ///< fluid-boundary neighbours
   std::vector<float> b_grad;                ///< psi_b gradW_ib per pair, xyz
   std::vector<double> kappa_over_rho;       ///< per-iteration kappa_i / rho_i
+  std::vector<double> wall_grad;            ///< per particle sum_b psi_b gradW_ib, xyz (constant within a step)
   std::vector<double> alpha;                ///< DFSPH factor
   std::vector<double> accel;                ///< N*3
   std::vector<double> source;               ///< per-particle solver source term
@@ -248,17 +249,27 @@ void Solver::update_neighbors_and_density() {
     }
     rho_[i] = rho;
   });
+  // The wall's gradient sum: the boundary does not move, so within a step every
+  // wall term of the pressure solves is a multiple of it.
+  w.wall_grad.assign(3 * n, 0.0);
+  if (has_boundary) {
+    parallel_each(n, [&](std::size_t i) {
+      Eigen::Vector3d wall = Eigen::Vector3d::Zero();
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
+      store(w.wall_grad, i, wall);
+    });
+  }
   if (params_.method == Method::dfsph) {
     w.alpha.resize(n);
     parallel_each(n, [&](std::size_t i) {
-      Eigen::Vector3d fluid = Eigen::Vector3d::Zero(), wall = Eigen::Vector3d::Zero();
+      Eigen::Vector3d fluid = Eigen::Vector3d::Zero();
       double sum_sq = 0.0;
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
         const Eigen::Vector3d g = loadf(w.f_grad, k);
         fluid += g;
         sum_sq += g.squaredNorm();
       }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
+      const Eigen::Vector3d wall = load(w.wall_grad, i);
       const double denom = (fluid + wall).squaredNorm() + sum_sq;
       // alpha_i = rho_i / denom (Bender and Koschier 2017, eq. 11); 0 for an isolated particle.
       w.alpha[i] = denom > 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8) ? rho_[i] / denom : 0.0;
@@ -324,9 +335,7 @@ int Solver::density_solve(double dt) {
       const double ki = kr[i];
       Eigen::Vector3d dv = Eigen::Vector3d::Zero();
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
-      Eigen::Vector3d wall = Eigen::Vector3d::Zero();
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
-      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * wall));
+      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * load(w.wall_grad, i)));
     });
   };
   // w.accel holds the predicted velocities v* during the solve.
@@ -349,7 +358,7 @@ int Solver::density_solve(double dt) {
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
         drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
       }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += vi.dot(loadf(w.b_grad, k));
+      drho += vi.dot(load(w.wall_grad, i));
       const double predicted = std::max(rho_[i] + dt * drho, rho0);
       w.source[i] = predicted - rho0;
       return (predicted - rho0) / rho0;
@@ -384,9 +393,7 @@ int Solver::divergence_solve(double dt) {
       const double ki = kr[i];
       Eigen::Vector3d dv = Eigen::Vector3d::Zero();
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
-      Eigen::Vector3d wall = Eigen::Vector3d::Zero();
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
-      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * wall));
+      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * load(w.wall_grad, i)));
     });
   };
   w.accel = v_;
@@ -406,7 +413,7 @@ int Solver::divergence_solve(double dt) {
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
         drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
       }
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) drho += vi.dot(loadf(w.b_grad, k));
+      drho += vi.dot(load(w.wall_grad, i));
       const Index neighbours = (w.f_offsets[i + 1] - w.f_offsets[i]) + (w.b_offsets[i + 1] - w.b_offsets[i]);
       // Only compression, and only for fully supported particles (free surface).
       const double rate = (neighbours >= kFullSupport) ? std::max(drho, 0.0) : 0.0;
@@ -472,7 +479,7 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
       const Index j = w.f_indices[k];
       a -= (pi + p_[j] / (rho_[j] * rho_[j])) * loadf(w.f_grad, k);
     }
-    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) a -= pi * loadf(w.b_grad, k);
+    a -= pi * load(w.wall_grad, i);
     store(w.accel, i, load(w.accel, i) + a);
   });
   const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
