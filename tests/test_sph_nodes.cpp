@@ -80,8 +80,10 @@ TEST(SphNodes, HydrostaticTankHoldsItsPressureAndLosesNothing) {
 TEST(SphNodes, FarFromTheOriginGivesTheSamePressure) {
   // The same tank at 1e5 m: positions are double in the solver and float offsets in frames.
   TempDir near_dir, far_dir;
-  const auto near = run_graph(near_dir, tank_graph(0.2, 0.2, 0.0));
-  const auto far = run_graph(far_dir, tank_graph(0.2, 0.2, 1e5));
+  // 1.2 s, the gauge averaged over 0.8 s: the two runs' particle noise differs
+  // (rounding at 1e5 m differs), and a longer average keeps it out of the comparison.
+  const auto near = run_graph(near_dir, tank_graph(0.2, 0.2, 0.0, "", 1.2));
+  const auto far = run_graph(far_dir, tank_graph(0.2, 0.2, 1e5, "", 1.2));
   const double p_near = metric(near, "sim", "gauge_pressure");
   const double p_far = metric(far, "sim", "gauge_pressure");
   std::printf("[1e5 m] gauge pressure %.2f Pa at the origin, %.2f Pa at 1e5 m\n", p_near, p_far);

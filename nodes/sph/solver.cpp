@@ -448,9 +448,10 @@ double Solver::step_dfsph(double dt_cap, double t_limit) {
   parallel_each(n, [&](std::size_t i) { store(v_, i, load(v_, i) + dt * load(w.accel, i)); });
   const int density_iterations = density_solve(dt);
   parallel_each(n, [&](std::size_t i) { store(x_, i, load(x_, i) + dt * load(v_, i)); });
+  remove_leaving();  // before the rebuild the step needs anyway
   update_neighbors_and_density();
   const int divergence_iterations = divergence_solve(dt);
-  parallel_each(n, [&](std::size_t i) { p_[i] = rho_[i] * (kappa_density_[i] + kappa_divergence_[i] / dt); });
+  parallel_each(size(), [&](std::size_t i) { p_[i] = rho_[i] * (kappa_density_[i] + kappa_divergence_[i] / dt); });
   density_iter_sum_ += density_iterations;
   predicted_error_sum_ += predicted_error_;
   metrics_.density_error_predicted_max = std::max(metrics_.density_error_predicted_max, predicted_error_);
@@ -492,6 +493,7 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
     store(v_, i, v);
     store(x_, i, load(x_, i) + dt * v);
   });
+  remove_leaving();
   update_neighbors_and_density();
   return dt;
 }
@@ -510,9 +512,9 @@ std::string Solver::check_blow_up() const {
   const Work& w = *work_;
   const double rho0 = params_.rest_density;
   const double limit2 = params_.speed_limit * params_.speed_limit;
-  std::size_t non_finite = 0, too_fast = 0, bad_density = 0, escaped = 0;
+  std::size_t non_finite = 0, too_fast = 0, bad_density = 0;
+  const std::size_t escaped = pending_lost_;  // left the domain in this step (already removed)
   for (std::size_t i = 0; i < n; ++i) {
-    if (outside_domain(i) && !in_terminal(i)) ++escaped;
     bool finite = true;
     for (int a = 0; a < 3; ++a) finite = finite && std::isfinite(x_[3 * i + a]) && std::isfinite(v_[3 * i + a]);
     if (!finite || !std::isfinite(rho_[i])) {
@@ -532,8 +534,8 @@ std::string Solver::check_blow_up() const {
         << params_.bad_density_share << "); ";
   }
   // A burst of particles leaving the domain in one step: through a wall, or thrown out.
-  if (n > 0 && escaped > 3 && static_cast<double>(escaped) > params_.bad_density_share * static_cast<double>(n)) {
-    why << escaped << " of " << n << " particles left the domain in one step (through a wall or thrown out; allowed "
+  if (escaped > 3 && static_cast<double>(escaped) > params_.bad_density_share * static_cast<double>(n + escaped)) {
+    why << escaped << " of " << n + escaped << " particles left the domain in one step (through a wall or thrown out; allowed "
         << "share " << params_.bad_density_share << "); ";
   }
   return why.str();
@@ -567,7 +569,8 @@ bool Solver::outside_domain(std::size_t i) const {
   return false;
 }
 
-void Solver::remove_outside_domain() {
+void Solver::remove_leaving() {
+  pending_removed_ = pending_lost_ = 0;
   const SolverParams& p = params_;
   if (!p.has_domain && p.terminal == SolverParams::Terminal::none) return;
   std::uint64_t removed = 0;
@@ -593,8 +596,9 @@ void Solver::remove_outside_domain() {
     ++kept;
   }
   if (kept == n) return;
-  metrics_.particles_removed += removed;
-  metrics_.particles_lost += n - kept - removed;
+  // Counted when the step is accepted (a retried step restores the particles).
+  pending_removed_ = removed;
+  pending_lost_ = n - kept - removed;
   ids_.resize(kept);
   x_.resize(3 * kept);
   v_.resize(3 * kept);
@@ -614,8 +618,10 @@ double Solver::step(double t_limit) {
     time_ = t_limit;
     return 0.0;
   }
-  // Saved state for a retry.
-  const std::vector<double> x0 = x_, v0 = v_, kd0 = kappa_density_, kv0 = kappa_divergence_;
+  // Saved state for a retry (a step may also remove particles).
+  const std::vector<std::uint64_t> ids0 = ids_;
+  const std::vector<double> x0 = x_, v0 = v_, rho0_state = rho_, p0 = p_, kd0 = kappa_density_, kv0 = kappa_divergence_;
+  pending_removed_ = pending_lost_ = 0;
   double dt_cap = params_.dt_max;
   double dt = 0.0;
   for (int attempt = 0;; ++attempt) {
@@ -633,8 +639,12 @@ double Solver::step(double t_limit) {
       throw SimulationBlowUp(message.str());
     }
     ++metrics_.retries;
+    ids_ = ids0;
     x_ = x0;
     v_ = v0;
+    rho_ = rho0_state;
+    p_ = p0;
+    pending_removed_ = pending_lost_ = 0;
     kappa_density_ = kd0;
     kappa_divergence_ = kv0;
     neighbors_valid_ = false;
@@ -646,6 +656,9 @@ double Solver::step(double t_limit) {
   }
   time_ = (t_limit - time_ <= dt * (1.0 + 1e-9)) ? t_limit : time_ + dt;
   last_dt_ = dt;
+  metrics_.particles_removed += pending_removed_;
+  metrics_.particles_lost += pending_lost_;
+  pending_removed_ = pending_lost_ = 0;
   if (size() == 0) return dt;  // no-op: no step counted
   // Metrics of the accepted step.
   const double rho0 = params_.rest_density;
@@ -665,7 +678,6 @@ double Solver::step(double t_limit) {
   m.density_iterations_mean = density_iter_sum_ / static_cast<double>(m.steps);
   m.divergence_iterations_mean = divergence_iter_sum_ / static_cast<double>(m.steps);
   m.density_error_predicted_mean = predicted_error_sum_ / static_cast<double>(m.steps);
-  remove_outside_domain();
   return dt;
 }
 

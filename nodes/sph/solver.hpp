@@ -208,7 +208,9 @@ class Solver {
   void compute_viscosity_and_gravity(std::vector<double>& accel) const;
   int density_solve(double dt);
   int divergence_solve(double dt);
-  void remove_outside_domain();
+  /// Removes particles at the terminal boundary or outside the domain (after the
+  /// position update, before the neighbour rebuild); counts them as pending.
+  void remove_leaving();
   bool in_terminal(std::size_t i) const;
   bool outside_domain(std::size_t i) const;
   std::string check_blow_up() const;
@@ -228,6 +230,7 @@ class Solver {
   // Running sums behind the metrics.
   mutable SolverMetrics metrics_;
   double predicted_error_ = 0.0, predicted_error_sum_ = 0.0;
+  std::uint64_t pending_removed_ = 0, pending_lost_ = 0;  ///< removed in the step being tried
   double dt_sum_ = 0.0, density_error_sum_ = 0.0, density_iter_sum_ = 0.0, divergence_iter_sum_ = 0.0;
 };
 

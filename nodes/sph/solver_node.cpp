@@ -84,12 +84,13 @@ std::vector<std::array<double, 2>> inlet_points(const EmitterSpec& e, double d) 
   return out;
 }
 
-/// Lattice points origin + (i + 0.5) d inside [lower, upper].
+/// Lattice points origin + (i + 0.5) d strictly inside (lower, upper).
 std::vector<double> block_points(const EmitterSpec& e, const Vec3& origin, double d) {
   std::array<long, 3> first{}, last{};
   for (int a = 0; a < 3; ++a) {
-    first[a] = static_cast<long>(std::ceil((e.lower[a] - origin[a]) / d - 0.5 - 1e-9));
-    last[a] = static_cast<long>(std::floor((e.upper[a] - origin[a]) / d - 0.5 + 1e-9));
+    // Strictly inside (a point on a face would sit on a wall's face).
+    first[a] = static_cast<long>(std::ceil((e.lower[a] - origin[a]) / d - 0.5 + 1e-9));
+    last[a] = static_cast<long>(std::floor((e.upper[a] - origin[a]) / d - 0.5 - 1e-9));
   }
   std::vector<double> out;
   for (long k = first[2]; k <= last[2]; ++k)
@@ -100,6 +101,21 @@ std::vector<double> block_points(const EmitterSpec& e, const Vec3& origin, doubl
         out.push_back(origin[2] + (static_cast<double>(k) + 0.5) * d);
       }
   return out;
+}
+
+/// The one lattice that blocks of water and boundary shells are sampled on:
+/// anchored at the lower corner of the first box-like container (so a block
+/// filling it lies exactly one spacing from its walls), else at the first
+/// block's lower corner, else at the domain's.
+Vec3 lattice_origin(const std::vector<EmitterSpec>& emitters, const std::vector<BoundarySpec>& boundaries,
+                    const Vec3& domain_lower) {
+  for (const BoundarySpec& b : boundaries) {
+    if (b.shape == "box_container" || b.shape == "open_channel" || b.shape == "ledge") return b.a;
+  }
+  for (const EmitterSpec& e : emitters) {
+    if (e.kind == "block") return e.lower;
+  }
+  return domain_lower;
 }
 
 double block_count(const EmitterSpec& e, double d) {
@@ -129,6 +145,9 @@ class SPHSolver final : public Node {
     s.version = "1";
     s.doc =
         "Simulates the water of its emitters against its boundaries for `duration` seconds and outputs particle "
+        "frames. Blocks of water and boundary shells share one lattice of spacing 2 x particle_radius, anchored "
+        "at the first box container, open channel or ledge (else at the first block, else at domain_lower), so a "
+        "block filling a container starts at rest density. Output: particle "
         "frames at `fps` (frame k at t = k / fps, frame 0 the initial state): ids stable over a particle's life, "
         "positions, velocities, density. DFSPH (Bender and Koschier 2017, the default) or WCSPH (Tait equation, "
         "gamma 7); cubic spline kernel with support 4 x particle_radius; Akinci et al. 2012 boundary particles; "
@@ -174,7 +193,7 @@ class SPHSolver final : public Node {
                    "terminal half-space: particles with (x - point).normal > 0 are removed"),
         vec3_param("gauge_lower", std::vector<double>{0, 0, 0}, "m",
                    "pressure gauge: lower corner of the box of boundary particles it reads (gauge_upper > gauge_lower "
-                   "turns it on)"),
+                   "turns it on); the area is that of their lattice columns across gravity"),
         vec3_param("gauge_upper", std::vector<double>{0, 0, 0}, "m", "pressure gauge: upper corner"),
         float_param("gauge_from", 0.0, "s", "pressure gauge: average over the steps from this time on", 0.0),
         float_param("gauge_expected", 0.0, "Pa", "pressure gauge: the expected pressure (e.g. rho0 g H); > 0 adds "
@@ -271,7 +290,10 @@ void SPHSolver::compute(ComputeContext& ctx) {
   const double duration = params_.get_float("duration");
   const double fps = params_.get_float("fps");
   const double budget = params_.get_float("memory_limit_mb") * 1024.0 * 1024.0;
-  const Vec3 origin = sp.domain.lower;
+  const std::vector<EmitterSpec> emitters_for_origin = emitters_from_table(*ctx.input_as<Table>("emitters"));
+  std::vector<BoundarySpec> boundaries_for_origin;
+  if (auto b = ctx.input_as<Table>("boundaries")) boundaries_for_origin = boundaries_from_table(*b);
+  const Vec3 origin = lattice_origin(emitters_for_origin, boundaries_for_origin, sp.domain.lower);
   const auto inside_domain = [&](const Vec3& x) {
     for (int a = 0; a < 3; ++a)
       if (x[a] < sp.domain.lower[a] || x[a] > sp.domain.upper[a]) return false;
@@ -280,9 +302,8 @@ void SPHSolver::compute(ComputeContext& ctx) {
   const std::string domain_text = fmt3(sp.domain.lower) + " to " + fmt3(sp.domain.upper);
 
   // The scene.
-  const std::vector<EmitterSpec> emitters = emitters_from_table(*ctx.input_as<Table>("emitters"));
-  std::vector<BoundarySpec> boundaries;
-  if (auto b = ctx.input_as<Table>("boundaries")) boundaries = boundaries_from_table(*b);
+  const std::vector<EmitterSpec>& emitters = emitters_for_origin;
+  const std::vector<BoundarySpec>& boundaries = boundaries_for_origin;
 
   // Memory estimate before anything is allocated.
   const auto frame_count = static_cast<std::size_t>(std::floor(duration * fps + 1e-9)) + 1;
@@ -518,13 +539,30 @@ void SPHSolver::compute(ComputeContext& ctx) {
   const double gauge_from = params_.get_float("gauge_from");
   const Vec3 g_unit = normalised(sp.gravity[0] == 0 && sp.gravity[1] == 0 && sp.gravity[2] == 0 ? Vec3{0, 0, -1} : sp.gravity);
   double gauge_area = 1.0;
-  {
-    // Area across gravity: the box's extents along the two axes most normal to it.
+  if (gauge_on) {
+    // The area the gauge reads over: the lattice columns (across gravity) of
+    // the boundary particles inside its box, d^2 each, so a box edge that cuts
+    // through a column does not bias it.
     int along = 0;
     for (int a = 1; a < 3; ++a)
       if (std::abs(g_unit[a]) > std::abs(g_unit[along])) along = a;
-    for (int a = 0; a < 3; ++a)
-      if (a != along) gauge_area *= gauge.upper[a] - gauge.lower[a];
+    const int u = along == 0 ? 1 : 0, v = along == 2 ? 1 : 2;
+    std::vector<std::pair<long, long>> columns;
+    for (std::size_t i = 0; i < all_boundary.size() / 3; ++i) {
+      bool inside = true;
+      for (int a = 0; a < 3; ++a) inside = inside && all_boundary[3 * i + a] >= gauge.lower[a] && all_boundary[3 * i + a] <= gauge.upper[a];
+      if (!inside) continue;
+      columns.emplace_back(std::lround((all_boundary[3 * i + u] - origin[u]) / d - 0.5),
+                           std::lround((all_boundary[3 * i + v] - origin[v]) / d - 0.5));
+    }
+    std::sort(columns.begin(), columns.end());
+    columns.erase(std::unique(columns.begin(), columns.end()), columns.end());
+    if (columns.empty()) {
+      throw NodeError("the pressure gauge box " + fmt3(gauge.lower) + " to " + fmt3(gauge.upper) +
+                          " holds no boundary particle",
+                      "put gauge_lower/gauge_upper around a patch of wall or floor, or leave them out");
+    }
+    gauge_area = static_cast<double>(columns.size()) * d * d;
   }
   double gauge_sum = 0.0;
   std::uint64_t gauge_samples = 0;

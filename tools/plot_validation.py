@@ -1,0 +1,167 @@
+#!/usr/bin/env python3
+"""Error against run time for the validation study (tools/validation_study.sh).
+
+Reads the CSV tables that `spillway sweep` wrote for the dam break
+(dam_break.rR.csv: one per particle radius R, varying sim.method; error: the
+SurgeFront metric rms_error) and the hydrostatic tank (hydrostatic.rR.csv, the
+same; error: the SPHSolver metric gauge_error),
+draws error against the solver's run time (SPHSolver metric simulation_seconds)
+on log-log axes, one line per case and method, and prints a Markdown table.
+
+    python3 tools/plot_validation.py --out docs/images/validation_error_vs_time.png \
+        --table build/validation-study/table.md build/validation-study/*.csv
+
+With --front LABEL=TRAJECTORY.csv (the dam-break graph's out/dam_break/trajectory.csv;
+repeatable) it also draws Z against T with the experiment (--reference), to --front-out.
+"""
+import argparse
+import csv
+import os
+import re
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def number(row, key):
+    v = row.get(key, "")
+    return float(v) if v not in ("", None) else None
+
+
+def collect(paths):
+    """One record per sweep point: case, method, r, particles, steps, seconds, wall, error."""
+    records = []
+    for path in paths:
+        name = os.path.basename(path)
+        m = re.search(r"\.r([0-9.eE+-]+?)\.csv$", name)
+        file_r = float(m.group(1)) if m else None
+        if name.startswith("dam_break"):
+            case, error_key = "dam break", "front:rms_error"
+        elif name.startswith("hydrostatic"):
+            case, error_key = "hydrostatic", "sim:gauge_error"
+        else:
+            print(f"plot_validation: skipping {path} (not dam_break*.csv or hydrostatic*.csv)", file=sys.stderr)
+            continue
+        for row in read_rows(path):
+            r = number(row, "sim.particle_radius") or file_r
+            rec = {
+                "case": case,
+                "method": row.get("sim.method", "dfsph"),
+                "r": r,
+                "status": row["status"],
+                "particles": number(row, "sim:particles_alive"),
+                "steps": number(row, "sim:steps"),
+                "seconds": number(row, "sim:simulation_seconds"),
+                "wall": number(row, "wall_seconds"),
+                "error": number(row, error_key),
+            }
+            records.append(rec)
+    records.sort(key=lambda x: (x["case"], x["method"], -(x["r"] or 0)))
+    return records
+
+
+def table(records):
+    lines = [
+        "| case | method | r (m) | particles | steps | solver time (s) | point wall time (s) | error |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for x in records:
+        if x["status"] != "ok":
+            lines.append(f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | | | | | failed |")
+            continue
+        lines.append(
+            f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | {x['particles']:,.0f} | {x['steps']:,.0f} | "
+            f"{x['seconds']:.1f} | {x['wall']:.1f} | {100 * x['error']:.2f}% |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(records, out):
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=120)
+    styles = {"dfsph": "-", "wcsph": "--"}
+    markers = {"dam break": "o", "hydrostatic": "s"}
+    for case in sorted({x["case"] for x in records}):
+        for method in sorted({x["method"] for x in records}):
+            pts = [x for x in records if x["case"] == case and x["method"] == method and x["status"] == "ok"]
+            if not pts:
+                continue
+            pts.sort(key=lambda x: x["seconds"])
+            ax.plot([p["seconds"] for p in pts], [100 * p["error"] for p in pts], styles.get(method, ":"),
+                    marker=markers.get(case, "x"), label=f"{case}, {method.upper()}")
+            for p in pts:
+                ax.annotate(f"r={p['r'] * 1000:g} mm", (p["seconds"], 100 * p["error"]), fontsize=7,
+                            textcoords="offset points", xytext=(4, 4))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.set_xlabel("solver run time (s, 2-core VM)")
+    ax.set_ylabel("error (%)")
+    ax.set_title("Error against run time: dam break (RMS front, % of Z) and hydrostatic (floor pressure)",
+                 fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    fig.savefig(out)
+    print(f"plot_validation: wrote {out}", file=sys.stderr)
+
+
+def plot_front(fronts, reference, out):
+    ref = []
+    with open(reference) as f:
+        for row in csv.DictReader(line for line in f if not line.startswith("#")):
+            if row["series"] == "front":
+                ref.append((float(row["T"]), float(row["value"])))
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    for spec in fronts:
+        label, _, path = spec.rpartition("=")
+        traj = read_rows(path)
+        ax.plot([float(r["T"]) for r in traj], [float(r["Z"]) for r in traj], "-", label=label or path)
+    ax.plot([t for t, _ in ref], [z for _, z in ref], "o", label="Martin and Moyce (1952), Table 2")
+    ax.axvspan(0.4, 3.3, color="0.9", zorder=0, label="compared: T = 0.4 to 3.3")
+    ax.set_xlabel("T = t sqrt(2g/a)")
+    ax.set_ylabel("Z = x/a")
+    ax.set_xlim(0, 3.6)
+    ax.set_ylim(1, 4.6)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out)
+    print(f"plot_validation: wrote {out}", file=sys.stderr)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("csv", nargs="*", help="sweep tables (dam_break.rR.csv, hydrostatic.rR.csv)")
+    ap.add_argument("--out", default="docs/images/validation_error_vs_time.png")
+    ap.add_argument("--table", help="also write the Markdown table here")
+    ap.add_argument("--front", action="append", default=[],
+                    help="LABEL=TRAJECTORY.csv: a dam-break trajectory to plot against the experiment (repeatable)")
+    ap.add_argument("--reference", default="graphs/validation/martin_moyce_1952.csv")
+    ap.add_argument("--front-out", default="docs/images/dam_break_front.png")
+    args = ap.parse_args()
+    if args.csv:
+        records = collect(args.csv)
+        md = table(records)
+        print(md, end="")
+        if args.table:
+            with open(args.table, "w") as f:
+                f.write(md)
+        plot(records, args.out)
+    if args.front:
+        plot_front(args.front, args.reference, args.front_out)
+
+
+if __name__ == "__main__":
+    main()
