@@ -167,3 +167,24 @@ TEST(SphValidation, CflSweepDfsphStaysStableWcsphShrinksItsStep) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(SphValidation, HydrostaticGraphAtACoarseResolution) {
+  // graphs/validation/hydrostatic.yaml itself, at r = 0.02 m (1,000 particles):
+  // the floor gauge against rho0 g H within the a-priori 10% used for coarse tanks
+  // (docs/validation.md: 4.2% here, 1.9% at the graph's r = 0.01).
+  TempDir dir;
+  fs::copy_file(source_dir() / "graphs" / "validation" / "hydrostatic.yaml", dir.path() / "hydrostatic.yaml");
+  const ProcessResult r = run_spillway({"run", "hydrostatic.yaml", "--cache", "off", "--report", "report.json",
+                                        "--set", "sim.particle_radius=0.02", "--target", "sim"},
+                                       dir.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(dir.path() / "report.json");
+  const auto report = nlohmann::json::parse(in);
+  EXPECT_LT(metric(report, "sim", "gauge_error"), 0.10);
+  EXPECT_EQ(metric(report, "sim", "particles_alive"), 1000.0);
+  EXPECT_EQ(metric(report, "sim", "particles_lost"), 0.0);
+}
+
+}  // namespace
