@@ -145,16 +145,16 @@ class SPHSolver final : public Node {
     s.version = "1";
     s.doc =
         "Simulates the water of its emitters against its boundaries for `duration` seconds and outputs particle "
-        "frames. Blocks of water and boundary shells share one lattice of spacing 2 x particle_radius, anchored "
-        "at the first box container, open channel or ledge (else at the first block, else at domain_lower), so a "
-        "block filling a container starts at rest density. Output: particle "
         "frames at `fps` (frame k at t = k / fps, frame 0 the initial state): ids stable over a particle's life, "
         "positions, velocities, density. DFSPH (Bender and Koschier 2017, the default) or WCSPH (Tait equation, "
         "gamma 7); cubic spline kernel with support 4 x particle_radius; Akinci et al. 2012 boundary particles; "
         "explicit Laplacian viscosity (Monaghan 2005); adaptive time step bounded by CFL, viscosity "
         "(0.125 d^2 / nu), forces and [dt_min, dt_max]. A blow-up (NaN, speeds over speed_limit, densities far "
-        "from rest) is retried with halved steps, then stops the run with a diagnosis; no frame past it is output. "
-        "Particles that reach the terminal boundary are removed and counted; particles leaving the domain are "
+        "from rest, a burst of particles leaving the domain) is retried with halved steps, then stops the run with a diagnosis; no frame past it is output. "
+        "Blocks of water and boundary shells share one lattice of spacing 2 x particle_radius, anchored at the "
+        "first box container, open channel or ledge (else at the first block, else at domain_lower), so a block "
+        "filling a container starts at rest density. Particles that reach the terminal boundary are removed and "
+        "counted; particles leaving the domain are "
         "counted as lost. Water is never emitted inside a solid: samples in a wall's shell or inside an obstacle "
         "are left out and counted (a block may enclose an obstacle). Metrics: steps, dt statistics, density "
         "errors, solver iterations, particles emitted, alive, removed, lost, skipped in solids.";
