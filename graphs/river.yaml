@@ -38,4 +38,17 @@ nodes:
     type: Writer
     inputs: {value: sim.frames}
     params: {path: "out/river/particles.{frame:04d}.ply"}
-outputs: [write]
+  # The database: groups captured in a box across the channel, 1.5 m downstream,
+  # once the flow has reached the end of the channel.
+  capture:
+    type: CaptureBox
+    inputs: {frames: sim.frames}
+    params: {box_lower: [1.4, 0.0, 0.0], box_upper: [1.6, 0.4, 0.4], n_min: 600, groups: 20, start_time: 2.5}
+  db:
+    type: GroupDB
+    inputs: {frames: sim.frames, captures: capture.captures, box: capture.box}
+  write_db:
+    type: Writer
+    inputs: {value: db.db}
+    params: {path: out/river/database.h5}
+outputs: [write, write_db]

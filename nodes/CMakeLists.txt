@@ -7,7 +7,9 @@ add_library(spillway_nodes OBJECT
   sph/boundary.cpp sph/solver.cpp
   sph/scene.cpp sph/emitter_node.cpp sph/boundary_node.cpp sph/solver_node.cpp
   sph/shapes.cpp sph/mesh_boundary.cpp
+  database/group_db.cpp database/capture_node.cpp database/group_db_node.cpp
   sph/validation_node.cpp
+  database/assignment.cpp
 )
 # Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it, and the tests include it.
 target_link_libraries(spillway_nodes PUBLIC spillway_core Eigen3::Eigen

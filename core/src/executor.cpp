@@ -54,7 +54,8 @@ std::string key_prefix(const NodeIR& n) {
     if (!spec->invalidates) continue;
     h.str(name);
     if (spec->type == ParamType::InputFile) {
-      h.str("file-content").str(file_hash128(std::get<std::string>(entry.value)));
+      const std::string& file = std::get<std::string>(entry.value);
+      h.str("file-content").str(file.empty() ? std::string("no file") : file_hash128(file));
       continue;
     }
     std::visit(

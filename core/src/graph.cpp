@@ -959,6 +959,8 @@ class Loader {
         const ParamSpec* spec = n.spec->find_param(name);
         if (spec->type != ParamType::InputFile && spec->type != ParamType::OutputPath) continue;
         const std::string written = std::get<std::string>(entry.value);
+        // An optional input file's "" default: no file (a written "" failed its check above).
+        if (written.empty() && spec->type == ParamType::InputFile) continue;
         std::filesystem::path p = written;
         if (p.is_relative()) p = g.base_dir / p;
         p = p.lexically_normal();

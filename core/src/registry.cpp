@@ -41,7 +41,12 @@ std::optional<std::string> spec_problem(const NodeSpec& spec) {
   }
   for (const auto& p : spec.params) {
     if (!seen.insert("param:" + p.name).second) return "duplicate parameter '" + p.name + "'";
-    if (p.default_value)
+    // An input file may default to "" (no file: the node then works from its
+    // inputs); a graph that writes "" is still an error.
+    const bool no_file_default = p.type == ParamType::InputFile && p.default_value &&
+                                 std::holds_alternative<std::string>(*p.default_value) &&
+                                 std::get<std::string>(*p.default_value).empty();
+    if (p.default_value && !no_file_default)
       if (auto e = check_param(p, *p.default_value)) return "default of parameter '" + p.name + "': " + *e;
   }
   return std::nullopt;

@@ -1,0 +1,71 @@
+// Exact linear assignment (minimum-cost bipartite matching) of a dense cost matrix.
+//
+// solve_assignment() finds, for a rows x cols matrix with rows <= cols, the
+// injection row -> column of least total cost. It is the shortest augmenting
+// path method with column potentials of Jonker and Volgenant (LAPJV, 1987), the
+// family of SciPy's linear_sum_assignment since 1.4 (Crouse 2016), written here
+// from the published descriptions:
+//
+//  1. Initialisation (square matrices): column reduction (every column's
+//     potential is its minimum, the column goes to its minimum row) and
+//     reduction transfer, in one row-major pass over the matrix; then, for
+//     square and rectangular matrices alike, two rounds of augmenting row
+//     reduction (a free row takes its cheapest column and lowers that column's
+//     potential to its second-cheapest, displacing the previous owner), with a
+//     work cap so that a price war among near-equal costs cannot run long.
+//     On dense geometric and random problems this leaves few rows free.
+//  2. Augmentation: for each row still free, a Dijkstra-like search of the
+//     reduced costs c_ij - v_j from that row until a free column is reached,
+//     then the potentials of the scanned columns are updated and the path is
+//     flipped. Each step scans one row contiguously (AVX2 where the CPU has it,
+//     chosen at run time; the scalar path computes the same values), columns at
+//     the current distance are taken as a batch, free ones first, so ties (duplicate
+//     points, equal costs) end the search at once. No allocation per step.
+//
+// Rectangular matrices (rows < cols) keep every column potential at 0 until the
+// column is matched (no column reduction), which keeps the free columns'
+// potentials equal and the rectangular optimum exact.
+//
+// Complexity: O(rows^2 cols) worst case; memory O(cols) besides the matrix.
+// On squared distances between random or lattice-like clouds the initialisation
+// settles most rows and the searches are short: see bench/run_assignment_bench.sh.
+//
+// Determinism: every choice is made by index (lowest row in column reduction,
+// lowest column among equal costs, free rows in index order), never by timing
+// or threads; the AVX2 and scalar paths perform the same floating-point
+// operations in the same order per entry, so they return the same assignment.
+//
+// Precision: costs and potentials are doubles; the returned cost is the sum of
+// the chosen entries in row order, so it equals the optimum up to rounding
+// (~1e-15 relative on the tests' problems).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+namespace spillway::database {
+
+/// The result of solve_assignment().
+struct Assignment {
+  std::vector<std::int64_t> row_to_col;  ///< for each row, its column (every row is assigned when rows <= cols)
+  double cost = 0.0;                      ///< sum of the chosen costs (double)
+};
+
+/// Exact minimum-cost assignment of a dense rows x cols cost matrix (row-major, double), rows <= cols:
+/// every row gets a distinct column (rectangular: the smaller set matched into the larger). Shortest
+/// augmenting path with potentials (Jonker-Volgenant / LAPJV family, as SciPy's since 1.4), O(n^3) worst case.
+/// rows == 0 gives an empty assignment of cost 0.
+/// Throws std::invalid_argument on rows > cols (transpose first), a size mismatch (cost.size() != rows * cols),
+/// more than 2^31 - 1 columns, or a non-finite cost (naming row, col).
+Assignment solve_assignment(std::span<const double> cost, std::size_t rows, std::size_t cols);
+
+/// Squared-distance cost matrix between two point sets (N*3 xyz each), in double, coordinates taken relative to
+/// `origin` (so far-away scenes lose no precision): entry (i, j), at i * Nb + j, is |(a_i - origin) - (b_j - origin)|^2.
+/// Throws std::invalid_argument when a size is not a multiple of 3.
+std::vector<double> squared_distance_costs(std::span<const double> a, std::span<const double> b,
+                                           const std::array<double, 3>& origin = {0, 0, 0});
+
+}  // namespace spillway::database

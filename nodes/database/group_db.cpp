@@ -1,0 +1,163 @@
+// The group_db value type (layout in group_db.hpp).
+#include "group_db.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <stdexcept>
+
+#include "spillway/h5.hpp"
+#include "spillway/hash.hpp"
+
+namespace spillway::database {
+
+namespace {
+
+std::string group_name(std::size_t k) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "group_%06zu", k);
+  return buffer;
+}
+
+[[noreturn]] void bad(const std::string& where, const std::string& why) {
+  throw std::runtime_error("group database " + where + ": " + why);
+}
+
+void check_group(const Group& g, std::size_t k) {
+  const std::size_t n = g.ids.size();
+  const std::string which = "group " + std::to_string(k);
+  if (n == 0) throw std::invalid_argument(which + " has no particles");
+  if (g.alive.size() % n != 0 || g.alive.empty()) throw std::invalid_argument(which + ": alive is not frames x n");
+  const std::size_t frames = g.alive.size() / n;
+  if (g.trajectory.size() != 3 * frames * n) throw std::invalid_argument(which + ": trajectory is not frames x n x 3");
+  if (g.velocity_at_capture.size() != 3 * n) throw std::invalid_argument(which + ": velocity_at_capture is not n x 3");
+  if (g.capture_frame < g.first_frame || g.capture_frame >= g.first_frame + static_cast<std::int64_t>(frames)) {
+    throw std::invalid_argument(which + ": capture_frame outside its trajectory");
+  }
+}
+
+std::array<double, 3> read3(const h5::Group& group, const char* name) {
+  const auto v = group.read<double>(name);
+  if (v.size() != 3) bad(group.where(), std::string("'") + name + "' does not hold 3 numbers");
+  return {v[0], v[1], v[2]};
+}
+
+}  // namespace
+
+GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper,
+                 double fps, std::string source, std::vector<Group> groups)
+    : origin_(origin), box_lower_(box_lower), box_upper_(box_upper), fps_(fps), source_(std::move(source)),
+      groups_(std::move(groups)) {
+  if (!(std::isfinite(fps_) && fps_ > 0.0)) throw std::invalid_argument("group database: fps must be positive");
+  for (std::size_t k = 0; k < groups_.size(); ++k) check_group(groups_[k], k);
+}
+
+std::size_t GroupDB::bytes() const {
+  std::size_t total = sizeof(*this) + source_.size();
+  for (const Group& g : groups_) {
+    total += g.ids.size() * 8 + g.trajectory.size() * 4 + g.alive.size() + g.velocity_at_capture.size() * 4;
+  }
+  return total;
+}
+
+void GroupDB::save(h5::Group& group) const {
+  group.set_attr("type", type());
+  group.set_attr("schema_version", kGroupDbSchemaVersion);
+  group.set_attr("fps", fps_);
+  group.set_attr("source", source_);
+  group.write("origin", std::span<const double>(origin_));
+  group.write("box_lower", std::span<const double>(box_lower_));
+  group.write("box_upper", std::span<const double>(box_upper_));
+  group.set_attr("groups", static_cast<std::int64_t>(groups_.size()));
+  for (std::size_t k = 0; k < groups_.size(); ++k) {
+    const Group& g = groups_[k];
+    h5::Group out = group.create_group(group_name(k));
+    out.set_attr("capture_frame", g.capture_frame);
+    out.set_attr("first_frame", g.first_frame);
+    const std::size_t n = g.size(), frames = g.frames();
+    out.write("ids", std::span<const std::uint64_t>(g.ids));
+    out.write("trajectory", std::span<const float>(g.trajectory), {frames, n, 3});
+    out.write("alive", std::span<const std::uint8_t>(g.alive), {frames, n});
+    out.write("velocity_at_capture", std::span<const float>(g.velocity_at_capture), {n, 3});
+  }
+}
+
+void GroupDB::hash(Hasher& hasher) const {
+  hasher.str(type()).u64(static_cast<std::uint64_t>(kGroupDbSchemaVersion)).f64(fps_).str(source_);
+  for (double v : origin_) hasher.f64(v);
+  for (double v : box_lower_) hasher.f64(v);
+  for (double v : box_upper_) hasher.f64(v);
+  hasher.u64(groups_.size());
+  for (const Group& g : groups_) {
+    hasher.i64(g.capture_frame).i64(g.first_frame);
+    hasher.u64s(g.ids);
+    hasher.f32s(g.trajectory);
+    hasher.f32s(g.velocity_at_capture);
+    hasher.u64(g.alive.size());
+    hasher.bytes(g.alive.data(), g.alive.size());
+  }
+}
+
+std::optional<std::string> GroupDB::find_non_finite() const {
+  for (std::size_t k = 0; k < groups_.size(); ++k) {
+    for (float v : groups_[k].trajectory) {
+      if (!std::isfinite(v)) return "group " + std::to_string(k) + " has a non-finite trajectory position";
+    }
+  }
+  return std::nullopt;
+}
+
+std::string GroupDB::summary() const {
+  std::size_t particles = 0;
+  for (const Group& g : groups_) particles += g.size();
+  return "group_db " + std::to_string(groups_.size()) + " groups, " + std::to_string(particles) + " particles";
+}
+
+double GroupDB::mean_capture_interval() const {
+  if (groups_.size() < 2) return 0.0;
+  return static_cast<double>(groups_.back().capture_frame - groups_.front().capture_frame) /
+         static_cast<double>(groups_.size() - 1);
+}
+
+ValuePtr GroupDB::load(const h5::Group& group) {
+  if (!group.has_attr("type") || group.attr_string("type") != type()) {
+    bad(group.where(), "is not a group database (attribute 'type' is not 'group_db')");
+  }
+  if (!group.has_attr("schema_version")) bad(group.where(), "has no 'schema_version'");
+  const std::int64_t version = group.attr_int("schema_version");
+  if (version != kGroupDbSchemaVersion) {
+    bad(group.where(), "has schema version " + std::to_string(version) + ", this build reads version " +
+                           std::to_string(kGroupDbSchemaVersion) + "; rebuild the database with this build");
+  }
+  const std::int64_t count = group.attr_int("groups");
+  std::vector<Group> groups(static_cast<std::size_t>(std::max<std::int64_t>(count, 0)));
+  for (std::size_t k = 0; k < groups.size(); ++k) {
+    const std::string name = group_name(k);
+    if (!group.has(name)) bad(group.where(), "is missing '" + name + "' (truncated?)");
+    const h5::Group in = group.open_group(name);
+    Group& g = groups[k];
+    g.capture_frame = in.attr_int("capture_frame");
+    g.first_frame = in.attr_int("first_frame");
+    g.ids = in.read<std::uint64_t>("ids");
+    const std::size_t n = g.ids.size();
+    const auto shape = in.shape("trajectory");
+    if (shape.size() != 3 || shape[1] != n || shape[2] != 3) bad(in.where(), "'trajectory' is not [frames, n, 3]");
+    if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) bad(in.where(), "'alive' is not [frames, n]");
+    g.trajectory = in.read<float>("trajectory");
+    g.alive = in.read<std::uint8_t>("alive");
+    g.velocity_at_capture = in.read<float>("velocity_at_capture");
+  }
+  try {
+    return std::make_shared<GroupDB>(read3(group, "origin"), read3(group, "box_lower"), read3(group, "box_upper"),
+                                     group.attr_double("fps"), group.attr_string("source"), std::move(groups));
+  } catch (const std::invalid_argument& e) {
+    bad(group.where(), e.what());
+  }
+}
+
+namespace {
+const bool registered = TypeRegistry::instance().add(
+    {GroupDB::type(), "A particle database: captured groups with their trajectories (group_db.hpp).", &GroupDB::load});
+}  // namespace
+
+}  // namespace spillway::database

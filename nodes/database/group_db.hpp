@@ -1,0 +1,85 @@
+// The particle database (paper section 3.1): groups of particles captured in a
+// box, with each particle's whole trajectory. A value type of its own, so that
+// a database is cached, hashed, written and loaded like any value.
+//
+// HDF5 layout (GroupDB::save), in the value's group (docs/formats.md):
+//   attribute "type"            "group_db"
+//   attribute "schema_version"  i64, kGroupDbSchemaVersion
+//   attribute "fps"             f64, frames per second of the source simulation
+//   attribute "source"          string, the content hash of the source particle frames
+//   dataset   "origin"          f64 [3]: positions below are float32 offsets from it (the box centre)
+//   dataset   "box_lower", "box_upper"  f64 [3]: the capture box, absolute, metres
+//   groups    "group_000000", ...: one per group, in capture order, each with
+//     attribute "capture_frame"  i64: the source frame the group formed in
+//     attribute "first_frame"    i64: the source frame of trajectory row 0
+//     dataset   "ids"            u64 [n]: the particles' ids in the source simulation
+//     dataset   "trajectory"     f32 [frames, n, 3]: offsets from origin, m; rows first_frame..first_frame+frames-1
+//     dataset   "alive"          u8  [frames, n]: 1 where the particle existed in that frame
+//     dataset   "velocity_at_capture"  f32 [n, 3], m/s
+// A particle's positions at capture are trajectory row (capture_frame - first_frame).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "spillway/value.hpp"
+
+namespace spillway::database {
+
+inline constexpr std::int64_t kGroupDbSchemaVersion = 1;
+
+struct Group {
+  std::int64_t capture_frame = 0;
+  std::int64_t first_frame = 0;
+  std::vector<std::uint64_t> ids;            ///< n
+  std::vector<float> trajectory;             ///< frames * n * 3, offsets from the database origin
+  std::vector<std::uint8_t> alive;           ///< frames * n
+  std::vector<float> velocity_at_capture;    ///< n * 3
+
+  std::size_t size() const { return ids.size(); }
+  std::size_t frames() const { return ids.empty() ? 0 : alive.size() / ids.size(); }
+  std::int64_t last_frame() const { return first_frame + static_cast<std::int64_t>(frames()) - 1; }
+  /// Row of the capture frame in trajectory/alive.
+  std::size_t capture_row() const { return static_cast<std::size_t>(capture_frame - first_frame); }
+  const float* position(std::size_t row, std::size_t particle) const { return &trajectory[3 * (row * size() + particle)]; }
+  bool is_alive(std::size_t row, std::size_t particle) const { return alive[row * size() + particle] != 0; }
+};
+
+class GroupDB final : public Value {
+ public:
+  GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper, double fps,
+          std::string source, std::vector<Group> groups);
+  static const std::string& type() {
+    static const std::string n = "group_db";
+    return n;
+  }
+  const std::string& type_name() const override { return type(); }
+  std::size_t bytes() const override;
+  void save(h5::Group& group) const override;
+  void hash(Hasher& hasher) const override;
+  std::optional<std::string> find_non_finite() const override;
+  std::string summary() const override;
+  /// Throws h5 errors (corrupt entry) on a wrong shape, and std::runtime_error
+  /// naming the file on a wrong type or schema version.
+  static ValuePtr load(const h5::Group& group);
+
+  const std::array<double, 3>& origin() const { return origin_; }
+  const std::array<double, 3>& box_lower() const { return box_lower_; }
+  const std::array<double, 3>& box_upper() const { return box_upper_; }
+  double fps() const { return fps_; }
+  const std::string& source() const { return source_; }
+  const std::vector<Group>& groups() const { return groups_; }
+  /// Mean number of frames between successive captures (0 with fewer than two groups).
+  double mean_capture_interval() const;
+
+ private:
+  std::array<double, 3> origin_, box_lower_, box_upper_;
+  double fps_;
+  std::string source_;
+  std::vector<Group> groups_;
+};
+
+}  // namespace spillway::database

@@ -1,0 +1,171 @@
+// The GroupDB node: builds the particle database from a simulation and its
+// captures, or loads one written before (a .h5 file from a Writer).
+#include <cmath>
+#include <filesystem>
+#include <unordered_map>
+
+#include "../common/param_builders.hpp"
+#include "group_db.hpp"
+#include "spillway/h5.hpp"
+#include "spillway/hash.hpp"
+#include "spillway/node.hpp"
+#include "spillway/particles.hpp"
+#include "spillway/registry.hpp"
+
+namespace spillway::database {
+
+namespace {
+
+using nodes::file_param;
+
+/// Builds the database: every grouped particle's trajectory over the frames in
+/// which it exists, from its first to its last frame (emission to removal).
+std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captures, const Vector& box) {
+  const auto& group_col = std::get<std::vector<double>>(captures.column("group"));
+  const auto& frame_col = std::get<std::vector<double>>(captures.column("frame"));
+  const auto& id_col = std::get<std::vector<double>>(captures.column("id"));
+  if (box.values.size() != 6) throw NodeError("input 'box' must hold 6 numbers (lower xyz, upper xyz)");
+  std::size_t count = 0;
+  for (double g : group_col) count = std::max(count, static_cast<std::size_t>(g) + 1);
+  std::vector<Group> groups(count);
+  std::unordered_map<std::uint64_t, std::pair<std::size_t, std::size_t>> where;  // id -> (group, index)
+  where.reserve(id_col.size());
+  for (std::size_t r = 0; r < id_col.size(); ++r) {
+    Group& g = groups[static_cast<std::size_t>(group_col[r])];
+    const auto id = static_cast<std::uint64_t>(id_col[r]);
+    g.capture_frame = static_cast<std::int64_t>(frame_col[r]);
+    where[id] = {static_cast<std::size_t>(group_col[r]), g.ids.size()};
+    g.ids.push_back(id);
+  }
+  // First and last frame of each group's particles.
+  std::vector<std::int64_t> first(count, -1), last(count, -1);
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    for (std::uint64_t id : frames.frame(f).ids()) {
+      const auto it = where.find(id);
+      if (it == where.end()) continue;
+      const std::size_t g = it->second.first;
+      if (first[g] < 0) first[g] = static_cast<std::int64_t>(f);
+      last[g] = static_cast<std::int64_t>(f);
+    }
+  }
+  std::array<double, 3> origin{};
+  for (int a = 0; a < 3; ++a) origin[a] = std::round(0.5 * (box.values[a] + box.values[3 + a]) * 1024.0) / 1024.0;
+  for (std::size_t g = 0; g < count; ++g) {
+    Group& grp = groups[g];
+    if (first[g] < 0) throw NodeError("group " + std::to_string(g) + "'s particles are in none of the frames",
+                                      "connect the same frames to CaptureBox and GroupDB");
+    grp.first_frame = first[g];
+    const std::size_t rows = static_cast<std::size_t>(last[g] - first[g] + 1);
+    grp.trajectory.assign(rows * grp.size() * 3, 0.0f);
+    grp.alive.assign(rows * grp.size(), 0);
+    grp.velocity_at_capture.assign(grp.size() * 3, 0.0f);
+  }
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    const Particles& p = frames.frame(f);
+    for (std::size_t i = 0; i < p.size(); ++i) {
+      const auto it = where.find(p.ids()[i]);
+      if (it == where.end()) continue;
+      Group& grp = groups[it->second.first];
+      const std::size_t k = it->second.second;
+      const std::size_t row = f - static_cast<std::size_t>(grp.first_frame);
+      const auto x = p.absolute_position(i);
+      for (int a = 0; a < 3; ++a) grp.trajectory[3 * (row * grp.size() + k) + a] = static_cast<float>(x[a] - origin[a]);
+      grp.alive[row * grp.size() + k] = 1;
+      if (static_cast<std::int64_t>(f) == grp.capture_frame) {
+        const auto v = p.velocity(i);
+        for (int a = 0; a < 3; ++a) grp.velocity_at_capture[3 * k + a] = v[a];
+      }
+    }
+  }
+  // Frames before a particle's birth or after its removal hold its nearest
+  // recorded position (so a reader that ignores `alive` sees no jump to 0).
+  for (Group& grp : groups) {
+    const std::size_t n = grp.size(), rows = grp.frames();
+    for (std::size_t k = 0; k < n; ++k) {
+      std::size_t first_alive = rows, last_alive = 0;
+      for (std::size_t r = 0; r < rows; ++r) {
+        if (grp.alive[r * n + k]) {
+          first_alive = std::min(first_alive, r);
+          last_alive = r;
+        }
+      }
+      for (std::size_t r = 0; r < rows; ++r) {
+        if (grp.alive[r * n + k]) continue;
+        const std::size_t from = r < first_alive ? first_alive : last_alive;
+        for (int a = 0; a < 3; ++a) grp.trajectory[3 * (r * n + k) + a] = grp.trajectory[3 * (from * n + k) + a];
+      }
+    }
+  }
+  Hasher h;
+  frames.hash(h);
+  return std::make_shared<GroupDB>(origin, std::array<double, 3>{box.values[0], box.values[1], box.values[2]},
+                                   std::array<double, 3>{box.values[3], box.values[4], box.values[5]}, frames.fps(),
+                                   h.hex(), std::move(groups));
+}
+
+}  // namespace
+
+class GroupDBNode final : public Node {
+ public:
+  explicit GroupDBNode(const Params& p) : file_(p.has("file") ? p.get_string("file") : "") {}
+
+  static NodeSpec spec() {
+    NodeSpec s;
+    s.type = "GroupDB";
+    s.category = "database";
+    s.doc =
+        "The particle database: for each group its particle ids, each particle's whole trajectory from emission "
+        "to the terminal boundary with the capture frame marked, velocities at capture, the capture box, the "
+        "frame rate and the content hash of the simulation it came from (schema in docs/formats.md). Built from "
+        "`frames` + a CaptureBox's `captures` and `box`, or loaded from `file` (a .h5 a Writer wrote from a "
+        "GroupDB), so a database built once is reused by other graphs. A file of another type, schema version, "
+        "or a truncated one is a clear error.";
+    s.inputs = {PortSpec{"frames", ParticleFrames::type(), "the simulation", true},
+                PortSpec{"captures", Table::type(), "a CaptureBox's captures", true},
+                PortSpec{"box", Vector::type(), "a CaptureBox's box", true}};
+    s.outputs = {PortSpec{"db", GroupDB::type(), "the database", false}};
+    s.params = {file_param("file", "load the database from this .h5 instead of building it", false)};
+    s.check = [](const NodeCheckContext& c) {
+      std::vector<ParamProblem> problems;
+      const bool from_file = !c.params.get_string("file").empty();
+      const std::size_t wired = c.input_types.count("frames") + c.input_types.count("captures") + c.input_types.count("box");
+      if (from_file && wired > 0) {
+        problems.push_back({"file", "give either 'file' or the inputs frames, captures and box, not both",
+                            "remove 'file' to build the database, or disconnect the inputs to load it"});
+      } else if (!from_file && wired != 3) {
+        problems.push_back({"", "connect frames, captures and box (from an SPHSolver and a CaptureBox), or set 'file'",
+                            "e.g. inputs: {frames: sim.frames, captures: capture.captures, box: capture.box}"});
+      }
+      return problems;
+    };
+    return s;
+  }
+
+  void compute(ComputeContext& ctx) override {
+    if (!file_.empty()) {
+      ValuePtr loaded;
+      try {
+        const h5::File f = h5::File::open(file_);
+        loaded = GroupDB::load(f);
+      } catch (const std::exception& e) {
+        throw NodeError("cannot load the group database '" + file_ + "': " + e.what(),
+                        "point 'file' at a .h5 written by a Writer from a GroupDB's db output, or rebuild it");
+      }
+      const auto db = std::static_pointer_cast<const GroupDB>(loaded);
+      ctx.metric("groups", static_cast<double>(db->groups().size()));
+      ctx.set_output("db", std::const_pointer_cast<GroupDB>(db));
+      return;
+    }
+    auto db = build(*ctx.input_as<ParticleFrames>("frames"), *ctx.input_as<Table>("captures"), *ctx.input_as<Vector>("box"));
+    ctx.metric("groups", static_cast<double>(db->groups().size()));
+    ctx.metric("mean_capture_interval_frames", db->mean_capture_interval());
+    ctx.set_output("db", std::move(db));
+  }
+
+ private:
+  std::string file_;
+};
+
+SPILLWAY_REGISTER_NODE(GroupDBNode);
+
+}  // namespace spillway::database
