@@ -35,3 +35,11 @@ target_link_libraries(bench_sph PRIVATE spillway_nodes spillway_core spillway_wa
 target_include_directories(bench_sph PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_sph PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# bench_assignment: our exact linear-assignment solver on squared-distance costs
+# (nodes/database/assignment.cpp, compiled in directly); bench/run_assignment_bench.sh
+# runs it and SciPy's linear_sum_assignment on the same matrix files.
+add_executable(bench_assignment bench_assignment.cpp ${PROJECT_SOURCE_DIR}/nodes/database/assignment.cpp)
+target_link_libraries(bench_assignment PRIVATE spillway_warnings benchmark::benchmark)
+target_include_directories(bench_assignment PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(bench_assignment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -3,7 +3,8 @@
 # downstream end are removed by a terminal half-space. About 20,000 particles in
 # flight once the channel has filled; 200 frames at 30 fps.
 spillway: 1
-description: An endless river's source simulation (open channel, inflow, terminal boundary).
+description: An endless river - simulation, particle database, sequencing, endless particle frames.
+frames: 0:299   # the endless frames written (10 s at 30 fps); any range works, e.g. --frames 1000000:1000000
 nodes:
   inflow:
     type: Emitter
@@ -34,10 +35,10 @@ nodes:
       terminal_normal: [1, 0, 0]
       duration: 6.6334
       fps: 30
-  write:
+  write:   # the source simulation's frames (--target write)
     type: Writer
     inputs: {value: sim.frames}
-    params: {path: "out/river/particles.{frame:04d}.ply"}
+    params: {path: "out/river/simulation.{frame:04d}.ply"}
   # The database: groups captured in a box across the channel, 1.5 m downstream,
   # once the flow has reached the end of the channel.
   capture:
@@ -51,4 +52,18 @@ nodes:
     type: Writer
     inputs: {value: db.db}
     params: {path: out/river/database.h5}
-outputs: [write, write_db]
+  similarity:
+    type: Similarity
+    inputs: {db: db.db}
+  sequence:
+    type: MarkovSequencer
+    inputs: {db: db.db, similarity: similarity.similarity}
+    params: {mode: successor, seed: 7}
+  endless:
+    type: FrameAssembly
+    inputs: {db: db.db, sequence: sequence.sequence}
+  write_endless:
+    type: Writer
+    inputs: {value: endless.particles}
+    params: {path: "out/river/endless.{frame:04d}.ply"}
+outputs: [write_db, write_endless]

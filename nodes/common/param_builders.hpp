@@ -49,6 +49,15 @@ inline ParamSpec vec3_param(std::string name, std::optional<std::vector<double>>
   return p;
 }
 
+inline ParamSpec bool_param(std::string name, bool def, std::string doc) {
+  ParamSpec p;
+  p.name = std::move(name);
+  p.type = ParamType::Bool;
+  p.default_value = def;
+  p.doc = std::move(doc);
+  return p;
+}
+
 /// The value of a 3-vector parameter (its schema fixes the length at 3).
 inline std::array<double, 3> vec3_value(const Params& p, const std::string& name) {
   const auto& v = p.get_floats(name);

@@ -1,5 +1,6 @@
 // Linear assignment: Jonker-Volgenant initialisation + shortest augmenting paths.
 // See assignment.hpp for the method; this file follows its numbered steps.
+// -DSPILLWAY_LAP_NO_SIMD builds the scalar row kernels only (they give the same results).
 #include "assignment.hpp"
 
 #include <algorithm>
@@ -8,7 +9,7 @@
 #include <stdexcept>
 #include <string>
 
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(SPILLWAY_LAP_NO_SIMD)
 #include <immintrin.h>
 #define SPILLWAY_LAP_AVX2 1
 #endif
@@ -54,13 +55,14 @@ __attribute__((target("avx2"))) double scan_row_avx2(const double* c, const doub
     const __m256d d1 = _mm256_loadu_pd(d + j + 4);
     const __m256d lt0 = _mm256_cmp_pd(t0, d0, _CMP_LT_OQ);
     const __m256d lt1 = _mm256_cmp_pd(t1, d1, _CMP_LT_OQ);
-    const __m256d n0 = _mm256_blendv_pd(d0, t0, lt0);
-    const __m256d n1 = _mm256_blendv_pd(d1, t1, lt1);
-    _mm256_storeu_pd(d + j, n0);
-    _mm256_storeu_pd(d + j + 4, n1);
+    const __m256d n0 = _mm256_min_pd(t0, d0);  // t < d ? t : d, as the scalar path
+    const __m256d n1 = _mm256_min_pd(t1, d1);
     vm0 = _mm256_min_pd(vm0, n0);
     vm1 = _mm256_min_pd(vm1, n1);
-    // The 64-bit lane masks, narrowed to 32-bit lanes, select the new predecessors.
+    _mm256_storeu_pd(d + j, n0);
+    _mm256_storeu_pd(d + j + 4, n1);
+    // The 64-bit lane masks, narrowed to 32-bit lanes, select the new predecessors (branch-free:
+    // on random costs a branch on "any improvement" mispredicts more than the stores cost).
     const __m128i k0 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(lt0), lanes));
     const __m128i k1 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(_mm256_castpd_si256(lt1), lanes));
     __m128i* p0 = reinterpret_cast<__m128i*>(pred + j);

@@ -1,0 +1,57 @@
+// The endless emission schedule (paper section 3.3) as a value type: a Markov
+// chain over the groups, evaluated lazily. Emission k (k = 0, 1, 2, ...) emits
+// group group_at(k), its capture instant at frame k * interval. The chain's
+// draw for step k is a counter-based random number of (seed, k), so the
+// schedule is the same for any way of evaluating it.
+//
+// HDF5 layout: attributes "type" = "sequence", "mode", "interval" (f64, frames),
+// "seed" (i64), "start_group" (i64); dataset "P" f64 [M, M] (rows sum to 1).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "spillway/value.hpp"
+
+namespace spillway::database {
+
+class Sequence final : public Value {
+ public:
+  /// Throws std::invalid_argument unless P is M x M with non-negative rows summing to 1 (1e-9).
+  Sequence(std::size_t groups, std::vector<double> p, std::string mode, double interval, std::uint64_t seed,
+           std::int64_t start_group);
+  static const std::string& type() {
+    static const std::string n = "sequence";
+    return n;
+  }
+  const std::string& type_name() const override { return type(); }
+  std::size_t bytes() const override { return p_.size() * 8 + 64; }
+  void save(h5::Group& group) const override;
+  void hash(Hasher& hasher) const override;
+  std::optional<std::string> find_non_finite() const override;
+  std::string summary() const override;
+  static ValuePtr load(const h5::Group& group);
+
+  std::size_t groups() const { return groups_; }
+  double p(std::size_t i, std::size_t j) const { return p_[i * groups_ + j]; }
+  const std::string& mode() const { return mode_; }
+  double interval() const { return interval_; }
+  std::uint64_t seed() const { return seed_; }
+  std::int64_t start_group() const { return start_group_; }
+  /// The next group after `current` at step k (k >= 1).
+  std::int64_t next(std::int64_t current, std::int64_t k) const;
+  /// Groups of emissions 0..last (last + 1 entries); O(last).
+  std::vector<std::int64_t> groups_until(std::int64_t last) const;
+
+ private:
+  std::size_t groups_;
+  std::vector<double> p_;
+  std::vector<double> cdf_;  ///< row-wise cumulative P
+  std::string mode_;
+  double interval_;
+  std::uint64_t seed_;
+  std::int64_t start_group_;
+};
+
+}  // namespace spillway::database
