@@ -43,3 +43,11 @@ add_executable(bench_assignment bench_assignment.cpp ${PROJECT_SOURCE_DIR}/nodes
 target_link_libraries(bench_assignment PRIVATE spillway_warnings benchmark::benchmark)
 target_include_directories(bench_assignment PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_assignment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# bench_database: endless-frame assembly (1,000 frames; frame 1,000,000 alone) and
+# a 20-group similarity matrix, on a synthetic river-like database.
+add_executable(bench_database bench_database.cpp)
+target_link_libraries(bench_database PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
+target_include_directories(bench_database PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(bench_database PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -9,7 +9,7 @@ add_library(spillway_nodes OBJECT
   sph/shapes.cpp sph/mesh_boundary.cpp
   database/group_db.cpp database/capture_node.cpp database/group_db_node.cpp
   database/similarity.cpp database/similarity_node.cpp
-  database/sequence.cpp database/sequencer_node.cpp database/assembly_node.cpp
+  database/sequence.cpp database/sequencer_node.cpp database/assembly_node.cpp database/assembly.cpp
   sph/validation_node.cpp
   database/assignment.cpp
 )

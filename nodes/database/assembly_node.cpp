@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "../common/param_builders.hpp"
+#include "assembly.hpp"
 #include "group_db.hpp"
 #include "sequence.hpp"
 #include "spillway/node.hpp"
@@ -15,11 +16,6 @@ namespace spillway::database {
 
 namespace {
 using nodes::float_param;
-
-double smoothstep(double x) {
-  x = std::clamp(x, 0.0, 1.0);
-  return x * x * (3.0 - 2.0 * x);
-}
 }  // namespace
 
 class FrameAssembly final : public Node {
@@ -29,6 +25,7 @@ class FrameAssembly final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "FrameAssembly";
+    s.version = "2";  // 2: float arithmetic for velocities and weights
     s.category = "database";
     s.frames = FrameMode::PerFrame;
     s.doc =
@@ -48,58 +45,15 @@ class FrameAssembly final : public Node {
   void compute(ComputeContext& ctx) override {
     const auto db = ctx.input_as<GroupDB>("db");
     const auto seq = ctx.input_as<Sequence>("sequence");
-    const auto& groups = db->groups();
-    if (seq->groups() != groups.size()) {
+    if (seq->groups() != db->groups().size()) {
       throw NodeError("the sequence is over " + std::to_string(seq->groups()) + " groups, the database has " +
-                          std::to_string(groups.size()),
+                          std::to_string(db->groups().size()),
                       "connect the MarkovSequencer built from this database");
     }
-    // Extent of a trajectory around its capture: rows before and after it.
-    std::int64_t before = 0, after = 0;
-    for (const Group& g : groups) {
-      before = std::max<std::int64_t>(before, static_cast<std::int64_t>(g.capture_row()));
-      after = std::max<std::int64_t>(after, static_cast<std::int64_t>(g.frames()) - 1 - static_cast<std::int64_t>(g.capture_row()));
-    }
-    const double interval = seq->interval();
-    const std::int64_t f = *ctx.frame() + before + after;  // frame 0 already holds every overlapping emission
-    // Emissions whose window [c_k - before, c_k + after] holds f, c_k = round(k * interval).
-    const auto k_first = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor((static_cast<double>(f - after)) / interval)) - 1);
-    const auto k_last = static_cast<std::int64_t>(std::ceil(static_cast<double>(f + before) / interval)) + 1;
-    const std::vector<std::int64_t> chain = seq->groups_until(k_last);
-    ParticlesBuilder out;
-    out.origin(db->origin()).time(static_cast<double>(*ctx.frame()) / db->fps());
-    std::size_t emissions = 0;
-    for (std::int64_t k = k_first; k <= k_last; ++k) {
-      const Group& g = groups[static_cast<std::size_t>(chain[static_cast<std::size_t>(k)])];
-      const auto c = static_cast<std::int64_t>(std::llround(static_cast<double>(k) * interval));
-      const std::int64_t row = static_cast<std::int64_t>(g.capture_row()) + (f - c);
-      if (row < 0 || row >= static_cast<std::int64_t>(g.frames())) continue;
-      ++emissions;
-      const auto r = static_cast<std::size_t>(row);
-      for (std::size_t i = 0; i < g.size(); ++i) {
-        if (!g.is_alive(r, i)) continue;
-        // Age within the particle's life in this emission, for the fades.
-        std::size_t born = r, dies = r;
-        while (born > 0 && g.is_alive(born - 1, i)) --born;
-        while (dies + 1 < g.frames() && g.is_alive(dies + 1, i)) ++dies;
-        double w = 1.0;
-        if (fade_ > 0.0) {
-          w = std::min(smoothstep(static_cast<double>(r - born + 1) / fade_), smoothstep(static_cast<double>(dies - r + 1) / fade_));
-        }
-        const float* x = g.position(r, i);
-        const float* xa = g.position(r > born ? r - 1 : r, i);
-        const float* xb = g.position(r < dies ? r + 1 : r, i);
-        const double span = static_cast<double>((r < dies ? r + 1 : r) - (r > born ? r - 1 : r));
-        std::array<double, 3> pos{}, vel{};
-        for (int a = 0; a < 3; ++a) {
-          pos[a] = db->origin()[a] + static_cast<double>(x[a]);
-          vel[a] = span > 0.0 ? (static_cast<double>(xb[a]) - static_cast<double>(xa[a])) * db->fps() / span : 0.0;
-        }
-        out.add(static_cast<std::uint64_t>(k) * (1ull << 24) + i, pos, vel, std::nullopt, static_cast<float>(w));
-      }
-    }
-    ctx.metric("emissions_active", static_cast<double>(emissions));
-    auto particles = std::make_shared<Particles>(std::move(out).build());
+    std::vector<std::int64_t> chain;
+    AssemblyStats stats;
+    auto particles = std::make_shared<Particles>(assemble_frame(*db, *seq, *ctx.frame(), fade_, chain, &stats));
+    ctx.metric("emissions_active", static_cast<double>(stats.emissions_active));
     ctx.metric("particles", static_cast<double>(particles->size()));
     ctx.set_output("particles", std::move(particles));
   }

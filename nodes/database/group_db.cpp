@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <numeric>
 #include <stdexcept>
 
@@ -49,7 +50,20 @@ GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, 
     : origin_(origin), box_lower_(box_lower), box_upper_(box_upper), fps_(fps), source_(std::move(source)),
       groups_(std::move(groups)) {
   if (!(std::isfinite(fps_) && fps_ > 0.0)) throw std::invalid_argument("group database: fps must be positive");
-  for (std::size_t k = 0; k < groups_.size(); ++k) check_group(groups_[k], k);
+  for (std::size_t k = 0; k < groups_.size(); ++k) {
+    Group& g = groups_[k];
+    check_group(g, k);
+    const std::size_t n = g.size(), rows = g.frames();
+    g.born.assign(n, static_cast<std::uint32_t>(rows));
+    g.dies.assign(n, 0);
+    for (std::size_t r = 0; r < rows; ++r) {
+      for (std::size_t i = 0; i < n; ++i) {
+        if (!g.alive[r * n + i]) continue;
+        g.born[i] = std::min(g.born[i], static_cast<std::uint32_t>(r));
+        g.dies[i] = static_cast<std::uint32_t>(r);
+      }
+    }
+  }
 }
 
 std::size_t GroupDB::bytes() const {

@@ -38,6 +38,8 @@ struct Group {
   std::vector<float> trajectory;             ///< frames * n * 3, offsets from the database origin
   std::vector<std::uint8_t> alive;           ///< frames * n
   std::vector<float> velocity_at_capture;    ///< n * 3
+  /// Derived (not stored): each particle's first and last row alive; set by GroupDB.
+  std::vector<std::uint32_t> born, dies;
 
   std::size_t size() const { return ids.size(); }
   std::size_t frames() const { return ids.empty() ? 0 : alive.size() / ids.size(); }
