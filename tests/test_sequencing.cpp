@@ -1,0 +1,231 @@
+// Similarity, MarkovSequencer and FrameAssembly on databases written to real
+// HDF5 files and run by the real program: transition rules, the stability
+// cases (identical groups, a single non-zero D, sigma -> 0 and -> infinity, a
+// group of one particle, very different counts, duplicate positions, huge
+// coordinates, NaN), and frames computed on their own.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <random>
+#include <string>
+
+#include "../nodes/database/group_db.hpp"
+#include "../nodes/database/sequence.hpp"
+#include "../nodes/database/similarity.hpp"
+#include "spillway/h5.hpp"
+#include "spillway/value.hpp"
+#include "test_util.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using spillway::database::Group;
+using spillway::database::GroupDB;
+using spillway::database::Sequence;
+using spillway::database::Similarity;
+using spillway::testing::ProcessResult;
+using spillway::testing::run_spillway;
+using spillway::testing::TempDir;
+using spillway::testing::write_text;
+
+/// A group of `n` particles moving along +x for `frames` frames, captured in the middle,
+/// at positions from `place(i)` (offsets from the database origin).
+Group make_group(std::size_t n, std::size_t frames, const std::function<std::array<float, 3>(std::size_t)>& place,
+                 std::int64_t first_frame) {
+  Group g;
+  g.first_frame = first_frame;
+  g.capture_frame = first_frame + static_cast<std::int64_t>(frames / 2);
+  for (std::size_t i = 0; i < n; ++i) g.ids.push_back(1000 * static_cast<std::uint64_t>(first_frame) + i);
+  g.trajectory.resize(frames * n * 3);
+  g.alive.assign(frames * n, 1);
+  g.velocity_at_capture.assign(3 * n, 0.0f);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto p = place(i);
+    for (std::size_t r = 0; r < frames; ++r) {
+      float* x = &g.trajectory[3 * (r * n + i)];
+      x[0] = p[0] + 0.04f * (static_cast<float>(r) - static_cast<float>(frames / 2));
+      x[1] = p[1];
+      x[2] = p[2];
+    }
+  }
+  return g;
+}
+
+std::function<std::array<float, 3>(std::size_t)> random_place(std::uint64_t seed) {
+  auto rng = std::make_shared<std::mt19937_64>(seed);
+  return [rng](std::size_t) {
+    std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+    return std::array<float, 3>{u(*rng), u(*rng), u(*rng)};
+  };
+}
+
+void write_db(const fs::path& file, std::vector<Group> groups, std::array<double, 3> origin = {1.5, 0.2, 0.1}) {
+  const GroupDB db(origin, {origin[0] - 0.1, origin[1] - 0.2, origin[2] - 0.1}, {origin[0] + 0.1, origin[1] + 0.2, origin[2] + 0.1},
+                   30.0, "test", std::move(groups));
+  auto f = spillway::h5::File::create(file);
+  db.save(f);
+  f.close();
+}
+
+/// Runs the sequencing stages on db.h5 and writes similarity.h5, sequence.h5 and frame PLYs.
+ProcessResult run_sequencing(const TempDir& dir, const std::string& sequencer_params, const std::string& extra = "",
+                             const std::string& similarity_params = "") {
+  write_text(dir.path() / "g.yaml",
+             "spillway: 1\nframes: 0:2\nnodes:\n"
+             "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
+             "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n    params: {" + similarity_params + "}\n"
+             "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
+             "    params: {" + sequencer_params + "}\n"
+             "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
+             "  write_similarity:\n    type: Writer\n    inputs: {value: similarity.similarity}\n    params: {path: out/similarity.h5}\n"
+             "  write_sequence:\n    type: Writer\n    inputs: {value: sequence.sequence}\n    params: {path: out/sequence.h5}\n"
+             "  write_frames:\n    type: Writer\n    inputs: {value: frames.particles}\n    params: {path: \"out/f.{frame:07d}.ply\"}\n"
+             "outputs: [write_similarity, write_sequence, write_frames]\n");
+  std::vector<std::string> args = {"run", "g.yaml", "--cache", "off"};
+  if (!extra.empty()) {
+    args.push_back("--frames");
+    args.push_back(extra);
+  }
+  return run_spillway(args, dir.path(), false);
+}
+
+template <class T>
+std::shared_ptr<const T> load(const fs::path& file, const std::string& type) {
+  const auto f = spillway::h5::File::open(file);
+  return std::dynamic_pointer_cast<const T>(spillway::load_value(type, f));
+}
+
+std::vector<Group> random_groups(std::size_t m, std::size_t n) {
+  std::vector<Group> groups;
+  for (std::size_t g = 0; g < m; ++g) groups.push_back(make_group(n, 30, random_place(g + 1), static_cast<std::int64_t>(3 * g)));
+  return groups;
+}
+
+TEST(Sequencing, SuccessorModeFavoursTheGroupThatFollowed) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(6, 40));
+  ProcessResult r = run_sequencing(dir, "mode: successor, sigma_factor: 0.1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  const auto sim = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  ASSERT_TRUE(seq && sim);
+  EXPECT_EQ(seq->interval(), 3.0);  // the mean capture interval
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(sim->d(i, i), 0.0);
+    EXPECT_EQ(seq->p(i, i), 0.0);  // forbid_repeats (default)
+    double sum = 0.0;
+    for (std::size_t j = 0; j < 6; ++j) {
+      EXPECT_EQ(sim->d(i, j), sim->d(j, i));
+      sum += seq->p(i, j);
+    }
+    EXPECT_NEAR(sum, 1.0, 1e-12);
+    if (i + 1 < 6) {
+      for (std::size_t j = 0; j < 6; ++j) EXPECT_LE(seq->p(i, j), seq->p(i, i + 1)) << i << " " << j;
+    }
+  }
+  // sigma -> 0: the successor for certain; sigma -> infinity: uniform over the others.
+  r = run_sequencing(dir, "mode: successor, sigma_factor: 1e-12");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto sharp = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  for (std::size_t i = 0; i + 1 < 6; ++i) EXPECT_EQ(sharp->p(i, i + 1), 1.0);
+  r = run_sequencing(dir, "mode: similar, sigma_factor: 1e12");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto flat = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  for (std::size_t i = 0; i < 6; ++i)
+    for (std::size_t j = 0; j < 6; ++j) EXPECT_NEAR(flat->p(i, j), i == j ? 0.0 : 0.2, 1e-9);
+  // paper: P_ij = D_ij / sum_k D_ik, as printed.
+  r = run_sequencing(dir, "mode: paper");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto paper = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  for (std::size_t i = 0; i < 6; ++i) {
+    double row = 0.0;
+    for (std::size_t j = 0; j < 6; ++j) row += sim->d(i, j);
+    for (std::size_t j = 0; j < 6; ++j) EXPECT_NEAR(paper->p(i, j), sim->d(i, j) / row, 1e-12);
+  }
+}
+
+TEST(Sequencing, IdenticalGroupsGiveZeroDAndAChainThatDoesNotGetStuck) {
+  TempDir dir;
+  std::vector<Group> groups;
+  for (int g = 0; g < 4; ++g) groups.push_back(make_group(30, 20, random_place(5), 3 * g));  // the same positions
+  write_db(dir.path() / "db.h5", groups);
+  ProcessResult r = run_sequencing(dir, "mode: paper");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto sim = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  for (double d : sim->matrix()) EXPECT_EQ(d, 0.0);
+  // Every row of D is 0: the paper's rule divides 0 by 0; the guard makes rows uniform.
+  const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  for (std::size_t i = 0; i < 4; ++i)
+    for (std::size_t j = 0; j < 4; ++j) EXPECT_NEAR(seq->p(i, j), i == j ? 0.0 : 1.0 / 3.0, 1e-12);
+  const auto chain = seq->groups_until(200);
+  for (std::size_t k = 1; k < chain.size(); ++k) EXPECT_NE(chain[k], chain[k - 1]);
+}
+
+TEST(Sequencing, ASingleNonZeroEntryOneParticleGroupsAndVeryDifferentCounts) {
+  TempDir dir;
+  // Groups 0 and 1 identical, group 2 different: D(0,2) = D(1,2) > 0, all else 0.
+  std::vector<Group> groups = {make_group(20, 20, random_place(1), 0), make_group(20, 20, random_place(1), 3),
+                               make_group(20, 20, random_place(2), 6)};
+  write_db(dir.path() / "db.h5", groups);
+  ProcessResult r = run_sequencing(dir, "mode: successor");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto sim = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  EXPECT_EQ(sim->d(0, 1), 0.0);
+  EXPECT_GT(sim->d(0, 2), 0.0);
+  // A group of one particle against one of 500, both equalisations.
+  write_db(dir.path() / "db.h5", {make_group(1, 20, random_place(3), 0), make_group(500, 20, random_place(4), 3),
+                                  make_group(500, 20, [](std::size_t) { return std::array<float, 3>{0.01f, 0.02f, 0.03f}; }, 6)});
+  for (const char* equalize : {"equalize: rectangular", "equalize: kmeans"}) {
+    r = run_sequencing(dir, "mode: successor", "", equalize);
+    ASSERT_EQ(r.exit_code, 0) << equalize << ": " << r.err;
+    sim = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+    for (double d : sim->matrix()) EXPECT_TRUE(std::isfinite(d));
+    // The one particle is matched (to a particle of group 1).
+    const auto partners = sim->partners(0, 1);
+    ASSERT_EQ(partners.size(), 1u);
+    EXPECT_GE(partners[0], 0);
+    EXPECT_LT(partners[0], 500);
+    // 500 duplicate positions (group 2) against 500 random ones: finite, every particle matched.
+    const auto dup = sim->partners(1, 2);
+    ASSERT_EQ(dup.size(), 500u);
+    for (auto p : dup) EXPECT_GE(p, 0);
+  }
+}
+
+TEST(Sequencing, HugeCoordinatesGiveTheSameSimilarity) {
+  TempDir near_dir, far_dir;
+  write_db(near_dir.path() / "db.h5", random_groups(4, 50));
+  write_db(far_dir.path() / "db.h5", random_groups(4, 50), {1e5 + 1.5, 1e5 + 0.2, 1e5 + 0.1});
+  ASSERT_EQ(run_sequencing(near_dir, "").exit_code, 0);
+  ASSERT_EQ(run_sequencing(far_dir, "").exit_code, 0);
+  const auto a = load<Similarity>(near_dir.path() / "out/similarity.h5", "similarity");
+  const auto b = load<Similarity>(far_dir.path() / "out/similarity.h5", "similarity");
+  EXPECT_EQ(a->matrix(), b->matrix());  // costs are taken relative to the box: bit-identical
+}
+
+TEST(Sequencing, NaNPositionsAreRejected) {
+  TempDir dir;
+  std::vector<Group> groups = random_groups(2, 10);
+  groups[1].trajectory[7] = std::numeric_limits<float>::quiet_NaN();
+  write_db(dir.path() / "db.h5", groups);
+  const ProcessResult r = run_sequencing(dir, "");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("non-finite"), std::string::npos) << r.err;
+}
+
+TEST(Sequencing, AnyFrameIsComputedOnItsOwnAndTheSeedReproducesIt) {
+  TempDir range_dir, alone_dir, again_dir;
+  for (const TempDir* d : {&range_dir, &alone_dir, &again_dir}) write_db(d->path() / "db.h5", random_groups(5, 30));
+  ASSERT_EQ(run_sequencing(range_dir, "seed: 3", "999999:1000001").exit_code, 0);
+  ASSERT_EQ(run_sequencing(alone_dir, "seed: 3", "1000000:1000000").exit_code, 0);
+  ASSERT_EQ(run_sequencing(again_dir, "seed: 4", "1000000:1000000").exit_code, 0);
+  const std::string in_range = spillway::testing::read_text(range_dir.path() / "out/f.1000000.ply");
+  const std::string alone = spillway::testing::read_text(alone_dir.path() / "out/f.1000000.ply");
+  EXPECT_FALSE(alone.empty());
+  EXPECT_EQ(in_range, alone);
+  EXPECT_NE(spillway::testing::read_text(again_dir.path() / "out/f.1000000.ply"), alone);  // another seed, another schedule
+}
+
+}  // namespace
