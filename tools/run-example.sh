@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # The main job: installs what is missing, builds, and runs the river example
 # (graphs/river.yaml: the SPH simulation of an open channel with an inflow and a
-# terminal boundary, 200 frames at 30 fps written as PLY). The database,
-# sequencing and surface stages join this graph with their issues.
+# terminal boundary, once; the particle database captured from it; a Markov
+# schedule of its groups; and 300 endless frames written as PLY). The surface
+# stage joins this graph with its issue.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/setup.sh
 mkdir -p graphs/out/river
 build/bin/spillway run graphs/river.yaml --report graphs/out/river/report.json "$@"
-echo "particle frames in graphs/out/river/particles.NNNN.ply (open them in ParaView or Blender);"
+echo "endless particle frames in graphs/out/river/endless.NNNN.ply (open them in ParaView or Blender),"
+echo "the database in graphs/out/river/database.h5; any other range: add --frames A:B (e.g. 1000000:1000299);"
 echo "report: graphs/out/river/report.json; a rerun reuses the cache in graphs/.spillway/cache"
