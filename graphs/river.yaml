@@ -66,4 +66,8 @@ nodes:
     type: Writer
     inputs: {value: endless.particles}
     params: {path: "out/river/endless.{frame:04d}.ply"}
+  quality:   # seamlessness against the simulation (--target quality; docs/validation.md)
+    type: SequenceQuality
+    inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
+    params: {frames: 300, plane_x: 2.0}
 outputs: [write_db, write_endless]

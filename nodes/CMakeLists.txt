@@ -10,6 +10,7 @@ add_library(spillway_nodes OBJECT
   database/group_db.cpp database/capture_node.cpp database/group_db_node.cpp
   database/similarity.cpp database/similarity_node.cpp
   database/sequence.cpp database/sequencer_node.cpp database/assembly_node.cpp database/assembly.cpp
+  database/quality_node.cpp
   sph/validation_node.cpp
   database/assignment.cpp
 )
