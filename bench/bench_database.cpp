@@ -13,6 +13,7 @@
 #include "database/assignment.hpp"
 #include "database/group_db.hpp"
 #include "database/sequence.hpp"
+#include "database/similarity_methods.hpp"
 
 namespace {
 
@@ -94,6 +95,66 @@ void BM_SimilarityMatrix20Groups(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_SimilarityMatrix20Groups)->Arg(700)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// 20 groups of 700 capture positions whose clouds differ (each its own stretch
+/// and shift), so that D has structure to get right.
+std::vector<std::vector<double>> structured_groups(std::size_t m, std::size_t n) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<std::vector<double>> out(m, std::vector<double>(3 * n));
+  for (std::size_t g = 0; g < m; ++g) {
+    const double sx = 0.05 + 0.05 * u(rng) * u(rng), sy = 0.1 + 0.05 * u(rng), sz = 0.05 + 0.03 * u(rng);
+    const double cx = 0.03 * u(rng), cz = 0.02 * u(rng);
+    for (std::size_t k = 0; k < n; ++k) {
+      out[g][3 * k] = cx + sx * u(rng);
+      out[g][3 * k + 1] = sy * u(rng);
+      out[g][3 * k + 2] = cz + sz * u(rng);
+    }
+  }
+  return out;
+}
+
+/// Each similarity method on the same database: run time, and its error against
+/// the exact D: relative RMS over the pairs, and the share of groups whose most
+/// similar other group is the exact one's.
+void BM_SimilarityMethod(benchmark::State& state) {
+  static const auto groups = structured_groups(20, 700);
+  static const auto exact = compute_similarity(groups, SimilarityOptions{});
+  SimilarityOptions o;
+  const int which = static_cast<int>(state.range(0));
+  o.method = which == 0 ? "exact" : which == 1 ? "sliced" : "representatives";
+  o.directions = static_cast<int>(state.range(1));
+  o.representatives = static_cast<int>(state.range(1));
+  SimilarityResult r;
+  for (auto _ : state) r = compute_similarity(groups, o);
+  const std::size_t m = groups.size();
+  double se = 0.0, ref = 0.0;
+  std::size_t same_nearest = 0;
+  for (std::size_t i = 0; i < m; ++i) {
+    std::size_t best_exact = i == 0 ? 1 : 0, best = best_exact;
+    for (std::size_t j = 0; j < m; ++j) {
+      if (j == i) continue;
+      se += (r.d[i * m + j] - exact.d[i * m + j]) * (r.d[i * m + j] - exact.d[i * m + j]);
+      ref += exact.d[i * m + j] * exact.d[i * m + j];
+      if (exact.d[i * m + j] < exact.d[i * m + best_exact]) best_exact = j;
+      if (r.d[i * m + j] < r.d[i * m + best]) best = j;
+    }
+    same_nearest += best == best_exact ? 1 : 0;
+  }
+  state.counters["rel_rms_error"] = std::sqrt(se / ref);
+  state.counters["same_nearest_share"] = static_cast<double>(same_nearest) / static_cast<double>(m);
+}
+BENCHMARK(BM_SimilarityMethod)
+    ->ArgNames({"method", "k"})
+    ->Args({0, 0})
+    ->Args({1, 8})
+    ->Args({1, 32})
+    ->Args({1, 128})
+    ->Args({2, 16})
+    ->Args({2, 64})
+    ->Args({2, 256})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 
