@@ -66,8 +66,12 @@ nodes:
     type: Writer
     inputs: {value: endless.particles}
     params: {path: "out/river/endless.{frame:04d}.ply"}
+  write_endless_h5:
+    type: Writer
+    inputs: {value: endless.particles}
+    params: {path: "out/river/endless.{frame:04d}.h5"}
   quality:   # seamlessness against the simulation (--target quality; docs/validation.md)
     type: SequenceQuality
     inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
     params: {frames: 300, plane_x: 2.0}
-outputs: [write_db, write_endless]
+outputs: [write_db, write_endless, write_endless_h5]

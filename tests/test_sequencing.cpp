@@ -194,6 +194,24 @@ TEST(Sequencing, ASingleNonZeroEntryOneParticleGroupsAndVeryDifferentCounts) {
   }
 }
 
+TEST(Sequencing, ApproximateMethodsAgreeWithExactWhereTheyMust) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(4, 30));
+  ASSERT_EQ(run_sequencing(dir, "", "", "method: exact").exit_code, 0);
+  const auto exact = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  // As many representatives as particles: the centroids are the particles, D is exact.
+  ASSERT_EQ(run_sequencing(dir, "", "", "method: representatives, representatives: 30").exit_code, 0);
+  const auto reps = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  for (std::size_t k = 0; k < 16; ++k) EXPECT_NEAR(reps->matrix()[k], exact->matrix()[k], 1e-9 * (1 + exact->matrix()[k]));
+  // Sliced: non-negative, symmetric, and 0 for identical groups.
+  std::vector<Group> same;
+  for (int g = 0; g < 3; ++g) same.push_back(make_group(25, 20, random_place(9), 3 * g));
+  write_db(dir.path() / "db.h5", same);
+  ASSERT_EQ(run_sequencing(dir, "", "", "method: sliced, directions: 8").exit_code, 0);
+  const auto sliced = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  for (double d : sliced->matrix()) EXPECT_EQ(d, 0.0);
+}
+
 TEST(Sequencing, HugeCoordinatesGiveTheSameSimilarity) {
   TempDir near_dir, far_dir;
   write_db(near_dir.path() / "db.h5", random_groups(4, 50));
