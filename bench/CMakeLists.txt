@@ -51,3 +51,20 @@ target_link_libraries(bench_database PRIVATE spillway_nodes spillway_core spillw
 target_include_directories(bench_database PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_database PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# bench_blend: blending two databases of one group of 566 particles each (the paper's
+# Fig. 7 case; the paper took 664.6 s), 100-frame trajectories.
+add_executable(bench_blend bench_blend.cpp)
+target_link_libraries(bench_blend PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
+target_include_directories(bench_blend PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# bench_surface: MarchingCubes' splat + mesher against OpenVDB's ParticlesToLevelSet +
+# volumeToMesh on the same 20k and 200k particles, voxel = r (docs/formats.md, issue 5).
+# Run: build/bin/bench_surface [threads=2] [repeats=7]
+add_executable(bench_surface bench_surface.cpp)
+target_link_libraries(bench_surface PRIVATE spillway_nodes spillway_core spillway_warnings OpenVDB::openvdb TBB::tbb)
+target_include_directories(bench_surface PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

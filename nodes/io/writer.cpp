@@ -1,7 +1,8 @@
 // The built-in Writer: saves any value to a file outside the cache.
 //
 // Tables go to CSV or JSON for spreadsheets and plotting scripts; particles to
-// binary PLY for ParaView and Blender; any value goes to HDF5. Every file is
+// binary PLY for ParaView and Blender; meshes to binary PLY or OBJ; volumes (a
+// MarchingCubes density field) to OpenVDB .vdb; any value goes to HDF5. Every file is
 // written to a temporary beside its final name and renamed over it, so an
 // interrupted run never leaves a half-written output behind.
 #include <unistd.h>
@@ -21,6 +22,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../surface/density_grid.hpp"
+#include "../surface/mesh.hpp"
+#include "../surface/mesh_io.hpp"
 #include "frame_path.hpp"
 #include "ply.hpp"
 #include "spillway/h5.hpp"
@@ -36,7 +40,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-enum class Format { Csv, Json, H5, Ply };
+enum class Format { Csv, Json, H5, Ply, Obj, Vdb };
 
 const char* format_name(Format format) {
   switch (format) {
@@ -48,6 +52,10 @@ const char* format_name(Format format) {
       return "h5";
     case Format::Ply:
       return "ply";
+    case Format::Obj:
+      return "obj";
+    case Format::Vdb:
+      return "vdb";
   }
   return "?";
 }
@@ -62,25 +70,53 @@ Format resolve_format(const std::string& requested, const fs::path& target) {
   if (requested == "json") return Format::Json;
   if (requested == "h5") return Format::H5;
   if (requested == "ply") return Format::Ply;
+  if (requested == "obj") return Format::Obj;
+  if (requested == "vdb") return Format::Vdb;
   if (requested != "auto") {
-    throw NodeError("unknown format '" + requested + "'", "set format to one of auto, csv, json, h5, ply");
+    throw NodeError("unknown format '" + requested + "'", "set format to one of auto, csv, json, h5, ply, obj, vdb");
   }
   const std::string extension = lower(target.extension().string());
   if (extension == ".csv") return Format::Csv;
   if (extension == ".json") return Format::Json;
   if (extension == ".h5" || extension == ".hdf5") return Format::H5;
   if (extension == ".ply") return Format::Ply;
+  if (extension == ".obj") return Format::Obj;
+  if (extension == ".vdb") return Format::Vdb;
   const std::string shown = extension.empty() ? "no extension" : "extension '" + target.extension().string() + "'";
   throw NodeError("cannot tell the output format of '" + target.string() + "' from its " + shown,
-                  "end the path in .csv, .json, .h5, .hdf5 or .ply, or set format to csv, json, h5 or ply");
+                  "end the path in .csv, .json, .h5, .hdf5, .ply, .obj or .vdb, or set format to csv, json, h5, ply, "
+                  "obj or vdb");
 }
 
-/// The one value type a format other than HDF5 holds, and how messages say it.
-const std::string& holds_type(Format format) {
-  return format == Format::Ply ? Particles::type() : Table::type();
+/// Whether a format other than HDF5 holds values of a type (by name), and how messages say
+/// what it holds. PLY holds particles and meshes; its messages keep their original wording.
+bool holds_type(Format format, const std::string& type) {
+  switch (format) {
+    case Format::H5:
+      return true;
+    case Format::Ply:
+      return type == Particles::type() || type == surface::Mesh::type();
+    case Format::Obj:
+      return type == surface::Mesh::type();
+    case Format::Vdb:
+      return type == surface::Volume::type();
+    case Format::Csv:
+    case Format::Json:
+      return type == Table::type();
+  }
+  return false;
 }
 const char* holds_what(Format format) {
-  return format == Format::Ply ? "particles" : "tables";
+  switch (format) {
+    case Format::Ply:
+      return "particles";
+    case Format::Obj:
+      return "meshes";
+    case Format::Vdb:
+      return "volumes";
+    default:
+      return "tables";
+  }
 }
 
 bool format_holds(Format format, const Value& value) {
@@ -88,7 +124,12 @@ bool format_holds(Format format, const Value& value) {
     case Format::H5:
       return true;
     case Format::Ply:
-      return dynamic_cast<const Particles*>(&value) != nullptr;  // (a sequence is written frame by frame)
+      return dynamic_cast<const Particles*>(&value) != nullptr ||  // (a sequence is written frame by frame)
+             dynamic_cast<const surface::Mesh*>(&value) != nullptr;
+    case Format::Obj:
+      return dynamic_cast<const surface::Mesh*>(&value) != nullptr;
+    case Format::Vdb:
+      return dynamic_cast<const surface::Volume*>(&value) != nullptr;
     case Format::Csv:
     case Format::Json:
       return dynamic_cast<const Table*>(&value) != nullptr;
@@ -99,6 +140,8 @@ bool format_holds(Format format, const Value& value) {
 std::string alternative_for(const std::string& type) {
   if (type == Particles::type()) return "write it to a .ply or .h5 file instead";
   if (type == Table::type()) return "write it to a .csv, .json or .h5 file instead";
+  if (type == surface::Mesh::type()) return "write it to a .ply, .obj or .h5 file instead";
+  if (type == surface::Volume::type()) return "write it to a .vdb or .h5 file instead";
   return "write it to an .h5 file instead";
 }
 
@@ -228,8 +271,16 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, Format for
     file.close();
     written.bytes = fs::file_size(output.temporary());
     written.checksum = file_checksum64(output.temporary());
-  } else if (format == Format::Ply) {
-    write_particles_ply(dynamic_cast<const Particles&>(value), output.temporary());
+  } else if (format == Format::Ply || format == Format::Obj || format == Format::Vdb) {
+    if (const auto* mesh = dynamic_cast<const surface::Mesh*>(&value); mesh && format == Format::Obj) {
+      surface::write_mesh_obj(*mesh, output.temporary());
+    } else if (mesh) {
+      surface::write_mesh_ply(*mesh, output.temporary());
+    } else if (format == Format::Vdb) {
+      surface::write_volume_vdb(dynamic_cast<const surface::Volume&>(value), output.temporary());
+    } else {
+      write_particles_ply(dynamic_cast<const Particles&>(value), output.temporary());
+    }
     written.bytes = fs::file_size(output.temporary());
     written.checksum = file_checksum64(output.temporary());
   } else {
@@ -245,7 +296,8 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, Format for
 
 }  // namespace
 
-/// Writes its input to a file (CSV or JSON for tables, PLY for particles, HDF5 for any value),
+/// Writes its input to a file (CSV or JSON for tables, PLY for particles and meshes, OBJ for
+/// meshes, VDB for volumes, HDF5 for any value),
 /// atomically, with frame-numbered paths for per-frame inputs.
 class Writer final : public Node {
  public:
@@ -259,6 +311,7 @@ class Writer final : public Node {
     s.category = "io";
     s.doc =
         "Writes its input to a file outside the cache: tables as CSV or JSON, particles as binary PLY, "
+        "meshes as binary PLY or Wavefront OBJ, volumes (a MarchingCubes density) as OpenVDB .vdb, "
         "any value as HDF5. "
         "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####); a sequence of "
         "particle frames (an SPHSolver's output) goes to one file per frame with a pattern, or to one .h5 without. "
@@ -274,8 +327,8 @@ class Writer final : public Node {
     format.name = "format";
     format.type = ParamType::Enum;
     format.default_value = std::string("auto");
-    format.choices = {"auto", "csv", "json", "h5", "ply"};
-    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply)";
+    format.choices = {"auto", "csv", "json", "h5", "ply", "obj", "vdb"};
+    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb)";
     s.params = {path, format};
 
     s.frames = FrameMode::Inherit;
@@ -314,7 +367,7 @@ class Writer final : public Node {
         const Format chosen = resolve_format(c.params.get_string("format"), fs::path(pattern));
         auto it = c.input_types.find("value");
         if (chosen != Format::H5 && it != c.input_types.end() && it->second != kAnyType &&
-            it->second != holds_type(chosen) && !(chosen == Format::Ply && sequence))
+            !holds_type(chosen, it->second) && !(chosen == Format::Ply && sequence))
           // Blame what chose the format: the extension of `path`, unless `format` was set.
           problems.push_back({c.params.get_string("format") == "auto" ? "path" : "format",
                               std::string(format_name(chosen)) + " holds only " + holds_what(chosen) +
@@ -365,6 +418,11 @@ class Writer final : public Node {
     if (const auto bad = value->find_non_finite()) {
       throw NodeError("refusing to write '" + target.string() + "': " + *bad,
                       "find the node upstream that produced the non-finite value");
+    }
+    if (const auto* volume = dynamic_cast<const surface::Volume*>(value.get());
+        volume != nullptr && format == Format::Vdb && volume->empty()) {
+      throw NodeError("the volume to write to '" + target.string() + "' holds no grid",
+                      "set keep_density: true on the MarchingCubes node that made it");
     }
 
     Written written;

@@ -1,0 +1,250 @@
+// Blending two particle databases (see blend.hpp).
+#include "blend.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "assignment.hpp"
+#include "spillway/hash.hpp"
+
+namespace spillway::database {
+
+namespace {
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(9);
+  s << v;
+  return s.str();
+}
+
+std::string size_text(const GroupDB& db) {
+  std::string out;
+  for (int i = 0; i < 3; ++i) {
+    if (i) out += " x ";
+    out += num(db.box_upper()[i] - db.box_lower()[i]);
+  }
+  return out + " m";
+}
+
+/// A group's capture positions in double, relative to the A origin (`shift` added).
+std::vector<double> capture_points(const Group& g, const std::array<double, 3>& shift) {
+  std::vector<double> out(3 * g.size());
+  const std::size_t row = g.capture_row();
+  for (std::size_t k = 0; k < g.size(); ++k) {
+    const float* x = g.position(row, k);
+    for (int i = 0; i < 3; ++i) out[3 * k + i] = static_cast<double>(x[i]) + shift[i];
+  }
+  return out;
+}
+
+struct PairMatch {
+  double cost = 0.0;
+  std::vector<std::int32_t> partner;  ///< per A particle, its B particle (-1: none)
+};
+
+PairMatch match_pair(const std::vector<double>& pa, const std::vector<double>& pb) {
+  const std::size_t na = pa.size() / 3, nb = pb.size() / 3;
+  PairMatch m;
+  m.partner.assign(na, -1);
+  if (na <= nb) {
+    const auto c = squared_distance_costs(pa, pb);
+    const Assignment as = solve_assignment(c, na, nb);
+    for (std::size_t k = 0; k < na; ++k) m.partner[k] = static_cast<std::int32_t>(as.row_to_col[k]);
+    m.cost = as.cost;
+  } else {
+    const auto c = squared_distance_costs(pb, pa);
+    const Assignment as = solve_assignment(c, nb, na);
+    for (std::size_t j = 0; j < nb; ++j) m.partner[static_cast<std::size_t>(as.row_to_col[j])] = static_cast<std::int32_t>(j);
+    m.cost = as.cost;
+  }
+  return m;
+}
+
+Group blend_group(const Group& ga, const Group& gb, const std::vector<std::int32_t>& partner,
+                  const std::array<double, 3>& shift, const BlendOptions& o) {
+  const std::size_t n = ga.size();
+  const std::int64_t ra = static_cast<std::int64_t>(ga.frames()), rb = static_cast<std::int64_t>(gb.frames());
+  const std::int64_t ca = static_cast<std::int64_t>(ga.capture_row()), cb = static_cast<std::int64_t>(gb.capture_row());
+  const std::int64_t w = o.window;
+  bool any_matched = false;
+  for (auto p : partner) any_matched = any_matched || p >= 0;
+  const std::int64_t rows = std::max(ra, any_matched ? ca + (rb - cb) : ra);
+  Group out;
+  out.capture_frame = ga.capture_frame;
+  out.first_frame = ga.first_frame;
+  out.ids = ga.ids;
+  out.velocity_at_capture = ga.velocity_at_capture;
+  out.trajectory.assign(static_cast<std::size_t>(rows) * n * 3, 0.0f);
+  out.alive.assign(static_cast<std::size_t>(rows) * n, 0);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::int32_t m = partner[k];
+    for (std::int64_t r = 0; r < rows; ++r) {
+      const std::size_t at = static_cast<std::size_t>(r) * n + k;
+      const std::size_t row_a = static_cast<std::size_t>(std::min(r, ra - 1));
+      const float* xa = ga.position(row_a, k);
+      const bool alive_a = r < ra && ga.is_alive(static_cast<std::size_t>(r), k);
+      const std::int64_t t = r - ca;
+      float* x = &out.trajectory[3 * at];
+      if (m < 0 || t <= 0) {
+        for (int i = 0; i < 3; ++i) x[i] = xa[i];
+        out.alive[at] = alive_a ? 1 : 0;
+        continue;
+      }
+      const std::int64_t r_b = cb + t;  // > 0
+      const std::size_t row_b = static_cast<std::size_t>(std::min(r_b, rb - 1));
+      const float* xb = gb.position(row_b, static_cast<std::size_t>(m));
+      const bool alive_b = r_b < rb && gb.is_alive(static_cast<std::size_t>(r_b), static_cast<std::size_t>(m));
+      if (t < w) {
+        const double s = blend_weight(o.weight, static_cast<double>(t) / static_cast<double>(w));
+        // Past A's last recorded row (removed soon after the capture, e.g. at a pipe's end), A's position
+        // goes on at its last recorded velocity, so that the blend has no kink where A's record stops.
+        std::array<double, 3> pa{xa[0], xa[1], xa[2]};
+        const std::int64_t last = ga.dies[k];
+        if (r > last && last >= 1 && ga.is_alive(static_cast<std::size_t>(last - 1), k)) {
+          const float* x1 = ga.position(static_cast<std::size_t>(last), k);
+          const float* x0 = ga.position(static_cast<std::size_t>(last - 1), k);
+          for (int i = 0; i < 3; ++i) {
+            pa[i] = static_cast<double>(x1[i]) +
+                    static_cast<double>(r - last) * (static_cast<double>(x1[i]) - static_cast<double>(x0[i]));
+          }
+        }
+        for (int i = 0; i < 3; ++i) {
+          const double b = static_cast<double>(xb[i]) + shift[i];
+          x[i] = static_cast<float>((1.0 - s) * pa[i] + s * b);
+        }
+        out.alive[at] = (alive_a || alive_b) ? 1 : 0;
+      } else {
+        for (int i = 0; i < 3; ++i) x[i] = static_cast<float>(static_cast<double>(xb[i]) + shift[i]);
+        out.alive[at] = alive_b ? 1 : 0;
+      }
+    }
+  }
+  return out;
+}
+
+double ratio(double spike, double baseline) {
+  if (baseline > 0.0) return spike / baseline;
+  return spike > 0.0 ? std::numeric_limits<double>::infinity() : 1.0;
+}
+
+}  // namespace
+
+double blend_weight(BlendWeight weight, double s) {
+  s = std::clamp(s, 0.0, 1.0);
+  return weight == BlendWeight::Linear ? s : s * s * (3.0 - 2.0 * s);
+}
+
+AccelerationSpike measure_acceleration_spike(const GroupDB& db, int window) {
+  AccelerationSpike out;
+  std::vector<double> rest;  // per group and row (other than the window's ends), the max over its particles
+  for (const Group& g : db.groups()) {
+    const std::size_t n = g.size(), rows = g.frames();
+    const std::size_t c = g.capture_row(), e = c + static_cast<std::size_t>(std::max(window, 0));
+    for (std::size_t r = 1; r + 1 < rows; ++r) {
+      double row_max = -1.0;
+      for (std::size_t k = 0; k < n; ++k) {
+        if (!g.is_alive(r - 1, k) || !g.is_alive(r, k) || !g.is_alive(r + 1, k)) continue;
+        const float *x0 = g.position(r - 1, k), *x1 = g.position(r, k), *x2 = g.position(r + 1, k);
+        double s = 0.0;
+        for (int i = 0; i < 3; ++i) {
+          const double d = static_cast<double>(x2[i]) - 2.0 * static_cast<double>(x1[i]) + static_cast<double>(x0[i]);
+          s += d * d;
+        }
+        row_max = std::max(row_max, std::sqrt(s));
+      }
+      if (row_max < 0.0) continue;  // no particle alive in all three rows
+      if (r == c) {
+        out.start = std::max(out.start, row_max);
+      } else if (r == e) {
+        out.end = std::max(out.end, row_max);
+      } else {
+        rest.push_back(row_max);
+      }
+    }
+  }
+  if (!rest.empty()) {
+    const auto mid = rest.begin() + static_cast<std::ptrdiff_t>(rest.size() / 2);
+    std::nth_element(rest.begin(), mid, rest.end());
+    out.baseline = *mid;
+  }
+  out.start_ratio = ratio(out.start, out.baseline);
+  out.end_ratio = ratio(out.end, out.baseline);
+  return out;
+}
+
+std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, const BlendOptions& options,
+                                         BlendStats* stats) {
+  const auto started = std::chrono::steady_clock::now();
+  if (options.window < 1) {
+    throw std::invalid_argument("the blend window must be at least 1 frame, not " + std::to_string(options.window));
+  }
+  if (a.groups().empty()) throw std::invalid_argument("database a is empty (no groups)");
+  if (b.groups().empty()) throw std::invalid_argument("database b is empty (no groups)");
+  if (a.fps() != b.fps()) {
+    throw std::invalid_argument("the databases have different frame rates: a is " + num(a.fps()) + " fps, b is " +
+                                num(b.fps()) + " fps");
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double sa = a.box_upper()[i] - a.box_lower()[i], sb = b.box_upper()[i] - b.box_lower()[i];
+    if (std::abs(sa - sb) > 1e-6 * std::max(std::abs(sa), std::abs(sb))) {
+      throw std::invalid_argument("the capture boxes have different sizes: a's is " + size_text(a) + ", b's is " +
+                                  size_text(b));
+    }
+  }
+  // B's offsets -> A's: x_A = x_B + origin_B - origin_A + (centre_A - centre_B).
+  std::array<double, 3> shift{};
+  for (int i = 0; i < 3; ++i) {
+    const double centre_a = 0.5 * (a.box_lower()[i] + a.box_upper()[i]);
+    const double centre_b = 0.5 * (b.box_lower()[i] + b.box_upper()[i]);
+    shift[i] = (b.origin()[i] - centre_b) - (a.origin()[i] - centre_a);
+  }
+  const std::size_t ma = a.groups().size(), mb = b.groups().size();
+  std::vector<std::vector<double>> pa(ma), pb(mb);
+  for (std::size_t g = 0; g < ma; ++g) pa[g] = capture_points(a.groups()[g], {0.0, 0.0, 0.0});
+  for (std::size_t g = 0; g < mb; ++g) pb[g] = capture_points(b.groups()[g], shift);
+  // Every pair's exact matching, in parallel; the choice is by index, so deterministic.
+  std::vector<PairMatch> pairs(ma * mb);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ma * mb, 1), [&](const tbb::blocked_range<std::size_t>& range) {
+    for (std::size_t p = range.begin(); p != range.end(); ++p) pairs[p] = match_pair(pa[p / mb], pb[p % mb]);
+  });
+  std::vector<std::int64_t> best(ma, 0);
+  for (std::size_t i = 0; i < ma; ++i) {
+    for (std::size_t j = 1; j < mb; ++j) {
+      if (pairs[i * mb + j].cost < pairs[i * mb + static_cast<std::size_t>(best[i])].cost) best[i] = static_cast<std::int64_t>(j);
+    }
+  }
+  std::vector<Group> groups(ma);
+  tbb::parallel_for(std::size_t{0}, ma, [&](std::size_t i) {
+    const std::size_t j = static_cast<std::size_t>(best[i]);
+    groups[i] = blend_group(a.groups()[i], b.groups()[j], pairs[i * mb + j].partner, shift, options);
+  });
+  Hasher h;
+  h.str("blend").str(a.source()).str(b.source()).i64(options.window).i64(options.weight == BlendWeight::Linear ? 0 : 1);
+  auto out = std::make_shared<GroupDB>(a.origin(), a.box_lower(), a.box_upper(), a.fps(), h.hex(), std::move(groups));
+  if (stats) {
+    stats->matched_groups = ma;
+    stats->partner = best;
+    stats->cost.assign(ma, 0.0);
+    stats->matched_particles = 0;
+    stats->unmatched_particles = 0;
+    for (std::size_t i = 0; i < ma; ++i) {
+      const PairMatch& pm = pairs[i * mb + static_cast<std::size_t>(best[i])];
+      stats->cost[i] = pm.cost;
+      for (auto p : pm.partner) (p >= 0 ? stats->matched_particles : stats->unmatched_particles)++;
+    }
+    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    stats->spike = measure_acceleration_spike(*out, options.window);
+  }
+  return out;
+}
+
+}  // namespace spillway::database

@@ -1,0 +1,130 @@
+// The surface of a particle frame: the splatted density field (a sparse OpenVDB
+// grid, held by the `volume` value type) and its isosurface (a Mesh).
+//
+// OpenVDB stays inside density_grid.cpp: this header only forward-declares the
+// grid, so the node, the Writer and the tests compile without its headers.
+//
+// The field. Each particle j adds its isotropic poly6 kernel (Müller et al. 2003),
+// normalised so that it integrates to 1,
+//     W(r, h) = 315 / (64 pi h^9) (h^2 - r^2)^3   for r < h, else 0,
+// times its cross-fade weight w_j (1 when the frame has no weights) and the rest
+// volume of one particle V = spacing^3:
+//     phi(x) = sum_j w_j V W(|x - x_j|, h).
+// phi is thus a fluid fraction: about 1 inside water at rest (the kernel sum
+// approximates 1/V there), 0 far outside, and, for a flat surface, 0.5 exactly
+// where the continuum water ends (half the kernel's support lies in the water).
+// Hence the default iso level 0.5: half the rest value of the normalised kernel
+// sum. Two groups overlapping with weights w and 1 - w sum to the same field as
+// one group, so a cross-fade has no seam.
+//
+// Precision. The grid's transform is local to the frame's origin: voxel (i,j,k)
+// is centred at origin + (i,j,k) * voxel_size, and vertices come out as float
+// offsets from that origin (the Mesh's origin), so a frame at 1e5 m meshes as
+// precisely as one at 0.
+//
+// HDF5 layout of a `volume` (Volume::save), in the value's group:
+//   attribute "type"        "volume"
+//   attribute "kind"        "density" (the field above) or "empty" (no grid was kept)
+//   attribute "voxel_size"  f64, metres
+//   dataset   "origin"      f64 [3]: voxel (0,0,0) is centred here
+//   dataset   "vdb"         u8 [bytes]: an OpenVDB stream (openvdb::io::Stream) holding the one
+//                           grid "density", its transform local to the origin (only for "density")
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "mesh.hpp"
+#include "spillway/particles.hpp"
+#include "spillway/value.hpp"
+
+namespace spillway::surface {
+
+struct VolumeGrid;  // an openvdb::FloatGrid::Ptr, defined in density_grid.cpp
+
+/// A scalar field on a sparse grid (an OpenVDB FloatGrid), placed at a double origin.
+class Volume final : public Value {
+ public:
+  /// An empty volume (no grid), e.g. when MarchingCubes was not asked to keep its field.
+  Volume(std::array<double, 3> origin, double voxel_size);
+  Volume(std::array<double, 3> origin, double voxel_size, std::shared_ptr<const VolumeGrid> grid);
+
+  static const std::string& type() {
+    static const std::string n = "volume";
+    return n;
+  }
+  const std::string& type_name() const override { return type(); }
+  std::size_t bytes() const override;
+  void save(h5::Group& group) const override;
+  void hash(Hasher& hasher) const override;
+  std::optional<std::string> find_non_finite() const override;
+  std::string summary() const override;
+  static ValuePtr load(const h5::Group& group);
+
+  bool empty() const { return grid_ == nullptr; }
+  const std::array<double, 3>& origin() const { return origin_; }
+  double voxel_size() const { return voxel_size_; }
+  std::size_t active_voxels() const;
+  /// The field at a point given as an offset from origin() (trilinear), 0 where inactive.
+  double sample(const std::array<double, 3>& offset) const;
+  const std::shared_ptr<const VolumeGrid>& grid() const { return grid_; }
+
+ private:
+  std::array<double, 3> origin_;
+  double voxel_size_;
+  std::shared_ptr<const VolumeGrid> grid_;
+};
+
+/// Writes `volume` to an OpenVDB file: one FloatGrid named "density" (class fog volume),
+/// its transform placing voxels at their absolute positions (the origin added in double),
+/// with metadata "spillway_origin". An empty volume writes a file with an empty grid.
+/// Not atomic (the Writer writes a temporary and renames). Throws std::runtime_error.
+void write_volume_vdb(const Volume& volume, const std::filesystem::path& file);
+
+struct SurfaceSettings {
+  double kernel_radius = 0.04;     ///< h, metres
+  double voxel_size = 0.01;        ///< metres
+  double iso = 0.5;                ///< level of the fluid fraction phi
+  double particle_spacing = 0.02;  ///< rest spacing: V = spacing^3
+  int smoothing = 0;               ///< Gaussian filter passes over the field before meshing
+  double memory_limit_mb = 4096;   ///< refuse a frame whose grid would need more
+  bool normals = false;            ///< compute per-vertex normals
+  bool keep_density = false;       ///< return the field as a Volume
+};
+
+struct SurfaceResult {
+  std::shared_ptr<const Mesh> mesh;
+  std::shared_ptr<const Volume> density;  ///< empty Volume unless keep_density
+  std::size_t active_voxels = 0;
+  std::size_t leaves = 0;
+  double estimated_bytes = 0.0;  ///< the memory guard's estimate
+  double splat_seconds = 0.0, mesh_seconds = 0.0;
+};
+
+/// A frame whose grid would exceed SurfaceSettings::memory_limit_mb, refused before
+/// the grid is allocated. what() gives the estimate, `hint` what to change.
+class SurfaceTooLarge : public std::runtime_error {
+ public:
+  SurfaceTooLarge(const std::string& message, std::string what_to_change, double bytes)
+      : std::runtime_error(message), hint(std::move(what_to_change)), estimated_bytes(bytes) {}
+  std::string hint;
+  double estimated_bytes;
+};
+
+/// Bytes per active voxel the memory guard counts: the float value, the voxel's share of
+/// its leaf's masks, and the mesher's per-voxel sign flags and point indices.
+inline constexpr double kSurfaceBytesPerVoxel = 12.0;
+
+/// Splats `particles` into the field and meshes its `iso` surface (parallel with oneTBB;
+/// the result does not depend on the number of threads). Throws SurfaceTooLarge (see
+/// above), std::invalid_argument on bad settings. An empty frame gives an empty mesh.
+SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& settings);
+
+}  // namespace spillway::surface

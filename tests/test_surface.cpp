@@ -1,0 +1,534 @@
+// MarchingCubes, the mesh and volume value types, and the Writer's mesh (.ply, .obj)
+// and volume (.vdb) formats: nodes driven through the registry with a stand-in
+// context, and one graph run by the real program.
+//
+// The a-priori bounds (set before running, from the method, not from results):
+//  - enclosed volume within 10% of the analytic one: the lattice approximates the
+//    shape to about d/2 at the surface, the kernel rounds edges over about h;
+//  - vertices within one voxel + d/2 of the analytic surface, d the spacing (marching
+//    cubes places vertices on voxel edges by linear interpolation: within a voxel;
+//    the lattice's own surface is within d/2 of the analytic one). Near box edges and
+//    corners the kernel rounds the surface: there the bound is h.
+#include <gtest/gtest.h>
+
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <numbers>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "../nodes/database/group_db.hpp"
+#include "../nodes/surface/density_grid.hpp"
+#include "../nodes/surface/mesh.hpp"
+#include "spillway/h5.hpp"
+#include "spillway/hash.hpp"
+#include "spillway/node.hpp"
+#include "spillway/particles.hpp"
+#include "spillway/registry.hpp"
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+using namespace spillway;
+using spillway::surface::Mesh;
+using spillway::surface::Volume;
+
+namespace {
+
+constexpr double kSpacing = 0.02;  // d: the SPHSolver's spacing at particle_radius 0.01
+constexpr double kVoxel = 0.01;
+constexpr double kKernel = 0.04;
+
+class FakeContext : public ComputeContext {
+ public:
+  ValuePtr input(const std::string& port) const override {
+    const auto it = inputs.find(port);
+    return it == inputs.end() ? nullptr : it->second;
+  }
+  const Params& params() const override { return params_; }
+  std::optional<std::int64_t> frame() const override { return frame_number; }
+  void set_output(const std::string& port, ValuePtr value) override { outputs[port] = std::move(value); }
+  void metric(const std::string& name, double value) override { metrics[name] = value; }
+  void progress(double) override {}
+  void check_cancelled() const override {}
+  const std::string& node_name() const override { return name_; }
+  std::uint64_t derive_seed(std::uint64_t base) const override { return base; }
+
+  std::map<std::string, ValuePtr> inputs;
+  std::map<std::string, ValuePtr> outputs;
+  std::map<std::string, double> metrics;
+  std::optional<std::int64_t> frame_number;
+  Params params_;
+
+ private:
+  std::string name_ = "node";
+};
+
+std::unique_ptr<Node> make_node(const std::string& type, const Params& params) {
+  const RegisteredNode* node = Registry::instance().find(type);
+  if (node == nullptr) throw std::runtime_error(type + " is not registered");
+  return node->factory(params);
+}
+
+struct Surface {
+  std::shared_ptr<const Mesh> mesh;
+  std::shared_ptr<const Volume> density;
+  std::map<std::string, double> metrics;
+};
+
+/// Runs MarchingCubes on `particles`; `overrides` replace the defaults.
+Surface march(std::shared_ptr<const Particles> particles, const std::map<std::string, ParamValue>& overrides = {}) {
+  FakeContext ctx;
+  std::map<std::string, ParamValue> params = {
+      {"kernel_radius", kKernel}, {"voxel_size", kVoxel},      {"iso", 0.5},
+      {"particle_spacing", kSpacing}, {"smoothing", std::int64_t{0}}, {"memory_limit_mb", 4096.0},
+      {"normals", false},         {"keep_density", false}};
+  for (const auto& [k, v] : overrides) params[k] = v;
+  for (const auto& [k, v] : params) ctx.params_.set(k, v);
+  ctx.inputs["particles"] = std::move(particles);
+  make_node("MarchingCubes", ctx.params_)->compute(ctx);
+  return {std::dynamic_pointer_cast<const Mesh>(ctx.outputs.at("mesh")),
+          std::dynamic_pointer_cast<const Volume>(ctx.outputs.at("density")), ctx.metrics};
+}
+
+/// Lattice points (spacing d, cell-centred: (i + 1/2) d) inside `inside`, shifted by `shift`.
+std::shared_ptr<Particles> lattice(const std::function<bool(double, double, double)>& inside, int half_cells,
+                                   std::array<double, 3> shift = {0, 0, 0},
+                                   std::optional<std::array<double, 3>> origin = std::nullopt,
+                                   std::optional<float> weight = std::nullopt, std::uint64_t first_id = 0) {
+  ParticlesBuilder b;
+  if (origin) b.origin(*origin);
+  std::uint64_t id = first_id;
+  for (int i = -half_cells; i < half_cells; ++i)
+    for (int j = -half_cells; j < half_cells; ++j)
+      for (int k = -half_cells; k < half_cells; ++k) {
+        const double x = (i + 0.5) * kSpacing, y = (j + 0.5) * kSpacing, z = (k + 0.5) * kSpacing;
+        if (!inside(x, y, z)) continue;
+        b.add(id++, {x + shift[0], y + shift[1], z + shift[2]}, {0, 0, 0}, std::nullopt, weight);
+      }
+  return std::make_shared<Particles>(std::move(b).build());
+}
+
+constexpr double kSphereR = 0.15;
+bool in_sphere(double x, double y, double z) { return x * x + y * y + z * z < kSphereR * kSphereR; }
+// A 0.40 x 0.32 x 0.24 m box, centred (lattice cells fill it exactly): 12 to 20 particles across, every
+// side at least 6 h, so that the rounding of its edges (over about h) stays a small part of the volume.
+constexpr double kBox[3] = {0.20, 0.16, 0.12};
+bool in_box(double x, double y, double z) {
+  return std::fabs(x) < kBox[0] && std::fabs(y) < kBox[1] && std::fabs(z) < kBox[2];
+}
+
+std::string mesh_hash(const Mesh& m) {
+  Hasher h;
+  m.hash(h);
+  return h.hex();
+}
+
+}  // namespace
+
+TEST(Surface, ASphereAtRestGivesAClosedMeshOfTheRightVolume) {
+  const auto particles = lattice(in_sphere, 10);
+  const Surface s = march(particles);
+  ASSERT_FALSE(s.mesh->empty());
+  EXPECT_EQ(s.mesh->open_edges(), 0u);
+  const double analytic = 4.0 / 3.0 * std::numbers::pi * std::pow(kSphereR, 3);
+  const double volume = s.mesh->signed_volume();
+  double worst = 0.0;
+  for (std::size_t i = 0; i < s.mesh->vertex_count(); ++i) {
+    const auto v = s.mesh->absolute_vertex(i);
+    worst = std::max(worst, std::fabs(std::hypot(v[0], v[1], v[2]) - kSphereR));
+  }
+  std::printf("[sphere] %zu particles: %zu vertices, %zu triangles, volume %.6f m^3 vs %.6f (%+.2f%%), "
+              "worst vertex %.4f m from the sphere\n",
+              particles->size(), s.mesh->vertex_count(), s.mesh->triangle_count(), volume, analytic,
+              100 * (volume / analytic - 1), worst);
+  EXPECT_NEAR(volume, analytic, 0.10 * analytic);
+  EXPECT_LE(worst, kVoxel + 0.5 * kSpacing);
+}
+
+TEST(Surface, ABoxAtRestGivesAClosedMeshOfTheRightVolume) {
+  const auto particles = lattice(in_box, 10, {0.5, -0.25, 2.0});
+  const Surface s = march(particles, {{"normals", true}});
+  ASSERT_FALSE(s.mesh->empty());
+  EXPECT_EQ(s.mesh->open_edges(), 0u);
+  EXPECT_TRUE(s.mesh->has_normals());
+  const double analytic = 8 * kBox[0] * kBox[1] * kBox[2];
+  const double volume = s.mesh->signed_volume();
+  double worst_face = 0.0, worst = 0.0;
+  for (std::size_t i = 0; i < s.mesh->vertex_count(); ++i) {
+    const auto v = s.mesh->absolute_vertex(i);
+    const double p[3] = {v[0] - 0.5, v[1] + 0.25, v[2] - 2.0};
+    // Distance to the box surface; "face" vertices are at least h from every other face plane.
+    double d[3], inside_distance = 1e9;
+    int near_planes = 0;
+    for (int a = 0; a < 3; ++a) {
+      d[a] = std::fabs(p[a]) - kBox[a];
+      inside_distance = std::min(inside_distance, -d[a]);
+      if (std::fabs(d[a]) < kKernel) ++near_planes;
+    }
+    double outside = 0.0;
+    for (double c : d) outside += std::max(c, 0.0) * std::max(c, 0.0);
+    const double distance = outside > 0 ? std::sqrt(outside) : inside_distance;
+    worst = std::max(worst, distance);
+    if (near_planes <= 1) worst_face = std::max(worst_face, distance);
+  }
+  std::printf("[box] %zu particles: volume %.6f m^3 vs %.6f (%+.2f%%), worst vertex on faces %.4f m, anywhere %.4f m\n",
+              particles->size(), volume, analytic, 100 * (volume / analytic - 1), worst_face, worst);
+  EXPECT_NEAR(volume, analytic, 0.10 * analytic);
+  EXPECT_LE(worst_face, kVoxel + 0.5 * kSpacing);
+  EXPECT_LE(worst, kKernel);
+  // Normals point outwards: at a vertex on the top face, +z.
+  for (std::size_t i = 0; i < s.mesh->vertex_count(); ++i) {
+    const auto v = s.mesh->absolute_vertex(i);
+    if (std::fabs(v[0] - 0.5) < 0.05 && std::fabs(v[1] + 0.25) < 0.05 && v[2] - 2.0 > 0) {
+      EXPECT_GT(s.mesh->normals()[3 * i + 2], 0.9f);
+    }
+  }
+}
+
+TEST(Surface, TwoHalfWeightedCopiesBlendIntoOneSurface) {
+  // A cross-fade: two groups on the same places with weights 0.5 and 0.5 give the field,
+  // and so the mesh, of one group at weight 1 (up to float rounding).
+  const auto one = march(lattice(in_sphere, 10, {}, std::nullopt, 1.0f));
+  ParticlesBuilder b;
+  const auto half = lattice(in_sphere, 10, {}, std::nullopt, 0.5f);
+  for (int copy = 0; copy < 2; ++copy)
+    for (std::size_t i = 0; i < half->size(); ++i)
+      b.add(copy * 100000 + i, half->absolute_position(i), {0, 0, 0}, std::nullopt, 0.5f);
+  const auto two = march(std::make_shared<Particles>(std::move(b).build()));
+  EXPECT_EQ(two.mesh->vertex_count(), one.mesh->vertex_count());
+  EXPECT_NEAR(two.mesh->signed_volume(), one.mesh->signed_volume(), 1e-5 * one.mesh->signed_volume());
+  EXPECT_EQ(two.mesh->open_edges(), 0u);
+}
+
+TEST(Surface, AnEmptyFrameGivesAnEmptyMesh) {
+  const auto empty = std::make_shared<Particles>(ParticlesBuilder().build());
+  const Surface s = march(empty, {{"keep_density", true}});
+  EXPECT_TRUE(s.mesh->empty());
+  EXPECT_EQ(s.mesh->vertex_count(), 0u);
+  EXPECT_FALSE(s.density->empty());  // kept, with no voxels
+  EXPECT_EQ(s.density->active_voxels(), 0u);
+  // Every weight zero (a group faded out entirely): empty too.
+  const Surface faded = march(lattice(in_sphere, 10, {}, std::nullopt, 0.0f));
+  EXPECT_TRUE(faded.mesh->empty());
+  // A single particle: too little water to reach iso 0.5 -> empty; at a low iso, a small closed blob.
+  ParticlesBuilder b;
+  b.add(1, {3, 4, 5}, {0, 0, 0});
+  const auto single = std::make_shared<Particles>(std::move(b).build());
+  EXPECT_TRUE(march(single).mesh->empty());
+  const Surface blob = march(single, {{"iso", 0.01}});
+  EXPECT_FALSE(blob.mesh->empty());
+  EXPECT_EQ(blob.mesh->open_edges(), 0u);
+  EXPECT_GT(blob.mesh->signed_volume(), 0.0);
+}
+
+TEST(Surface, TheMemoryGuardRefusesWithTheEstimate) {
+  const auto particles = lattice(in_sphere, 10);
+  try {
+    march(particles, {{"voxel_size", 0.0004}, {"memory_limit_mb", 64.0}});
+    FAIL() << "expected a refusal";
+  } catch (const NodeError& e) {
+    const std::string what = e.what();
+    std::printf("[guard] %s\n  hint: %s\n", e.what(), e.hint.c_str());
+    EXPECT_NE(what.find("would need about"), std::string::npos) << what;
+    EXPECT_NE(what.find("memory_limit_mb = 64"), std::string::npos) << what;
+    EXPECT_NE(e.hint.find("raise voxel_size to about"), std::string::npos) << e.hint;
+  }
+  // The default budget takes the default settings with room to spare, and the metric says the estimate.
+  const Surface s = march(particles);
+  EXPECT_GT(s.metrics.at("estimated_mb"), 0.0);
+  EXPECT_LT(s.metrics.at("estimated_mb"), 100.0);
+  EXPECT_GE(s.metrics.at("estimated_mb") * 1024 * 1024, s.metrics.at("active_voxels") * 4.0);
+}
+
+TEST(Surface, OneAndTwoThreadsGiveTheSameMesh) {
+  // A jittered cloud of ~30k particles with weights: many leaves, so both threads work.
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> jitter(-0.3 * kSpacing, 0.3 * kSpacing);
+  std::uniform_real_distribution<float> w(0.2f, 1.0f);
+  ParticlesBuilder b;
+  std::uint64_t id = 0;
+  for (int i = 0; i < 40; ++i)
+    for (int j = 0; j < 40; ++j)
+      for (int k = 0; k < 20; ++k) {
+        if ((i - 20) * (i - 20) + (k - 10) * (k - 10) > 150 && j > 30) continue;
+        b.add(id++, {i * kSpacing + jitter(rng), j * kSpacing + jitter(rng), k * kSpacing + jitter(rng)}, {0, 0, 0},
+              std::nullopt, w(rng));
+      }
+  const auto particles = std::make_shared<Particles>(std::move(b).build());
+  Surface one, two;
+  tbb::task_arena(1).execute([&] { one = march(particles, {{"smoothing", std::int64_t{1}}, {"keep_density", true}}); });
+  tbb::task_arena(2).execute([&] { two = march(particles, {{"smoothing", std::int64_t{1}}, {"keep_density", true}}); });
+  ASSERT_GT(one.mesh->triangle_count(), 1000u);
+  EXPECT_EQ(mesh_hash(*one.mesh), mesh_hash(*two.mesh));
+  Hasher a, c;
+  one.density->hash(a);
+  two.density->hash(c);
+  EXPECT_EQ(a.hex(), c.hex());
+}
+
+TEST(Surface, AFrameFarFromTheOriginGivesTheSameMesh) {
+  const std::array<double, 3> far{1e5, -2e5, 1e5};
+  const auto near_particles = lattice(in_sphere, 10, {}, std::array<double, 3>{0, 0, 0});
+  const auto far_particles = lattice(in_sphere, 10, far, far);
+  const Surface n = march(near_particles), f = march(far_particles);
+  ASSERT_EQ(n.mesh->vertex_count(), f.mesh->vertex_count());
+  ASSERT_EQ(n.mesh->triangle_count(), f.mesh->triangle_count());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < n.mesh->vertex_count(); ++i) {
+    const auto a = n.mesh->absolute_vertex(i), b = f.mesh->absolute_vertex(i);
+    for (int k = 0; k < 3; ++k) worst = std::max(worst, std::fabs((b[k] - far[k]) - a[k]));
+  }
+  EXPECT_LE(worst, 1e-6);  // a micrometre at 2e5 m (absolute float32 would give ~16 mm steps)
+  // With the origin the builder picks (the box centre, rounded), the mesh moves by less than a voxel.
+  const auto auto_far = lattice(in_sphere, 10, far);
+  EXPECT_NEAR(march(auto_far).mesh->signed_volume(), n.mesh->signed_volume(), 0.01 * n.mesh->signed_volume());
+}
+
+TEST(Surface, MeshValuesRoundTripThroughHdf5) {
+  const Mesh m({1e5, 2, 3}, {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2},
+               surface::vertex_normals(std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1},
+                                       std::vector<std::uint32_t>{0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2}));
+  EXPECT_EQ(m.open_edges(), 0u);
+  EXPECT_NEAR(m.signed_volume(), 1.0 / 6.0, 1e-12);
+  spillway::testing::TempDir dir;
+  {
+    auto f = h5::File::create(dir.path() / "m.h5");
+    m.save(f);
+  }
+  const auto f = h5::File::open(dir.path() / "m.h5");
+  const auto back = std::dynamic_pointer_cast<const Mesh>(load_value("mesh", f));
+  ASSERT_TRUE(back);
+  EXPECT_EQ(mesh_hash(*back), mesh_hash(m));
+  EXPECT_EQ(back->origin()[0], 1e5);
+  EXPECT_THROW(Mesh({0, 0, 0}, {0, 0, 0}, {0, 0, 1}), std::invalid_argument);
+  EXPECT_FALSE(Mesh({0, 0, 0}, {0, NAN, 0}, {}).find_non_finite() == std::nullopt);
+  // A volume round-trips too (the OpenVDB stream in a u8 dataset).
+  const Surface s = march(lattice(in_sphere, 10), {{"keep_density", true}});
+  {
+    auto g = h5::File::create(dir.path() / "v.h5");
+    s.density->save(g);
+  }
+  const auto g = h5::File::open(dir.path() / "v.h5");
+  const auto volume = std::dynamic_pointer_cast<const Volume>(load_value("volume", g));
+  ASSERT_TRUE(volume);
+  Hasher a, b;
+  volume->hash(a);
+  s.density->hash(b);
+  EXPECT_EQ(a.hex(), b.hex());
+  // Deep inside the sphere the fluid fraction is about 1 (the normalised kernel sum at rest).
+  EXPECT_NEAR(volume->sample({0, 0, 0}), 1.0, 0.1);
+}
+
+// ---- The Writer ----------------------------------------------------------------------------------
+
+namespace {
+
+std::string slurp(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::ostringstream out;
+  out << in.rdbuf();
+  return out.str();
+}
+
+FakeContext write(ValuePtr value, const std::string& path, std::optional<std::int64_t> frame,
+                  const std::string& format = "auto") {
+  FakeContext ctx;
+  ctx.params_.set("path", path);
+  ctx.params_.set("format", format);
+  ctx.inputs["value"] = std::move(value);
+  ctx.frame_number = frame;
+  make_node("Writer", ctx.params_)->compute(ctx);
+  return ctx;
+}
+
+std::vector<std::string> listing(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) out.push_back(fs::relative(e.path(), dir).string());
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST(SurfaceWriter, MeshesGoToPlyAndObjFrameNumbered) {
+  spillway::testing::TempDir dir;
+  const Surface s = march(lattice(in_sphere, 10, {1e5, 0, 0}), {{"normals", true}});
+  const std::size_t n = s.mesh->vertex_count(), m = s.mesh->triangle_count();
+  write(s.mesh, (dir.path() / "out/water.{frame:04d}.ply").string(), 12);
+  write(s.mesh, (dir.path() / "out/water.{frame:04d}.obj").string(), 12);
+  EXPECT_EQ(listing(dir.path()), (std::vector<std::string>{"out/water.0012.obj", "out/water.0012.ply"}));
+
+  const std::string ply = slurp(dir.path() / "out/water.0012.ply");
+  const auto end = ply.find("end_header\n");
+  ASSERT_NE(end, std::string::npos);
+  const std::string header = ply.substr(0, end);
+  EXPECT_EQ(ply.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
+  EXPECT_NE(header.find("element vertex " + std::to_string(n) + "\n"), std::string::npos);
+  EXPECT_NE(header.find("property double x\n"), std::string::npos);  // 1e5 m: double coordinates
+  EXPECT_NE(header.find("property float nx\n"), std::string::npos);
+  EXPECT_NE(header.find("element face " + std::to_string(m) + "\nproperty list uchar uint vertex_indices\n"),
+            std::string::npos);
+  EXPECT_EQ(ply.size(), end + 11 + n * (24 + 12) + m * 13);
+  // The first vertex, absolute, in double.
+  double x0;
+  std::memcpy(&x0, ply.data() + end + 11, 8);
+  EXPECT_EQ(x0, s.mesh->absolute_vertex(0)[0]);
+
+  std::istringstream obj(slurp(dir.path() / "out/water.0012.obj"));
+  std::size_t v = 0, vn = 0, f = 0;
+  std::string line;
+  bool first = true;
+  while (std::getline(obj, line)) {
+    if (line.rfind("v ", 0) == 0) {
+      if (first) {
+        std::istringstream in(line.substr(2));
+        double x, y, z;
+        in >> x >> y >> z;
+        EXPECT_EQ(x, s.mesh->absolute_vertex(0)[0]);  // shortest round-trip digits: exact
+        first = false;
+      }
+      ++v;
+    }
+    vn += line.rfind("vn ", 0) == 0;
+    f += line.rfind("f ", 0) == 0;
+  }
+  EXPECT_EQ(v, n);
+  EXPECT_EQ(vn, n);
+  EXPECT_EQ(f, m);
+}
+
+TEST(SurfaceWriter, TheDensityGoesToVdb) {
+  openvdb::initialize();
+  spillway::testing::TempDir dir;
+  const std::array<double, 3> at{1e5, 10, -3};
+  const Surface s = march(lattice(in_sphere, 10, at, at), {{"keep_density", true}});
+  const auto ctx = write(s.density, (dir.path() / "vol/d.####.vdb").string(), 3);
+  EXPECT_EQ(listing(dir.path()), std::vector<std::string>{"vol/d.0003.vdb"});
+  EXPECT_EQ(ctx.metrics.at("bytes_written"), static_cast<double>(fs::file_size(dir.path() / "vol/d.0003.vdb")));
+  openvdb::io::File file((dir.path() / "vol/d.0003.vdb").string());
+  file.open();
+  const auto base = file.readGrid("density");
+  file.close();
+  const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
+  ASSERT_TRUE(grid);
+  EXPECT_EQ(grid->getGridClass(), openvdb::GRID_FOG_VOLUME);
+  EXPECT_EQ(grid->activeVoxelCount(), s.density->active_voxels());
+  EXPECT_NEAR(grid->voxelSize()[0], kVoxel, 1e-15);
+  // Absolute placement: voxel (0,0,0) sits at the origin; the centre of the sphere is full of water.
+  const auto p = grid->transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  EXPECT_EQ(p[0], at[0]);
+  EXPECT_EQ(p[1], at[1]);
+  EXPECT_NEAR(grid->tree().getValue(openvdb::Coord(0, 0, 0)), 1.0, 0.1);
+  // A volume that was not kept is refused with what to change.
+  const Surface not_kept = march(lattice(in_sphere, 10));
+  try {
+    write(not_kept.density, (dir.path() / "vol/e.####.vdb").string(), 3);
+    FAIL();
+  } catch (const NodeError& e) {
+    EXPECT_NE(e.hint.find("keep_density: true"), std::string::npos) << e.hint;
+  }
+}
+
+TEST(SurfaceWriter, FormatsRefuseWhatTheyCannotHold) {
+  spillway::testing::TempDir dir;
+  const Surface s = march(lattice(in_sphere, 10), {{"keep_density", true}});
+  try {
+    write(s.mesh, (dir.path() / "m.csv").string(), std::nullopt);
+    FAIL();
+  } catch (const NodeError& e) {
+    EXPECT_EQ(std::string(e.what()), "format csv can only hold tables, and the input is a mesh");
+    EXPECT_EQ(e.hint, "write it to a .ply, .obj or .h5 file instead");
+  }
+  try {
+    write(s.density, (dir.path() / "d.obj").string(), std::nullopt);
+    FAIL();
+  } catch (const NodeError& e) {
+    EXPECT_EQ(std::string(e.what()), "format obj can only hold meshes, and the input is a volume");
+  }
+  // Any value still goes to .h5, and a mesh to an explicitly chosen format.
+  write(s.mesh, (dir.path() / "m.h5").string(), std::nullopt);
+  write(s.mesh, (dir.path() / "m.dat").string(), std::nullopt, "obj");
+  EXPECT_EQ(listing(dir.path()), (std::vector<std::string>{"m.dat", "m.h5"}));
+}
+
+// ---- The real program ----------------------------------------------------------------------------
+
+TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
+  // Three groups of a blob of particles replayed by FrameAssembly (with cross-fade weights),
+  // meshed per frame and written as PLY, OBJ and VDB.
+  using spillway::database::Group;
+  spillway::testing::TempDir dir;
+  std::vector<Group> groups;
+  for (int gi = 0; gi < 3; ++gi) {
+    Group g;
+    const std::size_t frames = 30;
+    g.first_frame = 3 * gi;
+    g.capture_frame = g.first_frame + 15;
+    std::vector<std::array<float, 3>> places;
+    for (int i = -4; i < 4; ++i)
+      for (int j = -4; j < 4; ++j)
+        for (int k = -4; k < 4; ++k)
+          places.push_back({static_cast<float>((i + 0.5) * kSpacing), static_cast<float>((j + 0.5) * kSpacing),
+                            static_cast<float>((k + 0.5) * kSpacing)});
+    const std::size_t n = places.size();
+    for (std::size_t i = 0; i < n; ++i) g.ids.push_back(1000 * gi + i);
+    g.trajectory.resize(frames * n * 3);
+    g.alive.assign(frames * n, 1);
+    g.velocity_at_capture.assign(3 * n, 0.0f);
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t r = 0; r < frames; ++r) {
+        float* x = &g.trajectory[3 * (r * n + i)];
+        x[0] = places[i][0] + 0.01f * (static_cast<float>(r) - 15.0f) + 0.001f * gi;
+        x[1] = places[i][1];
+        x[2] = places[i][2];
+      }
+    groups.push_back(std::move(g));
+  }
+  {
+    const spillway::database::GroupDB db({1e5, 0.2, 0.1}, {1e5 - 0.2, -0.2, -0.1}, {1e5 + 0.2, 0.6, 0.3}, 30.0, "test",
+                                         std::move(groups));
+    auto f = h5::File::create(dir.path() / "db.h5");
+    db.save(f);
+  }
+  spillway::testing::write_text(
+      dir.path() / "g.yaml",
+      "spillway: 1\nframes: 0:1\nnodes:\n"
+      "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
+      "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
+      "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
+      "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
+      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n    params: {keep_density: true}\n"
+      "  ply:\n    type: Writer\n    inputs: {value: surface.mesh}\n    params: {path: \"out/s.{frame:04d}.ply\"}\n"
+      "  obj:\n    type: Writer\n    inputs: {value: surface.mesh}\n    params: {path: \"out/s.{frame:04d}.obj\"}\n"
+      "  vdb:\n    type: Writer\n    inputs: {value: surface.density}\n    params: {path: \"out/s.{frame:04d}.vdb\"}\n"
+      "outputs: [ply, obj, vdb]\n");
+  const auto r = spillway::testing::run_spillway({"run", "g.yaml", "--cache", "off"}, dir.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(listing(dir.path() / "out"),
+            (std::vector<std::string>{"s.0000.obj", "s.0000.ply", "s.0000.vdb", "s.0001.obj", "s.0001.ply",
+                                      "s.0001.vdb"}));
+  const std::string ply = slurp(dir.path() / "out/s.0001.ply");
+  EXPECT_NE(ply.find("element face "), std::string::npos);
+  EXPECT_EQ(ply.find("element face 0\n"), std::string::npos);  // water is there
+  // A mesh into a CSV is caught before anything runs, naming the parameter.
+  spillway::testing::write_text(dir.path() / "bad.yaml",
+                      "spillway: 1\nframes: 0:1\nnodes:\n"
+                      "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
+                      "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
+                      "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
+                      "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
+                      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n"
+                      "  csv:\n    type: Writer\n    inputs: {value: surface.mesh}\n    params: {path: \"out/s.{frame:04d}.csv\"}\n"
+                      "outputs: [csv]\n");
+  const auto bad = spillway::testing::run_spillway({"validate", "bad.yaml"}, dir.path(), false);
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.err.find("csv holds only tables, and the input is a mesh"), std::string::npos) << bad.err;
+}
