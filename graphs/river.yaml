@@ -3,7 +3,7 @@
 # downstream end are removed by a terminal half-space. About 20,000 particles in
 # flight once the channel has filled; 200 frames at 30 fps.
 spillway: 1
-description: An endless river - simulation, particle database, sequencing, endless particle frames.
+description: An endless river - simulation, particle database, sequencing, endless particle frames and surfaces.
 frames: 0:299   # the endless frames written (10 s at 30 fps); any range works, e.g. --frames 1000000:1000000
 nodes:
   inflow:
@@ -70,8 +70,16 @@ nodes:
     type: Writer
     inputs: {value: endless.particles}
     params: {path: "out/river/endless.{frame:04d}.h5"}
+  surface:   # the water surface of every endless frame
+    type: MarchingCubes
+    inputs: {particles: endless.particles}
+    params: {kernel_radius: 0.04, voxel_size: 0.01, particle_spacing: 0.02, smoothing: 1}
+  write_surface:
+    type: Writer
+    inputs: {value: surface.mesh}
+    params: {path: "out/river/surface.{frame:04d}.ply"}
   quality:   # seamlessness against the simulation (--target quality; docs/validation.md)
     type: SequenceQuality
     inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
     params: {frames: 300, plane_x: 2.0}
-outputs: [write_db, write_endless, write_endless_h5]
+outputs: [write_db, write_endless, write_endless_h5, write_surface]

@@ -2,13 +2,14 @@
 # The main job: installs what is missing, builds, and runs the river example
 # (graphs/river.yaml: the SPH simulation of an open channel with an inflow and a
 # terminal boundary, once; the particle database captured from it; a Markov
-# schedule of its groups; and 300 endless frames written as PLY). The surface
-# stage joins this graph with its issue.
+# schedule of its groups; 300 endless frames written as PLY and HDF5, and their
+# water surfaces meshed and written as PLY).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/setup.sh
 mkdir -p graphs/out/river
 build/bin/spillway run graphs/river.yaml --report graphs/out/river/report.json "$@"
-echo "endless particle frames in graphs/out/river/endless.NNNN.ply (open them in ParaView or Blender),"
+echo "endless particle frames in graphs/out/river/endless.NNNN.ply (and .h5), surfaces in surface.NNNN.ply"
+echo "(open the sequences in ParaView or Blender),"
 echo "the database in graphs/out/river/database.h5; any other range: add --frames A:B (e.g. 1000000:1000299);"
 echo "report: graphs/out/river/report.json; a rerun reuses the cache in graphs/.spillway/cache"
