@@ -1,7 +1,10 @@
-# A waterfall (simulation part): an open channel whose floor drops 0.4 m at
-# x = 1.2 m, fed upstream at 1.0 m/s; particles are removed below the drop's foot.
+# A waterfall: an open channel whose floor drops 0.4 m at x = 1.2 m, fed upstream at
+# 1.0 m/s; particles are removed below the drop's foot. 200 frames of simulation, a
+# database of groups captured just before the brink (so every group carries the fall),
+# sequenced into endless frames, meshed and written.
 spillway: 1
-description: A waterfall's source simulation (ledge, inflow, terminal boundary).
+description: An endless waterfall - simulation, particle database, sequencing, endless particle frames and surfaces.
+frames: 0:299   # the endless frames written (10 s at 30 fps)
 nodes:
   inflow:
     type: Emitter
@@ -25,8 +28,47 @@ nodes:
       terminal_normal: [1, 0, 0]
       duration: 6.6334
       fps: 30
-  write:
+  write:   # the source simulation's frames (--target write)
     type: Writer
     inputs: {value: sim.frames}
-    params: {path: "out/waterfall/particles.{frame:04d}.ply"}
-outputs: [write]
+    params: {path: "out/waterfall/simulation.{frame:04d}.ply"}
+  # The database: groups captured across the upper channel, 0.4 m before the brink, once
+  # the flow has reached the end of the channel.
+  capture:
+    type: CaptureBox
+    inputs: {frames: sim.frames}
+    params: {box_lower: [0.8, 0.0, 0.4], box_upper: [1.0, 0.4, 0.8], n_min: 500, groups: 20, start_time: 2.5}
+  db:
+    type: GroupDB
+    inputs: {frames: sim.frames, captures: capture.captures, box: capture.box}
+  write_db:
+    type: Writer
+    inputs: {value: db.db}
+    params: {path: out/waterfall/database.h5}
+  similarity:
+    type: Similarity
+    inputs: {db: db.db}
+  sequence:
+    type: MarkovSequencer
+    inputs: {db: db.db, similarity: similarity.similarity}
+    params: {mode: successor, seed: 11}
+  endless:
+    type: FrameAssembly
+    inputs: {db: db.db, sequence: sequence.sequence}
+  write_endless:
+    type: Writer
+    inputs: {value: endless.particles}
+    params: {path: "out/waterfall/endless.{frame:04d}.ply"}
+  surface:   # the water surface of every endless frame
+    type: MarchingCubes
+    inputs: {particles: endless.particles}
+    params: {kernel_radius: 0.04, voxel_size: 0.01, particle_spacing: 0.02, smoothing: 1}
+  write_surface:
+    type: Writer
+    inputs: {value: surface.mesh}
+    params: {path: "out/waterfall/surface.{frame:04d}.ply"}
+  quality:   # seamlessness against the simulation (--target quality)
+    type: SequenceQuality
+    inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
+    params: {frames: 300, plane_x: 1.6}
+outputs: [write_db, write_endless, write_surface]

@@ -197,6 +197,44 @@ TEST_F(Engine, FrameSubrangeComputesOnlyThoseFrames) {
   EXPECT_EQ(node(w.report, "write_rows").at("disk_hits"), 2);
 }
 
+TEST_F(Engine, NodeFrameSelectionComputesOnlyItsFramesAndWhatFeedsThem) {
+  // `frames:` on a per-frame node restricts it and the nodes it feeds; what feeds it is
+  // computed only for the frames someone needs; the cache keys do not change.
+  write_text(dir_ / "sel.yaml", with_nodes(R"(  every_other:
+    type: test.ToTable
+    inputs: {in: shifted.out}
+    frames: [0:4:2]
+  write_sel:
+    type: Writer
+    inputs: {value: every_other.out}
+    params: {path: "out/sel.{frame:04d}.csv"}
+)"));
+  RunResult r = run({"--target", "write_sel"}, "sel.yaml");
+  ASSERT_EQ(r.proc.exit_code, 0) << r.proc.err;
+  EXPECT_EQ(node(r.report, "write_sel").at("items"), 3);
+  EXPECT_EQ(node(r.report, "write_sel").at("ran"), 3);
+  EXPECT_EQ(node(r.report, "clock").at("ran"), 3);  // frames 1 and 3 are not needed by anyone
+  for (int f : {0, 2, 4}) EXPECT_TRUE(fs::exists(dir_ / ("out/sel.000" + std::to_string(f) + ".csv"))) << f;
+  for (int f : {1, 3}) EXPECT_FALSE(fs::exists(dir_ / ("out/sel.000" + std::to_string(f) + ".csv"))) << f;
+  EXPECT_EQ(read_text(dir_ / "out/sel.0002.csv"), "frame,value\n2,4\n");
+  // The other outputs still get every frame, reusing the selected frames' upstream items.
+  RunResult all = run({}, "sel.yaml");
+  ASSERT_EQ(all.proc.exit_code, 0) << all.proc.err;
+  EXPECT_EQ(node(all.report, "clock").at("ran"), 2);
+  // `row` equals `every_other` (same type, parameters and inputs), so frames 0, 2, 4 are hits.
+  EXPECT_EQ(node(all.report, "row").at("ran"), 2);
+  EXPECT_EQ(node(all.report, "write_rows").at("ran"), 5);
+  EXPECT_EQ(read_text(dir_ / "out/row.0002.csv"), read_text(dir_ / "out/sel.0002.csv"));
+  // A range outside the selection computes nothing for it, and says so.
+  RunResult none = run({"--frames", "5:7", "--target", "write_sel"}, "sel.yaml");
+  ASSERT_EQ(none.proc.exit_code, 0) << none.proc.err;
+  EXPECT_EQ(node(none.report, "write_sel").at("items"), 0);
+  EXPECT_EQ(node(none.report, "clock").at("ran"), 0);
+  ASSERT_FALSE(none.report.at("warnings").empty());
+  EXPECT_NE(none.report.at("warnings")[0].get<std::string>().find("none of which is in the run's range 5:7"),
+            std::string::npos);
+}
+
 TEST_F(Engine, AFarFrameIsComputedOnItsOwn) {
   RunResult r = run({"--frames", "1000000", "--target", "write_rows"});
   ASSERT_EQ(r.proc.exit_code, 0) << r.proc.err;

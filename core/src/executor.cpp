@@ -210,6 +210,13 @@ class Executor {
       }
       report_.first_frame = frames_->first;
       report_.last_frame = frames_->last;
+      for (std::size_t i : order_)
+        if (g_.nodes[i].per_frame && nodes_[i].is_target && selected_frames(g_.nodes[i]) == 0) {
+          std::string sel;
+          for (const auto& f : g_.nodes[i].frame_filters) sel += (sel.empty() ? "" : " and ") + f.str();
+          warn("node '" + g_.nodes[i].name + "' selects frames " + sel + ", none of which is in the run's range " +
+               frames_->str() + ": it computes nothing");
+        }
     }
     for (std::size_t i : order_) {
       NodeState& ns = nodes_[i];
@@ -272,9 +279,18 @@ class Executor {
         for (const auto& [k, v] : metrics) ns.report.metrics[k].add(v);
       ns.report.needed = ns.needed;
       ns.report.constructed = ns.constructed.load();
-      ns.report.items = !ns.needed ? 0 : (ns.ir->per_frame ? (frames_ ? frames_->count() : 0) : 1);
+      ns.report.items = !ns.needed ? 0 : (ns.ir->per_frame ? selected_frames(*ns.ir) : 1);
       report_.nodes.push_back(ns.report);
     }
+  }
+
+  // How many frames of the run's range node `n` is computed for (its `frames:` selection).
+  std::int64_t selected_frames(const NodeIR& n) const {
+    if (!frames_) return 0;
+    if (n.frame_filters.empty()) return frames_->count();
+    std::int64_t c = 0;
+    for (std::int64_t f = frames_->first; f <= frames_->last; ++f) c += n.computes_frame(f) ? 1 : 0;
+    return c;
   }
 
   void count_plan(NodeState& ns, Plan p) {
@@ -394,10 +410,11 @@ class Executor {
         // Backwards from the per-frame targets: a hit stops the walk; a miss demands its inputs.
         std::vector<bool> demanded(nodes_.size(), false);
         for (std::size_t i : order_)
-          if (g_.nodes[i].per_frame && nodes_[i].is_target) demanded[i] = true;
+          if (g_.nodes[i].per_frame && nodes_[i].is_target && g_.nodes[i].computes_frame(fs.frame)) demanded[i] = true;
         for (auto it = order_.rbegin(); it != order_.rend(); ++it) {
           std::size_t i = *it;
           if (!g_.nodes[i].per_frame) continue;
+          if (!g_.nodes[i].computes_frame(fs.frame)) continue;  // not selected: no item at all (Plan::None)
           if (!demanded[i]) {
             fs.plans[i] = Plan::Elided;
             continue;
@@ -641,9 +658,9 @@ class Executor {
         fs.done.assign(nodes_.size(), false);
         fs.outputs.assign(nodes_.size(), {});
         for (std::size_t i : order_)
-          if (g_.nodes[i].per_frame && nodes_[i].is_target) obtain_frame(fs, i);
+          if (g_.nodes[i].per_frame && nodes_[i].is_target && g_.nodes[i].computes_frame(fs.frame)) obtain_frame(fs, i);
         for (std::size_t i : order_)
-          if (g_.nodes[i].per_frame && !fs.done[i]) {
+          if (g_.nodes[i].per_frame && !fs.done[i] && g_.nodes[i].computes_frame(fs.frame)) {
             std::lock_guard lock(nodes_[i].report_mutex);
             ++nodes_[i].report.elided;
           }

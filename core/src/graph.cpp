@@ -90,6 +90,63 @@ std::string FrameRange::str() const {
   return first == last ? std::to_string(first) : std::to_string(first) + ":" + std::to_string(last);
 }
 
+std::optional<FrameSelection::Span> FrameSelection::parse_span(const std::string& text, std::string* error) {
+  Span r;
+  std::size_t pos = 0;
+  bool ok = scan_frame(text, pos, r.first);
+  r.last = r.first;
+  if (ok && pos < text.size() && text[pos] == ':') {
+    ++pos;
+    ok = scan_frame(text, pos, r.last);
+    if (ok && pos < text.size() && text[pos] == ':') {
+      ++pos;
+      ok = scan_frame(text, pos, r.step);
+    }
+  }
+  if (!ok || pos != text.size()) {
+    if (error) *error = "frames '" + text + "' are not 'FIRST:LAST:STEP', 'FIRST:LAST' or 'FRAME' (e.g. 0:299:50)";
+    return std::nullopt;
+  }
+  if (r.first < 0) {
+    if (error) *error = "frames '" + text + "' start below 0";
+    return std::nullopt;
+  }
+  if (r.last < r.first) {
+    if (error) *error = "frames '" + text + "' end before they start";
+    return std::nullopt;
+  }
+  if (r.step < 1) {
+    if (error) *error = "frames '" + text + "' have a step below 1";
+    return std::nullopt;
+  }
+  return r;
+}
+
+bool FrameSelection::contains(std::int64_t frame) const {
+  for (const auto& s : spans)
+    if (frame >= s.first && frame <= s.last && (frame - s.first) % s.step == 0) return true;
+  return false;
+}
+
+std::string FrameSelection::str() const {
+  auto one = [](const Span& s) {
+    std::string t = std::to_string(s.first);
+    if (s.last != s.first) t += ":" + std::to_string(s.last);
+    if (s.last != s.first && s.step != 1) t += ":" + std::to_string(s.step);
+    return t;
+  };
+  if (spans.size() == 1) return one(spans[0]);
+  std::string t = "[";
+  for (std::size_t i = 0; i < spans.size(); ++i) t += (i ? ", " : "") + one(spans[i]);
+  return t + "]";
+}
+
+bool NodeIR::computes_frame(std::int64_t frame) const {
+  for (const auto& f : frame_filters)
+    if (!f.contains(frame)) return false;
+  return true;
+}
+
 const InputEdge* NodeIR::find_input(const std::string& port) const {
   for (const auto& e : inputs)
     if (e.port == port) return &e;
@@ -591,7 +648,7 @@ class Loader {
   }
 
   void read_node(const YAML::Node& key, const YAML::Node& value, GraphIR& g) {
-    static const std::vector<std::string> known = {"type", "params", "inputs", "cache", "doc"};
+    static const std::vector<std::string> known = {"type", "params", "inputs", "cache", "frames", "doc"};
     NodeIR n;
     n.name = key.Scalar();
     n.loc = loc_of(key);
@@ -627,6 +684,8 @@ class Loader {
         else if (v.IsScalar() && v.Scalar() == "memory") explicit_cache_.insert(n.name), n.cache = CachePolicy::Memory;
         else error(loc_near(v, loc_of(k)), "'cache' of node '" + n.name + "' must be 'disk' or 'memory', got " + describe(v),
                    "write 'cache: disk' (the default) or 'cache: memory' to keep a cheap stage out of the disk cache");
+      } else if (field == "frames") {
+        read_node_frames(n, k, v);
       } else if (field == "doc") {
         // free text for humans
       } else {
@@ -650,6 +709,31 @@ class Loader {
     read_inputs_raw(n, inputs);
     g.nodes.push_back(std::move(n));
     g.index.emplace(g.nodes.back().name, g.nodes.size() - 1);
+  }
+
+  // A node's `frames:` key: one span ("0:299:50", "150") or a list of them.
+  void read_node_frames(NodeIR& n, const YAML::Node& key, const YAML::Node& v) {
+    const std::string hint =
+        "write e.g. 'frames: 0:299:50' (FIRST:LAST:STEP, inclusive), 'frames: 150' or 'frames: [0, 150, 299]'";
+    FrameSelection sel;
+    auto one = [&](const YAML::Node& item) {
+      std::string err;
+      if (!item.IsScalar() || item.IsNull()) {
+        error(loc_near(item, loc_of(key)), "'frames' of node '" + n.name + "' must be frames, got " + describe(item), hint);
+      } else if (auto s = FrameSelection::parse_span(item.Scalar(), &err)) {
+        sel.spans.push_back(*s);
+      } else {
+        error(loc_of(item), err + " (node '" + n.name + "')", hint);
+      }
+    };
+    if (v.IsSequence()) {
+      if (v.size() == 0) error(loc_near(v, loc_of(key)), "'frames' of node '" + n.name + "' is an empty list", hint);
+      for (const auto& item : v) one(item);
+    } else {
+      one(v);
+    }
+    n.frame_selection = sel;
+    frames_loc_[n.name] = loc_of(key);
   }
 
   std::vector<std::string> param_names(const NodeSpec& spec) const {
@@ -951,6 +1035,22 @@ class Loader {
         case FrameMode::Inherit: n.per_frame = any_per_frame; break;
       }
       if (n.per_frame && per_frame_cache_ && !explicit_cache_.count(n.name)) n.cache = *per_frame_cache_;
+      // Frame selections: its own and those of its per-frame sources (a node cannot be
+      // computed for a frame its inputs are not).
+      n.frame_filters.clear();
+      if (n.frame_selection && !n.per_frame)
+        error(frames_loc_.at(n.name), "node '" + n.name + "' (" + n.type + ") is computed once, so it cannot select frames",
+              "remove 'frames:' from '" + n.name + "'; it applies to per-frame nodes (and those they feed)");
+      if (n.per_frame) {
+        if (n.frame_selection) n.frame_filters.push_back(*n.frame_selection);
+        for (const auto& e : n.inputs)
+          if (g.nodes[e.source].per_frame)
+            for (const auto& f : g.nodes[e.source].frame_filters) {
+              bool have = false;
+              for (const auto& mine : n.frame_filters) have |= mine.str() == f.str();
+              if (!have) n.frame_filters.push_back(f);
+            }
+      }
     }
 
     // Paths resolve against the graph's folder; input files must exist.
@@ -1065,6 +1165,7 @@ class Loader {
   YAML::Node raw_outputs_;
   bool has_outputs_ = false;
   std::optional<CachePolicy> per_frame_cache_;
+  std::map<std::string, SourceLoc> frames_loc_;  ///< where each node's `frames:` key is
   std::set<std::string> explicit_cache_;  ///< nodes with their own `cache:`
 };
 

@@ -51,6 +51,20 @@ struct FrameRange {
   std::string str() const;
 };
 
+/// The frames a per-frame node is restricted to: a node's `frames:` key, e.g. `0:299:50`,
+/// `150` or `[0, 150, 299]`. A union of inclusive stepped spans; the node is computed for the
+/// frames of the run's range that it contains (and so are nodes fed by it).
+struct FrameSelection {
+  struct Span {
+    std::int64_t first = 0, last = 0, step = 1;
+  };
+  std::vector<Span> spans;
+  bool contains(std::int64_t frame) const;
+  /// Parses one span, "A:B:S", "A:B" or "N"; nullopt and `error` set if malformed.
+  static std::optional<Span> parse_span(const std::string& text, std::string* error);
+  std::string str() const;  ///< e.g. "0:299:50" or "[0, 150, 299]"
+};
+
 struct ParamEntry {
   ParamValue value;
   SourceLoc loc;          ///< where it was set; the node's location if defaulted
@@ -76,6 +90,12 @@ struct NodeIR {
   std::vector<InputEdge> inputs;
   CachePolicy cache = CachePolicy::Disk;
   bool per_frame = false;    ///< resolved (FrameMode::Inherit looks at the inputs)
+  /// The node's own `frames:` key, if any (per-frame nodes only).
+  std::optional<FrameSelection> frame_selection;
+  /// Resolved: its own selection and those of every per-frame node upstream; the node is
+  /// computed for a frame exactly when all of them contain it (none: every frame).
+  std::vector<FrameSelection> frame_filters;
+  bool computes_frame(std::int64_t frame) const;
 
   const InputEdge* find_input(const std::string& port) const;
   Params resolved_params() const;
