@@ -68,3 +68,12 @@ target_link_libraries(bench_surface PRIVATE spillway_nodes spillway_core spillwa
 target_include_directories(bench_surface PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# surface_accuracy: the surface accuracy study (docs/validation.md, "Surface accuracy"): a
+# sphere and a box of particles at rest meshed at 3 voxel sizes x 4 kernel radii against
+# their analytic surface, with run times, as CSV. Run: tools/surface_study.sh
+add_executable(surface_accuracy surface_accuracy.cpp)
+target_link_libraries(surface_accuracy PRIVATE spillway_nodes spillway_core spillway_warnings TBB::tbb)
+target_include_directories(surface_accuracy PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(surface_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

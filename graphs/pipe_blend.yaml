@@ -107,4 +107,12 @@ nodes:
     type: Writer
     inputs: {value: endless.particles}
     params: {path: "out/pipe_blend/endless.{frame:04d}.ply"}
-outputs: [write_db, write_endless]
+  surface:   # the water surface of every endless frame
+    type: MarchingCubes
+    inputs: {particles: endless.particles}
+    params: {kernel_radius: 0.04, voxel_size: 0.01, particle_spacing: 0.02, smoothing: 1}
+  write_surface:
+    type: Writer
+    inputs: {value: surface.mesh}
+    params: {path: "out/pipe_blend/surface.{frame:04d}.ply"}
+outputs: [write_db, write_endless, write_surface]

@@ -1,5 +1,23 @@
-add_executable(spillway main.cpp commands.cpp sweep.cpp)
-target_link_libraries(spillway PRIVATE spillway_core spillway_nodes spillway_warnings nlohmann_json::nlohmann_json)
+add_executable(spillway main.cpp commands.cpp sweep.cpp distributed.cpp)
+target_link_libraries(spillway PRIVATE spillway_core spillway_nodes spillway_warnings nlohmann_json::nlohmann_json
+                      ${CMAKE_DL_LIBS})
 set_target_properties(spillway PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 install(TARGETS spillway spillway_core)
+
+# MPI is optional: the program never links it; under mpirun/srun it loads this module
+# (runner/distributed.cpp), so a machine without MPI still runs graphs in one process.
+find_package(MPI COMPONENTS C)
+if(MPI_C_FOUND)
+  add_library(spillway_mpi MODULE mpi_comm.cpp)
+  target_link_libraries(spillway_mpi PRIVATE MPI::MPI_C spillway_warnings)
+  target_include_directories(spillway_mpi PRIVATE ${PROJECT_SOURCE_DIR}/core/include)
+  set_target_properties(spillway_mpi PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+  target_compile_definitions(spillway PRIVATE SPILLWAY_MPI_MODULE_DEFAULT="$<TARGET_FILE:spillway_mpi>")
+  add_dependencies(spillway spillway_mpi)
+  install(TARGETS spillway_mpi LIBRARY DESTINATION lib)
+  set(SPILLWAY_HAVE_MPI ON CACHE INTERNAL "")
+else()
+  message(STATUS "MPI not found: spillway builds without distributed runs (install libopenmpi-dev for them)")
+  set(SPILLWAY_HAVE_MPI OFF CACHE INTERNAL "")
+endif()

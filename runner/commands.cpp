@@ -1,6 +1,9 @@
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
+#include <cstdlib>
+#include <thread>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -10,6 +13,7 @@
 #include <sstream>
 
 #include "cli.hpp"
+#include "distributed.hpp"
 #include "spillway/registry.hpp"
 
 namespace fs = std::filesystem;
@@ -128,6 +132,18 @@ RunOptions to_run_options(const GraphOptions& g, const GraphIR& /*graph*/, Progr
   o.threads = g.threads;
   o.memory_budget = g.memory_budget;
   o.progress = progress;
+  o.comm = communicator();
+  if (o.comm && o.comm->size() > 1 && o.threads == 0) {
+    // Ranks on one machine share its cores: each takes its share unless --threads says otherwise.
+    int local = 0;
+    for (const char* v : {"OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS", "SLURM_NTASKS_PER_NODE"})
+      if (const char* e = std::getenv(v); e && std::atoi(e) > 0) {
+        local = std::atoi(e);
+        break;
+      }
+    const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    if (local > 0) o.threads = std::max(1, cores / local);
+  }
   return o;
 }
 
@@ -149,26 +165,32 @@ void write_file_atomic(const std::string& path, const std::string& content) {
 }
 
 int report_error(const std::exception& e) {
+  // Every rank of a distributed run loads the same graph: one copy of its errors is enough.
+  const bool echo = this_rank() == 0;
   if (auto* ge = dynamic_cast<const GraphError*>(&e)) {
+    if (!echo) return kExitUsage;
     for (const auto& d : ge->diagnostics) std::fprintf(stderr, "%s\n", d.str().c_str());
     std::fprintf(stderr, "spillway: %zu error%s; nothing was run\n", ge->diagnostics.size(),
                  ge->diagnostics.size() == 1 ? "" : "s");
     return kExitUsage;
   }
   if (auto* ue = dynamic_cast<const UsageError*>(&e)) {
+    if (!echo) return kExitUsage;
     std::fprintf(stderr, "spillway: error: %s (see --help)\n", ue->what());
     return kExitUsage;
   }
+  const std::string who = rank_prefix();
   if (auto* re = dynamic_cast<const RunError*>(&e)) {
-    std::fprintf(stderr, "spillway: error: %s\n", re->what());
+    std::fprintf(stderr, "spillway: error: %s%s\n", who.c_str(), re->what());
     if (!re->hint.empty()) std::fprintf(stderr, "  hint: %s\n", re->hint.c_str());
     return kExitFailure;
   }
   if (dynamic_cast<const Interrupted*>(&e)) {
-    std::fprintf(stderr, "spillway: interrupted; finished cache entries are kept, nothing partial was written\n");
+    std::fprintf(stderr, "spillway: %sinterrupted; finished cache entries are kept, nothing partial was written\n",
+                 who.c_str());
     return kExitFailure;
   }
-  std::fprintf(stderr, "spillway: error: %s\n", e.what());
+  std::fprintf(stderr, "spillway: error: %s%s\n", who.c_str(), e.what());
   return kExitFailure;
 }
 
@@ -191,7 +213,9 @@ int cmd_run(Args& args, bool plan_only) {
     return kExitOk;
   }
   cancellation::install_signal_handlers();
-  TerminalProgress progress(g.quiet);
+  // In a distributed run rank 0 speaks for all: progress, the summary and the report.
+  const bool lead = this_rank() == 0;
+  TerminalProgress progress(g.quiet || !lead);
   RunOptions o = to_run_options(g, graph, &progress);
   RunReport report;
   int code = kExitOk;
@@ -202,8 +226,17 @@ int cmd_run(Args& args, bool plan_only) {
   } catch (const std::exception& e) {
     progress.finish();
     code = report_error(e);
+    if (o.comm && o.comm->size() > 1) {
+      // The other ranks may be waiting for this one: stop them all. What finished is in the
+      // cache, so a rerun computes only what is missing.
+      std::fprintf(stderr, "spillway: %sstopping every rank (%s); rerun to resume from the cache\n",
+                   rank_prefix().c_str(), o.comm->describe().c_str());
+      std::fflush(stderr);
+      o.comm->abort(code);
+    }
   }
   progress.finish();
+  if (!lead) return code;
   if (!g.report_path.empty()) write_file_atomic(g.report_path, report.to_json());
   if (!g.quiet) std::fputs(report.summary().c_str(), stderr);
   return code;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "cli.hpp"
+#include "distributed.hpp"
 #include "spillway/registry.hpp"
 
 namespace {
@@ -27,6 +28,8 @@ Every command takes --help. Plugins load from --plugin and from the folders in
 SPILLWAY_PLUGIN_PATH (':'-separated). Exit codes: 0 success, 2 invalid usage or
 graph, 1 failure while running.
 )";
+
+int dispatch(const std::string& command, spillway::cli::Args& args);
 
 }  // namespace
 
@@ -64,6 +67,22 @@ int main(int argc, char** argv) {
   std::string command = rest[0];
   Args args(std::vector<std::string>(rest.begin() + 1, rest.end()));
   try {
+    start_distributed(&argc, &argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "spillway: error: %s\n", e.what());
+    return kExitUsage;
+  }
+  const int code = dispatch(command, args);
+  stop_distributed();
+  return code;
+}
+
+namespace {
+
+int dispatch(const std::string& command, spillway::cli::Args& args) {
+  using namespace spillway;
+  using namespace spillway::cli;
+  try {
     if (command == "run") return cmd_run(args, false);
     if (command == "plan") return cmd_run(args, true);
     if (command == "validate") return cmd_validate(args);
@@ -80,3 +99,5 @@ int main(int argc, char** argv) {
     return report_error(e);
   }
 }
+
+}  // namespace

@@ -160,4 +160,47 @@ TEST(Database, FileAndInputsTogetherFailAtLoadTime) {
   EXPECT_NE(r.err.find("give either 'file' or the inputs frames, captures and box, not both"), std::string::npos) << r.err;
 }
 
+TEST(Database, OnlyASurfaceParameterChangedRecomputesOnlyTheSurfaces) {
+  // The whole chain of the example graphs, small: simulation -> capture -> database ->
+  // similarity -> sequence -> endless frames -> surfaces. A rerun with one MarchingCubes
+  // parameter changed recomputes the surfaces and their Writer, nothing else.
+  TempDir dir;
+  std::string graph = pipeline(kCapture);
+  graph.replace(graph.find("nodes:\n"), 0, "frames: 0:2\n");
+  graph.replace(graph.find("outputs:"), std::string::npos,
+                "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
+                "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
+                "  endless:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
+                "  write_endless:\n    type: Writer\n    inputs: {value: endless.particles}\n"
+                "    params: {path: \"out/endless.{frame:04d}.ply\"}\n"
+                "  surface:\n    type: MarchingCubes\n    inputs: {particles: endless.particles}\n"
+                "  write_surface:\n    type: Writer\n    inputs: {value: surface.mesh}\n"
+                "    params: {path: \"out/surface.{frame:04d}.ply\"}\n"
+                "outputs: [write, write_endless, write_surface]\n");
+  write_text(dir.path() / "g.yaml", graph);
+  auto run = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = {"run", "g.yaml", "--quiet", "--report", "r.json"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    const ProcessResult r = run_spillway(args, dir.path(), false);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return nlohmann::json::parse(spillway::testing::read_text(dir.path() / "r.json"));
+  };
+  const auto first = run({});
+  const std::string endless_before = spillway::testing::read_text(dir.path() / "out/endless.0001.ply");
+  const std::string surface_before = spillway::testing::read_text(dir.path() / "out/surface.0001.ply");
+  const auto second = run({"--set", "surface.voxel_size=0.015"});
+  std::set<std::string> ran;
+  for (const auto& n : second.at("nodes"))
+    if (n.at("ran").get<int>() > 0) ran.insert(n.at("name").get<std::string>());
+  EXPECT_EQ(ran, (std::set<std::string>{"surface", "write_surface"}));
+  for (const auto& n : second.at("nodes")) {
+    if (n.at("name") == "surface" || n.at("name") == "write_surface") {
+      EXPECT_EQ(n.at("ran").get<int>(), 3);
+    }
+  }
+  for (const auto& n : first.at("nodes")) EXPECT_GT(n.at("ran").get<int>(), 0) << n.at("name");
+  EXPECT_EQ(spillway::testing::read_text(dir.path() / "out/endless.0001.ply"), endless_before);
+  EXPECT_NE(spillway::testing::read_text(dir.path() / "out/surface.0001.ply"), surface_before);
+}
+
 }  // namespace

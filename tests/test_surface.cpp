@@ -13,6 +13,7 @@
 
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
 #include <tbb/task_arena.h>
 
 #include <cmath>
@@ -80,6 +81,7 @@ struct Surface {
   std::shared_ptr<const Mesh> mesh;
   std::shared_ptr<const Volume> density;
   std::map<std::string, double> metrics;
+  std::shared_ptr<const Volume> level_set;
 };
 
 /// Runs MarchingCubes on `particles`; `overrides` replace the defaults.
@@ -88,13 +90,15 @@ Surface march(std::shared_ptr<const Particles> particles, const std::map<std::st
   std::map<std::string, ParamValue> params = {
       {"kernel_radius", kKernel}, {"voxel_size", kVoxel},      {"iso", 0.5},
       {"particle_spacing", kSpacing}, {"smoothing", std::int64_t{0}}, {"memory_limit_mb", 4096.0},
-      {"normals", false},         {"keep_density", false}};
+      {"normals", false},         {"keep_density", false},     {"keep_level_set", false},
+      {"level_set_half_width", 3.0}};
   for (const auto& [k, v] : overrides) params[k] = v;
   for (const auto& [k, v] : params) ctx.params_.set(k, v);
   ctx.inputs["particles"] = std::move(particles);
   make_node("MarchingCubes", ctx.params_)->compute(ctx);
   return {std::dynamic_pointer_cast<const Mesh>(ctx.outputs.at("mesh")),
-          std::dynamic_pointer_cast<const Volume>(ctx.outputs.at("density")), ctx.metrics};
+          std::dynamic_pointer_cast<const Volume>(ctx.outputs.at("density")), ctx.metrics,
+          std::dynamic_pointer_cast<const Volume>(ctx.outputs.at("level_set"))};
 }
 
 /// Lattice points (spacing d, cell-centred: (i + 1/2) d) inside `inside`, shifted by `shift`.
@@ -326,6 +330,129 @@ TEST(Surface, MeshValuesRoundTripThroughHdf5) {
   EXPECT_NEAR(volume->sample({0, 0, 0}), 1.0, 0.1);
 }
 
+// ---- The level set ----------------------------------------------------------------------------
+
+TEST(SurfaceLevelSet, ASphereGivesItsSignedDistance) {
+  // A priori: the level set is the distance to the mesh (meshToLevelSet), so at the mesh's
+  // vertices it is 0 up to trilinear interpolation over one voxel (bound: a voxel; expected
+  // far less), and along a radius it is r - R_mesh up to the mesh's own deviation from a
+  // sphere (max |vertex radius - R_mesh|) plus half a voxel of interpolation.
+  const auto particles = lattice(in_sphere, 10, {0.5, -0.25, 2.0});
+  const Surface plain = march(particles);
+  EXPECT_TRUE(plain.level_set->empty());  // not kept: nothing computed
+  EXPECT_EQ(plain.metrics.count("level_set_voxels"), 0u);
+  const Surface s = march(particles, {{"keep_level_set", true}});
+  ASSERT_TRUE(s.level_set && !s.level_set->empty());
+  EXPECT_EQ(s.level_set->kind(), surface::VolumeKind::LevelSet);
+  EXPECT_EQ(s.level_set->kind_name(), "level_set");
+  EXPECT_EQ(mesh_hash(*s.mesh), mesh_hash(*plain.mesh));  // the mesh does not change
+  EXPECT_GT(s.metrics.at("level_set_voxels"), 0.0);
+  const auto& o = s.level_set->origin();
+  const auto& mo = s.mesh->origin();
+  ASSERT_EQ(o, mo);
+  const std::array<double, 3> centre{0.5 - o[0], -0.25 - o[1], 2.0 - o[2]};  // the sphere's centre, local
+  const double background = 3 * kVoxel;
+  EXPECT_NEAR(s.level_set->sample(centre), -background, 1e-6);  // inside, beyond the band
+  EXPECT_NEAR(s.level_set->sample({centre[0] + 0.3, centre[1], centre[2]}), background, 1e-6);  // outside
+  double radius_sum = 0.0, at_vertex = 0.0;
+  for (std::size_t i = 0; i < s.mesh->vertex_count(); ++i) {
+    const auto v = s.mesh->vertices().subspan(3 * i, 3);
+    const std::array<double, 3> p{v[0], v[1], v[2]};
+    radius_sum += std::hypot(p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]);
+    at_vertex = std::max(at_vertex, std::fabs(s.level_set->sample(p)));
+  }
+  const double r_mesh = radius_sum / static_cast<double>(s.mesh->vertex_count());
+  double spread = 0.0;
+  for (std::size_t i = 0; i < s.mesh->vertex_count(); ++i) {
+    const auto v = s.mesh->vertices().subspan(3 * i, 3);
+    spread = std::max(spread, std::fabs(std::hypot(v[0] - centre[0], v[1] - centre[1], v[2] - centre[2]) - r_mesh));
+  }
+  double radial = 0.0;
+  const double directions[][3] = {{1, 0, 0}, {0, -1, 0}, {0, 0, 1}, {0.6, 0.8, 0}, {0.48, -0.6, 0.64}};
+  for (const auto& d : directions)
+    for (double t = -2 * kVoxel; t <= 2 * kVoxel + 1e-12; t += 0.25 * kVoxel) {
+      const double r = r_mesh + t;
+      const std::array<double, 3> p{centre[0] + r * d[0], centre[1] + r * d[1], centre[2] + r * d[2]};
+      radial = std::max(radial, std::fabs(s.level_set->sample(p) - t));
+    }
+  std::printf(
+      "[level set] %zu band voxels, |phi| at vertices <= %.2e m, R_mesh %.4f m (vertex spread %.4f m), "
+      "|phi - (r - R_mesh)| <= %.4f m over +/- 2 voxels\n",
+      s.level_set->active_voxels(), at_vertex, r_mesh, spread, radial);
+  EXPECT_LE(at_vertex, kVoxel);
+  EXPECT_LE(radial, spread + 0.5 * kVoxel);
+  // A wider band: the interior reads -half width x voxel.
+  const Surface wide = march(particles, {{"keep_level_set", true}, {"level_set_half_width", 5.0}});
+  EXPECT_NEAR(wide.level_set->sample(centre), -5 * kVoxel, 1e-6);
+  EXPECT_GT(wide.level_set->active_voxels(), s.level_set->active_voxels());
+  // One and two threads: the same level set.
+  Surface one, two;
+  tbb::task_arena(1).execute([&] { one = march(particles, {{"keep_level_set", true}}); });
+  tbb::task_arena(2).execute([&] { two = march(particles, {{"keep_level_set", true}}); });
+  Hasher a, b;
+  one.level_set->hash(a);
+  two.level_set->hash(b);
+  EXPECT_EQ(a.hex(), b.hex());
+}
+
+TEST(SurfaceLevelSet, AnEmptyFrameGivesAnAllOutsideLevelSet) {
+  const auto empty = std::make_shared<Particles>(ParticlesBuilder().build());
+  const Surface s = march(empty, {{"keep_level_set", true}});
+  ASSERT_FALSE(s.level_set->empty());
+  EXPECT_EQ(s.level_set->active_voxels(), 0u);
+  EXPECT_NEAR(s.level_set->sample({0, 0, 0}), 3 * kVoxel, 1e-7);
+  // Too little water for a surface: likewise all outside.
+  ParticlesBuilder b;
+  b.add(1, {3, 4, 5}, {0, 0, 0});
+  const Surface single = march(std::make_shared<Particles>(std::move(b).build()), {{"keep_level_set", true}});
+  EXPECT_TRUE(single.mesh->empty());
+  EXPECT_EQ(single.level_set->active_voxels(), 0u);
+  EXPECT_GT(single.level_set->sample({0, 0, 0}), 0.0);
+}
+
+TEST(SurfaceLevelSet, TheMemoryGuardCountsTheBand) {
+  const auto particles = lattice(in_sphere, 10);
+  const double density_mb = march(particles).metrics.at("estimated_mb");
+  // 1 MB over the density's estimate: the default band (~0.3 MB) fits, a 1000-voxel one does not.
+  const Surface fits = march(particles, {{"keep_level_set", true}, {"memory_limit_mb", density_mb + 1.0}});
+  EXPECT_GT(fits.level_set->active_voxels(), 0u);
+  try {
+    march(particles,
+          {{"keep_level_set", true}, {"level_set_half_width", 1000.0}, {"memory_limit_mb", density_mb + 1.0}});
+    FAIL() << "expected a refusal";
+  } catch (const NodeError& e) {
+    std::printf("[level set guard] %s\n  hint: %s\n", e.what(), e.hint.c_str());
+    EXPECT_NE(std::string(e.what()).find("level set's band"), std::string::npos) << e.what();
+    EXPECT_NE(e.hint.find("lower level_set_half_width"), std::string::npos) << e.hint;
+  }
+}
+
+TEST(SurfaceLevelSet, RoundTripsThroughHdf5) {
+  spillway::testing::TempDir dir;
+  const Surface s = march(lattice(in_sphere, 10, {1e5, 0, 0}), {{"keep_level_set", true}});
+  {
+    auto f = h5::File::create(dir.path() / "ls.h5");
+    s.level_set->save(f);
+  }
+  const auto f = h5::File::open(dir.path() / "ls.h5");
+  EXPECT_EQ(f.attr_string("kind"), "level_set");
+  const auto back = std::dynamic_pointer_cast<const Volume>(load_value("volume", f));
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->kind(), surface::VolumeKind::LevelSet);
+  EXPECT_EQ(back->origin(), s.level_set->origin());
+  EXPECT_EQ(back->active_voxels(), s.level_set->active_voxels());
+  Hasher a, b;
+  back->hash(a);
+  s.level_set->hash(b);
+  EXPECT_EQ(a.hex(), b.hex());
+  EXPECT_EQ(back->sample({0.001, 0.002, 0.003}), s.level_set->sample({0.001, 0.002, 0.003}));
+  // The same grid saved as a density hashes differently (the kind is part of the content).
+  const Volume as_density(s.level_set->origin(), s.level_set->voxel_size(), s.level_set->grid());
+  Hasher c;
+  as_density.hash(c);
+  EXPECT_NE(c.hex(), b.hex());
+}
+
 // ---- The Writer ----------------------------------------------------------------------------------
 
 namespace {
@@ -435,6 +562,35 @@ TEST(SurfaceWriter, TheDensityGoesToVdb) {
   } catch (const NodeError& e) {
     EXPECT_NE(e.hint.find("keep_density: true"), std::string::npos) << e.hint;
   }
+  try {
+    write(not_kept.level_set, (dir.path() / "vol/e.####.vdb").string(), 3);
+    FAIL();
+  } catch (const NodeError& e) {
+    EXPECT_NE(e.hint.find("keep_level_set: true"), std::string::npos) << e.hint;
+  }
+}
+
+TEST(SurfaceWriter, TheLevelSetGoesToVdbAsALevelSetNamedSurface) {
+  openvdb::initialize();
+  spillway::testing::TempDir dir;
+  const std::array<double, 3> at{1e5, 10, -3};
+  const Surface s = march(lattice(in_sphere, 10, at, at), {{"keep_level_set", true}});
+  write(s.level_set, (dir.path() / "ls.vdb").string(), std::nullopt);
+  openvdb::io::File file((dir.path() / "ls.vdb").string());
+  file.open();
+  const auto names = file.getGrids();
+  file.close();
+  ASSERT_EQ(names->size(), 1u);
+  const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>((*names)[0]);
+  ASSERT_TRUE(grid);
+  EXPECT_EQ(grid->getName(), "surface");
+  EXPECT_EQ(grid->getGridClass(), openvdb::GRID_LEVEL_SET);
+  EXPECT_NEAR(grid->background(), 3 * kVoxel, 1e-7);
+  EXPECT_EQ(grid->activeVoxelCount(), s.level_set->active_voxels());
+  const auto p = grid->transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  EXPECT_EQ(p[0], at[0]);
+  EXPECT_LT(grid->tree().getValue(openvdb::Coord(0, 0, 0)), 0.0f);   // the centre: inside
+  EXPECT_GT(grid->tree().getValue(openvdb::Coord(30, 0, 0)), 0.0f);  // 0.3 m out: outside
 }
 
 TEST(SurfaceWriter, FormatsRefuseWhatTheyCannotHold) {
@@ -461,11 +617,11 @@ TEST(SurfaceWriter, FormatsRefuseWhatTheyCannotHold) {
 
 // ---- The real program ----------------------------------------------------------------------------
 
-TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
-  // Three groups of a blob of particles replayed by FrameAssembly (with cross-fade weights),
-  // meshed per frame and written as PLY, OBJ and VDB.
+namespace {
+
+/// Writes dir/db.h5: three groups of a blob of 512 particles, moving along x, overlapping.
+void write_blob_database(const fs::path& dir) {
   using spillway::database::Group;
-  spillway::testing::TempDir dir;
   std::vector<Group> groups;
   for (int gi = 0; gi < 3; ++gi) {
     Group g;
@@ -495,9 +651,18 @@ TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
   {
     const spillway::database::GroupDB db({1e5, 0.2, 0.1}, {1e5 - 0.2, -0.2, -0.1}, {1e5 + 0.2, 0.6, 0.3}, 30.0, "test",
                                          std::move(groups));
-    auto f = h5::File::create(dir.path() / "db.h5");
+    auto f = h5::File::create(dir / "db.h5");
     db.save(f);
   }
+}
+
+}  // namespace
+
+TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
+  // Three groups of a blob of particles replayed by FrameAssembly (with cross-fade weights),
+  // meshed per frame and written as PLY, OBJ and VDB.
+  spillway::testing::TempDir dir;
+  write_blob_database(dir.path());
   spillway::testing::write_text(
       dir.path() / "g.yaml",
       "spillway: 1\nframes: 0:1\nnodes:\n"
@@ -531,4 +696,69 @@ TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
   const auto bad = spillway::testing::run_spillway({"validate", "bad.yaml"}, dir.path(), false);
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.err.find("csv holds only tables, and the input is a mesh"), std::string::npos) << bad.err;
+}
+
+TEST(SurfaceGraph, TheLevelSetOfARealRunReadsBackWithOpenVdb) {
+  // The real program writes a frame's particles (.h5) and its level set (.vdb); the .vdb read
+  // back with OpenVDB is a level set named "surface", at its absolute place, holding the values
+  // that MarchingCubes gives in this process for the same particles.
+  openvdb::initialize();
+  spillway::testing::TempDir dir;
+  write_blob_database(dir.path());
+  spillway::testing::write_text(
+      dir.path() / "g.yaml",
+      "spillway: 1\nframes: 1:1\nnodes:\n"
+      "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
+      "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
+      "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
+      "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
+      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n"
+      "    params: {keep_level_set: true, level_set_half_width: 4}\n"
+      "  ls:\n    type: Writer\n    inputs: {value: surface.level_set}\n    params: {path: \"out/s.{frame:04d}.vdb\"}\n"
+      "  p:\n    type: Writer\n    inputs: {value: frames.particles}\n    params: {path: \"out/p.{frame:04d}.h5\"}\n"
+      "outputs: [ls, p]\n");
+  const auto r = spillway::testing::run_spillway({"run", "g.yaml", "--cache", "off"}, dir.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(listing(dir.path() / "out"), (std::vector<std::string>{"p.0001.h5", "s.0001.vdb"}));
+
+  const auto pf = h5::File::open(dir.path() / "out/p.0001.h5");
+  const auto particles = std::dynamic_pointer_cast<const Particles>(load_value("particles", pf));
+  ASSERT_TRUE(particles);
+  ASSERT_GT(particles->size(), 0u);
+  const Surface here = march(particles, {{"keep_level_set", true}, {"level_set_half_width", 4.0}});
+  ASSERT_FALSE(here.mesh->empty());
+
+  openvdb::io::File file((dir.path() / "out/s.0001.vdb").string());
+  file.open();
+  const auto base = file.readGrid("surface");
+  file.close();
+  const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
+  ASSERT_TRUE(grid);
+  EXPECT_EQ(grid->getGridClass(), openvdb::GRID_LEVEL_SET);
+  EXPECT_NEAR(grid->background(), 4 * kVoxel, 1e-7);
+  EXPECT_NEAR(grid->voxelSize()[0], kVoxel, 1e-15);
+  ASSERT_EQ(grid->activeVoxelCount(), here.level_set->active_voxels());
+  const auto& o = here.level_set->origin();
+  const auto p0 = grid->transform().indexToWorld(openvdb::Coord(0, 0, 0));
+  EXPECT_EQ(p0[0], o[0]);
+  EXPECT_EQ(p0[1], o[1]);
+  EXPECT_EQ(p0[2], o[2]);
+  double worst = 0.0;
+  std::size_t negative = 0;
+  for (auto it = grid->cbeginValueOn(); it; ++it) {
+    const openvdb::Coord c = it.getCoord();
+    const double here_value = here.level_set->sample({c.x() * kVoxel, c.y() * kVoxel, c.z() * kVoxel});
+    worst = std::max(worst, std::fabs(static_cast<double>(*it) - here_value));
+    negative += *it < 0.0f;
+  }
+  EXPECT_LE(worst, 1e-6);
+  EXPECT_GT(negative, 0u);  // the band has an inside
+  // The absolute place: the level set is 0 at the mesh's vertices, read through the file's transform.
+  openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> sampler(*grid);
+  double at_vertex = 0.0;
+  for (std::size_t i = 0; i < here.mesh->vertex_count(); ++i) {
+    const auto v = here.mesh->absolute_vertex(i);
+    at_vertex = std::max(at_vertex, std::fabs(static_cast<double>(sampler.wsSample(openvdb::Vec3d(v[0], v[1], v[2])))));
+  }
+  EXPECT_LE(at_vertex, kVoxel);
 }

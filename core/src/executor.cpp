@@ -5,7 +5,9 @@
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -34,7 +36,9 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 /// What an item needs, as planned. Anything but Run is a hint: the executor still
 /// falls back to computing when a hit turns out unusable.
-enum class Plan : std::uint8_t { None, Elided, MemoryHit, DiskHit, Run };
+/// SharedLoad (distributed runs): another rank computes the item and stores it in the
+/// shared disk cache; this rank loads it from there when it needs it.
+enum class Plan : std::uint8_t { None, Elided, MemoryHit, DiskHit, Run, SharedLoad };
 
 std::string params_json(const NodeIR& n) {
   nlohmann::json j = nlohmann::json::object();
@@ -81,8 +85,9 @@ std::string key_prefix(const NodeIR& n) {
 class ExecContext final : public ComputeContext {
  public:
   ExecContext(const NodeIR& ir, const Params& params, std::optional<std::int64_t> frame,
-              const std::map<std::string, ValuePtr>& inputs, ProgressSink* progress)
-      : ir_(ir), params_(params), frame_(frame), inputs_(inputs), progress_(progress) {}
+              const std::map<std::string, ValuePtr>& inputs, ProgressSink* progress, Communicator* comm)
+      : ir_(ir), params_(params), frame_(frame), inputs_(inputs), progress_(progress), comm_(comm) {}
+  Communicator* communicator() const override { return comm_; }
 
   ValuePtr input(const std::string& port) const override {
     auto it = inputs_.find(port);
@@ -125,6 +130,7 @@ class ExecContext final : public ComputeContext {
   std::optional<std::int64_t> frame_;
   const std::map<std::string, ValuePtr>& inputs_;
   ProgressSink* progress_;
+  Communicator* comm_;
 };
 
 struct NodeState {
@@ -177,7 +183,11 @@ class Executor {
     report_.cache_dir = disk_.dir().string();
     report_.cache_mode = to_string(options.cache_mode);
     report_.threads = options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
+    if (distributed()) report_.ranks = opt_.comm->size();
   }
+
+  bool distributed() const { return opt_.comm && opt_.comm->size() > 1; }
+  int rank() const { return opt_.comm ? opt_.comm->rank() : 0; }
 
   RunReport& report() { return report_; }
 
@@ -210,6 +220,7 @@ class Executor {
       }
       report_.first_frame = frames_->first;
       report_.last_frame = frames_->last;
+      full_frames_ = frames_;
       for (std::size_t i : order_)
         if (g_.nodes[i].per_frame && nodes_[i].is_target && selected_frames(g_.nodes[i]) == 0) {
           std::string sel;
@@ -217,6 +228,11 @@ class Executor {
           warn("node '" + g_.nodes[i].name + "' selects frames " + sel + ", none of which is in the run's range " +
                frames_->str() + ": it computes nothing");
         }
+      if (distributed()) {  // this rank's block of the frames
+        const FrameBlock b = frame_block(frames_->first, frames_->last, rank(), opt_.comm->size());
+        if (b.empty()) frames_.reset();
+        else frames_ = FrameRange{b.first, b.last};
+      }
     }
     for (std::size_t i : order_) {
       NodeState& ns = nodes_[i];
@@ -244,7 +260,11 @@ class Executor {
         plan_frames();
         plan_static();
         if (planning_) return;
-        run_static();
+        if (distributed()) {
+          run_static_distributed();
+        } else {
+          run_static();
+        }
         run_frames();
       });
     } catch (...) {
@@ -252,6 +272,7 @@ class Executor {
       throw;
     }
     finish(t0, true);
+    if (distributed()) merge_reports();
   }
 
  private:
@@ -286,10 +307,10 @@ class Executor {
 
   // How many frames of the run's range node `n` is computed for (its `frames:` selection).
   std::int64_t selected_frames(const NodeIR& n) const {
-    if (!frames_) return 0;
-    if (n.frame_filters.empty()) return frames_->count();
+    if (!full_frames_) return 0;
+    if (n.frame_filters.empty()) return full_frames_->count();
     std::int64_t c = 0;
-    for (std::int64_t f = frames_->first; f <= frames_->last; ++f) c += n.computes_frame(f) ? 1 : 0;
+    for (std::int64_t f = full_frames_->first; f <= full_frames_->last; ++f) c += n.computes_frame(f) ? 1 : 0;
     return c;
   }
 
@@ -300,7 +321,7 @@ class Executor {
       case Plan::DiskHit: ++ns.report.disk_hits; break;
       case Plan::MemoryHit: ++ns.report.memory_hits; break;
       case Plan::Elided: ++ns.report.elided; break;
-      case Plan::None: break;
+      case Plan::None: case Plan::SharedLoad: break;
     }
   }
 
@@ -485,8 +506,10 @@ class Executor {
   }
 
   // Loads from memory or disk; nullopt (after a warning if the entry was bad) to compute instead.
-  std::optional<Outputs> try_cached(std::size_t i, const std::string& key, std::optional<std::int64_t> frame) {
+  std::optional<Outputs> try_cached(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
+                                    bool shared = false) {
     NodeState& ns = nodes_[i];
+    if (shared) return load_shared(i, key);
     if (opt_.cache_mode == CacheMode::Refresh) return std::nullopt;
     auto t0 = Clock::now();
     if (auto m = memory_.get(key)) {
@@ -523,13 +546,37 @@ class Executor {
     return outputs;
   }
 
+  // A static value another rank computed in this run and stored in the shared disk cache.
+  std::optional<Outputs> load_shared(std::size_t i, const std::string& key) {
+    NodeState& ns = nodes_[i];
+    auto t0 = Clock::now();
+    if (auto m = memory_.get(key)) return std::move(m->outputs);
+    std::string why;
+    EntryManifest manifest;
+    auto outputs = disk_.load(ns.ir->type, key, &manifest, &why);
+    if (!outputs) {
+      warn("rank " + std::to_string(rank()) + " could not load node '" + ns.ir->name +
+           "', computed by another rank, from the cache folder " + disk_.dir().string() + " (" +
+           (why.empty() ? "no entry" : why) + "); computing it here. Is the cache folder on a file system every rank sees?");
+      return std::nullopt;
+    }
+    memory_.put(key, Recorded{*outputs, manifest.metrics, manifest.compute_seconds});
+    std::lock_guard lock(ns.report_mutex);
+    ++ns.report.shared_loads;
+    ns.report.wall_seconds += seconds_since(t0);
+    return outputs;
+  }
+
   Outputs compute(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
                   const std::map<std::string, ValuePtr>& inputs, const std::map<std::string, std::string>& input_keys) {
     NodeState& ns = nodes_[i];
     if (cancellation::requested()) throw Interrupted();
     auto t0 = Clock::now();
     Node* node = construct(i);
-    ExecContext ctx(*ns.ir, ns.params, frame, inputs, opt_.progress);
+    // A collective node in a distributed run is computed on every rank at once, with the ranks.
+    const bool collective = distributed() && ns.ir->spec->collective && !ns.ir->per_frame;
+    const bool counted = !collective || rank() == 0;  // one rank stores and reports it
+    ExecContext ctx(*ns.ir, ns.params, frame, inputs, opt_.progress, collective ? opt_.comm : nullptr);
     auto tc = Clock::now();
     try {
       // Isolation: a node's own parallel loops must not pick up other items while
@@ -551,6 +598,11 @@ class Executor {
                            "' and the values it was given");
     if (cancellation::requested()) throw Interrupted();
     memory_.put(key, Recorded{ctx.outputs_, ctx.metrics_, compute_s});
+    if (!counted) {
+      std::lock_guard lock(ns.report_mutex);
+      ns.report.wall_seconds += seconds_since(t0);
+      return std::move(ctx.outputs_);
+    }
     if (disk_enabled(ns) && disk_.writes()) {
       EntryManifest m;
       m.key = key;
@@ -582,7 +634,7 @@ class Executor {
     std::lock_guard lock(ns.item_mutex);
     if (ns.done) return ns.outputs;
     std::optional<Outputs> out;
-    if (ns.plan != Plan::Run) out = try_cached(i, ns.static_key, std::nullopt);
+    if (ns.plan != Plan::Run) out = try_cached(i, ns.static_key, std::nullopt, ns.plan == Plan::SharedLoad);
     if (!out) {
       std::map<std::string, ValuePtr> inputs;
       std::map<std::string, std::string> keys;
@@ -622,6 +674,141 @@ class Executor {
     // Static targets are results: load (and so verify) them even when cached.
     for (std::size_t i : order_)
       if (!g_.nodes[i].per_frame && nodes_[i].is_target) obtain_static(i);
+  }
+
+  // Static items of a distributed run. Every rank planned its own frames; the items any rank
+  // must run are computed once: level by level (a level's inputs are all in lower levels),
+  // a level's items are dealt to the ranks in turn, each rank computes its own (in parallel)
+  // and stores them in the shared disk cache, and the other ranks load them from there when
+  // they need them. Collective nodes (Similarity) run on all ranks at once. Items that cannot
+  // be shared (memory cache policy, or the disk cache off or read-only) are computed by every
+  // rank that needs them.
+  void run_static_distributed() {
+    Communicator& comm = *opt_.comm;
+    std::string mine(nodes_.size(), '0');
+    for (std::size_t i : order_)
+      if (!g_.nodes[i].per_frame && nodes_[i].plan == Plan::Run) mine[i] = '1';
+    const auto all = comm.allgather(mine);
+    std::vector<bool> run_any(nodes_.size(), false);
+    for (const auto& r : all)
+      for (std::size_t i = 0; i < nodes_.size() && i < r.size(); ++i) run_any[i] = run_any[i] || r[i] == '1';
+    std::vector<int> level(nodes_.size(), 0);
+    int max_level = -1;
+    for (std::size_t i : order_) {
+      if (g_.nodes[i].per_frame || !run_any[i]) continue;
+      for (const auto& e : g_.nodes[i].inputs)
+        if (run_any[e.source]) level[i] = std::max(level[i], level[e.source] + 1);
+      max_level = std::max(max_level, level[i]);
+    }
+    auto shareable = [&](std::size_t i) { return disk_enabled(nodes_[i]) && disk_.writes(); };
+    for (int l = 0; l <= max_level; ++l) {
+      std::vector<std::size_t> own;
+      std::size_t dealt = 0;
+      for (std::size_t i : order_) {
+        if (g_.nodes[i].per_frame || !run_any[i] || level[i] != l) continue;
+        if (g_.nodes[i].spec->collective || !shareable(i)) continue;
+        if (static_cast<int>(dealt++ % static_cast<std::size_t>(comm.size())) == rank()) {
+          nodes_[i].plan = Plan::Run;
+          own.push_back(i);
+        } else {
+          nodes_[i].plan = Plan::SharedLoad;
+        }
+      }
+      tbb::task_group tg;
+      for (std::size_t i : own) tg.run([&, i] { obtain_static(i); });
+      tg.wait();
+      comm.allgather("");  // the level's entries are stored before anyone loads them
+      for (std::size_t i : order_) {
+        if (g_.nodes[i].per_frame || !run_any[i] || level[i] != l || !g_.nodes[i].spec->collective) continue;
+        nodes_[i].plan = Plan::Run;
+        obtain_static(i);
+        comm.allgather("");
+      }
+    }
+    // Static targets are results: rank 0 loads (and so verifies) them even when cached.
+    if (rank() == 0)
+      for (std::size_t i : order_)
+        if (!g_.nodes[i].per_frame && nodes_[i].is_target) obtain_static(i);
+  }
+
+  // Folds every rank's counts into one report, the same on every rank and equal in its totals
+  // to a one-process run: per-frame counts add up (the ranks' frames are disjoint); a static item
+  // counts once, as computed if any rank computed it, else as a hit if any rank loaded it.
+  void merge_reports() {
+    nlohmann::json mine = nlohmann::json::array();
+    for (const auto& n : report_.nodes) {
+      mine.push_back({{"ran", n.ran}, {"disk", n.disk_hits}, {"mem", n.memory_hits}, {"elided", n.elided},
+                      {"shared", n.shared_loads}, {"wall", n.wall_seconds}, {"compute", n.compute_seconds},
+                      {"bytes", n.bytes}, {"constructed", n.constructed}});
+    }
+    nlohmann::json items = nlohmann::json::object();  // node index -> [[frame, {metric: value}], ...]
+    for (std::size_t i = 0; i < nodes_.size(); ++i) {
+      nlohmann::json list = nlohmann::json::array();
+      for (const auto& [frame, m] : nodes_[i].item_metrics) {
+        std::map<std::string, double> finite;
+        for (const auto& [k, v] : m)
+          if (std::isfinite(v)) finite[k] = v;
+        list.push_back({frame, finite});
+      }
+      if (!list.empty()) items[std::to_string(i)] = list;
+    }
+    const auto all = opt_.comm->allgather(nlohmann::json{{"nodes", mine}, {"items", items}, {"warnings", report_.warnings}}.dump());
+    std::vector<nlohmann::json> ranks;
+    for (const auto& text : all) ranks.push_back(nlohmann::json::parse(text));
+    std::vector<std::string> warnings;
+    for (const auto& r : ranks)
+      for (const auto& w : r.at("warnings"))
+        if (std::find(warnings.begin(), warnings.end(), w.get<std::string>()) == warnings.end())
+          warnings.push_back(w.get<std::string>());
+    report_.warnings = warnings;
+    for (std::size_t i = 0; i < report_.nodes.size(); ++i) {
+      NodeReport& n = report_.nodes[i];
+      const bool per_frame = g_.nodes[i].per_frame;
+      std::int64_t ran = 0, disk = 0, mem = 0, elided = 0, shared = 0;
+      double wall = 0, compute = 0;
+      std::uint64_t bytes = 0;
+      bool constructed = false;
+      for (const auto& r : ranks) {
+        const auto& x = r.at("nodes").at(i);
+        ran += x.at("ran").get<std::int64_t>();
+        disk += x.at("disk").get<std::int64_t>();
+        mem += x.at("mem").get<std::int64_t>();
+        elided += x.at("elided").get<std::int64_t>();
+        shared += x.at("shared").get<std::int64_t>();
+        wall += x.at("wall").get<double>();
+        compute += x.at("compute").get<double>();
+        bytes += x.at("bytes").get<std::uint64_t>();
+        constructed = constructed || x.at("constructed").get<bool>();
+      }
+      if (!per_frame) {
+        // One item: computed, else loaded (hit), else elided, as in one process.
+        const bool any_ran = ran > 0, any_hit = !any_ran && disk + mem > 0;
+        ran = any_ran ? 1 : 0;
+        disk = any_hit && disk > 0 ? 1 : 0;
+        mem = any_hit && disk == 0 && mem > 0 ? 1 : 0;
+        elided = !any_ran && !any_hit && elided > 0 ? 1 : 0;
+      }
+      n.ran = ran;
+      n.disk_hits = disk;
+      n.memory_hits = mem;
+      n.elided = elided;
+      n.shared_loads = shared;
+      n.wall_seconds = wall;
+      n.compute_seconds = compute;
+      n.bytes = bytes;
+      n.constructed = constructed;
+      // Metrics folded in frame order over all ranks, as one process folds them.
+      std::map<std::int64_t, std::map<std::string, double>> folded;
+      for (const auto& r : ranks) {
+        const auto& it = r.at("items");
+        auto f = it.find(std::to_string(i));
+        if (f == it.end()) continue;
+        for (const auto& e : *f) folded[e.at(0).get<std::int64_t>()] = e.at(1).get<std::map<std::string, double>>();
+      }
+      n.metrics.clear();
+      for (const auto& [frame, metrics] : folded)
+        for (const auto& [k, v] : metrics) n.metrics[k].add(v);
+    }
   }
 
   const Outputs& obtain_frame(FrameState& fs, std::size_t i) {
@@ -680,7 +867,8 @@ class Executor {
   MemoryStore& memory_;
   std::vector<NodeState> nodes_;
   std::vector<std::size_t> order_;
-  std::optional<FrameRange> frames_;
+  std::optional<FrameRange> frames_;       ///< this rank's frames (all of them in one process)
+  std::optional<FrameRange> full_frames_;  ///< the run's whole range
   std::vector<FrameState> frame_states_;
   std::mutex warn_mutex_;
   RunReport report_;

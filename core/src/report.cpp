@@ -46,6 +46,7 @@ std::string RunReport::to_json() const {
   j["frames"] = first_frame ? json{{"first", *first_frame}, {"last", *last_frame}} : json(nullptr);
   j["cache"] = {{"dir", cache_dir}, {"mode", cache_mode}};
   j["threads"] = threads;
+  j["ranks"] = ranks;
   j["wall_seconds"] = wall_seconds;
   j["interrupted"] = interrupted;
   j["error"] = error.empty() ? json(nullptr) : json(error);
@@ -68,6 +69,7 @@ std::string RunReport::to_json() const {
                   {"disk_hits", n.disk_hits},
                   {"memory_hits", n.memory_hits},
                   {"elided", n.elided},
+                  {"shared_loads", n.shared_loads},
                   {"wall_seconds", n.wall_seconds},
                   {"compute_seconds", n.compute_seconds},
                   {"bytes", n.bytes},
@@ -102,6 +104,7 @@ std::string RunReport::summary() const {
                 static_cast<long long>(skipped), skipped == 1 ? "" : "s");
   os << buf;
   if (first_frame) os << ", frames " << *first_frame << ":" << *last_frame;
+  if (ranks > 1) os << ", " << ranks << " ranks";
   os << "\n";
   // The slowest few nodes, since that is where a user looks next.
   std::vector<const NodeReport*> order;

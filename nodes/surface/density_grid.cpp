@@ -14,6 +14,7 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Filter.h>
 #include <openvdb/tools/Interpolation.h>
+#include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/VolumeToMesh.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -96,8 +97,13 @@ FloatGrid::Ptr grid_of(const Volume& v) { return v.grid() ? v.grid()->grid : nul
 // ---- Volume --------------------------------------------------------------------------------------
 
 Volume::Volume(std::array<double, 3> origin, double voxel_size) : origin_(origin), voxel_size_(voxel_size) {}
-Volume::Volume(std::array<double, 3> origin, double voxel_size, std::shared_ptr<const VolumeGrid> grid)
-    : origin_(origin), voxel_size_(voxel_size), grid_(std::move(grid)) {}
+Volume::Volume(std::array<double, 3> origin, double voxel_size, std::shared_ptr<const VolumeGrid> grid, VolumeKind kind)
+    : origin_(origin), voxel_size_(voxel_size), grid_(std::move(grid)), kind_(kind) {}
+
+std::string Volume::kind_name() const {
+  if (!grid_) return "empty";
+  return kind_ == VolumeKind::LevelSet ? "level_set" : "density";
+}
 
 std::size_t Volume::bytes() const {
   return sizeof(*this) + (grid_ ? static_cast<std::size_t>(grid_->grid->memUsage()) : 0);
@@ -117,7 +123,7 @@ double Volume::sample(const std::array<double, 3>& offset) const {
 void Volume::save(h5::Group& group) const {
   initialise_openvdb();
   group.set_attr("type", type());
-  group.set_attr("kind", std::string(grid_ ? "density" : "empty"));
+  group.set_attr("kind", kind_name());
   group.set_attr("voxel_size", voxel_size_);
   group.write("origin", std::span<const double>(origin_));
   if (!grid_) return;
@@ -136,7 +142,11 @@ ValuePtr Volume::load(const h5::Group& group) {
   if (origin.size() != 3) throw std::runtime_error("volume " + group.where() + ": 'origin' does not hold 3 numbers");
   const std::array<double, 3> o{origin[0], origin[1], origin[2]};
   const double voxel = group.attr_double("voxel_size");
-  if (group.attr_string("kind") == "empty") return std::make_shared<Volume>(o, voxel);
+  const std::string kind = group.attr_string("kind");
+  if (kind == "empty") return std::make_shared<Volume>(o, voxel);
+  if (kind != "density" && kind != "level_set")
+    throw std::runtime_error("volume " + group.where() + ": unknown kind '" + kind +
+                             "' (expected density, level_set or empty)");
   const auto bytes = group.read<std::uint8_t>("vdb");
   std::istringstream stream(std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()), std::ios::binary);
   openvdb::io::Stream in(stream);
@@ -146,7 +156,8 @@ ValuePtr Volume::load(const h5::Group& group) {
   if (!grid) throw std::runtime_error("volume " + group.where() + ": the grid is not a float grid");
   auto holder = std::make_shared<VolumeGrid>();
   holder->grid = grid;
-  return std::make_shared<Volume>(o, voxel, std::move(holder));
+  return std::make_shared<Volume>(o, voxel, std::move(holder),
+                                  kind == "level_set" ? VolumeKind::LevelSet : VolumeKind::Density);
 }
 
 void Volume::hash(Hasher& hasher) const {
@@ -165,6 +176,20 @@ void Volume::hash(Hasher& hasher) const {
     for (openvdb::Index w = 0; w < LeafT::NodeMaskType::WORD_COUNT; ++w) hasher.u64(mask.template getWord<openvdb::Index64>(w));
     hasher.f32s(std::span<const float>(leaf->buffer().data(), LeafT::SIZE));
   }
+  if (kind_ == VolumeKind::LevelSet) {
+    // A level set's sign beyond the band lives in the background and in the inactive tiles
+    // above the leaves (the interior): hash those too (a density's tiles are all 0).
+    const auto& tree = grid_->grid->tree();
+    hasher.str("level_set").f32s(std::span<const float>(&tree.background(), 1));
+    auto it = tree.cbeginValueAll();
+    it.setMaxDepth(tree.treeDepth() - 2);  // tiles only, not the voxels of the leaves
+    for (; it; ++it) {
+      const Coord c = it.getCoord();
+      const float value = *it;
+      hasher.i64(c.x()).i64(c.y()).i64(c.z()).u64(it.getLevel()).u64(it.isValueOn() ? 1 : 0);
+      hasher.f32s(std::span<const float>(&value, 1));
+    }
+  }
 }
 
 std::optional<std::string> Volume::find_non_finite() const {
@@ -180,7 +205,8 @@ std::optional<std::string> Volume::find_non_finite() const {
 }
 
 std::string Volume::summary() const {
-  return grid_ ? "volume density, " + std::to_string(active_voxels()) + " active voxels of " + num(voxel_size_) + " m"
+  return grid_ ? "volume " + kind_name() + ", " + std::to_string(active_voxels()) + " active voxels of " +
+                     num(voxel_size_) + " m"
                : std::string("volume (empty)");
 }
 
@@ -197,8 +223,9 @@ void write_volume_vdb(const Volume& volume, const std::filesystem::path& file) {
   const auto& o = volume.origin();
   transform->postTranslate(openvdb::Vec3d(o[0], o[1], o[2]));
   grid->setTransform(transform);
-  grid->setName("density");
-  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+  const bool level_set = !volume.empty() && volume.kind() == VolumeKind::LevelSet;
+  grid->setName(level_set ? "surface" : "density");
+  grid->setGridClass(level_set ? openvdb::GRID_LEVEL_SET : openvdb::GRID_FOG_VOLUME);
   grid->insertMeta("spillway_origin", openvdb::Vec3DMetadata(openvdb::Vec3d(o[0], o[1], o[2])));
   openvdb::io::File out(file.string());
   out.write({grid});
@@ -212,12 +239,34 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
   const auto t0 = std::chrono::steady_clock::now();
   if (!(s.kernel_radius > 0.0) || !(s.voxel_size > 0.0) || !(s.particle_spacing > 0.0) || !std::isfinite(s.iso))
     throw std::invalid_argument("kernel radius, voxel size and particle spacing must be positive, iso finite");
+  if (s.keep_level_set && !(s.level_set_half_width >= 1.0 && s.level_set_half_width <= 1000.0))
+    throw std::invalid_argument("level_set_half_width must be between 1 and 1000 voxels");
   SurfaceResult result;
   const auto& origin = particles.origin();
   const double v = s.voxel_size, h = s.kernel_radius;
   const double hv = h / v;  // kernel radius in voxels
   const auto positions = particles.positions();
   const auto weight = particles.weight();
+
+  // The signed distance to the closed mesh volumeToMesh made (points in the grid's local
+  // world space), on the same transform: see "The level set" in density_grid.hpp.
+  auto level_set_of = [&](const std::vector<openvdb::Vec3s>& points, const std::vector<openvdb::Vec3I>& triangles,
+                          const std::vector<openvdb::Vec4I>& quads) {
+    const auto transform = openvdb::math::Transform::createLinearTransform(v);
+    const auto half_width = static_cast<float>(s.level_set_half_width);
+    FloatGrid::Ptr ls;
+    if (points.empty()) {
+      ls = FloatGrid::create(static_cast<float>(v) * half_width);
+      ls->setTransform(transform);
+    } else {
+      ls = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, points, triangles, quads, half_width);
+    }
+    ls->setName("surface");
+    ls->setGridClass(openvdb::GRID_LEVEL_SET);
+    auto holder = std::make_shared<VolumeGrid>();
+    holder->grid = ls;
+    return std::make_shared<Volume>(origin, v, std::move(holder), VolumeKind::LevelSet);
+  };
 
   auto empty_result = [&] {
     result.mesh = std::make_shared<Mesh>(origin);
@@ -230,6 +279,8 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
     } else {
       result.density = std::make_shared<Volume>(origin, v);
     }
+    // No surface: a kept level set is an empty grid whose background says "outside" everywhere.
+    result.level_set = s.keep_level_set ? level_set_of({}, {}, {}) : std::make_shared<Volume>(origin, v);
     return result;
   };
 
@@ -444,6 +495,45 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
     result.density = std::make_shared<Volume>(origin, v);
   }
   result.mesh_seconds = seconds_since(t1);
+
+  // 6. The level set, only when asked for: guarded by its band's estimated size (the mesh
+  //    area in voxel faces x the band's 2 x half width + 1 voxels), then meshToLevelSet.
+  if (s.keep_level_set) {
+    const auto t2 = std::chrono::steady_clock::now();
+    double area = 0.0;  // m^2 (the vertices are offsets in metres)
+    const auto& m = *result.mesh;
+    const auto tri = m.triangles();
+    const auto pos = m.vertices();
+    for (std::size_t t = 0; t < tri.size(); t += 3) {
+      const float* a = &pos[3 * tri[t]];
+      const float* b = &pos[3 * tri[t + 1]];
+      const float* c = &pos[3 * tri[t + 2]];
+      const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      area += 0.5 * std::sqrt(std::pow(u[1] * w[2] - u[2] * w[1], 2) + std::pow(u[2] * w[0] - u[0] * w[2], 2) +
+                              std::pow(u[0] * w[1] - u[1] * w[0], 2));
+    }
+    const double band_voxels = area / (v * v) * (2.0 * s.level_set_half_width + 1.0);
+    const double band_bytes = band_voxels * kLevelSetBytesPerVoxel;
+    result.estimated_bytes += band_bytes;
+    if (result.estimated_bytes > budget) {
+      const double fits = std::max(
+          1.0,
+          ((budget - (result.estimated_bytes - band_bytes)) / (area / (v * v) * kLevelSetBytesPerVoxel) - 1.0) / 2.0);
+      throw SurfaceTooLarge("the level set's band (about " + std::to_string(std::llround(band_voxels)) +
+                                " voxels at half width " + num(s.level_set_half_width) + " over a surface of " +
+                                num(area) + " m^2) with the density grid would need about " +
+                                mb(result.estimated_bytes) + ", over memory_limit_mb = " + num(s.memory_limit_mb),
+                            "lower level_set_half_width (to about " + num(std::floor(fits)) +
+                                "), raise voxel_size, or raise memory_limit_mb to " +
+                                num(std::ceil(result.estimated_bytes / (1024.0 * 1024.0))),
+                            result.estimated_bytes);
+    }
+    result.level_set = level_set_of(points, triangles, quads);
+    result.level_set_voxels = result.level_set->active_voxels();
+    result.level_set_seconds = seconds_since(t2);
+  } else {
+    result.level_set = std::make_shared<Volume>(origin, v);
+  }
   return result;
 }
 

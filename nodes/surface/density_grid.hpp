@@ -22,13 +22,27 @@
 // offsets from that origin (the Mesh's origin), so a frame at 1e5 m meshes as
 // precisely as one at 0.
 //
+// The level set. With keep_level_set, MarchingCubes also returns a narrow-band signed
+// distance field of the surface: negative inside the water, |value| the distance to the
+// mesh in metres on the voxels within level_set_half_width voxels of it, +/- the
+// background (half width x voxel size) beyond, OpenVDB class GRID_LEVEL_SET. It is built
+// from the mesh (openvdb::tools::meshToLevelSet on volumeToMesh's own points, triangles
+// and quads), not from the fluid fraction: phi - iso is not a distance (its slope at the
+// surface depends on the kernel radius and on the local particle density), so making a
+// level set of it would need a reinitialisation (a PDE solve) that only approximates the
+// zero crossing; the distance to the mesh is exact, its zero crossing is the very surface
+// written to .ply/.obj, and the mesh is closed (which meshToLevelSet's sign needs). The
+// grid shares the density's index space: voxel (i,j,k) at origin + (i,j,k) * voxel_size.
+//
 // HDF5 layout of a `volume` (Volume::save), in the value's group:
 //   attribute "type"        "volume"
-//   attribute "kind"        "density" (the field above) or "empty" (no grid was kept)
+//   attribute "kind"        "density" (the field above), "level_set" (the signed distance)
+//                           or "empty" (no grid was kept)
 //   attribute "voxel_size"  f64, metres
 //   dataset   "origin"      f64 [3]: voxel (0,0,0) is centred here
 //   dataset   "vdb"         u8 [bytes]: an OpenVDB stream (openvdb::io::Stream) holding the one
-//                           grid "density", its transform local to the origin (only for "density")
+//                           grid, "density" (fog volume) or "surface" (level set), its transform
+//                           local to the origin (not for "empty")
 #pragma once
 
 #include <array>
@@ -49,12 +63,19 @@ namespace spillway::surface {
 
 struct VolumeGrid;  // an openvdb::FloatGrid::Ptr, defined in density_grid.cpp
 
+/// What a Volume's grid holds.
+enum class VolumeKind {
+  Density,   ///< the fluid fraction phi (fog volume, background 0)
+  LevelSet,  ///< the narrow-band signed distance to the surface, negative inside (level set)
+};
+
 /// A scalar field on a sparse grid (an OpenVDB FloatGrid), placed at a double origin.
 class Volume final : public Value {
  public:
   /// An empty volume (no grid), e.g. when MarchingCubes was not asked to keep its field.
   Volume(std::array<double, 3> origin, double voxel_size);
-  Volume(std::array<double, 3> origin, double voxel_size, std::shared_ptr<const VolumeGrid> grid);
+  Volume(std::array<double, 3> origin, double voxel_size, std::shared_ptr<const VolumeGrid> grid,
+         VolumeKind kind = VolumeKind::Density);
 
   static const std::string& type() {
     static const std::string n = "volume";
@@ -69,10 +90,15 @@ class Volume final : public Value {
   static ValuePtr load(const h5::Group& group);
 
   bool empty() const { return grid_ == nullptr; }
+  VolumeKind kind() const { return kind_; }
+  /// The HDF5 "kind" attribute: "density", "level_set", or "empty" when there is no grid.
+  std::string kind_name() const;
   const std::array<double, 3>& origin() const { return origin_; }
   double voxel_size() const { return voxel_size_; }
   std::size_t active_voxels() const;
-  /// The field at a point given as an offset from origin() (trilinear), 0 where inactive.
+  /// The field at a point given as an offset from origin() (trilinear). Inactive voxels
+  /// hold the background: 0 for a density, -/+ half width x voxel size inside/outside the
+  /// band for a level set; 0 for an empty volume.
   double sample(const std::array<double, 3>& offset) const;
   const std::shared_ptr<const VolumeGrid>& grid() const { return grid_; }
 
@@ -80,32 +106,38 @@ class Volume final : public Value {
   std::array<double, 3> origin_;
   double voxel_size_;
   std::shared_ptr<const VolumeGrid> grid_;
+  VolumeKind kind_ = VolumeKind::Density;
 };
 
-/// Writes `volume` to an OpenVDB file: one FloatGrid named "density" (class fog volume),
-/// its transform placing voxels at their absolute positions (the origin added in double),
-/// with metadata "spillway_origin". An empty volume writes a file with an empty grid.
+/// Writes `volume` to an OpenVDB file: one FloatGrid, named "density" (class fog volume)
+/// for a density or "surface" (class level set) for a level set, its transform placing
+/// voxels at their absolute positions (the origin added in double), with metadata
+/// "spillway_origin". An empty volume writes a file with an empty "density" grid.
 /// Not atomic (the Writer writes a temporary and renames). Throws std::runtime_error.
 void write_volume_vdb(const Volume& volume, const std::filesystem::path& file);
 
 struct SurfaceSettings {
-  double kernel_radius = 0.04;     ///< h, metres
-  double voxel_size = 0.01;        ///< metres
-  double iso = 0.5;                ///< level of the fluid fraction phi
-  double particle_spacing = 0.02;  ///< rest spacing: V = spacing^3
-  int smoothing = 0;               ///< Gaussian filter passes over the field before meshing
-  double memory_limit_mb = 4096;   ///< refuse a frame whose grid would need more
-  bool normals = false;            ///< compute per-vertex normals
-  bool keep_density = false;       ///< return the field as a Volume
+  double kernel_radius = 0.04;        ///< h, metres
+  double voxel_size = 0.01;           ///< metres
+  double iso = 0.5;                   ///< level of the fluid fraction phi
+  double particle_spacing = 0.02;     ///< rest spacing: V = spacing^3
+  int smoothing = 0;                  ///< Gaussian filter passes over the field before meshing
+  double memory_limit_mb = 4096;      ///< refuse a frame whose grid would need more
+  bool normals = false;               ///< compute per-vertex normals
+  bool keep_density = false;          ///< return the field as a Volume
+  bool keep_level_set = false;        ///< return the surface's signed distance as a Volume
+  double level_set_half_width = 3.0;  ///< narrow band half width, voxels (OpenVDB's default)
 };
 
 struct SurfaceResult {
   std::shared_ptr<const Mesh> mesh;
-  std::shared_ptr<const Volume> density;  ///< empty Volume unless keep_density
+  std::shared_ptr<const Volume> density;    ///< empty Volume unless keep_density
+  std::shared_ptr<const Volume> level_set;  ///< empty Volume unless keep_level_set
   std::size_t active_voxels = 0;
   std::size_t leaves = 0;
-  double estimated_bytes = 0.0;  ///< the memory guard's estimate
-  double splat_seconds = 0.0, mesh_seconds = 0.0;
+  std::size_t level_set_voxels = 0;  ///< active voxels of the level set's band (0 unless kept)
+  double estimated_bytes = 0.0;      ///< the memory guard's estimate (the band's included when kept)
+  double splat_seconds = 0.0, mesh_seconds = 0.0, level_set_seconds = 0.0;
 };
 
 /// A frame whose grid would exceed SurfaceSettings::memory_limit_mb, refused before
@@ -121,10 +153,16 @@ class SurfaceTooLarge : public std::runtime_error {
 /// Bytes per active voxel the memory guard counts: the float value, the voxel's share of
 /// its leaf's masks, and the mesher's per-voxel sign flags and point indices.
 inline constexpr double kSurfaceBytesPerVoxel = 12.0;
+/// Bytes per voxel of a level set's band: the float distance, meshToLevelSet's int32
+/// closest-primitive index and its leaf masks. The band is estimated, after meshing, as
+/// the mesh area / voxel^2 x (2 x half width + 1) voxels (exact for a flat sheet).
+inline constexpr double kLevelSetBytesPerVoxel = 16.0;
 
 /// Splats `particles` into the field and meshes its `iso` surface (parallel with oneTBB;
-/// the result does not depend on the number of threads). Throws SurfaceTooLarge (see
-/// above), std::invalid_argument on bad settings. An empty frame gives an empty mesh.
+/// the result does not depend on the number of threads). With keep_level_set, also the
+/// signed distance to the mesh (see the top of this file). Throws SurfaceTooLarge (see
+/// above; for the level set's band, checked after meshing), std::invalid_argument on bad
+/// settings. An empty frame gives an empty mesh (and, kept, an empty level set: all outside).
 SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& settings);
 
 }  // namespace spillway::surface

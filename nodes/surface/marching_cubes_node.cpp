@@ -28,6 +28,8 @@ class MarchingCubes final : public Node {
     settings_.memory_limit_mb = p.get_float("memory_limit_mb");
     settings_.normals = p.get_bool("normals");
     settings_.keep_density = p.get_bool("keep_density");
+    settings_.keep_level_set = p.get_bool("keep_level_set");
+    settings_.level_set_half_width = p.get_float("level_set_half_width");
   }
 
   static NodeSpec spec() {
@@ -45,11 +47,17 @@ class MarchingCubes final : public Node {
         "Overlapping groups whose weights sum to 1 blend without a seam. Vertices are float offsets from the frame "
         "origin, so far coordinates keep their precision. Parallel with oneTBB; the mesh does not depend on the "
         "number of threads. A frame whose grid would need more than memory_limit_mb is refused with the estimate, "
-        "before anything is allocated. An empty frame gives an empty mesh.";
+        "before anything is allocated. An empty frame gives an empty mesh. With keep_level_set, `level_set` is the "
+        "surface as a narrow-band signed distance field (OpenVDB's meshToLevelSet of the mesh: negative inside the "
+        "water, in metres, background half width x voxel size), for a .vdb Writer.";
     s.inputs = {PortSpec{"particles", Particles::type(), "the frame's particles (weights used when present)", false}};
     s.outputs = {PortSpec{"mesh", Mesh::type(), "the isosurface: a closed triangle mesh where the water is", false},
                  PortSpec{"density", Volume::type(),
-                          "the fluid fraction field, for a .vdb Writer (an empty volume unless keep_density)", false}};
+                          "the fluid fraction field, for a .vdb Writer (an empty volume unless keep_density)", false},
+                 PortSpec{"level_set", Volume::type(),
+                          "the surface's narrow-band signed distance, negative inside the water, for a .vdb Writer "
+                          "(an empty volume unless keep_level_set)",
+                          false}};
     s.params = {
         float_param("kernel_radius", 0.04, "m",
                     "h, the kernel's support radius: 4 x the particle radius (2 x the spacing) of an SPHSolver with "
@@ -69,6 +77,12 @@ class MarchingCubes final : public Node {
                     "refuse a frame whose grid would need more than this (the estimate is an upper bound)", 1.0, 1e9),
         bool_param("normals", false, "compute per-vertex normals (area-weighted) and store them in the mesh"),
         bool_param("keep_density", false, "output the field on `density` (else an empty volume: nothing to cache)"),
+        bool_param("keep_level_set", false,
+                   "output the surface's signed distance on `level_set` (else an empty volume: nothing computed)"),
+        float_param("level_set_half_width", 3.0, "voxels",
+                    "half width of the level set's narrow band: voxels within this many voxel sizes of the surface "
+                    "hold the distance, the rest +/- half width x voxel_size",
+                    1.0, 1000.0),
     };
     s.check = [](const NodeCheckContext& c) {
       std::vector<ParamProblem> problems;
@@ -99,8 +113,13 @@ class MarchingCubes final : public Node {
     ctx.metric("triangles", static_cast<double>(r.mesh->triangle_count()));
     ctx.metric("splat_seconds", r.splat_seconds);
     ctx.metric("mesh_seconds", r.mesh_seconds);
+    if (settings_.keep_level_set) {
+      ctx.metric("level_set_voxels", static_cast<double>(r.level_set_voxels));
+      ctx.metric("level_set_seconds", r.level_set_seconds);
+    }
     ctx.set_output("mesh", r.mesh);
     ctx.set_output("density", r.density);
+    ctx.set_output("level_set", r.level_set);
   }
 
  private:

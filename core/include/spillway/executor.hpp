@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "spillway/cache.hpp"
+#include "spillway/communicator.hpp"
 #include "spillway/graph.hpp"
 #include "spillway/progress.hpp"
 #include "spillway/report.hpp"
@@ -30,6 +31,11 @@ struct RunOptions {
   std::uint64_t memory_budget = 2ull << 30;
   ProgressSink* progress = nullptr;      ///< may be null
   MemoryStore* memory = nullptr;         ///< shared store (sweeps); null: a private one per run
+  /// The ranks of a distributed run (null or size 1: one process). Each rank computes its
+  /// block of the frames; static items run once, on one rank, and reach the others through
+  /// the (shared) disk cache; collective nodes run on all ranks at once. Every rank must call
+  /// run() with the same graph and options; all return the same merged report.
+  Communicator* comm = nullptr;
 };
 
 /// A failure while running: names the node (and frame) and what to change.
@@ -39,6 +45,7 @@ class RunError : public std::runtime_error {
   std::string node;
   std::optional<std::int64_t> frame;
   std::string hint;
+  int rank = -1;  ///< the rank it failed on, in a distributed run (-1: one process)
 };
 
 /// Thrown when the run was interrupted (SIGINT); the report says what was done.

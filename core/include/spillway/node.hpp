@@ -19,6 +19,8 @@
 
 namespace spillway {
 
+class Communicator;
+
 struct PortSpec {
   std::string name;
   std::string type;       ///< a TypeRegistry name, or "any" (inputs only)
@@ -59,6 +61,11 @@ struct NodeSpec {
   /// The node writes files outside the cache. On a cache hit the executor asks
   /// Node::cached_outputs_valid whether those files are still as written.
   bool writes_files = false;
+  /// The node can split its own work across the ranks of a distributed run (e.g. the pairs
+  /// of a similarity matrix): it is then computed on every rank at once, with
+  /// ComputeContext::communicator() set, and must give the same value on every rank (only
+  /// rank 0's is stored). Static nodes only.
+  bool collective = false;
   /// Optional checks across parameters and wiring that the schema cannot express
   /// (e.g. a per-frame writer needs a frame pattern in its path). Run by the loader,
   /// so `validate` reports them with file:line:col before anything runs.
@@ -114,6 +121,9 @@ class ComputeContext {
   /// A seed derived from `base`, the node's type and the frame: independent of thread order and
   /// of the node's name (equal type, params and inputs give an equal value, as the cache assumes).
   virtual std::uint64_t derive_seed(std::uint64_t base) const = 0;
+  /// The ranks of a distributed run, for a `collective` node computed on all of them at
+  /// once; null otherwise (one process, or a node that is not collective).
+  virtual Communicator* communicator() const { return nullptr; }
 };
 
 class Node {

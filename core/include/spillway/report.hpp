@@ -31,6 +31,7 @@ struct NodeReport {
   std::int64_t disk_hits = 0;
   std::int64_t memory_hits = 0;
   std::int64_t elided = 0;   ///< not loaded: everything downstream was a hit
+  std::int64_t shared_loads = 0;  ///< distributed runs: loads of a value another rank computed in this run
   double wall_seconds = 0;     ///< time spent on this node in this run (compute, load, store)
   double compute_seconds = 0;  ///< compute time of its outputs, including the recorded time of cached ones
   std::uint64_t bytes = 0;     ///< size of the outputs produced or loaded
@@ -48,6 +49,7 @@ struct RunReport {
   std::string cache_dir;
   std::string cache_mode;
   int threads = 0;
+  int ranks = 1;  ///< processes of a distributed run (threads is per rank)
   double wall_seconds = 0;
   std::vector<NodeReport> nodes;  ///< in the graph's file order
   std::vector<std::string> warnings;
