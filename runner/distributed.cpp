@@ -46,19 +46,23 @@ void start_distributed(int* argc, char*** argv) {
   const int ranks = launched_ranks();
   if (ranks <= 1) return;
   std::vector<std::filesystem::path> candidates;
-  if (const char* lib = std::getenv("SPILLWAY_MPI_LIB"); lib && *lib) candidates.emplace_back(lib);
+  const char* lib = std::getenv("SPILLWAY_MPI_LIB");
+  if (lib && *lib) candidates.emplace_back(lib);  // only this one when set
   const auto dir = self_dir();
-  if (!dir.empty()) {
+  if (!(lib && *lib) && !dir.empty()) {
     candidates.push_back(dir / "../lib/libspillway_mpi.so");
     candidates.push_back(dir / "libspillway_mpi.so");
   }
 #ifdef SPILLWAY_MPI_MODULE_DEFAULT
-  candidates.emplace_back(SPILLWAY_MPI_MODULE_DEFAULT);
+  if (!(lib && *lib)) candidates.emplace_back(SPILLWAY_MPI_MODULE_DEFAULT);
 #endif
   std::string errors;
   void* handle = nullptr;
   for (const auto& c : candidates) {
-    if (!std::filesystem::exists(c)) continue;
+    if (!std::filesystem::exists(c)) {
+      if (lib && *lib) errors += " " + c.string() + " does not exist;";
+      continue;
+    }
     // RTLD_GLOBAL: Open MPI loads its own components, which need libmpi's symbols.
     handle = dlopen(c.c_str(), RTLD_NOW | RTLD_GLOBAL);
     if (handle) break;

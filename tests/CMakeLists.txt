@@ -47,6 +47,11 @@ target_link_libraries(test_surface PRIVATE OpenVDB::openvdb TBB::tbb)  # reads t
 spillway_test(test_blend test_blend.cpp)
 spillway_test(test_sph_validation test_sph_validation.cpp)
 spillway_test(test_assignment test_assignment.cpp)
+if(SPILLWAY_HAVE_MPI)
+  # Real MPI processes (mpirun -n 2|3 --oversubscribe); the program loads build/lib/libspillway_mpi.so.
+  spillway_test(test_mpi test_mpi.cpp)
+  add_dependencies(test_mpi spillway_mpi)
+endif()
 include(${PROJECT_SOURCE_DIR}/docs/examples/plugin/in_tree.cmake)
 
 if(SPILLWAY_FUZZ)

@@ -74,11 +74,14 @@ struct ProcessResult {
 /// A child process running spillway with stdout/stderr sent to files.
 class Child {
  public:
-  Child(const std::vector<std::string>& args, const std::filesystem::path& workdir, bool with_plugin = true) {
+  /// `launcher`: a command that starts spillway, e.g. {"mpirun", "-n", "2"} (looked up in PATH).
+  Child(const std::vector<std::string>& args, const std::filesystem::path& workdir, bool with_plugin = true,
+        const std::vector<std::string>& launcher = {}) {
     static int counter = 0;
     out_ = std::filesystem::temp_directory_path() /
            ("spillway-child-" + std::to_string(getpid()) + "-" + std::to_string(counter++));
-    std::vector<std::string> argv = {spillway_bin()};
+    std::vector<std::string> argv = launcher;
+    argv.push_back(spillway_bin());
     if (with_plugin && !test_plugin().empty()) {
       argv.push_back("--plugin");
       argv.push_back(test_plugin());
@@ -92,7 +95,8 @@ class Child {
     posix_spawn_file_actions_addopen(&fa, 1, (out_.string() + ".out").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_addopen(&fa, 2, (out_.string() + ".err").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     posix_spawn_file_actions_addchdir_np(&fa, workdir.c_str());
-    int rc = posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
+    int rc = launcher.empty() ? posix_spawn(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ)
+                              : posix_spawnp(&pid_, cargv[0], &fa, nullptr, cargv.data(), environ);
     posix_spawn_file_actions_destroy(&fa);
     if (rc != 0) throw std::runtime_error("cannot start " + argv[0]);
   }

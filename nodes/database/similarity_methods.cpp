@@ -151,7 +151,8 @@ std::vector<std::array<double, 3>> directions(int count) {
 
 }  // namespace
 
-SimilarityResult compute_similarity(const std::vector<std::vector<double>>& points, const SimilarityOptions& options) {
+SimilarityResult compute_similarity(const std::vector<std::vector<double>>& points, const SimilarityOptions& options,
+                                    const PairShare* share) {
   const std::size_t m = points.size();
   const std::size_t pairs = m < 2 ? 0 : m * (m - 1) / 2;
   std::vector<std::pair<std::size_t, std::size_t>> index;
@@ -179,6 +180,7 @@ SimilarityResult compute_similarity(const std::vector<std::vector<double>>& poin
     });
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t p = r.begin(); p != r.end(); ++p) {
+        if (share && !share->mine(p)) continue;
         const auto [i, j] = index[p];
         const bool i_small = points[i].size() <= points[j].size();
         const std::size_t a = i_small ? i : j, b = i_small ? j : i;
@@ -206,6 +208,7 @@ SimilarityResult compute_similarity(const std::vector<std::vector<double>>& poin
     });
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t p = r.begin(); p != r.end(); ++p) {
+        if (share && !share->mine(p)) continue;
         const auto [i, j] = index[p];
         const bool i_small = centres[i].size() <= centres[j].size();
         const auto& small = i_small ? centres[i] : centres[j];
@@ -220,6 +223,7 @@ SimilarityResult compute_similarity(const std::vector<std::vector<double>>& poin
     const bool use_kmeans = options.equalize == "kmeans";
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t p = r.begin(); p != r.end(); ++p) {
+        if (share && !share->mine(p)) continue;
         const auto [i, j] = index[p];
         PairResult res = match_pair(points[i], points[j], use_kmeans, options.seed + 1000003ull * p);
         pair_d[p] = res.d;
@@ -227,6 +231,7 @@ SimilarityResult compute_similarity(const std::vector<std::vector<double>>& poin
       }
     });
   }
+  if (share && share->size > 1) share->exchange(pair_d, pair_match);
   SimilarityResult out;
   out.d.assign(m * m, 0.0);
   out.offsets.assign(pairs + 1, 0);

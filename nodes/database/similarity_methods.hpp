@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -28,8 +29,19 @@ struct SimilarityResult {
   std::vector<std::int32_t> match;        ///< partners of group i's particles in group j (-1: none)
 };
 
+/// Splits the pairs across the processes of a distributed run: this process computes the
+/// pairs p (row-major over i < j) with p % size == rank; `exchange` is then called once with
+/// those filled in and must fill in every other pair from the other processes. Each pair is
+/// computed exactly as in one process, so the result is the same bit for bit.
+struct PairShare {
+  int rank = 0, size = 1;
+  std::function<void(std::vector<double>& pair_d, std::vector<std::vector<std::int32_t>>& pair_match)> exchange;
+  bool mine(std::size_t pair) const { return static_cast<int>(pair % static_cast<std::size_t>(size)) == rank; }
+};
+
 /// `points[g]`: group g's capture positions, N*3, relative to the capture box.
-/// Pairs run in parallel (oneTBB); deterministic for any thread count.
-SimilarityResult compute_similarity(const std::vector<std::vector<double>>& points, const SimilarityOptions& options);
+/// Pairs run in parallel (oneTBB); deterministic for any thread count and any `share`.
+SimilarityResult compute_similarity(const std::vector<std::vector<double>>& points, const SimilarityOptions& options,
+                                    const PairShare* share = nullptr);
 
 }  // namespace spillway::database

@@ -4,11 +4,14 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
+#include <stdexcept>
 
 #include "../common/param_builders.hpp"
 #include "group_db.hpp"
 #include "similarity.hpp"
 #include "similarity_methods.hpp"
+#include "spillway/communicator.hpp"
 #include "spillway/node.hpp"
 #include "spillway/registry.hpp"
 
@@ -46,13 +49,14 @@ class SimilarityNode final : public Node {
     NodeSpec s;
     s.type = "Similarity";
     s.category = "database";
+    s.collective = true;  // under MPI the pairs are split across the ranks
     s.doc =
         "D_ij for every pair of groups (paper Eq. 1): the minimum total squared distance of a perfect matching "
         "between the two groups' capture positions, from an exact shortest-augmenting-path assignment solver, "
         "in double, with coordinates relative to the capture box. Groups of different sizes: `rectangular` "
         "(default) matches the smaller group into the larger; `kmeans` clusters the larger one into as many "
         "k-means++ centroids (seeded from `seed`, deterministic) as the smaller has particles, as the paper does. "
-        "The correspondences are kept (Blend needs them). Pairs run in parallel. For databases too large for "
+        "The correspondences are kept (Blend needs them). Pairs run in parallel, and under mpirun are split across the ranks (the same result bit for bit). For databases too large for "
         "all-pairs exact matching, `method: sliced` (sliced Wasserstein over `directions` projections) or "
         "`representatives` (exact matching of `representatives` k-means centroids per group) approximate D without "
         "correspondences.";
@@ -74,13 +78,54 @@ class SimilarityNode final : public Node {
     std::vector<std::vector<double>> points(m);
     for (std::size_t g = 0; g < m; ++g) points[g] = capture_points(db->groups()[g]);
     const auto started = std::chrono::steady_clock::now();
-    SimilarityResult r = compute_similarity(points, options_);
+    // In a distributed run the pairs are split across the ranks (the node is collective).
+    Communicator* comm = ctx.communicator();
+    PairShare share;
+    if (comm && comm->size() > 1) {
+      share.rank = comm->rank();
+      share.size = comm->size();
+      share.exchange = [comm, &share](std::vector<double>& d, std::vector<std::vector<std::int32_t>>& match) {
+        std::string mine;
+        auto put = [&mine](const void* data, std::size_t bytes) { mine.append(static_cast<const char*>(data), bytes); };
+        for (std::size_t p = 0; p < d.size(); ++p) {
+          if (!share.mine(p)) continue;
+          const std::uint64_t count = match[p].size();
+          put(&p, sizeof p);
+          put(&d[p], sizeof(double));
+          put(&count, sizeof count);
+          put(match[p].data(), count * sizeof(std::int32_t));
+        }
+        const auto all = comm->allgather(mine);
+        for (int r = 0; r < static_cast<int>(all.size()); ++r) {
+          if (r == share.rank) continue;
+          const std::string& in = all[static_cast<std::size_t>(r)];
+          std::size_t at = 0;
+          auto get = [&](void* data, std::size_t bytes) {
+            if (at + bytes > in.size()) throw std::runtime_error("a rank sent a truncated similarity block");
+            std::memcpy(data, in.data() + at, bytes);
+            at += bytes;
+          };
+          while (at < in.size()) {
+            std::size_t p = 0;
+            std::uint64_t count = 0;
+            get(&p, sizeof p);
+            if (p >= d.size()) throw std::runtime_error("a rank sent a similarity pair out of range");
+            get(&d[p], sizeof(double));
+            get(&count, sizeof count);
+            match[p].resize(count);
+            get(match[p].data(), count * sizeof(std::int32_t));
+          }
+        }
+      };
+    }
+    SimilarityResult r = compute_similarity(points, options_, share.size > 1 ? &share : nullptr);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
     const std::size_t pairs = m < 2 ? 0 : m * (m - 1) / 2;
     double sum = 0.0;
     for (std::size_t i = 0; i < m; ++i)
       for (std::size_t j = i + 1; j < m; ++j) sum += r.d[i * m + j];
     ctx.metric("pairs", static_cast<double>(pairs));
+    ctx.metric("ranks", static_cast<double>(share.size));
     ctx.metric("seconds", seconds);
     ctx.metric("mean_d", pairs ? sum / static_cast<double>(pairs) : 0.0);
     const std::string label = options_.method == "exact" ? options_.equalize : options_.method;

@@ -278,10 +278,17 @@ class Explode final : public Node {
     when.choices = {"construct", "compute"};
     when.default_value = std::string("construct");
     when.doc = "when to fail";
-    s.params = {when};
+    ParamSpec at = int_param("at_frame", -1, "compute: fail only at this frame (-1: always); other frames pass `in` on", -1);
+    s.params = {when, at};
     return s;
   }
-  void compute(ComputeContext&) override {
+  void compute(ComputeContext& ctx) override {
+    const auto at = ctx.params().get_int("at_frame");
+    if (at >= 0 && ctx.frame() && *ctx.frame() != at) {
+      ValuePtr in = ctx.input("in");
+      ctx.set_output("out", in ? in : std::make_shared<Scalar>(0.0));
+      return;
+    }
     throw NodeError("test.Explode computed", "do not connect test.Explode to anything you need");
   }
 
