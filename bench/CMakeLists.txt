@@ -77,3 +77,13 @@ target_link_libraries(surface_accuracy PRIVATE spillway_nodes spillway_core spil
 target_include_directories(surface_accuracy PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(surface_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
+
+# make_synthetic_db: writes a synthetic GroupDB (G groups of N particles, seeded) to HDF5 for
+# the distributed and large-database benchmarks (bench/run_mpi_bench.sh,
+# bench/run_large_db_bench.sh; docs/distributed.md). Run: make_synthetic_db G N SEED OUT.h5 [FRAMES]
+# Only the GroupDB value type is compiled in (not every node), so the tool builds in seconds.
+add_executable(make_synthetic_db make_synthetic_db.cpp ${PROJECT_SOURCE_DIR}/nodes/database/group_db.cpp)
+target_link_libraries(make_synthetic_db PRIVATE spillway_core spillway_warnings)
+target_include_directories(make_synthetic_db PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+set_target_properties(make_synthetic_db PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -115,4 +115,13 @@ nodes:
     type: Writer
     inputs: {value: surface.mesh}
     params: {path: "out/pipe_blend/surface.{frame:04d}.ply"}
-outputs: [write_db, write_endless, write_surface]
+  preview:   # PNG pictures of a few endless frames (their surfaces), to look without a 3D package
+    type: Preview
+    inputs: {mesh: surface.mesh}
+    frames: [0, 50, 99]
+    params: {fov_degrees: 40}   # camera auto: frames the whole flow
+  write_preview:
+    type: Writer
+    inputs: {value: preview.image}
+    params: {path: "out/pipe_blend/preview.{frame:04d}.png"}
+outputs: [write_db, write_endless, write_surface, write_preview]

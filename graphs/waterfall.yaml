@@ -71,4 +71,13 @@ nodes:
     type: SequenceQuality
     inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
     params: {frames: 300, plane_x: 1.6}
-outputs: [write_db, write_endless, write_surface]
+  preview:   # PNG pictures of a few endless frames (their surfaces), to look without a 3D package
+    type: Preview
+    inputs: {mesh: surface.mesh}
+    frames: [0, 150, 299]
+    params: {view_direction: [0.25, -1, 0.6]}   # camera auto frames the whole fall
+  write_preview:
+    type: Writer
+    inputs: {value: preview.image}
+    params: {path: "out/waterfall/preview.{frame:04d}.png"}
+outputs: [write_db, write_endless, write_surface, write_preview]

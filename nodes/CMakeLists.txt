@@ -15,10 +15,14 @@ add_library(spillway_nodes OBJECT
   database/assignment.cpp
   database/blend.cpp database/blend_node.cpp
   surface/mesh.cpp surface/mesh_io.cpp surface/density_grid.cpp surface/marching_cubes_node.cpp
+  io/png.cpp preview/image.cpp preview/render.cpp preview/preview_node.cpp
 )
 # Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it, and the tests include it.
 target_link_libraries(spillway_nodes PUBLIC spillway_core Eigen3::Eigen
                       PRIVATE spillway_warnings nlohmann_json::nlohmann_json TBB::tbb CGAL::CGAL
                               OpenVDB::openvdb)
-# OpenVDB is PRIVATE and only surface/density_grid.cpp includes it (its headers are heavy);
+# libpng: only io/png.cpp includes png.h (the Writer's .png and the Preview node's images).
+find_package(PNG REQUIRED)
+target_link_libraries(spillway_nodes PRIVATE PNG::PNG)
+# OpenVDB is PRIVATE and only surface/density_grid.cpp and preview/render.cpp include it (its headers are heavy);
 # the surface headers forward-declare the grid.

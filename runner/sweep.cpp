@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "cli.hpp"
+#include "distributed.hpp"
 
 namespace spillway::cli {
 
@@ -135,7 +136,11 @@ int cmd_sweep(Args& args) {
   }
 
   cancellation::install_signal_handlers();
-  TerminalProgress progress(g.quiet);
+  // Under mpirun the points are dealt to the ranks in turn; each point runs as a one-process
+  // run on its rank (all share the cache folder), and rank 0 writes the table in point order.
+  Communicator* comm = communicator();
+  const int ranks = comm ? comm->size() : 1, me = comm ? comm->rank() : 0;
+  TerminalProgress progress(g.quiet || me != 0);
   MemoryStore memory(g.memory_budget);
   nlohmann::json rows = nlohmann::json::array();
   std::vector<std::string> columns;
@@ -147,9 +152,13 @@ int cmd_sweep(Args& args) {
   for (const auto& a : axes) add_col(a.target);
   add_col("status");
   add_col("wall_seconds");
+  const std::size_t fixed_columns = columns.size();
+  std::vector<std::vector<std::string>> row_columns;  // the node columns each row added, in order
   int code = kExitOk;
   for (std::size_t i = 0; i < points.size(); ++i) {
+    if (static_cast<int>(i % static_cast<std::size_t>(ranks)) != me) continue;
     RunOptions o = to_run_options(g, graphs[i], &progress);
+    o.comm = nullptr;  // a point is one process's run
     o.memory = &memory;
     RunReport r;
     std::string status = "ok";
@@ -181,18 +190,23 @@ int cmd_sweep(Args& args) {
     row["wall_seconds"] = number_text(r.wall_seconds);
     jrow["wall_seconds"] = r.wall_seconds;
     // Node columns are NODE:FIELD, so that they cannot clash with a varied NODE.PARAM.
+    std::vector<std::string> added;
+    auto add_node_col = [&](const std::string& c) {
+      add_col(c);
+      added.push_back(c);
+    };
     for (const auto& n : r.nodes) {
       if (!n.needed) continue;
-      add_col(n.name + ":status");
-      add_col(n.name + ":wall_seconds");
-      add_col(n.name + ":compute_seconds");
+      add_node_col(n.name + ":status");
+      add_node_col(n.name + ":wall_seconds");
+      add_node_col(n.name + ":compute_seconds");
       row[n.name + ":status"] = n.status();
       row[n.name + ":wall_seconds"] = number_text(n.wall_seconds);
       row[n.name + ":compute_seconds"] = number_text(n.compute_seconds);
       nlohmann::json jn = {{"status", n.status()}, {"wall_seconds", n.wall_seconds},
                            {"compute_seconds", n.compute_seconds}};
       for (const auto& [m, s] : n.metrics) {
-        add_col(n.name + ":" + m);
+        add_node_col(n.name + ":" + m);
         row[n.name + ":" + m] = number_text(s.mean());
         jn["metrics"][m] = s.mean();
       }
@@ -200,13 +214,36 @@ int cmd_sweep(Args& args) {
     }
     rows.push_back(jrow);
     csv_rows.push_back(row);
+    row_columns.push_back(added);
     if (!g.quiet) {
       progress.finish();
       std::string desc;
       for (std::size_t k = 0; k < axes.size(); ++k) desc += (k ? " " : "") + axes[k].target + "=" + points[i][k];
-      std::fprintf(stderr, "spillway: sweep point %zu/%zu (%s): %s in %.3f s\n", i + 1, points.size(), desc.c_str(),
-                   status.c_str(), r.wall_seconds);
+      std::fprintf(stderr, "spillway: %ssweep point %zu/%zu (%s): %s in %.3f s\n", rank_prefix().c_str(), i + 1,
+                   points.size(), desc.c_str(), status.c_str(), r.wall_seconds);
     }
+  }
+  if (ranks > 1) {
+    // Every rank's rows to every rank, then the table in point order, as one process makes it.
+    nlohmann::json mine = nlohmann::json::array();
+    for (std::size_t k = 0; k < rows.size(); ++k)
+      mine.push_back({{"json", rows[k]}, {"csv", csv_rows[k]}, {"columns", row_columns[k]}});
+    const auto all = comm->allgather(nlohmann::json{{"rows", mine}, {"code", code}}.dump());
+    std::map<std::int64_t, nlohmann::json> by_point;
+    for (const auto& text : all) {
+      const auto j = nlohmann::json::parse(text);
+      code = std::max(code, j.at("code").get<int>());
+      for (const auto& e : j.at("rows")) by_point[e.at("json").at("point").get<std::int64_t>()] = e;
+    }
+    rows = nlohmann::json::array();
+    csv_rows.clear();
+    columns.resize(fixed_columns);
+    for (const auto& [point, e] : by_point) {
+      rows.push_back(e.at("json"));
+      csv_rows.push_back(e.at("csv").get<std::map<std::string, std::string>>());
+      for (const auto& c : e.at("columns")) add_col(c.get<std::string>());
+    }
+    if (me != 0) return code;
   }
   std::ostringstream csv;
   for (std::size_t c = 0; c < columns.size(); ++c) csv << (c ? "," : "") << csv_field(columns[c]);

@@ -47,6 +47,7 @@ target_link_libraries(test_surface PRIVATE OpenVDB::openvdb TBB::tbb)  # reads t
 spillway_test(test_blend test_blend.cpp)
 spillway_test(test_sph_validation test_sph_validation.cpp)
 spillway_test(test_assignment test_assignment.cpp)
+spillway_test(test_preview test_preview.cpp)
 if(SPILLWAY_HAVE_MPI)
   # Real MPI processes (mpirun -n 2|3 --oversubscribe); the program loads build/lib/libspillway_mpi.so.
   spillway_test(test_mpi test_mpi.cpp)

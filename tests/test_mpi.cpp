@@ -247,6 +247,48 @@ outputs: [write]
   }
 }
 
+TEST(Mpi, ASweepDealsItsPointsToTheRanksAndTabulatesThemInOrder) {
+  if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
+  const char* graph = R"(spillway: 1
+nodes:
+  base: {type: test.Constant, params: {value: 1}}
+  scaled:
+    type: test.Scale
+    inputs: {in: base.out}
+    params: {factor: 2}
+  total:
+    type: test.Sum
+    inputs: {in: noise.out}
+  noise: {type: test.Noise, params: {count: 1000, seed: 3}}
+outputs: [scaled, total]
+)";
+  auto sweep = [&](const TempDir& dir, int ranks) {
+    write_text(dir / "g.yaml", graph);
+    std::vector<std::string> a = {"sweep", "g.yaml", "--vary", "base.value=1,2,3,4,5", "--vary", "scaled.factor=2,3",
+                                  "--out", "s", "--quiet"};
+    const ProcessResult r = ranks ? Child(a, dir.path(), true, mpirun(ranks)).wait() : run_spillway(a, dir.path());
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return json::parse(read_text(dir / "s.json"));
+  };
+  TempDir one, two, three;
+  const json a = sweep(one, 0), b = sweep(two, 2), c = sweep(three, 3);
+  ASSERT_EQ(a.at("rows").size(), 10u);
+  for (const json* d : {&b, &c}) {
+    ASSERT_EQ(d->at("rows").size(), 10u);
+    for (std::size_t k = 0; k < 10; ++k) {
+      const auto& x = a.at("rows")[k];
+      const auto& y = d->at("rows")[k];
+      EXPECT_EQ(y.at("point"), x.at("point"));
+      EXPECT_EQ(y.at("params"), x.at("params"));
+      EXPECT_EQ(y.at("status"), "ok");
+    }
+  }
+  // The CSV has the same columns, in the same order.
+  auto header = [](const fs::path& f) { const auto t = read_text(f); return t.substr(0, t.find('\n')); };
+  EXPECT_EQ(header(two / "s.csv"), header(one / "s.csv"));
+  EXPECT_EQ(header(three / "s.csv"), header(one / "s.csv"));
+}
+
 TEST(Mpi, TheProgramDoesNotNeedMpiAndSaysWhatToDoWithoutItsModule) {
   // The program itself does not link MPI, so it runs where none is installed.
   const std::string cmd = "ldd '" + spillway::testing::spillway_bin() + "' 2>&1";

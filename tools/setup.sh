@@ -18,6 +18,7 @@ PACKAGES=(
   libbenchmark-dev
   libopenmpi-dev openmpi-bin
   libxxhash-dev nlohmann-json3-dev
+  libpng-dev                        # the Writer's .png (Preview images)
   python3 python3-numpy python3-scipy python3-matplotlib   # baselines and plots only
 )
 

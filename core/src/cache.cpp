@@ -1,7 +1,10 @@
 #include "spillway/cache.hpp"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
+
+#include <cerrno>
 
 #include <algorithm>
 #include <atomic>
@@ -373,6 +376,35 @@ std::string format_bytes(std::uint64_t bytes) {
   char buf[32];
   std::snprintf(buf, sizeof buf, u == 0 ? "%.0f %s" : "%.1f %s", v, units[u]);
   return buf;
+}
+
+DiskCache::Claim::~Claim() {
+  if (fd_ >= 0) {
+    flock(fd_, LOCK_UN);
+    close(fd_);
+  }
+}
+
+DiskCache::Claim DiskCache::claim(const std::string& key) const {
+  Claim c;
+  std::error_code ec;
+  const fs::path dir = dir_ / ".claims";
+  fs::create_directories(dir, ec);
+  // 4096 buckets by the key's first hex digits: a fixed number of empty files.
+  const std::string bucket = key.size() >= 3 ? key.substr(0, 3) : std::string("000");
+  const fs::path file = dir / (bucket + ".lock");
+  int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return c;
+  if (flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    c.waited_ = true;
+    while (flock(fd, LOCK_EX) != 0)
+      if (errno != EINTR) {
+        close(fd);
+        return c;
+      }
+  }
+  c.fd_ = fd;
+  return c;
 }
 
 }  // namespace spillway

@@ -576,6 +576,14 @@ class Executor {
     // A collective node in a distributed run is computed on every rank at once, with the ranks.
     const bool collective = distributed() && ns.ir->spec->collective && !ns.ir->per_frame;
     const bool counted = !collective || rank() == 0;  // one rank stores and reports it
+    // Another process (a rank, a sweep point, a second run) computing the same entry: wait
+    // for it and load its result rather than compute it twice at once.
+    DiskCache::Claim claim;
+    if (!collective && disk_enabled(ns) && disk_.writes()) {
+      claim = disk_.claim(key);
+      if (claim.waited())
+        if (auto done = try_cached(i, key, frame)) return std::move(*done);
+    }
     ExecContext ctx(*ns.ir, ns.params, frame, inputs, opt_.progress, collective ? opt_.comm : nullptr);
     auto tc = Clock::now();
     try {

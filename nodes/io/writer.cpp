@@ -2,7 +2,7 @@
 //
 // Tables go to CSV or JSON for spreadsheets and plotting scripts; particles to
 // binary PLY for ParaView and Blender; meshes to binary PLY or OBJ; volumes (a
-// MarchingCubes density field) to OpenVDB .vdb; any value goes to HDF5. Every file is
+// MarchingCubes density field) to OpenVDB .vdb; images (Preview) to PNG; any value goes to HDF5. Every file is
 // written to a temporary beside its final name and renamed over it, so an
 // interrupted run never leaves a half-written output behind.
 #include <unistd.h>
@@ -24,9 +24,11 @@
 
 #include "../surface/density_grid.hpp"
 #include "../surface/mesh.hpp"
+#include "../preview/image.hpp"
 #include "../surface/mesh_io.hpp"
 #include "frame_path.hpp"
 #include "ply.hpp"
+#include "png.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -40,7 +42,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-enum class Format { Csv, Json, H5, Ply, Obj, Vdb };
+enum class Format { Csv, Json, H5, Ply, Obj, Vdb, Png };
 
 const char* format_name(Format format) {
   switch (format) {
@@ -56,6 +58,8 @@ const char* format_name(Format format) {
       return "obj";
     case Format::Vdb:
       return "vdb";
+    case Format::Png:
+      return "png";
   }
   return "?";
 }
@@ -72,8 +76,10 @@ Format resolve_format(const std::string& requested, const fs::path& target) {
   if (requested == "ply") return Format::Ply;
   if (requested == "obj") return Format::Obj;
   if (requested == "vdb") return Format::Vdb;
+  if (requested == "png") return Format::Png;
   if (requested != "auto") {
-    throw NodeError("unknown format '" + requested + "'", "set format to one of auto, csv, json, h5, ply, obj, vdb");
+    throw NodeError("unknown format '" + requested + "'",
+                    "set format to one of auto, csv, json, h5, ply, obj, vdb, png");
   }
   const std::string extension = lower(target.extension().string());
   if (extension == ".csv") return Format::Csv;
@@ -82,10 +88,11 @@ Format resolve_format(const std::string& requested, const fs::path& target) {
   if (extension == ".ply") return Format::Ply;
   if (extension == ".obj") return Format::Obj;
   if (extension == ".vdb") return Format::Vdb;
+  if (extension == ".png") return Format::Png;
   const std::string shown = extension.empty() ? "no extension" : "extension '" + target.extension().string() + "'";
   throw NodeError("cannot tell the output format of '" + target.string() + "' from its " + shown,
-                  "end the path in .csv, .json, .h5, .hdf5, .ply, .obj or .vdb, or set format to csv, json, h5, ply, "
-                  "obj or vdb");
+                  "end the path in .csv, .json, .h5, .hdf5, .ply, .obj, .vdb or .png, or set format to csv, json, h5, "
+                  "ply, obj, vdb or png");
 }
 
 /// Whether a format other than HDF5 holds values of a type (by name), and how messages say
@@ -100,6 +107,8 @@ bool holds_type(Format format, const std::string& type) {
       return type == surface::Mesh::type();
     case Format::Vdb:
       return type == surface::Volume::type();
+    case Format::Png:
+      return type == preview::Image::type();
     case Format::Csv:
     case Format::Json:
       return type == Table::type();
@@ -114,6 +123,8 @@ const char* holds_what(Format format) {
       return "meshes";
     case Format::Vdb:
       return "volumes";
+    case Format::Png:
+      return "images";
     default:
       return "tables";
   }
@@ -130,6 +141,8 @@ bool format_holds(Format format, const Value& value) {
       return dynamic_cast<const surface::Mesh*>(&value) != nullptr;
     case Format::Vdb:
       return dynamic_cast<const surface::Volume*>(&value) != nullptr;
+    case Format::Png:
+      return dynamic_cast<const preview::Image*>(&value) != nullptr;
     case Format::Csv:
     case Format::Json:
       return dynamic_cast<const Table*>(&value) != nullptr;
@@ -142,6 +155,7 @@ std::string alternative_for(const std::string& type) {
   if (type == Table::type()) return "write it to a .csv, .json or .h5 file instead";
   if (type == surface::Mesh::type()) return "write it to a .ply, .obj or .h5 file instead";
   if (type == surface::Volume::type()) return "write it to a .vdb or .h5 file instead";
+  if (type == preview::Image::type()) return "write it to a .png or .h5 file instead";
   return "write it to an .h5 file instead";
 }
 
@@ -271,6 +285,10 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, Format for
     file.close();
     written.bytes = fs::file_size(output.temporary());
     written.checksum = file_checksum64(output.temporary());
+  } else if (format == Format::Png) {
+    write_png(dynamic_cast<const preview::Image&>(value), output.temporary());
+    written.bytes = fs::file_size(output.temporary());
+    written.checksum = file_checksum64(output.temporary());
   } else if (format == Format::Ply || format == Format::Obj || format == Format::Vdb) {
     if (const auto* mesh = dynamic_cast<const surface::Mesh*>(&value); mesh && format == Format::Obj) {
       surface::write_mesh_obj(*mesh, output.temporary());
@@ -297,7 +315,7 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, Format for
 }  // namespace
 
 /// Writes its input to a file (CSV or JSON for tables, PLY for particles and meshes, OBJ for
-/// meshes, VDB for volumes, HDF5 for any value),
+/// meshes, VDB for volumes, PNG for images, HDF5 for any value),
 /// atomically, with frame-numbered paths for per-frame inputs.
 class Writer final : public Node {
  public:
@@ -312,7 +330,7 @@ class Writer final : public Node {
     s.doc =
         "Writes its input to a file outside the cache: tables as CSV or JSON, particles as binary PLY, "
         "meshes as binary PLY or Wavefront OBJ, volumes (a MarchingCubes density) as OpenVDB .vdb, "
-        "any value as HDF5. "
+        "images (a Preview) as 8-bit RGB PNG, any value as HDF5. "
         "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####); a sequence of "
         "particle frames (an SPHSolver's output) goes to one file per frame with a pattern, or to one .h5 without. "
         "Files are written to a temporary and renamed, so an interrupted run leaves no partial file.";
@@ -327,8 +345,8 @@ class Writer final : public Node {
     format.name = "format";
     format.type = ParamType::Enum;
     format.default_value = std::string("auto");
-    format.choices = {"auto", "csv", "json", "h5", "ply", "obj", "vdb"};
-    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb)";
+    format.choices = {"auto", "csv", "json", "h5", "ply", "obj", "vdb", "png"};
+    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb, .png)";
     s.params = {path, format};
 
     s.frames = FrameMode::Inherit;
@@ -422,7 +440,13 @@ class Writer final : public Node {
     if (const auto* volume = dynamic_cast<const surface::Volume*>(value.get());
         volume != nullptr && format == Format::Vdb && volume->empty()) {
       throw NodeError("the volume to write to '" + target.string() + "' holds no grid",
-                      "set keep_density: true on the MarchingCubes node that made it");
+                      "set keep_density: true (keep_level_set: true for its level_set) on the MarchingCubes node "
+                      "that made it");
+    }
+    if (const auto* image = dynamic_cast<const preview::Image*>(value.get());
+        image != nullptr && format == Format::Png && image->empty()) {
+      throw NodeError("the image to write to '" + target.string() + "' is empty (0 x 0): a PNG needs a pixel",
+                      "give the node that made it a width and height of at least 1, or write it to .h5");
     }
 
     Written written;

@@ -12,6 +12,7 @@
 #include <optional>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "spillway/value.hpp"
@@ -89,6 +90,35 @@ class DiskCache {
   void remove_stale_temporaries(std::chrono::seconds min_age) const;
 
   std::filesystem::path entry_dir(const std::string& node_type, const std::string& key) const;
+
+  /// While held, no other holder computes an item of the same key: processes sharing the
+  /// cache folder (the ranks of a distributed run, the points of a distributed sweep, two
+  /// runs at once) take a claim before computing an item they will store. An advisory lock
+  /// (flock) on one of 4096 files in `.claims/` picked by the key, released when the claim
+  /// goes out of scope or its process dies. A holder never waits for a second claim.
+  class Claim {
+   public:
+    Claim() = default;
+    Claim(Claim&& o) noexcept : fd_(o.fd_), waited_(o.waited_) { o.fd_ = -1; }
+    Claim& operator=(Claim&& o) noexcept {
+      std::swap(fd_, o.fd_);
+      std::swap(waited_, o.waited_);
+      return *this;
+    }
+    Claim(const Claim&) = delete;
+    Claim& operator=(const Claim&) = delete;
+    ~Claim();
+    /// Whether another holder had it first (so the entry may now be in the cache).
+    bool waited() const { return waited_; }
+
+   private:
+    friend class DiskCache;
+    int fd_ = -1;
+    bool waited_ = false;
+  };
+  /// Blocks while another holder has the claim on `key`. A claim that cannot be taken (e.g. a
+  /// read-only folder) is an empty Claim: computing goes on unguarded.
+  Claim claim(const std::string& key) const;
 
  private:
   std::filesystem::path dir_;
