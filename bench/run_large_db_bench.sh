@@ -54,22 +54,25 @@ sub=$work/db_${subset}x${particles}.h5
   echo "== uptime: $(uptime)"
   echo "== database $full: $(stat -c %s "$full") bytes; subset $sub: $(stat -c %s "$sub") bytes"
 } | tee -a "$summary"
-echo "database,method,k,ranks,threads,wall_s,similarity_s,max_rss_kb,output_bytes,load1" >"$csv"
+echo "database,method,k,ranks,threads,wall_s,cpu_s,similarity_s,max_rss_kb,output_bytes,load1" >"$csv"
 
 # approx DB NAME METHOD K: one run, fresh cache, one process.
 approx() {
   local db=$1 name=$2 method=$3 k=$4 l t0 t1 rss
-  rm -rf "$work/cache"
+  rm -rf "$work/cache" "$work"/rss*
   l=$(cut -d' ' -f1 /proc/loadavg)
   echo "== $name $method k=$k: $(uptime)" | tee -a "$summary"
   t0=$(date +%s.%N)
-  /usr/bin/time -f %M -o "$work/rss" "$spillway" run "$graph" --quiet --threads "$threads" --cache-dir "$work/cache" \
+  /usr/bin/time -f "%M %U %S" -o "$work/rss" "$spillway" run "$graph" --quiet --threads "$threads" --cache-dir "$work/cache" \
     --set "db.file=$db" --set "similarity.method=$method" --set "similarity.representatives=$k" \
     --set "similarity.directions=$k" --set "write.path=$work/D_${name}_${method}_$k.h5" --report "$work/report.json"
   t1=$(date +%s.%N)
-  rss=$(tail -1 "$work/rss")
-  echo "$name,$method,$k,1,$threads,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),$(sim_seconds),$rss,$(stat -c %s "$work/D_${name}_${method}_$k.h5"),$l" |
+  rss=$(tail -1 "$work/rss" | cut -d' ' -f1)
+  echo "$name,$method,$k,1,$threads,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),$(cpu_seconds),$(sim_seconds),$rss,$(stat -c %s "$work/D_${name}_${method}_$k.h5"),$l" |
     tee -a "$csv"
+}
+cpu_seconds() {  # user + sys of every rss* file (one per process)
+  cat "$work"/rss* | awk '{ s += $2 + $3 } END { printf "%.2f", s }'
 }
 sim_seconds() {
   python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); print("%.3f" % [n for n in r["nodes"] if n["name"]=="similarity"][0]["metrics"]["seconds"]["max"])' "$work/report.json"
@@ -88,12 +91,13 @@ echo "== sub exact, $ranks ranks: $(uptime)" | tee -a "$summary"
 over=()
 (( ranks > $(nproc) )) && over=(--oversubscribe)
 t0=$(date +%s.%N)
-mpirun -n "$ranks" "${over[@]}" sh -c '/usr/bin/time -f %M -o "$0/rss_$OMPI_COMM_WORLD_RANK" "$@"' "$work" \
+rm -f "$work"/rss*
+mpirun -n "$ranks" "${over[@]}" sh -c '/usr/bin/time -f "%M %U %S" -o "$0/rss_$OMPI_COMM_WORLD_RANK" "$@"' "$work" \
   "$spillway" run "$graph" --quiet --threads 1 --cache-dir "$work/cache" --set "db.file=$sub" \
   --set "similarity.method=exact" --set "write.path=$work/D_sub_exact_0.h5" --report "$work/report.json"
 t1=$(date +%s.%N)
-rss=$(cat "$work"/rss_* | sort -n | tail -1)
-echo "sub,exact,0,$ranks,1,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),$(sim_seconds),$rss,$(stat -c %s "$work/D_sub_exact_0.h5"),$l" |
+rss=$(cut -d' ' -f1 "$work"/rss_* | sort -n | tail -1)
+echo "sub,exact,0,$ranks,1,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),$(cpu_seconds),$(sim_seconds),$rss,$(stat -c %s "$work/D_sub_exact_0.h5"),$l" |
   tee -a "$csv"
 rm -rf "$work/cache" "$work"/rss_*
 
@@ -128,7 +132,7 @@ rows = list(csv.DictReader(open(os.path.join(work, "large.csv"))))
 exact = read_d(os.path.join(work, "D_sub_exact_0.h5"))
 ex = [r for r in rows if r["method"] == "exact"][-1]
 pairs_sub, pairs_full = S * (S - 1) // 2, G * (G - 1) // 2
-print(f"\n{'method':<22}{'database':<14}{'wall s':>8}{'Similarity s':>14}{'max RSS MB':>12}{'output MB':>11}"
+print(f"\n{'method':<22}{'database':<14}{'wall s':>8}{'CPU s':>8}{'Similarity s':>14}{'max RSS MB':>12}{'output MB':>11}"
       f"{'rel. RMS err':>14}{'max pair err':>14}{'same nearest':>14}")
 for r in rows:
     label = f"{r['method']}" + (f" k={r['k']}" if r["method"] != "exact" else f" ({r['ranks']} ranks)")
@@ -145,20 +149,21 @@ for r in rows:
                 err += "  (the subset run's D differs from the full run's block!)"
     else:
         err = f"{0:>13.1f}%{0:>13.1f}%{100:>13.0f}%"
-    print(f"{label:<22}{db:<14}{float(r['wall_s']):>8.2f}{float(r['similarity_s']):>14.2f}"
+    print(f"{label:<22}{db:<14}{float(r['wall_s']):>8.2f}{float(r['cpu_s']):>8.1f}{float(r['similarity_s']):>14.2f}"
           f"{int(r['max_rss_kb']) / 1024:>12.1f}{int(r['output_bytes']) / 1e6:>11.2f}{err}")
 ranks = int(ex["ranks"])
-per_pair = float(ex["similarity_s"]) * ranks / pairs_sub
-per_pair_wall = float(ex["wall_s"]) * ranks / pairs_sub
+per_pair = float(ex["similarity_s"]) * ranks / pairs_sub   # wall of the node x ranks: includes waiting under load
+per_pair_cpu = float(ex["cpu_s"]) / pairs_sub               # CPU of every rank, whole process: load-independent
 print(f"\n(errors: each approximation's D on the first {S} groups against the exact D of those {S} groups, "
       f"{pairs_sub} pairs; the approximations' subset runs gave the same block)")
 print(f"\nexact, measured: {pairs_sub} pairs of {N} x {N} in {float(ex['similarity_s']):.1f} s (Similarity) / "
       f"{float(ex['wall_s']):.1f} s (whole mpirun) on {ranks} ranks x 1 thread")
-print(f"  per pair: {float(ex['similarity_s']):.1f} s x {ranks} ranks / {pairs_sub} pairs = {per_pair:.3f} core-seconds")
-print(f"exact, EXTRAPOLATED to the full {G} x {N} matrix: {pairs_full} pairs x {per_pair:.3f} s = "
-      f"{pairs_full * per_pair:.0f} core-seconds = {pairs_full * per_pair / 3600:.2f} core-hours;")
-print(f"  on {cores} cores: {pairs_full * per_pair / cores / 60:.0f} min; on 100 nodes x 16 cores: "
-      f"{pairs_full * per_pair / 1600:.1f} s of matching (pairs split evenly, p % size == rank)")
+print(f"  per pair, from the node's wall clock: {float(ex['similarity_s']):.1f} s x {ranks} ranks / {pairs_sub} pairs = {per_pair:.3f} core-seconds")
+print(f"  per pair, from CPU time: {float(ex['cpu_s']):.1f} CPU-s (user + sys, all ranks, whole processes) / {pairs_sub} pairs = {per_pair_cpu:.3f} core-seconds")
+for name, pp in (("CPU time", per_pair_cpu), ("wall clock", per_pair)):
+    print(f"exact, EXTRAPOLATED ({name}) to the full {G} x {N} matrix: {pairs_full} pairs x {pp:.3f} s = "
+          f"{pairs_full * pp:.0f} core-seconds = {pairs_full * pp / 3600:.2f} core-hours; on {cores} cores: "
+          f"{pairs_full * pp / cores / 60:.0f} min; on 100 nodes x 16 cores: {pairs_full * pp / 1600:.1f} s of matching")
 match_bytes = pairs_full * N * 4
 print(f"exact output memory: D {G}^2 x 8 B = {G * G * 8 / 1e3:.0f} kB; correspondences {pairs_full} pairs x {N} x int32 = "
       f"{match_bytes / 1e6:.1f} MB ({match_bytes / 2**20:.1f} MiB); offsets {(pairs_full + 1) * 8 / 1e3:.0f} kB; "

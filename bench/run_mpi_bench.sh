@@ -21,8 +21,11 @@
 #   SPILLWAY_BENCH_DIR  work folder (caches, databases, outputs, results; default: <build>/bench-mpi)
 #   REPS                repetitions of (a) (default 3) ; SIM_REPS: of (b) (default 1)
 #   RANKS               rank counts (default "1 2 4"); more ranks than cores get --oversubscribe
-# Results: <work>/mesh.csv, <work>/similarity.csv (one line per run: wall seconds and the
-# 1-minute load average before it) and <work>/summary.txt (medians, speedup, efficiency).
+#   WAIT_QUIET=1        before each timed run, wait until no other process is runnable
+#                       (at most WAIT_MAX seconds, default 300): for a shared machine
+# Results: <work>/mesh.csv, <work>/similarity.csv (one line per run: wall seconds, CPU
+# seconds, the 1-minute load average before it, the mean runnable processes during it) and
+# <work>/summary.txt (medians, speedup, efficiency).
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
@@ -48,16 +51,41 @@ mpirun_for() {  # mpirun_for N: the launcher line for N ranks
   ((n > cores)) && extra=(--oversubscribe)
   echo mpirun -n "$n" "${extra[@]}"
 }
-# timed LABEL CSV COMMAND...: runs COMMAND, appends "label,rep,wall_s,load1" to CSV.
+# wait_quiet: with WAIT_QUIET=1, wait (up to WAIT_MAX seconds, default 300) until no other
+# process is runnable for 3 s (procs_running of /proc/stat, sampled every 0.5 s, is 1: the
+# sampler itself), so that a timing is not one of other work's. Off by default.
+wait_quiet() {
+  [[ ${WAIT_QUIET:-0} == 1 ]] || return 0
+  local t0=$SECONDS quiet=0 line
+  while ((SECONDS - t0 < ${WAIT_MAX:-300})); do
+    line=$(grep procs_running /proc/stat)
+    if ((${line#procs_running } <= 1)); then ((++quiet >= 6)) && return 0; else quiet=0; fi
+    sleep 0.5
+  done
+  echo "   (the machine did not become quiet within ${WAIT_MAX:-300} s)" >&2
+}
+# sample_runnable FILE: appends procs_running every 0.5 s until killed (the run's load).
+sample_runnable() {
+  while :; do grep procs_running /proc/stat | cut -d' ' -f2 >>"$1"; sleep 0.5; done
+}
+# timed LABEL CSV REP COMMAND...: runs COMMAND; appends to CSV the wall clock, the CPU time
+# of the command and its children (user + sys, /usr/bin/time), the 1-minute load average
+# before it and the mean number of runnable processes during it (ours included: a run of
+# R ranks x T threads accounts for up to R x T of it; the rest is other work).
 timed() {
   local label=$1 csv=$2 rep=$3
   shift 3
-  local l t0 t1
+  wait_quiet
+  local l sampler
   l=$(load1)
-  t0=$(now)
-  "$@" >"$work/last.log" 2>&1 || { cat "$work/last.log" >&2; echo "error: $label failed" >&2; exit 1; }
-  t1=$(now)
-  echo "$label,$rep,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),$l" >>"$csv"
+  : >"$work/runnable"
+  sample_runnable "$work/runnable" &
+  sampler=$!
+  /usr/bin/time -f "%e %U %S" -o "$work/time" "$@" >"$work/last.log" 2>&1 ||
+    { kill "$sampler"; cat "$work/last.log" >&2; echo "error: $label failed" >&2; exit 1; }
+  kill "$sampler"
+  wait "$sampler" 2>/dev/null || true
+  echo "$label,$rep,$(awk '{ printf "%.3f,%.3f", $1, $2 + $3 }' "$work/time"),$l,$(awk '{ s += $1; n++ } END { printf "%.2f", n ? s / n : 0 }' "$work/runnable")" >>"$csv"
   tail -1 "$csv"
 }
 
@@ -81,7 +109,7 @@ for part in "${parts[@]}"; do
     echo "== mesh: warm-up run (static stages into $cache)" | tee -a "$summary"
     "$spillway" run "$graph" "${out[@]}"
     csv=$work/mesh.csv
-    echo "config,rep,wall_s,load1" >"$csv"
+    echo "config,rep,wall_s,cpu_s,load1,runnable" >"$csv"
     for ((rep = 1; rep <= reps; ++rep)); do
       echo "== mesh rep $rep: $(uptime)" | tee -a "$summary"
       timed "process threads=1" "$csv" "$rep" "$spillway" run "$graph" "${out[@]}" --threads 1
@@ -98,7 +126,7 @@ for part in "${parts[@]}"; do
     [[ -f $db ]] || "$build/bin/make_synthetic_db" 100 566 1 "$db"
     graph=$here/graphs/mpi_similarity.yaml
     csv=$work/similarity.csv
-    echo "config,rep,wall_s,load1" >"$csv"
+    echo "config,rep,wall_s,cpu_s,load1,runnable" >"$csv"
     for ((rep = 1; rep <= sim_reps; ++rep)); do
       for n in $ranks_list; do
         echo "== similarity rep $rep, $n ranks: $(uptime)" | tee -a "$summary"
@@ -136,14 +164,16 @@ for name, base in (("mesh", "process threads=1"), ("similarity", "mpirun -n 1 th
     configs = list(dict.fromkeys(r["config"] for r in rows))
     med = {c: statistics.median(float(r["wall_s"]) for r in rows if r["config"] == c) for c in configs}
     print(f"\n{name}: median wall clock of the whole command over {max(int(r['rep']) for r in rows)} rep(s)")
-    print(f"{'configuration':<26}{'wall s':>9}{'min..max':>16}{'load1':>12}{'speedup':>9}{'eff.':>7}")
+    print(f"{'configuration':<26}{'wall s':>9}{'min..max':>16}{'CPU s':>8}{'load1 before':>18}{'runnable':>16}{'speedup':>9}{'eff.':>7}")
     for c in configs:
         w = [float(r["wall_s"]) for r in rows if r["config"] == c]
         loads = [r["load1"] for r in rows if r["config"] == c]
+        runnable = [r["runnable"] for r in rows if r["config"] == c]
+        cpu = statistics.median(float(r["cpu_s"]) for r in rows if r["config"] == c)
         n = int(c.split("-n ")[1].split()[0]) if "-n " in c else 1
         t = int(c.split("threads=")[1])
         used = n * t
         s = med[base] / med[c] if base in med else float("nan")
         over = " (oversubscribed)" if used > cores else ""
-        print(f"{c:<26}{med[c]:>9.2f}{min(w):>8.2f}..{max(w):<7.2f}{'/'.join(loads):>12}{s:>8.2f}x{s / used:>7.2f}{over}")
+        print(f"{c:<26}{med[c]:>9.2f}{min(w):>8.2f}..{max(w):<7.2f}{cpu:>8.1f}{'/'.join(loads):>18}{'/'.join(runnable):>16}{s:>8.2f}x{s / used:>7.2f}{over}")
 EOF
