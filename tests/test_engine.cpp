@@ -368,6 +368,40 @@ outputs: [write]
     EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
 }
 
+TEST_F(Engine, TwoRunsAtOnceNeverComputeTheSameEntryTwice) {
+  // A slow static item wanted by two processes sharing a cache: the second waits on the
+  // first's claim and loads its result instead of computing it again.
+  write_text(dir_ / "claim.yaml", R"(spillway: 1
+nodes:
+  base: {type: test.Constant, params: {value: 4}}
+  slow:
+    type: test.Sleep
+    inputs: {in: base.out}
+    params: {seconds: 1.5, marker: slow.started}
+  write:
+    type: Writer
+    inputs: {value: slow.out}
+    params: {path: out/slow.h5}
+outputs: [slow]
+)");
+  fs::create_directories(dir_ / "a");
+  fs::create_directories(dir_ / "b");
+  fs::copy_file(dir_ / "claim.yaml", dir_ / "a/g.yaml");
+  fs::copy_file(dir_ / "claim.yaml", dir_ / "b/g.yaml");
+  const std::string cache = (dir_ / "shared-cache").string();
+  Child a({"run", "a/g.yaml", "--cache-dir", cache, "--quiet", "--report", "a.json"}, dir_.path());
+  ASSERT_TRUE(spillway::testing::wait_for_file(dir_ / "a/slow.started", std::chrono::seconds(30)));
+  Child b({"run", "b/g.yaml", "--cache-dir", cache, "--quiet", "--report", "b.json"}, dir_.path());
+  ProcessResult ra = a.wait(), rb = b.wait();
+  ASSERT_EQ(ra.exit_code, 0) << ra.err;
+  ASSERT_EQ(rb.exit_code, 0) << rb.err;
+  const json ja = json::parse(read_text(dir_ / "a.json")), jb = json::parse(read_text(dir_ / "b.json"));
+  EXPECT_EQ(node(ja, "slow").at("ran"), 1);
+  EXPECT_EQ(node(jb, "slow").at("ran"), 0);
+  EXPECT_EQ(node(jb, "slow").at("disk_hits"), 1);
+  EXPECT_FALSE(fs::exists(dir_ / "b/slow.started"));  // b never started computing it
+}
+
 TEST_F(Engine, ResultsDoNotDependOnThreadCount) {
   write_text(dir_ / "threads.yaml", R"(spillway: 1
 frames: 0:7

@@ -21,6 +21,7 @@
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/registry.hpp"
+#include "fake_context.hpp"
 
 namespace fs = std::filesystem;
 using namespace spillway;
@@ -169,34 +170,7 @@ void expect_vertices_match(const Ply& ply, const Particles& p) {
   }
 }
 
-/// Only what a node sees of the executor (as in test_writer.cpp).
-class FakeContext : public ComputeContext {
- public:
-  ValuePtr input(const std::string& port) const override {
-    const auto it = inputs.find(port);
-    return it == inputs.end() ? nullptr : it->second;
-  }
-  const Params& params() const override { return params_; }
-  std::optional<std::int64_t> frame() const override { return frame_number; }
-  void set_output(const std::string& port, ValuePtr value) override { outputs[port] = std::move(value); }
-  void metric(const std::string& name, double value) override { metrics[name] = value; }
-  void progress(double) override {}
-  void check_cancelled() const override {
-    if (cancelled) throw Cancelled();
-  }
-  const std::string& node_name() const override { return name_; }
-  std::uint64_t derive_seed(std::uint64_t base) const override { return base; }
-
-  std::map<std::string, ValuePtr> inputs;
-  std::map<std::string, ValuePtr> outputs;
-  std::map<std::string, double> metrics;
-  std::optional<std::int64_t> frame_number;
-  bool cancelled = false;
-  Params params_;
-
- private:
-  std::string name_ = "writer";
-};
+using spillway::testing::FakeContext;
 
 const RegisteredNode& writer_node() {
   const RegisteredNode* writer = Registry::instance().find("Writer");

@@ -24,6 +24,7 @@
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/registry.hpp"
+#include "fake_context.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -33,30 +34,7 @@ using spillway::surface::Mesh;
 
 namespace {
 
-class FakeContext : public ComputeContext {
- public:
-  ValuePtr input(const std::string& port) const override {
-    const auto it = inputs.find(port);
-    return it == inputs.end() ? nullptr : it->second;
-  }
-  const Params& params() const override { return params_; }
-  std::optional<std::int64_t> frame() const override { return frame_number; }
-  void set_output(const std::string& port, ValuePtr value) override { outputs[port] = std::move(value); }
-  void metric(const std::string& name, double value) override { metrics[name] = value; }
-  void progress(double) override {}
-  void check_cancelled() const override {}
-  const std::string& node_name() const override { return name_; }
-  std::uint64_t derive_seed(std::uint64_t base) const override { return base; }
-
-  std::map<std::string, ValuePtr> inputs;
-  std::map<std::string, ValuePtr> outputs;
-  std::map<std::string, double> metrics;
-  std::optional<std::int64_t> frame_number;
-  Params params_;
-
- private:
-  std::string name_ = "node";
-};
+using spillway::testing::FakeContext;
 
 const RegisteredNode& registered(const std::string& type) {
   const RegisteredNode* node = Registry::instance().find(type);

@@ -33,6 +33,7 @@
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/registry.hpp"
+#include "fake_context.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -46,30 +47,7 @@ constexpr double kSpacing = 0.02;  // d: the SPHSolver's spacing at particle_rad
 constexpr double kVoxel = 0.01;
 constexpr double kKernel = 0.04;
 
-class FakeContext : public ComputeContext {
- public:
-  ValuePtr input(const std::string& port) const override {
-    const auto it = inputs.find(port);
-    return it == inputs.end() ? nullptr : it->second;
-  }
-  const Params& params() const override { return params_; }
-  std::optional<std::int64_t> frame() const override { return frame_number; }
-  void set_output(const std::string& port, ValuePtr value) override { outputs[port] = std::move(value); }
-  void metric(const std::string& name, double value) override { metrics[name] = value; }
-  void progress(double) override {}
-  void check_cancelled() const override {}
-  const std::string& node_name() const override { return name_; }
-  std::uint64_t derive_seed(std::uint64_t base) const override { return base; }
-
-  std::map<std::string, ValuePtr> inputs;
-  std::map<std::string, ValuePtr> outputs;
-  std::map<std::string, double> metrics;
-  std::optional<std::int64_t> frame_number;
-  Params params_;
-
- private:
-  std::string name_ = "node";
-};
+using spillway::testing::FakeContext;
 
 std::unique_ptr<Node> make_node(const std::string& type, const Params& params) {
   const RegisteredNode* node = Registry::instance().find(type);

@@ -62,16 +62,29 @@ bool scan_frame(const std::string& s, std::size_t& pos, std::int64_t& out) {
 }
 }  // namespace
 
-std::optional<FrameRange> FrameRange::parse(const std::string& text, std::string* error) {
-  FrameRange r;
+namespace {
+// "A", "A:B" or (with `allow_step`) "A:B:S", blanks allowed around the numbers.
+bool scan_span(const std::string& text, bool allow_step, std::int64_t& first, std::int64_t& last, std::int64_t& step) {
   std::size_t pos = 0;
-  bool ok = scan_frame(text, pos, r.first);
-  r.last = r.first;
+  bool ok = scan_frame(text, pos, first);
+  last = first;
+  step = 1;
   if (ok && pos < text.size() && text[pos] == ':') {
     ++pos;
-    ok = scan_frame(text, pos, r.last);
+    ok = scan_frame(text, pos, last);
+    if (ok && allow_step && pos < text.size() && text[pos] == ':') {
+      ++pos;
+      ok = scan_frame(text, pos, step);
+    }
   }
-  if (!ok || pos != text.size()) {
+  return ok && pos == text.size();
+}
+}  // namespace
+
+std::optional<FrameRange> FrameRange::parse(const std::string& text, std::string* error) {
+  FrameRange r;
+  std::int64_t step = 1;
+  if (!scan_span(text, false, r.first, r.last, step)) {
     if (error) *error = "frame range '" + text + "' is not 'FIRST:LAST' or 'FRAME' (e.g. 0:999)";
     return std::nullopt;
   }
@@ -92,34 +105,15 @@ std::string FrameRange::str() const {
 
 std::optional<FrameSelection::Span> FrameSelection::parse_span(const std::string& text, std::string* error) {
   Span r;
-  std::size_t pos = 0;
-  bool ok = scan_frame(text, pos, r.first);
-  r.last = r.first;
-  if (ok && pos < text.size() && text[pos] == ':') {
-    ++pos;
-    ok = scan_frame(text, pos, r.last);
-    if (ok && pos < text.size() && text[pos] == ':') {
-      ++pos;
-      ok = scan_frame(text, pos, r.step);
-    }
-  }
-  if (!ok || pos != text.size()) {
-    if (error) *error = "frames '" + text + "' are not 'FIRST:LAST:STEP', 'FIRST:LAST' or 'FRAME' (e.g. 0:299:50)";
-    return std::nullopt;
-  }
-  if (r.first < 0) {
-    if (error) *error = "frames '" + text + "' start below 0";
-    return std::nullopt;
-  }
-  if (r.last < r.first) {
-    if (error) *error = "frames '" + text + "' end before they start";
-    return std::nullopt;
-  }
-  if (r.step < 1) {
-    if (error) *error = "frames '" + text + "' have a step below 1";
-    return std::nullopt;
-  }
-  return r;
+  std::string problem;
+  if (!scan_span(text, true, r.first, r.last, r.step))
+    problem = "are not 'FIRST:LAST:STEP', 'FIRST:LAST' or 'FRAME' (e.g. 0:299:50)";
+  else if (r.first < 0) problem = "start below 0";
+  else if (r.last < r.first) problem = "end before they start";
+  else if (r.step < 1) problem = "have a step below 1";
+  if (problem.empty()) return r;
+  if (error) *error = "frames '" + text + "' " + problem;
+  return std::nullopt;
 }
 
 bool FrameSelection::contains(std::int64_t frame) const {

@@ -1,6 +1,7 @@
 // Preview renders with OpenVDB's level-set tools and ray tracer (see render.hpp). The only
 // file of nodes/preview that includes OpenVDB.
 #include "render.hpp"
+#include "../common/text.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -70,17 +71,8 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-std::string mb(double bytes) {
-  std::ostringstream s;
-  s.precision(bytes < 1e7 ? 2 : 0);
-  s << std::fixed << bytes / (1024.0 * 1024.0) << " MB";
-  return s.str();
-}
-std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string mb(double bytes) { return nodes::megabytes(bytes); }
+std::string num(double v) { return nodes::number(v); }
 
 /// An axis-aligned box in the local frame.
 struct Box {

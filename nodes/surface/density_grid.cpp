@@ -1,6 +1,7 @@
 // The density field and its isosurface (see density_grid.hpp). The only file of
 // the surface nodes that includes OpenVDB.
 #include "density_grid.hpp"
+#include "../common/text.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -56,18 +57,8 @@ std::array<std::int64_t, 3> unpack(std::uint64_t k) {
           static_cast<std::int64_t>(k & mask) - kKeyBias};
 }
 
-std::string mb(double bytes) {
-  std::ostringstream s;
-  s.precision(bytes < 1e7 ? 2 : 0);
-  s << std::fixed << bytes / (1024.0 * 1024.0) << " MB";
-  return s.str();
-}
-
-std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string mb(double bytes) { return nodes::megabytes(bytes); }
+std::string num(double v) { return nodes::number(v); }
 
 /// floor and ceil to int without a libm call (the splat calls them per particle and row).
 inline int ifloor(float x) {
