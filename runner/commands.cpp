@@ -216,6 +216,7 @@ int cmd_run(Args& args, bool plan_only) {
   // In a distributed run rank 0 speaks for all: progress, the summary and the report.
   const bool lead = this_rank() == 0;
   TerminalProgress progress(g.quiet || !lead);
+  progress.set_prefix(rank_prefix());
   RunOptions o = to_run_options(g, graph, &progress);
   RunReport report;
   int code = kExitOk;

@@ -138,6 +138,8 @@ TEST(Mpi, TwoAndThreeRanksWriteTheSameFilesAndTotalsAsOneProcess) {
     EXPECT_EQ(node(rep, "sim").at("ran"), 1);
     EXPECT_EQ(node(rep, "surface").at("ran"), 7);
     EXPECT_GT(node(rep, "db").at("shared_loads").get<int>(), 0);
+    // A static value loaded by several ranks is one value.
+    EXPECT_EQ(node(rep, "db").at("bytes"), node(report(one), "db").at("bytes"));
     // A rerun on the shared cache computes nothing.
     const ProcessResult again = run_in(dist, {}, ranks);
     ASSERT_EQ(again.exit_code, 0) << again.err;

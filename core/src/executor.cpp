@@ -784,8 +784,13 @@ class Executor {
         elided += x.at("elided").get<std::int64_t>();
         shared += x.at("shared").get<std::int64_t>();
         wall += x.at("wall").get<double>();
-        compute += x.at("compute").get<double>();
-        bytes += x.at("bytes").get<std::uint64_t>();
+        if (per_frame) {
+          compute += x.at("compute").get<double>();
+          bytes += x.at("bytes").get<std::uint64_t>();
+        } else {  // one value, however many ranks loaded it
+          compute = std::max(compute, x.at("compute").get<double>());
+          bytes = std::max(bytes, x.at("bytes").get<std::uint64_t>());
+        }
         constructed = constructed || x.at("constructed").get<bool>();
       }
       if (!per_frame) {

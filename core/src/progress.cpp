@@ -73,7 +73,7 @@ void TerminalProgress::warning(const std::string& message) {
   std::lock_guard lock(g_draw_mutex);
   if (line_shown_) std::fprintf(stderr, "\r\033[K");
   line_shown_ = false;
-  std::fprintf(stderr, "spillway: warning: %s\n", message.c_str());
+  std::fprintf(stderr, "spillway: warning: %s%s\n", prefix_.c_str(), message.c_str());
 }
 
 void TerminalProgress::finish() {

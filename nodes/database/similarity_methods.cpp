@@ -196,7 +196,7 @@ SimilarityResult compute_similarity(const std::vector<std::vector<double>>& poin
           }
         }
         pair_d[p] = 3.0 * total / static_cast<double>(dirs.size());
-        pair_match[p].assign(points[i].size() / 3, -1);
+        pair_match[p].clear();  // no correspondences: an approximation matches no particles
       }
     });
   } else if (options.method == "representatives") {
@@ -216,7 +216,7 @@ SimilarityResult compute_similarity(const std::vector<std::vector<double>>& poin
         const Assignment a = solve_assignment(squared_distance_costs(small, large), small.size() / 3, large.size() / 3);
         const double n_small = static_cast<double>(std::min(points[i].size(), points[j].size()) / 3);
         pair_d[p] = a.cost * n_small / static_cast<double>(small.size() / 3);
-        pair_match[p].assign(points[i].size() / 3, -1);
+        pair_match[p].clear();  // no correspondences: an approximation matches no particles
       }
     });
   } else {

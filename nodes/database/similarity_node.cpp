@@ -48,6 +48,7 @@ class SimilarityNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Similarity";
+    s.version = "2";  // 2: the approximations store no correspondences
     s.category = "database";
     s.collective = true;  // under MPI the pairs are split across the ranks
     s.doc =

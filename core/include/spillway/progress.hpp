@@ -34,8 +34,11 @@ class TerminalProgress final : public ProgressSink {
   void frames_progress(std::int64_t done, std::int64_t total) override;
   void warning(const std::string& message) override;
   void finish();  ///< clears the progress line
+  /// Put before every warning, e.g. "rank 1 of 4: " in a distributed run.
+  void set_prefix(std::string prefix) { prefix_ = std::move(prefix); }
 
  private:
+  std::string prefix_;
   void draw(const std::string& text);
   bool tty_ = false;
   bool quiet_ = false;
