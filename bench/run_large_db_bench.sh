@@ -54,6 +54,8 @@ sub=$work/db_${subset}x${particles}.h5
   echo "== uptime: $(uptime)"
   echo "== database $full: $(stat -c %s "$full") bytes; subset $sub: $(stat -c %s "$sub") bytes"
 } | tee -a "$summary"
+# SKIP_EXACT=1 keeps the exact subset run of the last time (its row and D file), which takes minutes.
+prev_exact=$(grep '^sub,exact' "$csv" 2>/dev/null | tail -1 || true)
 echo "database,method,k,ranks,threads,wall_s,cpu_s,similarity_s,max_rss_kb,output_bytes,load1" >"$csv"
 
 # approx DB NAME METHOD K: one run, fresh cache, one process.
@@ -87,6 +89,10 @@ done
 # The exact method on the subset, RANKS ranks at one thread each; max RSS per rank.
 rm -rf "$work/cache"
 l=$(cut -d' ' -f1 /proc/loadavg)
+if [[ "${SKIP_EXACT:-0}" == 1 && -n "$prev_exact" && -f "$work/D_sub_exact_0.h5" ]]; then
+  echo "== sub exact: kept from the last run (SKIP_EXACT=1)" | tee -a "$summary"
+  echo "$prev_exact" >>"$csv"
+else
 echo "== sub exact, $ranks ranks: $(uptime)" | tee -a "$summary"
 over=()
 (( ranks > $(nproc) )) && over=(--oversubscribe)
@@ -100,6 +106,7 @@ rss=$(cut -d' ' -f1 "$work"/rss_* | sort -n | tail -1)
 echo "sub,exact,0,$ranks,1,$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.3f", b - a }'),$(cpu_seconds),$(sim_seconds),$rss,$(stat -c %s "$work/D_sub_exact_0.h5"),$l" |
   tee -a "$csv"
 rm -rf "$work/cache" "$work"/rss_*
+fi
 
 python3 - "$work" "$groups" "$particles" "$subset" "$(nproc)" <<'EOF' | tee -a "$summary"
 import csv, math, os, re, subprocess, sys
