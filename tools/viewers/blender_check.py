@@ -18,3 +18,15 @@ for name in ["density", "level_set"]:
     v.grids.load()
     res[name] = dict(is_sequence=v.is_sequence, frames=v.frame_duration, grids=[g.name for g in v.grids])
 print("BLENDER_RESULT", res)
+
+# the mesh sequence as an animation (tools/viewers/blender_import_sequence.py)
+bpy.ops.wm.read_factory_settings(use_empty=True)
+here = os.path.dirname(os.path.abspath(__file__))
+sys.argv = [sys.argv[0], "--", os.path.join(out, "surface.0000.ply")]
+exec(compile(open(os.path.join(here, "blender_import_sequence.py")).read(), "blender_import_sequence.py", "exec"))
+seen = []
+for f in range(bpy.context.scene.frame_start, bpy.context.scene.frame_end + 1):
+    bpy.context.scene.frame_set(f)
+    seen.append([o.name for o in bpy.data.objects if not o.hide_render])
+print("BLENDER_RESULT sequence", {"frames": len(seen), "visible_per_frame": [len(v) for v in seen],
+                                  "distinct": len({tuple(v) for v in seen})})
