@@ -22,7 +22,6 @@ target_link_libraries(spillway_nodes PUBLIC spillway_core Eigen3::Eigen
                       PRIVATE spillway_warnings nlohmann_json::nlohmann_json TBB::tbb CGAL::CGAL
                               OpenVDB::openvdb)
 # libpng: only io/png.cpp includes png.h (the Writer's .png and the Preview node's images).
-find_package(PNG REQUIRED)
 target_link_libraries(spillway_nodes PRIVATE PNG::PNG)
 # OpenVDB is PRIVATE and only surface/density_grid.cpp and preview/render.cpp include it (its headers are heavy);
 # the surface headers forward-declare the grid.

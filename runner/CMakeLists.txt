@@ -7,7 +7,7 @@ install(TARGETS spillway spillway_core)
 
 # MPI is optional: the program never links it; under mpirun/srun it loads this module
 # (runner/distributed.cpp), so a machine without MPI still runs graphs in one process.
-find_package(MPI COMPONENTS C)
+# (find_package(MPI COMPONENTS C) is in the top-level CMakeLists.txt.)
 if(MPI_C_FOUND)
   add_library(spillway_mpi MODULE mpi_comm.cpp)
   target_link_libraries(spillway_mpi PRIVATE MPI::MPI_C spillway_warnings)

@@ -207,6 +207,7 @@ int cmd_run(Args& args, bool plan_only) {
   if (plan_only) {
     RunOptions o = to_run_options(g, graph, nullptr);
     RunReport r = plan(graph, o);
+    if (this_rank() != 0) return kExitOk;  // under mpirun, rank 0 speaks for all
     std::fputs(r.plan_table().c_str(), stdout);
     for (const auto& w : r.warnings) std::fprintf(stderr, "spillway: warning: %s\n", w.c_str());
     if (!g.report_path.empty()) write_file_atomic(g.report_path, r.to_json());
@@ -263,7 +264,7 @@ int cmd_validate(Args& args) {
     o.cache_mode = CacheMode::Off;
     plan(graph, o);  // throws GraphError on a bad target or a missing frame range
   }
-  std::printf("%s: ok (%zu nodes)\n", g.graph.c_str(), graph.nodes.size());
+  if (this_rank() == 0) std::printf("%s: ok (%zu nodes)\n", g.graph.c_str(), graph.nodes.size());
   return kExitOk;
 }
 
