@@ -674,6 +674,21 @@ TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
   const auto bad = spillway::testing::run_spillway({"validate", "bad.yaml"}, dir.path(), false);
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_NE(bad.err.find("csv holds only tables, and the input is a mesh"), std::string::npos) << bad.err;
+  // A kernel that does not reach the neighbours (h <= spacing) is refused at load time too.
+  spillway::testing::write_text(dir.path() / "blobs.yaml",
+                      "spillway: 1\nframes: 0:1\nnodes:\n"
+                      "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
+                      "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
+                      "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
+                      "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
+                      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n"
+                      "    params: {kernel_radius: 0.02, voxel_size: 0.005}\n"
+                      "outputs: [surface]\n");
+  const auto blobs = spillway::testing::run_spillway({"validate", "blobs.yaml"}, dir.path(), false);
+  EXPECT_EQ(blobs.exit_code, 2);
+  EXPECT_NE(blobs.err.find("blobs.yaml:"), std::string::npos) << blobs.err;
+  EXPECT_NE(blobs.err.find("kernel_radius is not larger than particle_spacing"), std::string::npos) << blobs.err;
+  EXPECT_NE(blobs.err.find("use a kernel_radius of 1.5 to 3 x particle_spacing"), std::string::npos) << blobs.err;
 }
 
 TEST(SurfaceGraph, TheLevelSetOfARealRunReadsBackWithOpenVdb) {

@@ -86,6 +86,14 @@ class MarchingCubes final : public Node {
     };
     s.check = [](const NodeCheckContext& c) {
       std::vector<ParamProblem> problems;
+      if (c.params.get_float("kernel_radius") <= c.params.get_float("particle_spacing")) {
+        // The kernel of one particle would not reach its neighbours: the field breaks into a
+        // blob per particle (docs/validation.md, "Surface accuracy against run time": h = 2r).
+        problems.push_back({"kernel_radius",
+                            "kernel_radius is not larger than particle_spacing: each particle's kernel would end before "
+                            "its neighbours and the surface would break into blobs and bubbles",
+                            "use a kernel_radius of 1.5 to 3 x particle_spacing (the default 0.04 is 2 x 0.02)"});
+      }
       if (c.params.get_float("voxel_size") > c.params.get_float("kernel_radius")) {
         problems.push_back({"voxel_size", "voxel_size is larger than kernel_radius: the field would be undersampled",
                             "use a voxel_size of at most kernel_radius (about a quarter of it is typical)"});
