@@ -147,27 +147,20 @@ TEST(Mpi, TwoAndThreeRanksWriteTheSameFilesAndTotalsAsOneProcess) {
   }
 }
 
+// clock (test.Ramp) -> NAME (TYPE with PARAMS) -> row (test.ToTable) -> out/row.NNNN.csv, over FRAMES.
+std::string clock_graph(const std::string& frames, const std::string& name, const std::string& type,
+                        const std::string& params) {
+  return "spillway: 1\nframes: " + frames + "\nnodes:\n  clock: {type: test.Ramp}\n  " + name + ":\n    " + type +
+         "\n    inputs: {in: clock.out}\n    params: " + params + "\n  row:\n    type: test.ToTable\n    inputs: {in: " +
+         name + ".out}\n  write:\n    type: Writer\n    inputs: {value: row.out}\n"
+         "    params: {path: \"out/row.{frame:04d}.csv\"}\noutputs: [write]\n";
+}
+
 TEST(Mpi, AFailingRankStopsTheRunNamingTheRankNodeAndFrame) {
   if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
   TempDir dir;
   // Frames 0:9 over 2 ranks: rank 1 has frames 5..9, and fails at frame 7.
-  write_text(dir / "g.yaml", R"(spillway: 1
-frames: 0:9
-nodes:
-  clock: {type: test.Ramp}
-  boom:
-    type: test.Explode
-    inputs: {in: clock.out}
-    params: {when: compute, at_frame: 7}
-  row:
-    type: test.ToTable
-    inputs: {in: boom.out}
-  write:
-    type: Writer
-    inputs: {value: row.out}
-    params: {path: "out/row.{frame:04d}.csv"}
-outputs: [write]
-)");
+  write_text(dir / "g.yaml", clock_graph("0:9", "boom", "type: test.Explode", "{when: compute, at_frame: 7}"));
   const ProcessResult r = run_in(dir, {}, 2);
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("rank 1 of 2: node 'boom' at frame 7: test.Explode computed"), std::string::npos) << r.err;
@@ -195,23 +188,7 @@ pid_t find_rank(const std::string& tag, int rank) {
 TEST(Mpi, ARankKilledInTheMiddleLeavesACacheTheRerunCompletesFrom) {
   if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
   TempDir dir;
-  write_text(dir / "g.yaml", R"(spillway: 1
-frames: 0:19
-nodes:
-  clock: {type: test.Ramp}
-  slow:
-    type: test.Sleep
-    inputs: {in: clock.out}
-    params: {seconds: 0.15, marker: slow.started}
-  row:
-    type: test.ToTable
-    inputs: {in: slow.out}
-  write:
-    type: Writer
-    inputs: {value: row.out}
-    params: {path: "out/row.{frame:04d}.csv"}
-outputs: [write]
-)");
+  write_text(dir / "g.yaml", clock_graph("0:19", "slow", "type: test.Sleep", "{seconds: 0.15, marker: slow.started}"));
   const std::string tag = dir.path().filename().string();
   setenv("SPILLWAY_TEST_TAG", tag.c_str(), 1);
   Child job({"run", "g.yaml", "--quiet", "--threads", "1"}, dir.path(), true, mpirun(2));

@@ -662,13 +662,15 @@ TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
   EXPECT_NE(ply.find("element face "), std::string::npos);
   EXPECT_EQ(ply.find("element face 0\n"), std::string::npos);  // water is there
   // A mesh into a CSV is caught before anything runs, naming the parameter.
-  spillway::testing::write_text(dir.path() / "bad.yaml",
-                      "spillway: 1\nframes: 0:1\nnodes:\n"
+  // The database's frames meshed by MarchingCubes, as a graph's first lines.
+  const std::string to_surface = "spillway: 1\nframes: 0:1\nnodes:\n"
                       "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
                       "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
                       "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
                       "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
-                      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n"
+                      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n";
+  spillway::testing::write_text(dir.path() / "bad.yaml",
+                      to_surface +
                       "  csv:\n    type: Writer\n    inputs: {value: surface.mesh}\n    params: {path: \"out/s.{frame:04d}.csv\"}\n"
                       "outputs: [csv]\n");
   const auto bad = spillway::testing::run_spillway({"validate", "bad.yaml"}, dir.path(), false);
@@ -676,12 +678,7 @@ TEST(SurfaceGraph, FramesOfTheDatabaseAreMeshedAndWritten) {
   EXPECT_NE(bad.err.find("csv holds only tables, and the input is a mesh"), std::string::npos) << bad.err;
   // A kernel that does not reach the neighbours (h <= spacing) is refused at load time too.
   spillway::testing::write_text(dir.path() / "blobs.yaml",
-                      "spillway: 1\nframes: 0:1\nnodes:\n"
-                      "  db:\n    type: GroupDB\n    params: {file: db.h5}\n"
-                      "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
-                      "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n"
-                      "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
-                      "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n"
+                      to_surface +
                       "    params: {kernel_radius: 0.02, voxel_size: 0.005}\n"
                       "outputs: [surface]\n");
   const auto blobs = spillway::testing::run_spillway({"validate", "blobs.yaml"}, dir.path(), false);
