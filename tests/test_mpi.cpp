@@ -28,7 +28,12 @@ using spillway::testing::run_spillway;
 using spillway::testing::TempDir;
 using spillway::testing::write_text;
 
-bool have_mpirun() { return std::system("command -v mpirun >/dev/null 2>&1") == 0; }
+// This suite is built only when CMake found MPI; then mpirun must be there too (tools/setup.sh
+// installs openmpi-bin with libopenmpi-dev): a missing launcher is a failure, not a skip.
+void require_mpirun() {
+  ASSERT_EQ(std::system("command -v mpirun >/dev/null 2>&1"), 0)
+      << "mpirun not found although MPI was found at configure time: install openmpi-bin (tools/setup.sh does)";
+}
 
 std::vector<std::string> mpirun(int ranks) {
   // --oversubscribe: this 2-core machine runs 3 ranks too. Root (CI containers) needs the flags.
@@ -115,7 +120,7 @@ const json& node(const json& r, const std::string& name) {
 }
 
 TEST(Mpi, TwoAndThreeRanksWriteTheSameFilesAndTotalsAsOneProcess) {
-  if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
+  ASSERT_NO_FATAL_FAILURE(require_mpirun());
   TempDir one;
   write_text(one / "g.yaml", kChain);
   const ProcessResult r1 = run_in(one, {}, 0);
@@ -157,7 +162,7 @@ std::string clock_graph(const std::string& frames, const std::string& name, cons
 }
 
 TEST(Mpi, AFailingRankStopsTheRunNamingTheRankNodeAndFrame) {
-  if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
+  ASSERT_NO_FATAL_FAILURE(require_mpirun());
   TempDir dir;
   // Frames 0:9 over 2 ranks: rank 1 has frames 5..9, and fails at frame 7.
   write_text(dir / "g.yaml", clock_graph("0:9", "boom", "type: test.Explode", "{when: compute, at_frame: 7}"));
@@ -186,7 +191,7 @@ pid_t find_rank(const std::string& tag, int rank) {
 }
 
 TEST(Mpi, ARankKilledInTheMiddleLeavesACacheTheRerunCompletesFrom) {
-  if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
+  ASSERT_NO_FATAL_FAILURE(require_mpirun());
   TempDir dir;
   write_text(dir / "g.yaml", clock_graph("0:19", "slow", "type: test.Sleep", "{seconds: 0.15, marker: slow.started}"));
   const std::string tag = dir.path().filename().string();
@@ -227,7 +232,7 @@ TEST(Mpi, ARankKilledInTheMiddleLeavesACacheTheRerunCompletesFrom) {
 }
 
 TEST(Mpi, ASweepDealsItsPointsToTheRanksAndTabulatesThemInOrder) {
-  if (!have_mpirun()) GTEST_SKIP() << "mpirun not installed";
+  ASSERT_NO_FATAL_FAILURE(require_mpirun());
   const char* graph = R"(spillway: 1
 nodes:
   base: {type: test.Constant, params: {value: 1}}
