@@ -1,7 +1,8 @@
 # The river (simulation part): an open channel 3 m long and 0.4 m wide, fed at
 # its upstream end (closed by a wall) by a 0.4 x 0.12 m inlet at 1.2 m/s; particles that reach the
-# downstream end are removed by a terminal half-space. About 20,000 particles in
-# flight once the channel has filled; 200 frames at 30 fps.
+# downstream end are removed by a terminal half-space. About 15,000 particles in
+# flight once the channel has filled; 12 s at 30 fps, so that the database is captured
+# from steady flow (the channel fills and the flow settles over the first ~6 s).
 spillway: 1
 description: An endless river - simulation, particle database, sequencing, endless particle frames and surfaces.
 frames: 0:299   # the endless frames written (10 s at 30 fps); any range works, e.g. --frames 1000000:1000000
@@ -33,18 +34,18 @@ nodes:
       terminal: halfspace
       terminal_point: [2.9, 0, 0]
       terminal_normal: [1, 0, 0]
-      duration: 6.6334
+      duration: 12.0
       fps: 30
   write:   # the source simulation's frames (--target write)
     type: Writer
     inputs: {value: sim.frames}
     params: {path: "out/river/simulation.{frame:04d}.ply"}
-  # The database: groups captured in a box across the channel, 1.5 m downstream,
-  # once the flow has reached the end of the channel.
+  # The database: groups captured in a box across the channel, 1.5 m downstream, from
+  # the first window in which the flow through the box is steady (start_time: auto).
   capture:
     type: CaptureBox
     inputs: {frames: sim.frames}
-    params: {box_lower: [1.4, 0.0, 0.0], box_upper: [1.6, 0.4, 0.4], n_min: 600, groups: 20, start_time: 2.5}
+    params: {box_lower: [1.4, 0.0, 0.0], box_upper: [1.6, 0.4, 0.4], n_min: 600, groups: 20, start_time: auto}
   db:
     type: GroupDB
     inputs: {frames: sim.frames, captures: capture.captures, box: capture.box}
@@ -81,7 +82,15 @@ nodes:
   quality:   # seamlessness against the simulation (--target quality; docs/validation.md)
     type: SequenceQuality
     inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
-    params: {frames: 300, plane_x: 2.0}
+    params: {frames: 1000, axis: [1, 0, 0], range: [0.3, 2.8], flux_point: [2.0, 0.2, 0.1], flux_normal: [1, 0, 0]}
+  write_quality:
+    type: Writer
+    inputs: {value: quality.quality}
+    params: {path: out/river/quality.csv}
+  write_profile:
+    type: Writer
+    inputs: {value: quality.profile}
+    params: {path: out/river/profile.csv}
   preview:   # PNG pictures of a few endless frames (their surfaces), to look without a 3D package
     type: Preview
     inputs: {mesh: surface.mesh}

@@ -7,10 +7,10 @@ add_library(spillway_nodes OBJECT
   sph/boundary.cpp sph/solver.cpp
   sph/scene.cpp sph/emitter_node.cpp sph/boundary_node.cpp sph/solver_node.cpp
   sph/shapes.cpp sph/mesh_boundary.cpp
-  database/group_db.cpp database/capture_node.cpp database/group_db_node.cpp
+  database/group_db.cpp database/capture.cpp database/capture_node.cpp database/group_db_node.cpp
   database/similarity.cpp database/similarity_node.cpp database/similarity_methods.cpp
   database/sequence.cpp database/sequencer_node.cpp database/assembly_node.cpp database/assembly.cpp
-  database/quality_node.cpp
+  database/quality_node.cpp database/seam_measures.cpp
   sph/validation_node.cpp
   database/assignment.cpp
   database/blend.cpp database/blend_node.cpp

@@ -6,6 +6,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "spillway/node.hpp"
 #include "spillway/param.hpp"
@@ -23,6 +24,7 @@ class FakeContext : public ComputeContext {
   std::optional<std::int64_t> frame() const override { return frame_number; }
   void set_output(const std::string& port, ValuePtr value) override { outputs[port] = std::move(value); }
   void metric(const std::string& name, double value) override { metrics[name] = value; }
+  void warning(const std::string& message) override { warnings.push_back(message); }
   void progress(double) override { check_cancelled(); }
   void check_cancelled() const override {
     if (cancelled) throw Cancelled();
@@ -33,6 +35,7 @@ class FakeContext : public ComputeContext {
   std::map<std::string, ValuePtr> inputs;
   std::map<std::string, ValuePtr> outputs;
   std::map<std::string, double> metrics;
+  std::vector<std::string> warnings;
   std::optional<std::int64_t> frame_number;
   bool cancelled = false;
   Params params_;

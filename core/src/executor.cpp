@@ -106,6 +106,7 @@ class ExecContext final : public ComputeContext {
     outputs_[port] = std::move(value);
   }
   void metric(const std::string& name, double value) override { metrics_[name] = value; }
+  void warning(const std::string& message) override { warnings_.push_back(message); }
   void progress(double fraction) override {
     check_cancelled();
     if (progress_) progress_->node_progress(ir_.name, fraction);
@@ -123,6 +124,7 @@ class ExecContext final : public ComputeContext {
 
   Outputs outputs_;
   std::map<std::string, double> metrics_;
+  std::vector<std::string> warnings_;
 
  private:
   const NodeIR& ir_;
@@ -594,6 +596,8 @@ class Executor {
       rethrow_as_run_error(ns, frame, std::current_exception(), "failed");
     }
     double compute_s = seconds_since(tc);
+    for (const auto& w : ctx.warnings_)
+      warn("node '" + ns.ir->name + "'" + (frame ? " frame " + std::to_string(*frame) : std::string()) + ": " + w);
     for (const auto& port : ns.ir->spec->outputs)
       if (!ctx.outputs_.count(port.name))
         throw RunError(ns.ir->name, frame, "the node did not produce its output '" + port.name + "'",

@@ -3,32 +3,134 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace spillway::database {
 
 namespace {
+
 float smoothstep(float x) {
   x = std::clamp(x, 0.0f, 1.0f);
   return x * x * (3.0f - 2.0f * x);
 }
+
+/// The group's centre in source frames: the middle of its capture interval (schema 2), or its capture
+/// frame (schema 1).
+double centre_frame(const Group& g) {
+  return g.has_entry() ? static_cast<double>(g.capture_frame) - 0.5 * g.duration : static_cast<double>(g.capture_frame);
+}
+
+/// Where emission k's capture instant lies in the (shifted) endless timeline, in frames.
+double placement(const Group& g, const Sequence& sequence, std::int64_t k) {
+  const double at = static_cast<double>(k) * sequence.interval();
+  return g.has_entry() ? at : static_cast<double>(std::llround(at));  // schema 1: whole frames, as before
+}
+
+}  // namespace
+
+double seam_weight(double entry, double interval, double overlap) {
+  if (overlap <= 0.0) return (entry > -0.5 * interval && entry <= 0.5 * interval) ? 1.0 : 0.0;
+  auto ramp = [&](double x) {  // 0 below -overlap/2, 1 above +overlap/2, smooth between
+    return static_cast<double>(smoothstep(static_cast<float>(x / overlap + 0.5)));
+  };
+  return ramp(entry + 0.5 * interval) - ramp(entry - 0.5 * interval);
+}
+
+EmissionSpan emission_span(const GroupDB& db) {
+  EmissionSpan s;
+  for (const Group& g : db.groups()) {
+    const double c = centre_frame(g);
+    s.before = std::max(s.before, c - static_cast<double>(g.first_frame));
+    s.after = std::max(s.after, static_cast<double>(g.last_frame()) - c);
+  }
+  return s;
+}
+
+void check_overlap(const GroupDB& db, const Sequence& sequence) {
+  if (!db.has_entry_times()) return;
+  const double need = 0.5 * (sequence.interval() + db.overlap().overlap_frames);
+  if (need > db.overlap().margin_frames + 1e-9) {
+    throw std::invalid_argument(
+        "an emission every " + std::to_string(sequence.interval()) + " frames with a cross-fade of " +
+        std::to_string(db.overlap().overlap_frames) + " frames needs the water within " + std::to_string(need) +
+        " frames of each group's centre, and the database keeps " + std::to_string(db.overlap().margin_frames));
+  }
+}
+
+namespace {
+
+struct Out {
+  std::uint64_t* ids;
+  float *pos, *vel, *wgt;
+  std::size_t count = 0;
+};
+
+/// Appends emission `emission` (group g, source frame `s`, fractional) to `out`.
+void emit(const Group& g, double s, std::uint64_t id_base, double interval, double overlap, float fade, float fps,
+          Out& out) {
+  const double row = s - static_cast<double>(g.first_frame);
+  const auto r0 = static_cast<std::int64_t>(std::floor(row));
+  const float a = static_cast<float>(row - static_cast<double>(r0));
+  const std::int64_t rows = static_cast<std::int64_t>(g.frames());
+  const bool whole = a < 1e-6f;
+  const std::size_t n = g.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const double w_seam = g.has_entry() ? seam_weight(g.entry[i], interval, overlap) : 1.0;
+    if (w_seam <= 1e-6) continue;
+    // The rows to read: r0 (and r0 + 1 between frames); at a particle's birth or removal, the nearer alive one.
+    std::int64_t ra = r0, rb = whole ? r0 : r0 + 1;
+    const bool alive_a = ra >= 0 && ra < rows && g.is_alive(static_cast<std::size_t>(ra), i);
+    const bool alive_b = rb >= 0 && rb < rows && g.is_alive(static_cast<std::size_t>(rb), i);
+    float t = a;
+    if (!alive_a || !alive_b) {
+      if (alive_a && a < 0.5f) rb = ra;
+      else if (alive_b && a >= 0.5f) ra = rb;
+      else continue;
+      t = 0.0f;
+    }
+    const auto ua = static_cast<std::size_t>(ra), ub = static_cast<std::size_t>(rb);
+    const float* xa = g.position(ua, i);
+    const float* xb = g.position(ub, i);
+    const std::size_t c = out.count;
+    for (int k = 0; k < 3; ++k) out.pos[3 * c + k] = xa[k] + t * (xb[k] - xa[k]);
+    if (g.has_velocity()) {
+      const float* va = g.velocity_at(ua, i);
+      const float* vb = g.velocity_at(ub, i);
+      for (int k = 0; k < 3; ++k) out.vel[3 * c + k] = va[k] + t * (vb[k] - va[k]);
+    } else {  // schema 1: central differences of the recorded positions
+      const std::uint32_t born = g.born[i], dies = g.dies[i];
+      const auto r = static_cast<std::uint32_t>(ra);
+      const std::uint32_t rm = r > born ? r - 1 : r, rp = r < dies ? r + 1 : r;
+      const float inv_span = rp > rm ? fps / static_cast<float>(rp - rm) : 0.0f;
+      const float *xm = g.position(rm, i), *xp = g.position(rp, i);
+      for (int k = 0; k < 3; ++k) out.vel[3 * c + k] = (xp[k] - xm[k]) * inv_span;
+    }
+    const float local = static_cast<float>(ra) + t;
+    const float w_fade = fade > 0.0f ? std::min(smoothstep((local - static_cast<float>(g.born[i]) + 1.0f) / fade),
+                                                smoothstep((static_cast<float>(g.dies[i]) - local + 1.0f) / fade))
+                                     : 1.0f;
+    const float w = w_fade * static_cast<float>(w_seam);
+    if (w <= 1e-6f) continue;
+    out.ids[c] = id_base + i;
+    out.wgt[c] = w;
+    ++out.count;
+  }
+}
+
 }  // namespace
 
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
                               std::vector<std::int64_t>& chain, AssemblyStats* stats) {
   const auto& groups = db.groups();
-  std::int64_t before = 0, after = 0;
-  for (const Group& g : groups) {
-    before = std::max<std::int64_t>(before, static_cast<std::int64_t>(g.capture_row()));
-    after = std::max<std::int64_t>(after, static_cast<std::int64_t>(g.frames()) - 1 - static_cast<std::int64_t>(g.capture_row()));
-  }
+  const EmissionSpan span = emission_span(db);
   const double interval = sequence.interval();
-  const std::int64_t f = frame + before + after;  // frame 0 already holds every overlapping emission
-  const auto k_first = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor(static_cast<double>(f - after) / interval)) - 1);
-  const auto k_last = static_cast<std::int64_t>(std::ceil(static_cast<double>(f + before) / interval)) + 1;
-  if (chain.empty()) chain.push_back(sequence.start_group());
-  while (static_cast<std::int64_t>(chain.size()) <= k_last) {
-    chain.push_back(sequence.next(chain.back(), static_cast<std::int64_t>(chain.size())));
-  }
+  const double overlap = db.overlap().overlap_frames;
+  // frame 0 already holds every overlapping emission
+  const double f = static_cast<double>(frame) + std::ceil(span.before) + std::ceil(span.after);
+  const auto k_first = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor((f - span.after) / interval)) - 1);
+  const auto k_last = static_cast<std::int64_t>(std::ceil((f + span.before) / interval)) + 1;
+  sequence.extend(chain, k_last);
   ParticleFields out;
   out.origin = db.origin();
   out.time = static_cast<double>(frame) / db.fps();
@@ -40,47 +142,21 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
   out.positions.resize(3 * reserve);
   out.velocities.resize(3 * reserve);
   out.weight->resize(reserve);
-  std::uint64_t* ids = out.ids.data();
-  float* pos = out.positions.data();
-  float* vel = out.velocities.data();
-  float* wgt = out.weight->data();
-  std::size_t count = 0;
-  const float fps = static_cast<float>(db.fps());
-  const float fade = static_cast<float>(fade_frames);
+  Out o{out.ids.data(), out.positions.data(), out.velocities.data(), out.weight->data()};
+  const auto loop = static_cast<std::int64_t>(sequence.cycle().size());
   std::size_t active = 0;
   for (std::int64_t k = k_first; k <= k_last; ++k) {
     const Group& g = groups[static_cast<std::size_t>(chain[static_cast<std::size_t>(k)])];
-    const auto c = static_cast<std::int64_t>(std::llround(static_cast<double>(k) * interval));
-    const std::int64_t row = static_cast<std::int64_t>(g.capture_row()) + (f - c);
-    if (row < 0 || row >= static_cast<std::int64_t>(g.frames())) continue;
+    const double s = centre_frame(g) + (f - placement(g, sequence, k));  // the source frame shown
+    if (s < static_cast<double>(g.first_frame) - 1.0 || s > static_cast<double>(g.last_frame()) + 1.0) continue;
     ++active;
-    const auto r = static_cast<std::uint32_t>(row);
-    const std::size_t n = g.size();
-    const std::uint8_t* alive = &g.alive[r * n];
-    const std::uint64_t id_base = static_cast<std::uint64_t>(k) << 24;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!alive[i]) continue;
-      const std::uint32_t born = g.born[i], dies = g.dies[i];
-      const std::uint32_t ra = r > born ? r - 1 : r, rb = r < dies ? r + 1 : r;
-      const float* x = g.position(r, i);
-      const float* xa = g.position(ra, i);
-      const float* xb = g.position(rb, i);
-      const float inv_span = rb > ra ? fps / static_cast<float>(rb - ra) : 0.0f;
-      ids[count] = id_base + i;
-      for (int a = 0; a < 3; ++a) {
-        pos[3 * count + a] = x[a];
-        vel[3 * count + a] = (xb[a] - xa[a]) * inv_span;
-      }
-      wgt[count] = fade > 0.0f ? std::min(smoothstep(static_cast<float>(r - born + 1) / fade),
-                                          smoothstep(static_cast<float>(dies - r + 1) / fade))
-                               : 1.0f;
-      ++count;
-    }
+    const std::uint64_t id_base = static_cast<std::uint64_t>(loop > 0 ? k % loop : k) << 24;
+    emit(g, s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()), o);
   }
-  out.ids.resize(count);
-  out.positions.resize(3 * count);
-  out.velocities.resize(3 * count);
-  out.weight->resize(count);
+  out.ids.resize(o.count);
+  out.positions.resize(3 * o.count);
+  out.velocities.resize(3 * o.count);
+  out.weight->resize(o.count);
   if (stats) stats->emissions_active = active;
   return out;
 }

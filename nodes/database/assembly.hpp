@@ -15,14 +15,34 @@ struct AssemblyStats {
   std::size_t emissions_active = 0;
 };
 
+/// The cross-fade weight of a particle that entered the capture box `entry` frames from its group's centre,
+/// in an emission that shows `interval` frames of entry time: the window [-interval/2, interval/2] smoothed
+/// by a ramp `overlap` frames long at each edge. Emissions `interval` apart sum to exactly 1 at every entry
+/// time (a partition of unity), so where successive groups overlap the weighted density is the source's.
+double seam_weight(double entry, double interval, double overlap);
+
+/// How far a group's recorded frames reach before and after its centre (the maxima over the groups).
+struct EmissionSpan {
+  double before = 0.0, after = 0.0;
+};
+EmissionSpan emission_span(const GroupDB& db);
+
+/// Throws std::invalid_argument when the database's overlap margins are too narrow for the sequence's
+/// interval and the database's cross-fade (an emission would show water its group does not hold).
+void check_overlap(const GroupDB& db, const Sequence& sequence);
+
 /// The particles of endless frame `frame` (>= 0): every emission k active at it
-/// (its group's trajectories replayed with the capture instant at frame
-/// round(k * interval), shifted so that frame 0 is in the steady state), each
-/// particle at its recorded position (float offsets from the database origin,
-/// copied as they are), velocity by central differences, weight fading in over
-/// its first `fade_frames` frames in the emission and out over its last. Ids:
-/// k * 2^24 + index in the group. `chain` may hold the schedule's groups from
-/// emission 0 (Sequence::groups_until) for reuse across frames; it is extended as
+/// (its group's trajectories replayed with the group's centre at frame
+/// k * interval, shifted so that frame 0 is in the steady state; between two
+/// recorded frames positions and velocities are interpolated linearly), each
+/// particle at its recorded position (float offsets from the database origin),
+/// its simulated velocity (schema 1: central differences), and a weight: the
+/// cross-fade seam_weight of its entry time, times a fade in over its first
+/// `fade_frames` frames in the scene and out over its last. Particles of weight 0
+/// are left out. Ids: e * 2^24 + index in the group, e = k (or k mod K for a
+/// closed loop of K emissions). Schema-1 groups (no entry times) are placed at
+/// whole frames round(k * interval) with weight 1, as before. `chain` may hold the
+/// schedule's groups from emission 0 for reuse across frames; it is extended as
 /// needed. O(particles in the frame) plus O(new chain steps).
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
                               std::vector<std::int64_t>& chain, AssemblyStats* stats = nullptr);

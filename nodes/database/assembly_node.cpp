@@ -25,16 +25,19 @@ class FrameAssembly final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "FrameAssembly";
-    s.version = "2";  // 2: float arithmetic for velocities and weights
+    s.version = "3";  // 2: float arithmetic for velocities and weights; 3: cross-fade of overlapping emissions
     s.category = "database";
     s.frames = FrameMode::PerFrame;
     s.doc =
         "The particles of endless frame f: every emission of the schedule active at f, each of its particles at "
         "its recorded position for the emission's local time (emission k replays its group's trajectories with "
-        "the capture instant at frame k x interval, offset so that frame 0 is already in the steady state), and a "
-        "weight in [0, 1] that fades an emission's particles in over their first `fade_frames` frames and out "
-        "over their last, so overlapping groups cross-fade. Velocities are central differences of the recorded "
-        "positions. Ids: emission k's particle i is k x 2^24 + i. Any frame is computed on its own.";
+        "the centre of the group's capture interval at frame k x interval, offset so that frame 0 is already in "
+        "the steady state; positions between recorded frames are interpolated), with its simulated velocity and "
+        "a weight in [0, 1]: successive emissions overlap by the database's `overlap_frames` (CaptureBox) and "
+        "their particles' weights cross-fade there, summing to 1, so the weighted density at a seam is the "
+        "source's (paper sections 3.3 and 3.5; MarchingCubes uses the weights); the weight also fades a particle "
+        "in over its first `fade_frames` frames in the scene and out over its last. Ids: emission k's particle i "
+        "is k x 2^24 + i (k mod K in a closed loop of K emissions). Any frame is computed on its own.";
     s.inputs = {PortSpec{"db", GroupDB::type(), "the particle database", false},
                 PortSpec{"sequence", Sequence::type(), "the emission schedule (MarkovSequencer)", false}};
     s.outputs = {PortSpec{"particles", Particles::type(), "the particles of this frame, with weights", false}};
@@ -49,6 +52,12 @@ class FrameAssembly final : public Node {
       throw NodeError("the sequence is over " + std::to_string(seq->groups()) + " groups, the database has " +
                           std::to_string(db->groups().size()),
                       "connect the MarkovSequencer built from this database");
+    }
+    try {
+      check_overlap(*db, *seq);
+    } catch (const std::invalid_argument& e) {
+      throw NodeError(e.what(), "raise the CaptureBox's overlap_frames (it widens the margins), or lower the "
+                                "MarkovSequencer's interval to the database's mean capture interval (0)");
     }
     std::vector<std::int64_t> chain;
     AssemblyStats stats;

@@ -83,6 +83,9 @@ Group blend_group(const Group& ga, const Group& gb, const std::vector<std::int32
   out.first_frame = ga.first_frame;
   out.ids = ga.ids;
   out.velocity_at_capture = ga.velocity_at_capture;
+  out.entry = ga.entry;  // the blended group keeps A's entry times and cross-fade
+  out.core = ga.core;
+  out.duration = ga.duration;  // velocities: from the blended positions (FrameAssembly's central differences)
   out.trajectory.assign(static_cast<std::size_t>(rows) * n * 3, 0.0f);
   out.alive.assign(static_cast<std::size_t>(rows) * n, 0);
   for (std::size_t k = 0; k < n; ++k) {
@@ -117,9 +120,18 @@ Group blend_group(const Group& ga, const Group& gb, const std::vector<std::int32
                     static_cast<double>(r - last) * (static_cast<double>(x1[i]) - static_cast<double>(x0[i]));
           }
         }
-        for (int i = 0; i < 3; ++i) {
-          const double b = static_cast<double>(xb[i]) + shift[i];
-          x[i] = static_cast<float>((1.0 - s) * pa[i] + s * b);
+        if (o.path == BlendPath::Offset) {
+          const float* a0 = ga.position(static_cast<std::size_t>(std::min(ca, ra - 1)), k);
+          const float* b0 = gb.position(static_cast<std::size_t>(std::min(cb, rb - 1)), static_cast<std::size_t>(m));
+          for (int i = 0; i < 3; ++i) {
+            const double offset = static_cast<double>(a0[i]) - (static_cast<double>(b0[i]) + shift[i]);
+            x[i] = static_cast<float>(static_cast<double>(xb[i]) + shift[i] + (1.0 - s) * offset);
+          }
+        } else {
+          for (int i = 0; i < 3; ++i) {
+            const double b = static_cast<double>(xb[i]) + shift[i];
+            x[i] = static_cast<float>((1.0 - s) * pa[i] + s * b);
+          }
         }
         out.alive[at] = (alive_a || alive_b) ? 1 : 0;
       } else {
@@ -229,7 +241,9 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   });
   Hasher h;
   h.str("blend").str(a.source()).str(b.source()).i64(options.window).i64(options.weight == BlendWeight::Linear ? 0 : 1);
-  auto out = std::make_shared<GroupDB>(a.origin(), a.box_lower(), a.box_upper(), a.fps(), h.hex(), std::move(groups));
+  h.i64(options.path == BlendPath::Lerp ? 0 : 1);
+  auto out = std::make_shared<GroupDB>(a.origin(), a.box_lower(), a.box_upper(), a.fps(), h.hex(), std::move(groups),
+                                       a.overlap());
   if (stats) {
     stats->matched_groups = ma;
     stats->partner = best;

@@ -44,9 +44,16 @@ namespace spillway::database {
 
 enum class BlendWeight { Linear, Smooth };
 
+/// How a particle travels in the window: `Lerp`, the paper's (1 - w) A(t) + w B'(t), which follows A's
+/// path for a while (A's path may run through B's solids); `Offset`, B'(t) + (1 - w) (A(0) - B'(0)): B's
+/// path from the switch on, with the offset at the switch decaying to 0, so the particle goes where B's
+/// water goes (around B's solids) and arrives on B's path at the window's end.
+enum class BlendPath { Lerp, Offset };
+
 struct BlendOptions {
   int window = 10;                          ///< frames of the blend, >= 1
   BlendWeight weight = BlendWeight::Smooth;
+  BlendPath path = BlendPath::Offset;
 };
 
 /// The blend weight at s = t / window, clamped to [0, 1].

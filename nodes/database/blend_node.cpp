@@ -24,11 +24,13 @@ class BlendNode final : public Node {
   explicit BlendNode(const Params& p) {
     options_.window = static_cast<int>(p.get_int("window"));
     options_.weight = p.get_string("weight") == "linear" ? BlendWeight::Linear : BlendWeight::Smooth;
+    options_.path = p.get_string("path") == "lerp" ? BlendPath::Lerp : BlendPath::Offset;
   }
 
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Blend";
+    s.version = "2";  // 2: path offset (default), overlap margins kept
     s.category = "database";
     s.doc =
         "Blends two particle databases (paper section 3.4): B is translated so that the capture boxes coincide; "
@@ -36,7 +38,10 @@ class BlendNode final : public Node {
         "capture positions; groups of different sizes: the smaller matched into the larger). Each matched "
         "particle follows A's trajectory up to the capture, then its position blends from A's into its partner's "
         "in B (time-aligned at B's capture) over `window` frames, and follows B after it. A particles left "
-        "unmatched (A's group the larger) keep following A. `weight: linear` is the paper's blend (the velocity "
+        "unmatched (A's group the larger) keep following A. `path: offset` (the default) "
+        "moves a particle along B's path from the switch on, plus its offset from B's at the switch, decaying by "
+        "the weight, so blended water goes around B's solids; `path: lerp` blends positions, (1 - w) A + w B, as "
+        "the paper does, which follows A's path into the window (through a solid of B's that lies there). `weight: linear` is the paper's blend (the velocity "
         "jumps at the window's ends); `smooth` (smoothstep) keeps it continuous. The output is a database with "
         "A's groups, ids, capture frames, box and frame rate, for Similarity, MarkovSequencer and FrameAssembly. "
         "Different frame rates, capture boxes of different sizes, or an empty database are errors. Metrics: the "
@@ -47,7 +52,10 @@ class BlendNode final : public Node {
     s.outputs = {PortSpec{"db", GroupDB::type(), "the blended database", false}};
     s.params = {int_param("window", 10, "frames over which positions blend from A's to B's", 1, 100000),
                 enum_param("weight", "smooth", {"linear", "smooth"},
-                           "the blend weight over the window: linear (the paper) or smoothstep")};
+                           "the blend weight over the window: linear (the paper) or smoothstep"),
+                enum_param("path", "offset", {"offset", "lerp"},
+                           "offset: B's path plus the offset at the switch, decaying (keeps out of B's solids); "
+                           "lerp: the paper's (1 - w) A + w B, which follows A's path through the window")};
     return s;
   }
 

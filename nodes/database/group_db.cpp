@@ -32,6 +32,10 @@ void check_group(const Group& g, std::size_t k) {
   const std::size_t frames = g.alive.size() / n;
   if (g.trajectory.size() != 3 * frames * n) throw std::invalid_argument(which + ": trajectory is not frames x n x 3");
   if (g.velocity_at_capture.size() != 3 * n) throw std::invalid_argument(which + ": velocity_at_capture is not n x 3");
+  if (!g.entry.empty() && g.entry.size() != n) throw std::invalid_argument(which + ": entry is not n");
+  if (!g.core.empty() && g.core.size() != n) throw std::invalid_argument(which + ": core is not n");
+  if (!g.velocity.empty() && g.velocity.size() != 3 * frames * n) throw std::invalid_argument(which + ": velocity is not frames x n x 3");
+  if (!(std::isfinite(g.duration) && g.duration >= 0.0)) throw std::invalid_argument(which + ": duration must be >= 0");
   if (g.capture_frame < g.first_frame || g.capture_frame >= g.first_frame + static_cast<std::int64_t>(frames)) {
     throw std::invalid_argument(which + ": capture_frame outside its trajectory");
   }
@@ -46,9 +50,9 @@ std::array<double, 3> read3(const h5::Group& group, const char* name) {
 }  // namespace
 
 GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper,
-                 double fps, std::string source, std::vector<Group> groups)
+                 double fps, std::string source, std::vector<Group> groups, OverlapInfo overlap)
     : origin_(origin), box_lower_(box_lower), box_upper_(box_upper), fps_(fps), source_(std::move(source)),
-      groups_(std::move(groups)) {
+      groups_(std::move(groups)), overlap_(overlap) {
   if (!(std::isfinite(fps_) && fps_ > 0.0)) throw std::invalid_argument("group database: fps must be positive");
   for (std::size_t k = 0; k < groups_.size(); ++k) {
     Group& g = groups_[k];
@@ -69,7 +73,8 @@ GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, 
 std::size_t GroupDB::bytes() const {
   std::size_t total = sizeof(*this) + source_.size();
   for (const Group& g : groups_) {
-    total += g.ids.size() * 8 + g.trajectory.size() * 4 + g.alive.size() + g.velocity_at_capture.size() * 4;
+    total += g.ids.size() * 8 + g.trajectory.size() * 4 + g.alive.size() + g.velocity_at_capture.size() * 4 +
+             g.entry.size() * 4 + g.core.size() + g.velocity.size() * 4;
   }
   return total;
 }
@@ -83,6 +88,9 @@ void GroupDB::save(h5::Group& group) const {
   group.write("box_lower", std::span<const double>(box_lower_));
   group.write("box_upper", std::span<const double>(box_upper_));
   group.set_attr("groups", static_cast<std::int64_t>(groups_.size()));
+  group.set_attr("overlap_frames", overlap_.overlap_frames);
+  group.set_attr("margin_frames", overlap_.margin_frames);
+  group.set_attr("capture_start", overlap_.capture_start);
   for (std::size_t k = 0; k < groups_.size(); ++k) {
     const Group& g = groups_[k];
     h5::Group out = group.create_group(group_name(k));
@@ -93,6 +101,10 @@ void GroupDB::save(h5::Group& group) const {
     out.write("trajectory", std::span<const float>(g.trajectory), {frames, n, 3});
     out.write("alive", std::span<const std::uint8_t>(g.alive), {frames, n});
     out.write("velocity_at_capture", std::span<const float>(g.velocity_at_capture), {n, 3});
+    out.set_attr("duration", g.duration);
+    if (g.has_entry()) out.write("entry", std::span<const float>(g.entry));
+    if (!g.core.empty()) out.write("core", std::span<const std::uint8_t>(g.core));
+    if (g.has_velocity()) out.write("velocity", std::span<const float>(g.velocity), {frames, n, 3});
   }
 }
 
@@ -101,8 +113,10 @@ void GroupDB::hash(Hasher& hasher) const {
   for (double v : origin_) hasher.f64(v);
   for (double v : box_lower_) hasher.f64(v);
   for (double v : box_upper_) hasher.f64(v);
-  hasher.u64(groups_.size());
+  hasher.u64(groups_.size()).f64(overlap_.overlap_frames).f64(overlap_.margin_frames).i64(overlap_.capture_start);
   for (const Group& g : groups_) {
+    hasher.f64(g.duration).f32s(g.entry).f32s(g.velocity).u64(g.core.size());
+    hasher.bytes(g.core.data(), g.core.size());
     hasher.i64(g.capture_frame).i64(g.first_frame);
     hasher.u64s(g.ids);
     hasher.f32s(g.trajectory);
@@ -117,6 +131,9 @@ std::optional<std::string> GroupDB::find_non_finite() const {
     for (float v : groups_[k].trajectory) {
       if (!std::isfinite(v)) return "group " + std::to_string(k) + " has a non-finite trajectory position";
     }
+    for (float v : groups_[k].velocity) {
+      if (!std::isfinite(v)) return "group " + std::to_string(k) + " has a non-finite velocity";
+    }
   }
   return std::nullopt;
 }
@@ -127,7 +144,21 @@ std::string GroupDB::summary() const {
   return "group_db " + std::to_string(groups_.size()) + " groups, " + std::to_string(particles) + " particles";
 }
 
+bool GroupDB::has_entry_times() const {
+  if (groups_.empty()) return false;
+  for (const Group& g : groups_)
+    if (!g.has_entry()) return false;
+  return true;
+}
+
 double GroupDB::mean_capture_interval() const {
+  double sum = 0.0;
+  bool durations = !groups_.empty();
+  for (const Group& g : groups_) {
+    durations = durations && g.duration > 0.0;
+    sum += g.duration;
+  }
+  if (durations) return sum / static_cast<double>(groups_.size());
   if (groups_.size() < 2) return 0.0;
   return static_cast<double>(groups_.back().capture_frame - groups_.front().capture_frame) /
          static_cast<double>(groups_.size() - 1);
@@ -139,7 +170,7 @@ ValuePtr GroupDB::load(const h5::Group& group) {
   }
   if (!group.has_attr("schema_version")) bad(group.where(), "has no 'schema_version'");
   const std::int64_t version = group.attr_int("schema_version");
-  if (version != kGroupDbSchemaVersion) {
+  if (version != kGroupDbSchemaVersion && version != 1) {
     bad(group.where(), "has schema version " + std::to_string(version) + ", this build reads version " +
                            std::to_string(kGroupDbSchemaVersion) + "; rebuild the database with this build");
   }
@@ -160,10 +191,25 @@ ValuePtr GroupDB::load(const h5::Group& group) {
     g.trajectory = in.read<float>("trajectory");
     g.alive = in.read<std::uint8_t>("alive");
     g.velocity_at_capture = in.read<float>("velocity_at_capture");
+    if (version >= 2) {
+      g.duration = in.attr_double("duration");
+      if (in.has("entry")) g.entry = in.read<float>("entry");
+      if (in.has("core")) g.core = in.read<std::uint8_t>("core");
+      if (in.has("velocity")) {
+        if (in.shape("velocity") != shape) bad(in.where(), "'velocity' is not [frames, n, 3]");
+        g.velocity = in.read<float>("velocity");
+      }
+    }
+  }
+  OverlapInfo overlap;
+  if (version >= 2) {
+    overlap.overlap_frames = group.attr_double("overlap_frames");
+    overlap.margin_frames = group.attr_double("margin_frames");
+    overlap.capture_start = group.attr_int("capture_start");
   }
   try {
     return std::make_shared<GroupDB>(read3(group, "origin"), read3(group, "box_lower"), read3(group, "box_upper"),
-                                     group.attr_double("fps"), group.attr_string("source"), std::move(groups));
+                                     group.attr_double("fps"), group.attr_string("source"), std::move(groups), overlap);
   } catch (const std::invalid_argument& e) {
     bad(group.where(), e.what());
   }

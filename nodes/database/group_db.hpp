@@ -16,7 +16,17 @@
 //     dataset   "trajectory"     f32 [frames, n, 3]: offsets from origin, m; rows first_frame..first_frame+frames-1
 //     dataset   "alive"          u8  [frames, n]: 1 where the particle existed in that frame
 //     dataset   "velocity_at_capture"  f32 [n, 3], m/s
+//     attribute "duration"       f64: frames of entry time the group's own water spans (its capture interval)
+//     dataset   "entry"          f32 [n]: when the particle entered the capture box, in frames, relative to the
+//                                centre of the group's capture interval (schema 2)
+//     dataset   "core"           u8 [n]: 1 for the group's own water (entered within its capture interval), 0 for
+//                                the overlap margin around it (the neighbouring water, kept for the cross-fade)
+//     dataset   "velocity"       f32 [frames, n, 3]: the simulated velocities, m/s (schema 2)
+//   attribute "overlap_frames"  f64: the cross-fade length the margins were sized for (schema 2)
+//   attribute "margin_frames"   f64: every group holds the water that entered within this many frames of its centre
+//   attribute "capture_start"   i64: the first source frame of the capture window (the steady reference)
 // A particle's positions at capture are trajectory row (capture_frame - first_frame).
+// Schema 1 files (no entry, core, velocity) load as groups that are all core, with velocities from positions.
 #pragma once
 
 #include <array>
@@ -29,7 +39,7 @@
 
 namespace spillway::database {
 
-inline constexpr std::int64_t kGroupDbSchemaVersion = 1;
+inline constexpr std::int64_t kGroupDbSchemaVersion = 2;
 
 struct Group {
   std::int64_t capture_frame = 0;
@@ -38,6 +48,12 @@ struct Group {
   std::vector<float> trajectory;             ///< frames * n * 3, offsets from the database origin
   std::vector<std::uint8_t> alive;           ///< frames * n
   std::vector<float> velocity_at_capture;    ///< n * 3
+  /// Schema 2 (empty in a schema-1 group): entry time relative to the group's centre (frames), core flag,
+  /// and the simulated velocities (frames * n * 3).
+  std::vector<float> entry;                  ///< n
+  std::vector<std::uint8_t> core;            ///< n
+  std::vector<float> velocity;               ///< frames * n * 3, m/s
+  double duration = 0.0;                     ///< frames of entry time the group's core spans (0: unknown)
   /// Derived (not stored): each particle's first and last row alive; set by GroupDB.
   std::vector<std::uint32_t> born, dies;
 
@@ -48,12 +64,23 @@ struct Group {
   std::size_t capture_row() const { return static_cast<std::size_t>(capture_frame - first_frame); }
   const float* position(std::size_t row, std::size_t particle) const { return &trajectory[3 * (row * size() + particle)]; }
   bool is_alive(std::size_t row, std::size_t particle) const { return alive[row * size() + particle] != 0; }
+  bool has_entry() const { return !entry.empty(); }
+  bool is_core(std::size_t particle) const { return core.empty() || core[particle] != 0; }
+  bool has_velocity() const { return !velocity.empty(); }
+  const float* velocity_at(std::size_t row, std::size_t particle) const { return &velocity[3 * (row * size() + particle)]; }
+};
+
+/// How a database's groups overlap (schema 2; all zero for a schema-1 database).
+struct OverlapInfo {
+  double overlap_frames = 0.0;  ///< the cross-fade length the margins were sized for
+  double margin_frames = 0.0;   ///< each group holds the water that entered within this of its centre
+  std::int64_t capture_start = 0;  ///< first source frame of the capture window
 };
 
 class GroupDB final : public Value {
  public:
   GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper, double fps,
-          std::string source, std::vector<Group> groups);
+          std::string source, std::vector<Group> groups, OverlapInfo overlap = {});
   static const std::string& type() {
     static const std::string n = "group_db";
     return n;
@@ -76,12 +103,16 @@ class GroupDB final : public Value {
   const std::vector<Group>& groups() const { return groups_; }
   /// Mean number of frames between successive captures (0 with fewer than two groups).
   double mean_capture_interval() const;
+  const OverlapInfo& overlap() const { return overlap_; }
+  /// True when every group has entry times (a schema-2 database built with overlap margins).
+  bool has_entry_times() const;
 
  private:
   std::array<double, 3> origin_, box_lower_, box_upper_;
   double fps_;
   std::string source_;
   std::vector<Group> groups_;
+  OverlapInfo overlap_;
 };
 
 }  // namespace spillway::database

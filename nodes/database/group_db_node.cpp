@@ -1,5 +1,6 @@
 // The GroupDB node: builds the particle database from a simulation and its
 // captures, or loads one written before (a .h5 file from a Writer).
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <unordered_map>
@@ -18,24 +19,44 @@ namespace {
 
 using nodes::file_param;
 
-/// Builds the database: every grouped particle's trajectory over the frames in
-/// which it exists, from its first to its last frame (emission to removal).
+bool has_column(const Table& t, const std::string& name) {
+  return std::find(t.names().begin(), t.names().end(), name) != t.names().end();
+}
+
+const std::vector<double>& numbers(const Table& t, const std::string& name) {
+  return std::get<std::vector<double>>(t.column(name));
+}
+
+/// Builds the database: every grouped particle's trajectory and simulated velocity over the frames in
+/// which it exists, from its first to its last frame (emission to removal). A particle in the overlap
+/// margin of two groups is stored in both.
 std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captures, const Vector& box) {
-  const auto& group_col = std::get<std::vector<double>>(captures.column("group"));
-  const auto& frame_col = std::get<std::vector<double>>(captures.column("frame"));
-  const auto& id_col = std::get<std::vector<double>>(captures.column("id"));
+  const auto& group_col = numbers(captures, "group");
+  const auto& frame_col = numbers(captures, "frame");
+  const auto& id_col = numbers(captures, "id");
+  const bool v2 = has_column(captures, "entry");
   if (box.values.size() != 6) throw NodeError("input 'box' must hold 6 numbers (lower xyz, upper xyz)");
   std::size_t count = 0;
   for (double g : group_col) count = std::max(count, static_cast<std::size_t>(g) + 1);
   std::vector<Group> groups(count);
-  std::unordered_map<std::uint64_t, std::pair<std::size_t, std::size_t>> where;  // id -> (group, index)
+  // id -> (group, index) for every group the particle is in
+  std::unordered_map<std::uint64_t, std::vector<std::pair<std::uint32_t, std::uint32_t>>> where;
   where.reserve(id_col.size());
+  OverlapInfo overlap;
   for (std::size_t r = 0; r < id_col.size(); ++r) {
-    Group& g = groups[static_cast<std::size_t>(group_col[r])];
+    const auto gi = static_cast<std::size_t>(group_col[r]);
+    Group& g = groups[gi];
     const auto id = static_cast<std::uint64_t>(id_col[r]);
     g.capture_frame = static_cast<std::int64_t>(frame_col[r]);
-    where[id] = {static_cast<std::size_t>(group_col[r]), g.ids.size()};
+    where[id].emplace_back(static_cast<std::uint32_t>(gi), static_cast<std::uint32_t>(g.ids.size()));
     g.ids.push_back(id);
+    if (v2) {
+      g.entry.push_back(static_cast<float>(numbers(captures, "entry")[r]));
+      g.core.push_back(numbers(captures, "core")[r] != 0.0 ? 1 : 0);
+      g.duration = numbers(captures, "duration")[r];
+      overlap = {numbers(captures, "overlap")[r], numbers(captures, "margin")[r],
+                 static_cast<std::int64_t>(numbers(captures, "start")[r])};
+    }
   }
   // First and last frame of each group's particles.
   std::vector<std::int64_t> first(count, -1), last(count, -1);
@@ -43,9 +64,10 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
     for (std::uint64_t id : frames.frame(f).ids()) {
       const auto it = where.find(id);
       if (it == where.end()) continue;
-      const std::size_t g = it->second.first;
-      if (first[g] < 0) first[g] = static_cast<std::int64_t>(f);
-      last[g] = static_cast<std::int64_t>(f);
+      for (const auto& [g, k] : it->second) {
+        if (first[g] < 0) first[g] = static_cast<std::int64_t>(f);
+        last[g] = static_cast<std::int64_t>(f);
+      }
     }
   }
   std::array<double, 3> origin{};
@@ -57,6 +79,7 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
     grp.first_frame = first[g];
     const std::size_t rows = static_cast<std::size_t>(last[g] - first[g] + 1);
     grp.trajectory.assign(rows * grp.size() * 3, 0.0f);
+    grp.velocity.assign(rows * grp.size() * 3, 0.0f);
     grp.alive.assign(rows * grp.size(), 0);
     grp.velocity_at_capture.assign(grp.size() * 3, 0.0f);
   }
@@ -65,15 +88,19 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
     for (std::size_t i = 0; i < p.size(); ++i) {
       const auto it = where.find(p.ids()[i]);
       if (it == where.end()) continue;
-      Group& grp = groups[it->second.first];
-      const std::size_t k = it->second.second;
-      const std::size_t row = f - static_cast<std::size_t>(grp.first_frame);
       const auto x = p.absolute_position(i);
-      for (int a = 0; a < 3; ++a) grp.trajectory[3 * (row * grp.size() + k) + a] = static_cast<float>(x[a] - origin[a]);
-      grp.alive[row * grp.size() + k] = 1;
-      if (static_cast<std::int64_t>(f) == grp.capture_frame) {
-        const auto v = p.velocity(i);
-        for (int a = 0; a < 3; ++a) grp.velocity_at_capture[3 * k + a] = v[a];
+      const auto v = p.velocity(i);
+      for (const auto& [g, k] : it->second) {
+        Group& grp = groups[g];
+        const std::size_t at = (f - static_cast<std::size_t>(grp.first_frame)) * grp.size() + k;
+        for (int a = 0; a < 3; ++a) {
+          grp.trajectory[3 * at + a] = static_cast<float>(x[a] - origin[a]);
+          grp.velocity[3 * at + a] = v[a];
+        }
+        grp.alive[at] = 1;
+        if (static_cast<std::int64_t>(f) == grp.capture_frame) {
+          for (int a = 0; a < 3; ++a) grp.velocity_at_capture[3 * k + a] = v[a];
+        }
       }
     }
   }
@@ -100,7 +127,7 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
   frames.hash(h);
   return std::make_shared<GroupDB>(origin, std::array<double, 3>{box.values[0], box.values[1], box.values[2]},
                                    std::array<double, 3>{box.values[3], box.values[4], box.values[5]}, frames.fps(),
-                                   h.hex(), std::move(groups));
+                                   h.hex(), std::move(groups), overlap);
 }
 
 }  // namespace
@@ -112,6 +139,7 @@ class GroupDBNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "GroupDB";
+    s.version = "2";  // 2: overlap margins, entry times, simulated velocities
     s.category = "database";
     s.doc =
         "The particle database: for each group its particle ids, each particle's whole trajectory from emission "

@@ -1,19 +1,13 @@
-// The SequenceQuality node: how seamless an endless sequence is, measured
-// against the simulation it came from (the paper only looked; DESIGN.md asks
-// for a number). Over `frames` endless frames it measures:
-//  - the change of the splatted particle count between consecutive frames (on a
-//    grid of `cell` metres), at emission boundaries (a frame where an emission's
-//    capture instant falls) against the median change at the other frames;
-//  - the particle count per frame and the flux through the plane x = plane_x
-//    (particles crossing it per frame, by id), against the source simulation's
-//    mean and spread over the frames the database was captured from.
+// The SequenceQuality node: how seamless an endless sequence is, measured against the
+// simulation it came from, in space, where seams live (they travel with the flow).
+// See the spec's doc and docs/validation.md.
 #include <algorithm>
 #include <cmath>
-#include <unordered_map>
 
 #include "../common/param_builders.hpp"
 #include "assembly.hpp"
 #include "group_db.hpp"
+#include "seam_measures.hpp"
 #include "sequence.hpp"
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
@@ -25,6 +19,8 @@ namespace {
 
 using nodes::float_param;
 using nodes::int_param;
+using nodes::vec3_param;
+using nodes::vec3_value;
 
 struct Stats {
   double mean = 0.0, std = 0.0;
@@ -38,50 +34,63 @@ Stats stats(const std::vector<double>& v) {
   s.std = std::sqrt(s.std / static_cast<double>(v.size()));
   return s;
 }
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-  return v[v.size() / 2];
+
+FrameView view(const ParticleFields& p) {
+  return {p.origin, p.ids, p.positions, p.velocities, p.weight ? std::span<const float>(*p.weight) : std::span<const float>()};
+}
+FrameView view(const Particles& p) { return {p.origin(), p.ids(), p.positions(), p.velocities(), p.weight()}; }
+
+std::array<double, 3> unit(std::array<double, 3> v) {
+  const double n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  for (double& x : v) x /= n;
+  return v;
 }
 
-/// Particle counts on a grid (keys of integer cells), weighted.
-std::unordered_map<std::uint64_t, double> splat(const ParticleFields& p, double cell) {
-  std::unordered_map<std::uint64_t, double> grid;
-  const std::size_t n = p.ids.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    std::uint64_t key = 0;
-    for (int a = 0; a < 3; ++a) {
-      const auto c = static_cast<std::int64_t>(std::floor((p.origin[a] + p.positions[3 * i + a]) / cell));
-      key = key * 0x100000001B3ull ^ static_cast<std::uint64_t>(c + (1ll << 40));
-    }
-    grid[key] += p.weight ? (*p.weight)[i] : 1.0;
-  }
-  return grid;
-}
+/// What is measured per frame, for the endless frames and the source's alike.
+struct Series {
+  std::vector<std::vector<double>> cells, slices;
+  std::vector<double> count, unweighted, flux;
+  std::vector<double> speed_hist, vz_hist;  ///< summed over frames
+  SolidDepth solid;
+  std::size_t frames_with_deep = 0;
 
-double change(const std::unordered_map<std::uint64_t, double>& a, const std::unordered_map<std::uint64_t, double>& b) {
-  double total = 0.0;
-  for (const auto& [k, v] : a) {
-    const auto it = b.find(k);
-    total += std::abs(v - (it == b.end() ? 0.0 : it->second));
+  void add(const FrameView& f, const FrameView* previous, const Slicing& cell, const Slicing& slice,
+           const std::array<double, 3>& point, const std::array<double, 3>& normal, std::span<const double> spheres,
+           double depth) {
+    cells.push_back(slice_counts(f, cell));
+    slices.push_back(slice_counts(f, slice));
+    double w = 0.0, n = 0.0;
+    for (double c : cells.back()) w += c;
+    for (double c : slice_counts(f, cell, false)) n += c;
+    count.push_back(w);
+    unweighted.push_back(n);
+    if (previous) flux.push_back(signed_flux(*previous, f, point, normal));
+    accumulate(speed_hist, histogram(f, 0.0, 3.0, 12, false));
+    accumulate(vz_hist, histogram(f, -1.5, 1.5, 12, true));
+    const SolidDepth d = solid_depth(f, spheres, depth);
+    solid.deeper += d.deeper;
+    solid.max_depth = std::max(solid.max_depth, d.max_depth);
+    frames_with_deep += d.deeper > 0 ? 1 : 0;
   }
-  for (const auto& [k, v] : b)
-    if (!a.count(k)) total += v;
-  return total;
-}
+  static void accumulate(std::vector<double>& sum, const std::vector<double>& h) {
+    sum.resize(h.size(), 0.0);
+    for (std::size_t i = 0; i < h.size(); ++i) sum[i] += h[i];
+  }
+  std::vector<double> mean_of(const std::vector<std::vector<double>>& rows) const {
+    std::vector<double> m(rows.empty() ? 0 : rows.front().size(), 0.0);
+    for (const auto& r : rows)
+      for (std::size_t i = 0; i < m.size(); ++i) m[i] += r[i] / static_cast<double>(rows.size());
+    return m;
+  }
+};
 
-/// Particles crossing x = plane between two frames (matched by id), either way.
-double flux(const std::vector<std::uint64_t>& ids_a, const std::vector<double>& x_a, const std::vector<std::uint64_t>& ids_b,
-            const std::vector<double>& x_b, double plane) {
-  std::unordered_map<std::uint64_t, double> before;
-  before.reserve(ids_a.size());
-  for (std::size_t i = 0; i < ids_a.size(); ++i) before[ids_a[i]] = x_a[i];
-  double crossed = 0.0;
-  for (std::size_t i = 0; i < ids_b.size(); ++i) {
-    const auto it = before.find(ids_b[i]);
-    if (it != before.end() && it->second < plane && x_b[i] >= plane) crossed += 1.0;
-  }
-  return crossed;
+/// Half the total variation distance between two summed histograms (0: the same distribution, 1: disjoint).
+double distance(std::vector<double> a, std::vector<double> b) {
+  double sa = 0.0, sb = 0.0, d = 0.0;
+  for (double x : a) sa += x;
+  for (double x : b) sb += x;
+  for (std::size_t i = 0; i < a.size() && i < b.size(); ++i) d += std::abs(a[i] / sa - b[i] / sb);
+  return sa > 0.0 && sb > 0.0 ? 0.5 * d : 0.0;
 }
 
 }  // namespace
@@ -89,28 +98,67 @@ double flux(const std::vector<std::uint64_t>& ids_a, const std::vector<double>& 
 class SequenceQuality final : public Node {
  public:
   explicit SequenceQuality(const Params& p)
-      : frames_(p.get_int("frames")), cell_(p.get_float("cell")), plane_x_(p.get_float("plane_x")),
-        fade_(p.get_float("fade_frames")) {}
+      : frames_(p.get_int("frames")), cell_(p.get_float("cell")), slice_(p.get_float("slice")),
+        fade_(p.get_float("fade_frames")), min_source_(p.get_float("min_source")), axis_(unit(vec3_value(p, "axis"))),
+        range_(p.get_floats("range")), flux_point_(p.get_floats("flux_point")), normal_(unit(vec3_value(p, "flux_normal"))),
+        spheres_(p.get_floats("solid_spheres")), radius_(p.get_float("particle_radius")) {}
 
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "SequenceQuality";
+    s.version = "2";  // 2: measures in space
     s.category = "database";
     s.doc =
-        "Measures how seamless an endless sequence is (docs/validation.md). Over `frames` endless frames (as "
-        "FrameAssembly with `fade_frames` makes them): the change of the particle count splatted on a grid of "
-        "`cell` metres between consecutive frames, at emission boundaries against the median elsewhere "
-        "(metric boundary_change_ratio: 1 is seamless); the particle count per frame and the flux through the "
-        "plane x = plane_x (particles crossing it per frame), with their means and spreads beside the source "
-        "simulation's over the frames the database was captured from (count_ratio, flux_ratio: 1 is the source).";
+        "Measures how seamless an endless sequence is, in space, where seams live (docs/validation.md). It makes "
+        "`frames` endless frames (as FrameAssembly with `fade_frames` does) and compares them with the source "
+        "simulation's steady frames (the database's capture window). Counts are weighted by the particles' "
+        "weights. Along the unit `axis`, over `range` (m; [0, 0]: the source's extent): counts in cells of "
+        "`cell` m, per frame, over the source's mean there: p01/p99/max of that ratio (cell_ratio_*), beside "
+        "the source's own frames' (source_cell_ratio_*); the share of frames with a `slice`-m slice holding "
+        "under 20% of the source's water there (thin_frames, source_thin_frames); count_ratio (weighted) and "
+        "unweighted_ratio (the excess of particles in overlaps); the signed flux through the plane at "
+        "`flux_point` (default: the capture box's centre) along `flux_normal`, its mean and std against the "
+        "source's (flux_std_ratio); the speed and vertical-velocity distributions against the source's "
+        "(speed_distance, vz_distance: half the total variation, 0 = the same); group usage (largest share, "
+        "normalized entropy); and particles deeper than half `particle_radius` inside any of `solid_spheres` "
+        "(cx cy cz r, ...). Cells and slices where the source holds under `min_source` particles are left out. "
+        "Output: one row per measure (measure, endless, source) and the profile (cell centre, source mean, "
+        "source p01/p99, endless p01/median/p99) for plots.";
     s.inputs = {PortSpec{"db", GroupDB::type(), "the particle database", false},
                 PortSpec{"sequence", Sequence::type(), "the emission schedule", false},
                 PortSpec{"frames", ParticleFrames::type(), "the source simulation", false}};
-    s.outputs = {PortSpec{"quality", Table::type(), "one row per measure: name, endless, source", false}};
-    s.params = {int_param("frames", 300, "endless frames measured", 3, 1000000),
-                float_param("cell", 0.05, "m", "grid cell of the splatted particle count", 1e-6),
-                float_param("plane_x", 0.0, "m", "x of the plane the flux is measured through"),
+    s.outputs = {PortSpec{"quality", Table::type(), "one row per measure: measure, endless, source", false},
+                 PortSpec{"profile", Table::type(), "per cell along the axis: the source's band and the endless frames'", false}};
+    ParamSpec range = vec3_param("range", std::vector<double>{0.0, 0.0}, "m", "[lo, hi] along the axis; [0, 0]: the source's extent");
+    range.size = 2;
+    ParamSpec point = vec3_param("flux_point", std::vector<double>{}, "m", "a point of the flux plane; []: the capture box's centre");
+    point.size = 0;
+    ParamSpec spheres = vec3_param("solid_spheres", std::vector<double>{}, "m", "solids to check, cx cy cz r per sphere");
+    spheres.size = 0;
+    s.params = {int_param("frames", 1000, "endless frames measured", 3, 1000000),
+                vec3_param("axis", std::vector<double>{1.0, 0.0, 0.0}, "1", "the flow direction the slices run along"),
+                range,
+                float_param("cell", 0.05, "m", "cell length along the axis", 1e-6),
+                float_param("slice", 0.02, "m", "thin-slice length along the axis", 1e-6),
+                float_param("min_source", 2.0, "particles", "cells and slices where the source holds fewer are left out", 0.0),
+                point,
+                vec3_param("flux_normal", std::vector<double>{1.0, 0.0, 0.0}, "1", "normal of the flux plane"),
+                spheres,
+                float_param("particle_radius", 0.01, "m", "particles deeper than half this inside a solid are counted", 0.0),
                 float_param("fade_frames", 3.0, "frames", "as FrameAssembly's", 0.0)};
+    s.check = [](const NodeCheckContext& c) {
+      std::vector<ParamProblem> problems;
+      const auto& fp = c.params.get_floats("flux_point");
+      if (!fp.empty() && fp.size() != 3) problems.push_back({"flux_point", "give 3 numbers or none", "e.g. [2.0, 0.2, 0.1]"});
+      if (c.params.get_floats("solid_spheres").size() % 4 != 0)
+        problems.push_back({"solid_spheres", "give 4 numbers per sphere (cx, cy, cz, r)", "e.g. [0.8, 0, 0, 0.04]"});
+      for (const char* name : {"axis", "flux_normal"}) {
+        const auto& v = c.params.get_floats(name);
+        if (std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) == 0.0)
+          problems.push_back({name, "must not be the zero vector", "e.g. [1, 0, 0]"});
+      }
+      return problems;
+    };
     return s;
   }
 
@@ -118,79 +166,132 @@ class SequenceQuality final : public Node {
     const auto db = ctx.input_as<GroupDB>("db");
     const auto seq = ctx.input_as<Sequence>("sequence");
     const auto source = ctx.input_as<ParticleFrames>("frames");
-    // Endless frames.
-    std::vector<std::int64_t> chain;
-    std::vector<double> counts, fluxes, changes_boundary, changes_other;
-    std::unordered_map<std::uint64_t, double> previous_grid;
-    std::vector<std::uint64_t> previous_ids;
-    std::vector<double> previous_x;
-    std::int64_t before = 0, after = 0;
-    for (const Group& g : db->groups()) {
-      before = std::max<std::int64_t>(before, static_cast<std::int64_t>(g.capture_row()));
-      after = std::max<std::int64_t>(after, static_cast<std::int64_t>(g.frames()) - 1 - static_cast<std::int64_t>(g.capture_row()));
+    const std::int64_t first = db->has_entry_times() ? db->overlap().capture_start : db->groups().front().capture_frame;
+    const std::int64_t last = std::min<std::int64_t>(db->groups().back().capture_frame, static_cast<std::int64_t>(source->size()) - 1);
+    if (last <= first) throw NodeError("the source has no frames in the database's capture window", "connect the simulation the database came from");
+    std::array<double, 3> point{};
+    for (int a = 0; a < 3; ++a) point[a] = flux_point_.empty() ? 0.5 * (db->box_lower()[a] + db->box_upper()[a]) : flux_point_[a];
+    Slicing cell{axis_, range_[0], range_[1], cell_};
+    if (!(range_[1] > range_[0])) source_extent(*source, first, last, cell);
+    Slicing slice = cell;
+    slice.width = slice_;
+    Series src, end;
+    for (std::int64_t f = first; f <= last; ++f) {
+      const FrameView v = view(source->frame(static_cast<std::size_t>(f)));
+      const FrameView pv = f > first ? view(source->frame(static_cast<std::size_t>(f - 1))) : v;
+      src.add(v, f > first ? &pv : nullptr, cell, slice, point, normal_, spheres_, 0.5 * radius_);
     }
+    std::vector<std::int64_t> chain;
+    ParticleFields previous;
     for (std::int64_t f = 0; f < frames_; ++f) {
       ParticleFields p = assemble_frame(*db, *seq, f, fade_, chain);
-      double weighted = 0.0;
-      for (float w : *p.weight) weighted += w;
-      counts.push_back(weighted);
-      std::vector<double> x(p.ids.size());
-      for (std::size_t i = 0; i < x.size(); ++i) x[i] = p.origin[0] + p.positions[3 * i];
-      auto grid = splat(p, cell_);
-      if (f > 0) {
-        fluxes.push_back(flux(previous_ids, previous_x, p.ids, x, plane_x_));
-        // A boundary: an emission's capture instant falls between f-1 and f.
-        const double global = static_cast<double>(f + before + after);
-        const double k = global / seq->interval();
-        const bool boundary = std::abs(k - std::round(k)) * seq->interval() < 0.5;
-        (boundary ? changes_boundary : changes_other).push_back(change(previous_grid, grid));
-      }
-      previous_grid = std::move(grid);
-      previous_ids = std::move(p.ids);
-      previous_x = std::move(x);
+      const FrameView pv = view(previous);
+      end.add(view(p), f > 0 ? &pv : nullptr, cell, slice, point, normal_, spheres_, 0.5 * radius_);
+      previous = std::move(p);
       ctx.check_cancelled();
     }
-    // The source over the captured span.
-    const std::int64_t first = db->groups().front().capture_frame;
-    const std::int64_t last = db->groups().back().capture_frame;
-    std::vector<double> source_counts, source_fluxes;
-    for (std::int64_t f = first; f <= last && f < static_cast<std::int64_t>(source->size()); ++f) {
-      const Particles& p = source->frame(static_cast<std::size_t>(f));
-      source_counts.push_back(static_cast<double>(p.size()));
-      if (f > first) {
-        const Particles& q = source->frame(static_cast<std::size_t>(f - 1));
-        std::vector<std::uint64_t> ia(q.ids().begin(), q.ids().end()), ib(p.ids().begin(), p.ids().end());
-        std::vector<double> xa(q.size()), xb(p.size());
-        for (std::size_t i = 0; i < q.size(); ++i) xa[i] = q.absolute_position(i)[0];
-        for (std::size_t i = 0; i < p.size(); ++i) xb[i] = p.absolute_position(i)[0];
-        source_fluxes.push_back(flux(ia, xa, ib, xb, plane_x_));
-      }
-    }
-    const Stats c = stats(counts), sc = stats(source_counts), fl = stats(fluxes), sfl = stats(source_fluxes);
-    const double other = median(changes_other);
-    const double boundary = stats(changes_boundary).mean;
-    const double ratio = other > 0.0 ? boundary / other : 0.0;
-    ctx.metric("boundary_change_ratio", ratio);
-    ctx.metric("count_mean", c.mean);
-    ctx.metric("count_std", c.std);
-    ctx.metric("source_count_mean", sc.mean);
-    ctx.metric("source_count_std", sc.std);
-    ctx.metric("count_ratio", sc.mean > 0 ? c.mean / sc.mean : 0.0);
-    ctx.metric("flux_mean", fl.mean);
-    ctx.metric("flux_std", fl.std);
-    ctx.metric("source_flux_mean", sfl.mean);
-    ctx.metric("source_flux_std", sfl.std);
-    ctx.metric("flux_ratio", sfl.mean > 0 ? fl.mean / sfl.mean : 0.0);
-    auto table = std::make_shared<Table>();
-    table->add("measure", std::vector<std::string>{"boundary_change_ratio", "count_mean", "count_std", "flux_mean", "flux_std"});
-    table->add("endless", std::vector<double>{ratio, c.mean, c.std, fl.mean, fl.std});
-    table->add("source", std::vector<double>{1.0, sc.mean, sc.std, sfl.mean, sfl.std});
-    ctx.set_output("quality", std::move(table));
+    publish(ctx, src, end, chain, seq->groups());
+    ctx.set_output("profile", profile(src, end, cell));
   }
 
  private:
+  /// The range along the axis from the source's positions (its 0.5 and 99.5 percentiles).
+  void source_extent(const ParticleFrames& source, std::int64_t first, std::int64_t last, Slicing& s) const {
+    std::vector<double> u;
+    for (std::int64_t f = first; f <= last; f += std::max<std::int64_t>(1, (last - first) / 10)) {
+      const FrameView v = view(source.frame(static_cast<std::size_t>(f)));
+      for (std::size_t i = 0; i < v.ids.size(); ++i) {
+        const auto x = v.x(i);
+        u.push_back(x[0] * axis_[0] + x[1] * axis_[1] + x[2] * axis_[2]);
+      }
+    }
+    s.lo = quantile(u, 0.005);
+    s.hi = quantile(u, 0.995);
+  }
+
+  void publish(ComputeContext& ctx, const Series& src, const Series& end, const std::vector<std::int64_t>& chain,
+               std::size_t groups) const {
+    const auto ref_cells = src.mean_of(src.cells), ref_slices = src.mean_of(src.slices);
+    const RatioStats ec = ratio_stats(end.cells, ref_cells, min_source_, 0.0), sc = ratio_stats(src.cells, ref_cells, min_source_, 0.0);
+    const RatioStats es = ratio_stats(end.slices, ref_slices, min_source_, 0.2), ss = ratio_stats(src.slices, ref_slices, min_source_, 0.2);
+    const Stats c = stats(end.count), scs = stats(src.count), u = stats(end.unweighted);
+    const Stats fl = stats(end.flux), sfl = stats(src.flux);
+    std::vector<double> use(groups, 0.0);
+    for (auto g : chain) use[static_cast<std::size_t>(g)] += 1.0;
+    double largest = 0.0, entropy = 0.0;
+    for (double n : use) {
+      const double share = chain.empty() ? 0.0 : n / static_cast<double>(chain.size());
+      largest = std::max(largest, share);
+      if (share > 0.0) entropy -= share * std::log(share);
+    }
+    if (groups > 1) entropy /= std::log(static_cast<double>(groups));
+    const std::vector<std::pair<std::string, std::array<double, 2>>> rows = {
+        {"cell_ratio_p01", {ec.p01, sc.p01}},
+        {"cell_ratio_p99", {ec.p99, sc.p99}},
+        {"cell_ratio_max", {ec.max, sc.max}},
+        {"thin_frames", {es.thin_share, ss.thin_share}},
+        {"count_mean", {c.mean, scs.mean}},
+        {"count_ratio", {scs.mean > 0 ? c.mean / scs.mean : 0.0, 1.0}},
+        {"unweighted_ratio", {c.mean > 0 ? u.mean / c.mean : 0.0, 1.0}},
+        {"flux_mean", {fl.mean, sfl.mean}},
+        {"flux_std", {fl.std, sfl.std}},
+        {"flux_std_ratio", {sfl.std > 0 ? fl.std / sfl.std : 0.0, 1.0}},
+        {"speed_distance", {distance(end.speed_hist, src.speed_hist), 0.0}},
+        {"vz_distance", {distance(end.vz_hist, src.vz_hist), 0.0}},
+        {"usage_largest_share", {largest, 1.0 / static_cast<double>(groups)}},
+        {"usage_entropy", {entropy, 1.0}},
+        {"solid_deep_particles", {static_cast<double>(end.solid.deeper), static_cast<double>(src.solid.deeper)}},
+        {"solid_deep_frames", {static_cast<double>(end.frames_with_deep), static_cast<double>(src.frames_with_deep)}},
+        {"solid_max_depth", {end.solid.max_depth, src.solid.max_depth}},
+    };
+    std::vector<std::string> names;
+    std::vector<double> e, s;
+    for (const auto& [name, v] : rows) {
+      names.push_back(name);
+      e.push_back(v[0]);
+      s.push_back(v[1]);
+      ctx.metric(name, v[0]);
+      ctx.metric("source_" + name, v[1]);
+    }
+    auto table = std::make_shared<Table>();
+    table->add("measure", std::move(names));
+    table->add("endless", std::move(e));
+    table->add("source", std::move(s));
+    ctx.set_output("quality", std::move(table));
+  }
+
+  static std::shared_ptr<Table> profile(const Series& src, const Series& end, const Slicing& cell) {
+    const auto mean = src.mean_of(src.cells);
+    std::vector<double> x, sp01, sp99, ep01, emed, ep99;
+    for (std::size_t b = 0; b < mean.size(); ++b) {
+      std::vector<double> s, e;
+      for (const auto& r : src.cells) s.push_back(r[b]);
+      for (const auto& r : end.cells) e.push_back(r[b]);
+      x.push_back(cell.lo + (static_cast<double>(b) + 0.5) * cell.width);
+      sp01.push_back(quantile(s, 0.01));
+      sp99.push_back(quantile(s, 0.99));
+      ep01.push_back(quantile(e, 0.01));
+      emed.push_back(quantile(e, 0.5));
+      ep99.push_back(quantile(e, 0.99));
+    }
+    auto t = std::make_shared<Table>();
+    t->add("position", std::move(x));
+    t->add("source_mean", std::vector<double>(mean));
+    t->add("source_p01", std::move(sp01));
+    t->add("source_p99", std::move(sp99));
+    t->add("endless_p01", std::move(ep01));
+    t->add("endless_median", std::move(emed));
+    t->add("endless_p99", std::move(ep99));
+    return t;
+  }
+
   std::int64_t frames_;
-  double cell_, plane_x_, fade_;
+  double cell_, slice_, fade_, min_source_;
+  std::array<double, 3> axis_;
+  std::vector<double> range_, flux_point_;
+  std::array<double, 3> normal_;
+  std::vector<double> spheres_;
+  double radius_;
 };
 
 SPILLWAY_REGISTER_NODE(SequenceQuality);

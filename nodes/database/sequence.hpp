@@ -4,8 +4,15 @@
 // draw for step k is a counter-based random number of (seed, k), so the
 // schedule is the same for any way of evaluating it.
 //
+// Beyond the Markov chain: `min_gap` keeps a group from being emitted again
+// within that many emissions of its last use (the chain's draw is renormalized
+// over the groups allowed), so the chain has no short loops; and a closed loop
+// (`cycle`, K groups) makes emission k emit cycle[k mod K], so the schedule
+// repeats every K emissions.
+//
 // HDF5 layout: attributes "type" = "sequence", "mode", "interval" (f64, frames),
-// "seed" (i64), "start_group" (i64); dataset "P" f64 [M, M] (rows sum to 1).
+// "seed" (i64), "start_group" (i64), "min_gap" (i64); dataset "P" f64 [M, M]
+// (rows sum to 1); dataset "cycle" i64 [K] only for a closed loop.
 #pragma once
 
 #include <cstdint>
@@ -20,7 +27,7 @@ class Sequence final : public Value {
  public:
   /// Throws std::invalid_argument unless P is M x M with non-negative rows summing to 1 (1e-9).
   Sequence(std::size_t groups, std::vector<double> p, std::string mode, double interval, std::uint64_t seed,
-           std::int64_t start_group);
+           std::int64_t start_group, std::int64_t min_gap = 0, std::vector<std::int64_t> cycle = {});
   static const std::string& type() {
     static const std::string n = "sequence";
     return n;
@@ -39,8 +46,14 @@ class Sequence final : public Value {
   double interval() const { return interval_; }
   std::uint64_t seed() const { return seed_; }
   std::int64_t start_group() const { return start_group_; }
-  /// The next group after `current` at step k (k >= 1).
-  std::int64_t next(std::int64_t current, std::int64_t k) const;
+  std::int64_t min_gap() const { return min_gap_; }
+  /// The closed loop's groups (empty: an endless chain).
+  const std::vector<std::int64_t>& cycle() const { return cycle_; }
+  bool is_loop() const { return !cycle_.empty(); }
+  /// The group of the next emission after `chain` (the groups of emissions 0..chain.size()-1; not empty).
+  std::int64_t next(const std::vector<std::int64_t>& chain) const;
+  /// Appends to `chain` (emissions from 0) until it holds emissions 0..last.
+  void extend(std::vector<std::int64_t>& chain, std::int64_t last) const;
   /// Groups of emissions 0..last (last + 1 entries); O(last).
   std::vector<std::int64_t> groups_until(std::int64_t last) const;
 
@@ -52,6 +65,8 @@ class Sequence final : public Value {
   double interval_;
   std::uint64_t seed_;
   std::int64_t start_group_;
+  std::int64_t min_gap_;
+  std::vector<std::int64_t> cycle_;
 };
 
 }  // namespace spillway::database

@@ -30,6 +30,59 @@ void softmin_row(std::vector<double>& row, const std::vector<double>& cost, cons
     row[j] = allowed[j] ? std::exp(-(cost[j] - lowest) / sigma) : 0.0;
   }
 }
+
+/// The cost of emitting j after i in successor mode (Video Textures: D between what followed i in the
+/// simulation and j). The last group has no successor: its cost is D between i and j's predecessor
+/// (j follows i well when what preceded j resembles i), so the chain never dead-ends there.
+double successor_cost(const Similarity& sim, std::size_t i, std::size_t j, double worst) {
+  const std::size_t m = sim.groups();
+  if (i + 1 < m) return sim.d(i + 1, j);
+  return j >= 1 ? sim.d(i, j - 1) : worst;
+}
+
+struct Usage {
+  double largest_share = 0.0, entropy = 0.0;  ///< entropy normalized by log M (1 = every group equally often)
+  std::size_t unused = 0;
+};
+
+Usage usage(const std::vector<std::int64_t>& chain, std::size_t m) {
+  std::vector<double> count(m, 0.0);
+  for (auto g : chain) count[static_cast<std::size_t>(g)] += 1.0;
+  Usage u;
+  for (double c : count) {
+    const double share = c / static_cast<double>(chain.size());
+    u.largest_share = std::max(u.largest_share, share);
+    if (c == 0.0) ++u.unused;
+    if (share > 0.0) u.entropy -= share * std::log(share);
+  }
+  if (m > 1) u.entropy /= std::log(static_cast<double>(m));
+  return u;
+}
+
+/// A closed loop of k emissions: the chain's first k groups, with the last one re-chosen so that the wrap
+/// (cycle[k-2] -> it -> cycle[0]) is the likeliest allowed by min_gap read cyclically.
+std::vector<std::int64_t> closed_loop(const Sequence& endless, std::size_t k) {
+  std::vector<std::int64_t> cycle = endless.groups_until(static_cast<std::int64_t>(k) - 1);
+  const std::size_t m = endless.groups();
+  if (k < 3) return cycle;
+  const auto gap = static_cast<std::size_t>(endless.min_gap());
+  std::vector<bool> allowed(m, true);
+  for (std::size_t e = 1; e <= gap && e < k; ++e) {
+    allowed[static_cast<std::size_t>(cycle[k - 1 - e])] = false;  // before the last
+    allowed[static_cast<std::size_t>(cycle[(e - 1) % k])] = false;  // after it, across the wrap
+  }
+  const auto before = static_cast<std::size_t>(cycle[k - 2]), after = static_cast<std::size_t>(cycle[0]);
+  double best = -1.0;
+  for (std::size_t j = 0; j < m; ++j) {
+    if (!allowed[j]) continue;
+    const double score = endless.p(before, j) * endless.p(j, after);
+    if (score > best) {
+      best = score;
+      cycle[k - 1] = static_cast<std::int64_t>(j);
+    }
+  }
+  return cycle;
+}
 }  // namespace
 
 class MarkovSequencer final : public Node {
@@ -37,21 +90,30 @@ class MarkovSequencer final : public Node {
   explicit MarkovSequencer(const Params& p)
       : mode_(p.get_string("mode")), sigma_factor_(p.get_float("sigma_factor")),
         forbid_repeats_(p.get_bool("forbid_repeats")), interval_(p.get_float("interval")),
-        seed_(static_cast<std::uint64_t>(p.get_int("seed"))), start_group_(p.get_int("start_group")) {}
+        seed_(static_cast<std::uint64_t>(p.get_int("seed"))), start_group_(p.get_int("start_group")),
+        min_gap_(p.get_int("min_gap")), variety_(p.get_float("variety")), loop_frames_(p.get_int("loop_frames")) {}
 
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "MarkovSequencer";
+    s.version = "2";  // 2: no dead end at the last group, min_gap, variety, closed loops
     s.category = "database";
     s.doc =
         "The endless schedule of group emissions: a start group, then each next group drawn from transition "
         "probabilities over D. Modes: `successor` (default; Video Textures, Schoedl et al. 2000: "
         "P_ij ~ exp(-D_{s(i),j} / sigma), s(i) the group that followed i in the simulation), `similar` "
         "(P_ij ~ exp(-D_ij / sigma)) and `paper` (P_ij = D_ij / sum_k D_ik, exactly as the paper prints it, which "
-        "favours dissimilar groups). sigma = sigma_factor x the mean non-zero D. `forbid_repeats` forbids "
-        "emitting a group right after itself; a row with no allowed or no positive entry falls back to the "
-        "uniform choice, so the chain never gets stuck. One emission every `interval` frames (0: the database's "
-        "mean capture interval); successive emissions overlap in time. Reproducible from `seed`.";
+        "favours dissimilar groups). sigma = sigma_factor x the mean non-zero D. The last group has no successor; "
+        "its row uses D between it and j's predecessor, so the chain does not dead-end there. `forbid_repeats` "
+        "forbids emitting a group right after itself; `min_gap` forbids emitting a group again within that many "
+        "emissions of its last use (default: half the groups; the draw is renormalized over the rest), so there "
+        "are no short loops; `variety` in [0, 1] mixes each row with the uniform choice. A row with no allowed or "
+        "no positive entry falls back to the uniform choice, so the chain never gets stuck. `mode: paper` applies "
+        "neither min_gap nor variety, so it stays the paper's chain as printed. One emission every `interval` "
+        "frames (0: the database's mean capture interval). `loop_frames: N` makes a closed loop: K = round(N / "
+        "interval) emissions, exactly N / K frames apart, that repeat, so frame f + N holds the same particles as "
+        "frame f (N must exceed the frames the water spends in the scene). Group usage over 1,000 emissions is "
+        "reported (usage_largest_share, usage_entropy). Reproducible from `seed`.";
     s.inputs = {PortSpec{"db", GroupDB::type(), "the particle database", false},
                 PortSpec{"similarity", Similarity::type(), "D of the database's groups", false}};
     s.outputs = {PortSpec{"sequence", Sequence::type(), "the emission schedule", false}};
@@ -60,7 +122,10 @@ class MarkovSequencer final : public Node {
                 nodes::bool_param("forbid_repeats", true, "never emit a group right after itself"),
                 float_param("interval", 0.0, "frames", "frames between emissions; 0 = the mean capture interval", 0.0),
                 int_param("seed", 1, "seed of the chain", 0),
-                int_param("start_group", 0, "the first group emitted", 0)};
+                int_param("start_group", 0, "the first group emitted", 0),
+                int_param("min_gap", -1, "emissions before a group may be emitted again; -1: half the groups (paper: 0)", -1),
+                float_param("variety", 0.0, "1", "weight of the uniform choice mixed into each row", 0.0, 1.0),
+                int_param("loop_frames", 0, "a closed loop of this many frames; 0: endless", 0, 100000000)};
     return s;
   }
 
@@ -94,6 +159,8 @@ class MarkovSequencer final : public Node {
         ++nonzero;
       }
     const double sigma = sigma_factor_ * (nonzero ? sum / static_cast<double>(nonzero) : 1.0);
+    double worst = 0.0;
+    for (double v : sim->matrix()) worst = std::max(worst, v);
     std::vector<double> p(m * m, 0.0);
     std::size_t fallbacks = 0;
     for (std::size_t i = 0; i < m; ++i) {
@@ -103,8 +170,7 @@ class MarkovSequencer final : public Node {
       if (mode_ == "paper") {
         for (std::size_t j = 0; j < m; ++j) row[j] = allowed[j] ? sim->d(i, j) : 0.0;
       } else {
-        const std::size_t from = (mode_ == "successor" && i + 1 < m) ? i + 1 : i;  // s(i); the last has none
-        for (std::size_t j = 0; j < m; ++j) cost[j] = sim->d(from, j);
+        for (std::size_t j = 0; j < m; ++j) cost[j] = mode_ == "successor" ? successor_cost(*sim, i, j, worst) : sim->d(i, j);
         softmin_row(row, cost, allowed, sigma);
       }
       double total = 0.0;
@@ -114,13 +180,62 @@ class MarkovSequencer final : public Node {
         total = 0.0;
         for (std::size_t j = 0; j < m; ++j) total += (row[j] = allowed[j] ? 1.0 : 0.0);
       }
-      for (std::size_t j = 0; j < m; ++j) p[i * m + j] = row[j] / total;
+      double allowed_count = 0.0;
+      for (std::size_t j = 0; j < m; ++j) allowed_count += allowed[j] ? 1.0 : 0.0;
+      const double mix = mode_ == "paper" ? 0.0 : variety_;
+      for (std::size_t j = 0; j < m; ++j)
+        p[i * m + j] = (1.0 - mix) * row[j] / total + (allowed[j] ? mix / allowed_count : 0.0);
     }
     ctx.metric("sigma", sigma);
     ctx.metric("interval_frames", interval);
     ctx.metric("uniform_fallback_rows", static_cast<double>(fallbacks));
-    ctx.set_output("sequence", std::make_shared<Sequence>(m, std::move(p), mode_, interval, seed_, start_group_));
+    const std::int64_t gap = effective_gap(m);
+    auto endless = std::make_shared<Sequence>(m, p, mode_, interval, seed_, start_group_, gap);
+    std::shared_ptr<Sequence> out = endless;
+    if (loop_frames_ > 0) out = make_loop(*db, *endless, interval);
+    ctx.metric("min_gap", static_cast<double>(gap));
+    const Usage u = usage(out->groups_until(999), m);
+    ctx.metric("usage_largest_share", u.largest_share);
+    ctx.metric("usage_entropy", u.entropy);
+    ctx.metric("usage_unused_groups", static_cast<double>(u.unused));
+    ctx.set_output("sequence", std::move(out));
   }
+
+ private:
+  std::int64_t effective_gap(std::size_t m) const {
+    if (mode_ == "paper") return 0;  // the paper's chain as printed (forbid_repeats is in P)
+    if (min_gap_ >= static_cast<std::int64_t>(m)) {
+      throw NodeError("min_gap " + std::to_string(min_gap_) + " forbids every group (the database has " +
+                          std::to_string(m) + ")",
+                      "set min_gap below " + std::to_string(m) + ", or -1 for half the groups");
+    }
+    if (min_gap_ >= 0) return min_gap_;
+    return std::min<std::int64_t>(static_cast<std::int64_t>(m) - 1,
+                                  std::max<std::int64_t>(forbid_repeats_ ? 1 : 0, static_cast<std::int64_t>(m) / 2));
+  }
+
+  std::shared_ptr<Sequence> make_loop(const GroupDB& db, const Sequence& endless, double interval) const {
+    std::size_t span = 0;
+    for (const Group& g : db.groups()) span = std::max(span, g.frames());
+    if (loop_frames_ <= static_cast<std::int64_t>(span)) {
+      throw NodeError("loop_frames " + std::to_string(loop_frames_) + " is not longer than the " + std::to_string(span) +
+                          " frames a group's water spends in the scene, so one emission would meet itself a loop later",
+                      "set loop_frames above " + std::to_string(span));
+    }
+    const auto k = static_cast<std::size_t>(std::max<double>(1.0, std::round(static_cast<double>(loop_frames_) / interval)));
+    return std::make_shared<Sequence>(endless.groups(), copy_p(endless),
+                                      mode_, static_cast<double>(loop_frames_) / static_cast<double>(k), seed_,
+                                      start_group_, endless.min_gap(), closed_loop(endless, k));
+  }
+
+  static std::vector<double> copy_p(const Sequence& s) {
+    std::vector<double> p(s.groups() * s.groups());
+    for (std::size_t i = 0; i < s.groups(); ++i)
+      for (std::size_t j = 0; j < s.groups(); ++j) p[i * s.groups() + j] = s.p(i, j);
+    return p;
+  }
+
+ public:
 
  private:
   std::string mode_;
@@ -129,6 +244,9 @@ class MarkovSequencer final : public Node {
   double interval_;
   std::uint64_t seed_;
   std::int64_t start_group_;
+  std::int64_t min_gap_;
+  double variety_;
+  std::int64_t loop_frames_;
 };
 
 SPILLWAY_REGISTER_NODE(MarkovSequencer);

@@ -22,13 +22,16 @@ namespace {
 using nodes::enum_param;
 using nodes::int_param;
 
-/// Capture positions of a group, in double, relative to the database origin (the box centre).
+/// Capture positions of a group's own water (its core, not the overlap margin), in double, relative to
+/// the database origin (the box centre).
 std::vector<double> capture_points(const Group& g) {
-  std::vector<double> out(3 * g.size());
+  std::vector<double> out;
+  out.reserve(3 * g.size());
   const std::size_t row = g.capture_row();
   for (std::size_t k = 0; k < g.size(); ++k) {
+    if (!g.is_core(k)) continue;
     const float* x = g.position(row, k);
-    for (int a = 0; a < 3; ++a) out[3 * k + a] = x[a];
+    for (int a = 0; a < 3; ++a) out.push_back(x[a]);
   }
   return out;
 }
@@ -48,7 +51,7 @@ class SimilarityNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Similarity";
-    s.version = "2";  // 2: the approximations store no correspondences
+    s.version = "3";  // 2: the approximations store no correspondences; 3: core particles only
     s.category = "database";
     s.collective = true;  // under MPI the pairs are split across the ranks
     s.doc =

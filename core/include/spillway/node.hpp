@@ -112,6 +112,9 @@ class ComputeContext {
   virtual void set_output(const std::string& port, ValuePtr value) = 0;
   /// Publishes a metric into the run report (errors, counts, iterations...).
   virtual void metric(const std::string& name, double value) = 0;
+  /// A warning for the user (printed, and kept in the run report's warnings, prefixed with the node's name):
+  /// the result is usable but something about it needs their attention. Say what was measured and what to change.
+  virtual void warning(const std::string& message) = 0;
   /// Reports the fraction done in [0,1]; throws Cancelled if the run was interrupted.
   virtual void progress(double fraction) = 0;
   /// Throws Cancelled if the run was interrupted.
