@@ -1,7 +1,7 @@
 # A waterfall: an open channel whose floor drops 0.4 m at x = 1.2 m, fed upstream at
-# 1.0 m/s; particles are removed below the drop's foot. 200 frames of simulation, a
-# database of groups captured just before the brink (so every group carries the fall),
-# sequenced into endless frames, meshed and written.
+# 1.0 m/s; particles are removed below the drop's foot. 12 s of simulation (the flow
+# settles by about 7 s), a database of groups captured just before the brink from steady
+# flow (so every group carries the fall), sequenced into endless frames, meshed and written.
 spillway: 1
 description: An endless waterfall - simulation, particle database, sequencing, endless particle frames and surfaces.
 frames: 0:299   # the endless frames written (10 s at 30 fps)
@@ -26,18 +26,18 @@ nodes:
       terminal: halfspace
       terminal_point: [2.3, 0, 0]
       terminal_normal: [1, 0, 0]
-      duration: 6.6334
+      duration: 12.0
       fps: 30
   write:   # the source simulation's frames (--target write)
     type: Writer
     inputs: {value: sim.frames}
     params: {path: "out/waterfall/simulation.{frame:04d}.ply"}
-  # The database: groups captured across the upper channel, 0.4 m before the brink, once
-  # the flow has reached the end of the channel.
+  # The database: groups captured across the upper channel, 0.4 m before the brink, from
+  # the first window in which the flow through the box is steady (start_time: auto).
   capture:
     type: CaptureBox
     inputs: {frames: sim.frames}
-    params: {box_lower: [0.8, 0.0, 0.4], box_upper: [1.0, 0.4, 0.8], n_min: 500, groups: 20, start_time: 2.5}
+    params: {box_lower: [0.8, 0.0, 0.4], box_upper: [1.0, 0.4, 0.8], n_min: 500, groups: 20, start_time: auto}
   db:
     type: GroupDB
     inputs: {frames: sim.frames, captures: capture.captures, box: capture.box}
@@ -70,7 +70,15 @@ nodes:
   quality:   # seamlessness against the simulation (--target quality)
     type: SequenceQuality
     inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}
-    params: {frames: 300, plane_x: 1.6}
+    params: {frames: 1000, axis: [1, 0, 0], range: [0.3, 2.2], flux_point: [1.6, 0.2, 0.4], flux_normal: [1, 0, 0]}
+  write_quality:
+    type: Writer
+    inputs: {value: quality.quality}
+    params: {path: out/waterfall/quality.csv}
+  write_profile:
+    type: Writer
+    inputs: {value: quality.profile}
+    params: {path: out/waterfall/profile.csv}
   preview:   # PNG pictures of a few endless frames (their surfaces), to look without a 3D package
     type: Preview
     inputs: {mesh: surface.mesh}

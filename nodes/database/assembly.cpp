@@ -68,7 +68,7 @@ struct Out {
 
 /// Appends emission `emission` (group g, source frame `s`, fractional) to `out`.
 void emit(const Group& g, double s, std::uint64_t id_base, double interval, double overlap, float fade, float fps,
-          Out& out) {
+          float scale, Out& out) {
   const double row = s - static_cast<double>(g.first_frame);
   const auto r0 = static_cast<std::int64_t>(std::floor(row));
   const float a = static_cast<float>(row - static_cast<double>(r0));
@@ -110,7 +110,7 @@ void emit(const Group& g, double s, std::uint64_t id_base, double interval, doub
     const float w_fade = fade > 0.0f ? std::min(smoothstep((local - static_cast<float>(g.born[i]) + 1.0f) / fade),
                                                 smoothstep((static_cast<float>(g.dies[i]) - local + 1.0f) / fade))
                                      : 1.0f;
-    const float w = w_fade * static_cast<float>(w_seam);
+    const float w = scale * w_fade * static_cast<float>(w_seam);
     if (w <= 1e-6f) continue;
     out.ids[c] = id_base + i;
     out.wgt[c] = w;
@@ -119,6 +119,34 @@ void emit(const Group& g, double s, std::uint64_t id_base, double interval, doub
 }
 
 }  // namespace
+
+std::vector<LayerCopy> layer_copies(const Group& layer, const Sequence& sequence, std::int64_t frame) {
+  const double rows = static_cast<double>(layer.frames());
+  const double fade = std::floor(std::min(15.0, 0.25 * rows));
+  double period = rows - 1.0 - fade;  // the last row read is period + fade
+  std::uint64_t tags = 2;
+  double cycle = 0.0, c = 0.0;
+  if (sequence.is_loop()) {  // a whole number of layer periods per loop, so the loop repeats exactly
+    const double n = std::round(static_cast<double>(sequence.cycle().size()) * sequence.interval());
+    tags = std::max<std::uint64_t>(2, static_cast<std::uint64_t>(std::ceil(n / period)));
+    period = n / static_cast<double>(tags);
+    const auto g = static_cast<double>(((frame % static_cast<std::int64_t>(n)) + static_cast<std::int64_t>(n)) % static_cast<std::int64_t>(n));
+    c = std::floor(g / period);
+    cycle = g - c * period;
+  } else {
+    c = std::floor(static_cast<double>(frame) / period);
+    cycle = static_cast<double>(frame) - c * period;
+  }
+  auto tag = [&](double k) {
+    const auto t = static_cast<std::int64_t>(k) % static_cast<std::int64_t>(tags);
+    return static_cast<std::uint64_t>(t < 0 ? t + static_cast<std::int64_t>(tags) : t);
+  };
+  std::vector<LayerCopy> out;
+  const double w = fade > 0.0 && cycle < fade ? static_cast<double>(smoothstep(static_cast<float>(cycle / fade))) : 1.0;
+  out.push_back({cycle, static_cast<float>(w), tag(c)});
+  if (w < 1.0) out.push_back({cycle + period, static_cast<float>(1.0 - w), tag(c - 1.0)});
+  return out;
+}
 
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
                               std::vector<std::int64_t>& chain, AssemblyStats* stats) {
@@ -137,6 +165,7 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
   out.weight.emplace();
   std::size_t reserve = 0;
   for (std::int64_t k = k_first; k <= k_last; ++k) reserve += groups[static_cast<std::size_t>(chain[static_cast<std::size_t>(k)])].size();
+  if (db.layer()) reserve += 2 * db.layer()->size();
   // Sized for every particle of the active emissions, written by index, cut to the count.
   out.ids.resize(reserve);
   out.positions.resize(3 * reserve);
@@ -151,7 +180,13 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
     if (s < static_cast<double>(g.first_frame) - 1.0 || s > static_cast<double>(g.last_frame()) + 1.0) continue;
     ++active;
     const std::uint64_t id_base = static_cast<std::uint64_t>(loop > 0 ? k % loop : k) << 24;
-    emit(g, s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()), o);
+    emit(g, s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()), 1.0f, o);
+  }
+  if (const Group* layer = db.layer()) {
+    for (const LayerCopy& c : layer_copies(*layer, sequence, frame)) {
+      emit(*layer, static_cast<double>(layer->first_frame) + c.row, kLayerIds | (c.tag << 40), interval, overlap, 0.0f,
+           static_cast<float>(db.fps()), c.weight, o);
+    }
   }
   out.ids.resize(o.count);
   out.positions.resize(3 * o.count);

@@ -27,6 +27,18 @@ struct EmissionSpan {
 };
 EmissionSpan emission_span(const GroupDB& db);
 
+/// The standing water (GroupDB::layer) is replayed as a loop of its recorded rows: a period of
+/// rows - 1 - F frames, F = min(15, rows / 4), the last F rows of one period cross-fading into the first F of
+/// the next (in a closed loop, a whole number of periods per loop). Per frame, one or two copies: the row to
+/// show (fractional in a loop), the copy's weight, and its tag (ids: kLayerIds | tag << 40 | index).
+struct LayerCopy {
+  double row = 0.0;
+  float weight = 1.0f;
+  std::uint64_t tag = 0;
+};
+inline constexpr std::uint64_t kLayerIds = std::uint64_t{1} << 63;
+std::vector<LayerCopy> layer_copies(const Group& layer, const Sequence& sequence, std::int64_t frame);
+
 /// Throws std::invalid_argument when the database's overlap margins are too narrow for the sequence's
 /// interval and the database's cross-fade (an emission would show water its group does not hold).
 void check_overlap(const GroupDB& db, const Sequence& sequence);

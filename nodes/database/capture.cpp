@@ -88,12 +88,13 @@ Steadiness steadiness(const BoxFlow& flow, std::size_t begin, std::size_t end) {
           half_change(flow.speed, begin, end)};
 }
 
-std::size_t steady_start(const BoxFlow& flow, std::size_t length, std::size_t tail, double tolerance, bool& found) {
+std::size_t steady_start(const BoxFlow& flow, std::size_t length, std::size_t tail, double tolerance, bool& found,
+                         std::size_t from) {
   const std::size_t n = flow.in_flight.size();
   found = false;
   std::size_t best = 0;
   double best_worst = std::numeric_limits<double>::infinity();
-  for (std::size_t s = 0; s + length + tail <= n; ++s) {
+  for (std::size_t s = from; s + length + tail <= n; ++s) {
     if (flow.entries[s] <= 0.0 && flow.speed[s] <= 0.0) continue;  // no water at the box yet
     const double w = steadiness(flow, s, s + length).worst();
     if (w <= tolerance) {

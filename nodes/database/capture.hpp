@@ -49,6 +49,7 @@ Steadiness steadiness(const BoxFlow& flow, std::size_t begin, std::size_t end);
 
 /// The first frame from which a window of `length` frames is steady within `tolerance` (and leaves `tail`
 /// frames after it); when none is, the frame whose window is steadiest. `found` says which.
-std::size_t steady_start(const BoxFlow& flow, std::size_t length, std::size_t tail, double tolerance, bool& found);
+std::size_t steady_start(const BoxFlow& flow, std::size_t length, std::size_t tail, double tolerance, bool& found,
+                         std::size_t from = 0);
 
 }  // namespace spillway::database

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <unordered_map>
 
 #include "../common/param_builders.hpp"
 #include "capture.hpp"
@@ -63,7 +64,8 @@ class CaptureBox final : public Node {
   explicit CaptureBox(const Params& p)
       : box_{vec3_value(p, "box_lower"), vec3_value(p, "box_upper")}, n_min_(p.get_int("n_min")),
         groups_(p.get_int("groups")), start_time_(parse_start(p.get_string("start_time"))),
-        overlap_(p.get_float("overlap_frames")), tolerance_(p.get_float("steady_tolerance")) {}
+        overlap_(p.get_float("overlap_frames")), tolerance_(p.get_float("steady_tolerance")),
+        standing_(p.get_bool("standing_water")) {}
 
   static NodeSpec spec() {
     NodeSpec s;
@@ -82,7 +84,10 @@ class CaptureBox final : public Node {
         "the default). `start_time: auto` (the default) starts the capture at the first frame from which the flow "
         "through the box is steady: the particles in flight, the entry rate and the speed in the box change by "
         "at most `steady_tolerance` between the two halves of the capture window. A given start time is checked "
-        "the same way and warned about, with the figures. If the frames run out first, the error says how many "
+        "the same way and warned about, with the figures. `standing_water` (default on) keeps the water that no "
+        "group holds because it entered the box before the capture (or never) and that stays in the scene from the "
+        "capture's start to the simulation's end (a pool at a waterfall's foot) as a layer of its own, which "
+        "FrameAssembly replays as a loop. If the frames run out first, the error says how many "
         "groups formed and what to change. Output: one row per (group, particle).";
     s.inputs = {PortSpec{"frames", ParticleFrames::type(), "the simulation (an SPHSolver's frames)", false}};
     s.outputs = {PortSpec{"captures", Table::type(),
@@ -104,6 +109,8 @@ class CaptureBox final : public Node {
         int_param("groups", 20, "M: how many groups to form", 1, 1000000),
         start,
         float_param("overlap_frames", 3.0, "frames", "length of the cross-fade between successive emissions", 0.0, 1000.0),
+        nodes::bool_param("standing_water", true,
+                          "keep the water no group holds that stays in the scene (a pool) as a layer of its own"),
         float_param("steady_tolerance", 0.01, "1", "the largest relative change over the capture window still called steady",
                     1e-6, 10.0),
     };
@@ -134,8 +141,19 @@ class CaptureBox final : public Node {
     const BoxFlow flow = measure_box_flow(*frames, box_);
     ctx.check_cancelled();
     const auto n_frames = static_cast<std::int64_t>(frames->size());
-    const std::int64_t start = choose_start(ctx, *frames, flow);
-    const std::vector<std::int64_t> b = capture_boundaries(flow, start, n_min_, groups_);
+    std::int64_t start = choose_start(ctx, *frames, flow, 0);
+    std::vector<std::int64_t> b = capture_boundaries(flow, start, n_min_, groups_);
+    // auto: the window the groups actually took must be steady too; if not, try later starts.
+    while (!start_time_ && static_cast<std::int64_t>(b.size()) - 1 == groups_ &&
+           steadiness(flow, static_cast<std::size_t>(start), static_cast<std::size_t>(b.back()) + 1).worst() > tolerance_) {
+      bool found = false;
+      const std::int64_t next = choose_start(ctx, *frames, flow, start + 1, &found);
+      if (!found) break;
+      auto nb = capture_boundaries(flow, next, n_min_, groups_);
+      if (static_cast<std::int64_t>(nb.size()) - 1 < groups_) break;
+      start = next;
+      b = std::move(nb);
+    }
     const std::int64_t formed = static_cast<std::int64_t>(b.size()) - 1;
     if (formed < groups_) {
       throw NodeError("only " + std::to_string(formed) + " of " + std::to_string(groups_) + " groups formed in the " +
@@ -148,7 +166,10 @@ class CaptureBox final : public Node {
     for (std::size_t g = 1; g < b.size(); ++g) d_max = std::max(d_max, static_cast<double>(b[g] - b[g - 1]));
     const double margin = 0.5 * (d_max + overlap_) + 1.0;
     report_steadiness(ctx, flow, start, b.back(), n_frames, margin, frames->fps());
-    ctx.set_output("captures", members(flow, b, margin));
+    report_ungrouped(ctx, *frames, flow, b, margin);
+    auto table = members(flow, b, margin);
+    if (standing_) add_standing_water(ctx, *frames, flow, b, margin, *table);
+    ctx.set_output("captures", std::move(table));
     ctx.metric("groups", static_cast<double>(formed));
     ctx.metric("capture_start_frame", static_cast<double>(start));
     ctx.metric("first_capture_frame", static_cast<double>(b[1]));
@@ -167,7 +188,8 @@ class CaptureBox final : public Node {
     return count ? sum / static_cast<double>(count) : 0.0;
   }
 
-  std::int64_t choose_start(ComputeContext& ctx, const ParticleFrames& frames, const BoxFlow& flow) const {
+  std::int64_t choose_start(ComputeContext& ctx, const ParticleFrames& frames, const BoxFlow& flow, std::int64_t from,
+                            bool* found_out = nullptr) const {
     const auto n_frames = static_cast<std::int64_t>(frames.size());
     if (start_time_) {
       std::int64_t f = 0;
@@ -186,7 +208,11 @@ class CaptureBox final : public Node {
     const auto length = static_cast<std::size_t>(std::ceil(1.25 * static_cast<double>(groups_) * per_group)) + 1;
     const auto tail = static_cast<std::size_t>(std::ceil(flow.travel_p99 + 0.5 * overlap_)) + 4;
     bool found = false;
-    const std::size_t s = steady_start(flow, length, tail, tolerance_, found);
+    const std::size_t s = steady_start(flow, length, tail, tolerance_, found, static_cast<std::size_t>(from));
+    if (found_out) {  // a retry: the caller decides
+      *found_out = found;
+      return static_cast<std::int64_t>(s);
+    }
     if (!found) {
       ctx.warning("start_time auto: no window of " + std::to_string(length) + " frames (and " + std::to_string(tail) +
                   " after it, for the last groups' water to leave) is steady within " + percent(tolerance_) +
@@ -217,6 +243,59 @@ class CaptureBox final : public Node {
                   "so it vanishes mid-stream in the endless frames; raise the SPHSolver's duration by " +
                   fixed((needed - static_cast<double>(n_frames - 1)) / fps, 2) + " s or capture earlier");
     }
+  }
+
+  /// How much of the water in the capture window no group holds: particles that never entered the box,
+  /// and those that entered before the first group's margin (standing water that arrived before the capture).
+  void report_ungrouped(ComputeContext& ctx, const ParticleFrames& frames, const BoxFlow& flow,
+                        const std::vector<std::int64_t>& b, double margin) const {
+    double total = 0.0, never = 0.0, before = 0.0;
+    const double first = static_cast<double>(b.front()) - margin;
+    for (std::int64_t f = b.front(); f <= b.back() && f < static_cast<std::int64_t>(frames.size()); ++f) {
+      const Particles& p = frames.frame(static_cast<std::size_t>(f));
+      for (std::uint64_t id : p.ids()) {
+        total += 1.0;
+        const auto it = flow.entry.find(id);
+        if (it == flow.entry.end()) never += 1.0;
+        else if (it->second < first) before += 1.0;
+      }
+    }
+    ctx.metric("ungrouped_never_entered_share", total > 0 ? never / total : 0.0);
+    ctx.metric("ungrouped_entered_before_share", total > 0 ? before / total : 0.0);
+  }
+
+  /// Rows (group -1) for the standing water: in the scene in every frame from the capture's start to the
+  /// simulation's end, and entered the box before the first group's margin, or never.
+  void add_standing_water(ComputeContext& ctx, const ParticleFrames& frames, const BoxFlow& flow,
+                          const std::vector<std::int64_t>& b, double margin, Table& table) const {
+    const auto start = static_cast<std::size_t>(b.front());
+    const double first = static_cast<double>(b.front()) - margin;
+    std::unordered_map<std::uint64_t, std::size_t> seen;
+    for (std::uint64_t id : frames.frame(start).ids()) {
+      const auto it = flow.entry.find(id);
+      if (it == flow.entry.end() || it->second < first) seen.emplace(id, 0);
+    }
+    for (std::size_t f = start; f < frames.size(); ++f)
+      for (std::uint64_t id : frames.frame(f).ids())
+        if (auto it = seen.find(id); it != seen.end()) ++it->second;
+    std::vector<std::uint64_t> ids;
+    for (const auto& [id, count] : seen)
+      if (count == frames.size() - start) ids.push_back(id);
+    std::sort(ids.begin(), ids.end());
+    ctx.metric("standing_water_particles", static_cast<double>(ids.size()));
+    std::vector<std::vector<double>> cols(table.names().size());
+    for (std::size_t c = 0; c < cols.size(); ++c) cols[c] = std::get<std::vector<double>>(table.column(table.names()[c]));
+    auto& layer_end = cols.emplace_back(cols[0].size(), static_cast<double>(frames.size() - 1));
+    for (std::uint64_t id : ids) {
+      const std::vector<double> row = {-1.0, static_cast<double>(start), static_cast<double>(id), 0.0, 0.0, 0.0,
+                                       margin, overlap_, static_cast<double>(start)};
+      for (std::size_t c = 0; c < row.size(); ++c) cols[c].push_back(row[c]);
+      layer_end.push_back(static_cast<double>(frames.size() - 1));
+    }
+    Table out;
+    for (std::size_t c = 0; c < table.names().size(); ++c) out.add(table.names()[c], std::move(cols[c]));
+    out.add("layer_end", std::move(layer_end));
+    table = std::move(out);
   }
 
   /// The rows of the captures table: every particle whose entry time is within `margin` of a group's centre.
@@ -256,6 +335,7 @@ class CaptureBox final : public Node {
   std::int64_t n_min_, groups_;
   std::optional<double> start_time_;
   double overlap_, tolerance_;
+  bool standing_;
 };
 
 SPILLWAY_REGISTER_NODE(CaptureBox);

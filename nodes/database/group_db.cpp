@@ -50,12 +50,17 @@ std::array<double, 3> read3(const h5::Group& group, const char* name) {
 }  // namespace
 
 GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper,
-                 double fps, std::string source, std::vector<Group> groups, OverlapInfo overlap)
+                 double fps, std::string source, std::vector<Group> groups, OverlapInfo overlap,
+                 std::optional<Group> layer)
     : origin_(origin), box_lower_(box_lower), box_upper_(box_upper), fps_(fps), source_(std::move(source)),
-      groups_(std::move(groups)), overlap_(overlap) {
+      groups_(std::move(groups)), overlap_(overlap), layer_(std::move(layer)) {
   if (!(std::isfinite(fps_) && fps_ > 0.0)) throw std::invalid_argument("group database: fps must be positive");
-  for (std::size_t k = 0; k < groups_.size(); ++k) {
-    Group& g = groups_[k];
+  if (layer_ && layer_->ids.empty()) layer_.reset();
+  std::vector<Group*> all;
+  for (Group& g : groups_) all.push_back(&g);
+  if (layer_) all.push_back(&*layer_);
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    Group& g = *all[k];
     check_group(g, k);
     const std::size_t n = g.size(), rows = g.frames();
     g.born.assign(n, static_cast<std::uint32_t>(rows));
@@ -72,11 +77,14 @@ GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, 
 
 std::size_t GroupDB::bytes() const {
   std::size_t total = sizeof(*this) + source_.size();
-  for (const Group& g : groups_) {
-    total += g.ids.size() * 8 + g.trajectory.size() * 4 + g.alive.size() + g.velocity_at_capture.size() * 4 +
-             g.entry.size() * 4 + g.core.size() + g.velocity.size() * 4;
-  }
+  for (const Group& g : groups_) total += group_bytes(g);
+  if (layer_) total += group_bytes(*layer_);
   return total;
+}
+
+std::size_t GroupDB::group_bytes(const Group& g) {
+  return g.ids.size() * 8 + g.trajectory.size() * 4 + g.alive.size() + g.velocity_at_capture.size() * 4 +
+         g.entry.size() * 4 + g.core.size() + g.velocity.size() * 4;
 }
 
 void GroupDB::save(h5::Group& group) const {
@@ -92,8 +100,16 @@ void GroupDB::save(h5::Group& group) const {
   group.set_attr("margin_frames", overlap_.margin_frames);
   group.set_attr("capture_start", overlap_.capture_start);
   for (std::size_t k = 0; k < groups_.size(); ++k) {
-    const Group& g = groups_[k];
     h5::Group out = group.create_group(group_name(k));
+    save_group(out, groups_[k]);
+  }
+  if (layer_) {
+    h5::Group out = group.create_group("layer");
+    save_group(out, *layer_);
+  }
+}
+
+void GroupDB::save_group(h5::Group& out, const Group& g) {
     out.set_attr("capture_frame", g.capture_frame);
     out.set_attr("first_frame", g.first_frame);
     const std::size_t n = g.size(), frames = g.frames();
@@ -105,7 +121,6 @@ void GroupDB::save(h5::Group& group) const {
     if (g.has_entry()) out.write("entry", std::span<const float>(g.entry));
     if (!g.core.empty()) out.write("core", std::span<const std::uint8_t>(g.core));
     if (g.has_velocity()) out.write("velocity", std::span<const float>(g.velocity), {frames, n, 3});
-  }
 }
 
 void GroupDB::hash(Hasher& hasher) const {
@@ -114,7 +129,12 @@ void GroupDB::hash(Hasher& hasher) const {
   for (double v : box_lower_) hasher.f64(v);
   for (double v : box_upper_) hasher.f64(v);
   hasher.u64(groups_.size()).f64(overlap_.overlap_frames).f64(overlap_.margin_frames).i64(overlap_.capture_start);
-  for (const Group& g : groups_) {
+  std::vector<const Group*> all;
+  for (const Group& g : groups_) all.push_back(&g);
+  if (layer_) all.push_back(&*layer_);
+  hasher.u64(layer_ ? 1 : 0);
+  for (const Group* gp : all) {
+    const Group& g = *gp;
     hasher.f64(g.duration).f32s(g.entry).f32s(g.velocity).u64(g.core.size());
     hasher.bytes(g.core.data(), g.core.size());
     hasher.i64(g.capture_frame).i64(g.first_frame);
@@ -135,13 +155,18 @@ std::optional<std::string> GroupDB::find_non_finite() const {
       if (!std::isfinite(v)) return "group " + std::to_string(k) + " has a non-finite velocity";
     }
   }
+  if (layer_) {
+    for (float v : layer_->trajectory)
+      if (!std::isfinite(v)) return std::string("the standing water has a non-finite position");
+  }
   return std::nullopt;
 }
 
 std::string GroupDB::summary() const {
   std::size_t particles = 0;
   for (const Group& g : groups_) particles += g.size();
-  return "group_db " + std::to_string(groups_.size()) + " groups, " + std::to_string(particles) + " particles";
+  return "group_db " + std::to_string(groups_.size()) + " groups, " + std::to_string(particles) + " particles" +
+         (layer_ ? ", standing water " + std::to_string(layer_->size()) : std::string());
 }
 
 bool GroupDB::has_entry_times() const {
@@ -164,6 +189,30 @@ double GroupDB::mean_capture_interval() const {
          static_cast<double>(groups_.size() - 1);
 }
 
+Group GroupDB::load_group(const h5::Group& in, std::int64_t version) {
+  Group g;
+  g.capture_frame = in.attr_int("capture_frame");
+  g.first_frame = in.attr_int("first_frame");
+  g.ids = in.read<std::uint64_t>("ids");
+  const std::size_t n = g.ids.size();
+  const auto shape = in.shape("trajectory");
+  if (shape.size() != 3 || shape[1] != n || shape[2] != 3) bad(in.where(), "'trajectory' is not [frames, n, 3]");
+  if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) bad(in.where(), "'alive' is not [frames, n]");
+  g.trajectory = in.read<float>("trajectory");
+  g.alive = in.read<std::uint8_t>("alive");
+  g.velocity_at_capture = in.read<float>("velocity_at_capture");
+  if (version >= 2) {
+    g.duration = in.attr_double("duration");
+    if (in.has("entry")) g.entry = in.read<float>("entry");
+    if (in.has("core")) g.core = in.read<std::uint8_t>("core");
+    if (in.has("velocity")) {
+      if (in.shape("velocity") != shape) bad(in.where(), "'velocity' is not [frames, n, 3]");
+      g.velocity = in.read<float>("velocity");
+    }
+  }
+  return g;
+}
+
 ValuePtr GroupDB::load(const h5::Group& group) {
   if (!group.has_attr("type") || group.attr_string("type") != type()) {
     bad(group.where(), "is not a group database (attribute 'type' is not 'group_db')");
@@ -179,28 +228,10 @@ ValuePtr GroupDB::load(const h5::Group& group) {
   for (std::size_t k = 0; k < groups.size(); ++k) {
     const std::string name = group_name(k);
     if (!group.has(name)) bad(group.where(), "is missing '" + name + "' (truncated?)");
-    const h5::Group in = group.open_group(name);
-    Group& g = groups[k];
-    g.capture_frame = in.attr_int("capture_frame");
-    g.first_frame = in.attr_int("first_frame");
-    g.ids = in.read<std::uint64_t>("ids");
-    const std::size_t n = g.ids.size();
-    const auto shape = in.shape("trajectory");
-    if (shape.size() != 3 || shape[1] != n || shape[2] != 3) bad(in.where(), "'trajectory' is not [frames, n, 3]");
-    if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) bad(in.where(), "'alive' is not [frames, n]");
-    g.trajectory = in.read<float>("trajectory");
-    g.alive = in.read<std::uint8_t>("alive");
-    g.velocity_at_capture = in.read<float>("velocity_at_capture");
-    if (version >= 2) {
-      g.duration = in.attr_double("duration");
-      if (in.has("entry")) g.entry = in.read<float>("entry");
-      if (in.has("core")) g.core = in.read<std::uint8_t>("core");
-      if (in.has("velocity")) {
-        if (in.shape("velocity") != shape) bad(in.where(), "'velocity' is not [frames, n, 3]");
-        g.velocity = in.read<float>("velocity");
-      }
-    }
+    groups[k] = load_group(group.open_group(name), version);
   }
+  std::optional<Group> layer;
+  if (version >= 2 && group.has("layer")) layer = load_group(group.open_group("layer"), version);
   OverlapInfo overlap;
   if (version >= 2) {
     overlap.overlap_frames = group.attr_double("overlap_frames");
@@ -209,7 +240,8 @@ ValuePtr GroupDB::load(const h5::Group& group) {
   }
   try {
     return std::make_shared<GroupDB>(read3(group, "origin"), read3(group, "box_lower"), read3(group, "box_upper"),
-                                     group.attr_double("fps"), group.attr_string("source"), std::move(groups), overlap);
+                                     group.attr_double("fps"), group.attr_string("source"), std::move(groups), overlap,
+                                     std::move(layer));
   } catch (const std::invalid_argument& e) {
     bad(group.where(), e.what());
   }

@@ -25,6 +25,10 @@
 //   attribute "overlap_frames"  f64: the cross-fade length the margins were sized for (schema 2)
 //   attribute "margin_frames"   f64: every group holds the water that entered within this many frames of its centre
 //   attribute "capture_start"   i64: the first source frame of the capture window (the steady reference)
+//   group     "layer" (optional): the standing water, laid out as a group (ids, trajectory, alive, velocity;
+//             first_frame = capture_start): water that is in the scene over the whole capture window and the
+//             rest of the simulation, but entered the box before the capture (or never), so no group holds it;
+//             FrameAssembly replays it as a loop of its frames with a cross-fade at the wrap
 // A particle's positions at capture are trajectory row (capture_frame - first_frame).
 // Schema 1 files (no entry, core, velocity) load as groups that are all core, with velocities from positions.
 #pragma once
@@ -32,6 +36,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -80,7 +85,8 @@ struct OverlapInfo {
 class GroupDB final : public Value {
  public:
   GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper, double fps,
-          std::string source, std::vector<Group> groups, OverlapInfo overlap = {});
+          std::string source, std::vector<Group> groups, OverlapInfo overlap = {},
+          std::optional<Group> layer = std::nullopt);
   static const std::string& type() {
     static const std::string n = "group_db";
     return n;
@@ -104,15 +110,22 @@ class GroupDB final : public Value {
   /// Mean number of frames between successive captures (0 with fewer than two groups).
   double mean_capture_interval() const;
   const OverlapInfo& overlap() const { return overlap_; }
+  /// The standing water no group holds (see the layout above); null when there is none.
+  const Group* layer() const { return layer_ ? &*layer_ : nullptr; }
   /// True when every group has entry times (a schema-2 database built with overlap margins).
   bool has_entry_times() const;
 
  private:
+  static void save_group(h5::Group& out, const Group& g);
+  static Group load_group(const h5::Group& in, std::int64_t version);
+  static std::size_t group_bytes(const Group& g);
+
   std::array<double, 3> origin_, box_lower_, box_upper_;
   double fps_;
   std::string source_;
   std::vector<Group> groups_;
   OverlapInfo overlap_;
+  std::optional<Group> layer_;
 };
 
 }  // namespace spillway::database

@@ -37,20 +37,26 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
   const bool v2 = has_column(captures, "entry");
   if (box.values.size() != 6) throw NodeError("input 'box' must hold 6 numbers (lower xyz, upper xyz)");
   std::size_t count = 0;
-  for (double g : group_col) count = std::max(count, static_cast<std::size_t>(g) + 1);
-  std::vector<Group> groups(count);
+  bool has_layer = false;
+  for (double g : group_col) {
+    if (g < 0.0) has_layer = true;
+    else count = std::max(count, static_cast<std::size_t>(g) + 1);
+  }
+  // The standing water (rows of group -1) is built as one more group, recorded over [start, layer_end] only.
+  const std::size_t layer_index = count;
+  std::vector<Group> groups(count + (has_layer ? 1 : 0));
   // id -> (group, index) for every group the particle is in
   std::unordered_map<std::uint64_t, std::vector<std::pair<std::uint32_t, std::uint32_t>>> where;
   where.reserve(id_col.size());
   OverlapInfo overlap;
   for (std::size_t r = 0; r < id_col.size(); ++r) {
-    const auto gi = static_cast<std::size_t>(group_col[r]);
+    const auto gi = group_col[r] < 0.0 ? layer_index : static_cast<std::size_t>(group_col[r]);
     Group& g = groups[gi];
     const auto id = static_cast<std::uint64_t>(id_col[r]);
     g.capture_frame = static_cast<std::int64_t>(frame_col[r]);
     where[id].emplace_back(static_cast<std::uint32_t>(gi), static_cast<std::uint32_t>(g.ids.size()));
     g.ids.push_back(id);
-    if (v2) {
+    if (v2 && gi != layer_index) {
       g.entry.push_back(static_cast<float>(numbers(captures, "entry")[r]));
       g.core.push_back(numbers(captures, "core")[r] != 0.0 ? 1 : 0);
       g.duration = numbers(captures, "duration")[r];
@@ -59,12 +65,18 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
     }
   }
   // First and last frame of each group's particles.
-  std::vector<std::int64_t> first(count, -1), last(count, -1);
+  std::vector<std::int64_t> first(groups.size(), -1), last(groups.size(), -1);
+  std::int64_t layer_first = 0, layer_last = -1;
+  if (has_layer) {
+    layer_first = static_cast<std::int64_t>(numbers(captures, "start").front());
+    layer_last = static_cast<std::int64_t>(numbers(captures, "layer_end").front());
+  }
   for (std::size_t f = 0; f < frames.size(); ++f) {
     for (std::uint64_t id : frames.frame(f).ids()) {
       const auto it = where.find(id);
       if (it == where.end()) continue;
       for (const auto& [g, k] : it->second) {
+        if (g == layer_index && (static_cast<std::int64_t>(f) < layer_first || static_cast<std::int64_t>(f) > layer_last)) continue;
         if (first[g] < 0) first[g] = static_cast<std::int64_t>(f);
         last[g] = static_cast<std::int64_t>(f);
       }
@@ -72,7 +84,7 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
   }
   std::array<double, 3> origin{};
   for (int a = 0; a < 3; ++a) origin[a] = std::round(0.5 * (box.values[a] + box.values[3 + a]) * 1024.0) / 1024.0;
-  for (std::size_t g = 0; g < count; ++g) {
+  for (std::size_t g = 0; g < groups.size(); ++g) {
     Group& grp = groups[g];
     if (first[g] < 0) throw NodeError("group " + std::to_string(g) + "'s particles are in none of the frames",
                                       "connect the same frames to CaptureBox and GroupDB");
@@ -92,6 +104,7 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
       const auto v = p.velocity(i);
       for (const auto& [g, k] : it->second) {
         Group& grp = groups[g];
+        if (static_cast<std::int64_t>(f) < grp.first_frame || static_cast<std::int64_t>(f) > grp.last_frame()) continue;
         const std::size_t at = (f - static_cast<std::size_t>(grp.first_frame)) * grp.size() + k;
         for (int a = 0; a < 3; ++a) {
           grp.trajectory[3 * at + a] = static_cast<float>(x[a] - origin[a]);
@@ -123,11 +136,17 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
       }
     }
   }
+  std::optional<Group> layer;
+  if (has_layer) {
+    layer = std::move(groups.back());
+    groups.pop_back();
+    layer->capture_frame = layer->first_frame;
+  }
   Hasher h;
   frames.hash(h);
   return std::make_shared<GroupDB>(origin, std::array<double, 3>{box.values[0], box.values[1], box.values[2]},
                                    std::array<double, 3>{box.values[3], box.values[4], box.values[5]}, frames.fps(),
-                                   h.hex(), std::move(groups), overlap);
+                                   h.hex(), std::move(groups), overlap, std::move(layer));
 }
 
 }  // namespace
