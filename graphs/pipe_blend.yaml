@@ -41,12 +41,12 @@ nodes:
       terminal: halfspace
       terminal_point: [-0.02, 0, 0]
       terminal_normal: [-1, 0, 0]
-      duration: 6.6334
+      duration: 10.0
       fps: 30
   curved_capture:   # the pipe's end region (its axis runs along -x at y = 0.5 there)
     type: CaptureBox
     inputs: {frames: curved_sim.frames}
-    params: {box_lower: [0.02, 0.4, -0.1], box_upper: [0.12, 0.6, 0.1], n_min: 150, groups: 12, start_time: 2.0}
+    params: {box_lower: [0.02, 0.4, -0.1], box_upper: [0.12, 0.6, 0.1], n_min: 150, groups: 12, start_time: auto}
   curved_db:
     type: GroupDB
     inputs: {frames: curved_sim.frames, captures: curved_capture.captures, box: curved_capture.box}
@@ -75,12 +75,12 @@ nodes:
       terminal: halfspace
       terminal_point: [0.05, 0, 0]
       terminal_normal: [-1, 0, 0]
-      duration: 6.6334
+      duration: 10.0
       fps: 30
   straight_capture:   # just upstream of the obstacle (x = 0.8 m)
     type: CaptureBox
     inputs: {frames: straight_sim.frames}
-    params: {box_lower: [0.9, -0.1, -0.1], box_upper: [1.0, 0.1, 0.1], n_min: 150, groups: 12, start_time: 2.0}
+    params: {box_lower: [0.9, -0.1, -0.1], box_upper: [1.0, 0.1, 0.1], n_min: 150, groups: 12, start_time: auto}
   straight_db:
     type: GroupDB
     inputs: {frames: straight_sim.frames, captures: straight_capture.captures, box: straight_capture.box}
@@ -88,7 +88,7 @@ nodes:
   blend:
     type: Blend
     inputs: {a: curved_db.db, b: straight_db.db}
-    params: {window: 10, weight: smooth}
+    params: {window: 3, weight: smooth, path: offset}   # the offset has decayed before the water meets B's ball
   write_db:
     type: Writer
     inputs: {value: blend.db}
@@ -124,4 +124,26 @@ nodes:
     type: Writer
     inputs: {value: preview.image}
     params: {path: "out/pipe_blend/preview.{frame:04d}.png"}
+  # Seamlessness against the straight pipe's own simulation, downstream of the switch (B translated onto
+  # A's box: x_A = x_B + (-0.88, 0.5, 0)), and the depth of blended water inside B's ball, which sits at
+  # (0.8, 0, 0) in B's scene, so at (-0.08, 0.5, 0) in the blended one (--target write_quality).
+  quality:
+    type: SequenceQuality
+    inputs: {db: blend.db, sequence: sequence.sequence, frames: straight_sim.frames, reference_db: straight_db.db}
+    params:
+      frames: 1000
+      axis: [-1, 0, 0]
+      range: [0.0, 0.75]
+      flux_point: [-0.3, 0.5, 0.0]
+      flux_normal: [-1, 0, 0]
+      solid_spheres: [-0.08, 0.5, 0.0, 0.04]
+      source_shift: [-0.88, 0.5, 0.0]
+  write_quality:
+    type: Writer
+    inputs: {value: quality.quality}
+    params: {path: out/pipe_blend/quality.csv}
+  write_profile:
+    type: Writer
+    inputs: {value: quality.profile}
+    params: {path: out/pipe_blend/profile.csv}
 outputs: [write_db, write_endless, write_surface, write_preview]

@@ -35,13 +35,39 @@ std::string size_text(const GroupDB& db) {
   return out + " m";
 }
 
-/// A group's capture positions in double, relative to the A origin (`shift` added).
-std::vector<double> capture_points(const Group& g, const std::array<double, 3>& shift) {
-  std::vector<double> out(3 * g.size());
-  const std::size_t row = g.capture_row();
+/// The row, relative to the capture row, at which particle k passes the box and switches: its own entry
+/// time (a group with overlap margins holds water that passes up to a few frames before or after the group's
+/// capture); 0 for a schema-1 group.
+std::int64_t switch_offset(const Group& g, std::size_t k) {
+  if (!g.has_entry()) return 0;
+  const auto t = static_cast<std::int64_t>(std::llround(static_cast<double>(g.entry[k]) - 0.5 * g.duration));
+  const auto c = static_cast<std::int64_t>(g.capture_row());
+  return std::clamp<std::int64_t>(t, -c, static_cast<std::int64_t>(g.frames()) - 1 - c);
+}
+
+/// The mean velocity of a group's core at capture, in m per frame.
+std::array<double, 3> mean_step(const Group& g, double fps) {
+  std::array<double, 3> v{};
+  double n = 0.0;
   for (std::size_t k = 0; k < g.size(); ++k) {
-    const float* x = g.position(row, k);
-    for (int i = 0; i < 3; ++i) out[3 * k + i] = static_cast<double>(x[i]) + shift[i];
+    if (!g.is_core(k)) continue;
+    for (int i = 0; i < 3; ++i) v[i] += g.velocity_at_capture[3 * k + i];
+    n += 1.0;
+  }
+  for (double& x : v) x = n > 0.0 ? x / n / fps : 0.0;
+  return v;
+}
+
+/// The points matched between groups, in double, relative to the A origin (`shift` added): each particle's
+/// position where it switches (it passes the box), moved back along the group's mean velocity by its entry
+/// time, so that water that passed early or late matches water that passed as early or late.
+std::vector<double> capture_points(const Group& g, const std::array<double, 3>& shift, double fps) {
+  std::vector<double> out(3 * g.size());
+  const auto step = mean_step(g, fps);
+  for (std::size_t k = 0; k < g.size(); ++k) {
+    const std::int64_t t = switch_offset(g, k);
+    const float* x = g.position(static_cast<std::size_t>(static_cast<std::int64_t>(g.capture_row()) + t), k);
+    for (int i = 0; i < 3; ++i) out[3 * k + i] = static_cast<double>(x[i]) + shift[i] - step[i] * static_cast<double>(t);
   }
   return out;
 }
@@ -75,9 +101,12 @@ Group blend_group(const Group& ga, const Group& gb, const std::vector<std::int32
   const std::int64_t ra = static_cast<std::int64_t>(ga.frames()), rb = static_cast<std::int64_t>(gb.frames());
   const std::int64_t ca = static_cast<std::int64_t>(ga.capture_row()), cb = static_cast<std::int64_t>(gb.capture_row());
   const std::int64_t w = o.window;
-  bool any_matched = false;
-  for (auto p : partner) any_matched = any_matched || p >= 0;
-  const std::int64_t rows = std::max(ra, any_matched ? ca + (rb - cb) : ra);
+  std::int64_t rows = ra;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (partner[k] < 0) continue;
+    const auto m = static_cast<std::size_t>(partner[k]);
+    rows = std::max(rows, ca + switch_offset(ga, k) + (rb - cb - switch_offset(gb, m)));
+  }
   Group out;
   out.capture_frame = ga.capture_frame;
   out.first_frame = ga.first_frame;
@@ -90,19 +119,21 @@ Group blend_group(const Group& ga, const Group& gb, const std::vector<std::int32
   out.alive.assign(static_cast<std::size_t>(rows) * n, 0);
   for (std::size_t k = 0; k < n; ++k) {
     const std::int32_t m = partner[k];
+    // The particle switches where it passes the box: row ca + tk of A, row cb + tm of its partner in B.
+    const std::int64_t tk = switch_offset(ga, k), tm = m >= 0 ? switch_offset(gb, static_cast<std::size_t>(m)) : 0;
     for (std::int64_t r = 0; r < rows; ++r) {
       const std::size_t at = static_cast<std::size_t>(r) * n + k;
       const std::size_t row_a = static_cast<std::size_t>(std::min(r, ra - 1));
       const float* xa = ga.position(row_a, k);
       const bool alive_a = r < ra && ga.is_alive(static_cast<std::size_t>(r), k);
-      const std::int64_t t = r - ca;
+      const std::int64_t t = r - ca - tk;
       float* x = &out.trajectory[3 * at];
       if (m < 0 || t <= 0) {
         for (int i = 0; i < 3; ++i) x[i] = xa[i];
         out.alive[at] = alive_a ? 1 : 0;
         continue;
       }
-      const std::int64_t r_b = cb + t;  // > 0
+      const std::int64_t r_b = cb + tm + t;  // > 0
       const std::size_t row_b = static_cast<std::size_t>(std::min(r_b, rb - 1));
       const float* xb = gb.position(row_b, static_cast<std::size_t>(m));
       const bool alive_b = r_b < rb && gb.is_alive(static_cast<std::size_t>(r_b), static_cast<std::size_t>(m));
@@ -121,8 +152,8 @@ Group blend_group(const Group& ga, const Group& gb, const std::vector<std::int32
           }
         }
         if (o.path == BlendPath::Offset) {
-          const float* a0 = ga.position(static_cast<std::size_t>(std::min(ca, ra - 1)), k);
-          const float* b0 = gb.position(static_cast<std::size_t>(std::min(cb, rb - 1)), static_cast<std::size_t>(m));
+          const float* a0 = ga.position(static_cast<std::size_t>(ca + tk), k);
+          const float* b0 = gb.position(static_cast<std::size_t>(cb + tm), static_cast<std::size_t>(m));
           for (int i = 0; i < 3; ++i) {
             const double offset = static_cast<double>(a0[i]) - (static_cast<double>(b0[i]) + shift[i]);
             x[i] = static_cast<float>(static_cast<double>(xb[i]) + shift[i] + (1.0 - s) * offset);
@@ -221,8 +252,8 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   }
   const std::size_t ma = a.groups().size(), mb = b.groups().size();
   std::vector<std::vector<double>> pa(ma), pb(mb);
-  for (std::size_t g = 0; g < ma; ++g) pa[g] = capture_points(a.groups()[g], {0.0, 0.0, 0.0});
-  for (std::size_t g = 0; g < mb; ++g) pb[g] = capture_points(b.groups()[g], shift);
+  for (std::size_t g = 0; g < ma; ++g) pa[g] = capture_points(a.groups()[g], {0.0, 0.0, 0.0}, a.fps());
+  for (std::size_t g = 0; g < mb; ++g) pb[g] = capture_points(b.groups()[g], shift, b.fps());
   // Every pair's exact matching, in parallel; the choice is by index, so deterministic.
   std::vector<PairMatch> pairs(ma * mb);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ma * mb, 1), [&](const tbb::blocked_range<std::size_t>& range) {

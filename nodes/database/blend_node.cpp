@@ -30,7 +30,7 @@ class BlendNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Blend";
-    s.version = "2";  // 2: path offset (default), overlap margins kept
+    s.version = "3";  // 2: path offset (default), overlap margins kept; 3: each particle switches where it passes the box
     s.category = "database";
     s.doc =
         "Blends two particle databases (paper section 3.4): B is translated so that the capture boxes coincide; "

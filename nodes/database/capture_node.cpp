@@ -108,7 +108,7 @@ class CaptureBox final : public Node {
         int_param("n_min", 100, "a group closes once more than this many particles have entered since the last", 0),
         int_param("groups", 20, "M: how many groups to form", 1, 1000000),
         start,
-        float_param("overlap_frames", 3.0, "frames", "length of the cross-fade between successive emissions", 0.0, 1000.0),
+        float_param("overlap_frames", 6.0, "frames", "length of the cross-fade between successive emissions", 0.0, 1000.0),
         nodes::bool_param("standing_water", true,
                           "keep the water no group holds that stays in the scene (a pool) as a layer of its own"),
         float_param("steady_tolerance", 0.01, "1", "the largest relative change over the capture window still called steady",

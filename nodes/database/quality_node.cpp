@@ -101,7 +101,8 @@ class SequenceQuality final : public Node {
       : frames_(p.get_int("frames")), cell_(p.get_float("cell")), slice_(p.get_float("slice")),
         fade_(p.get_float("fade_frames")), min_source_(p.get_float("min_source")), axis_(unit(vec3_value(p, "axis"))),
         range_(p.get_floats("range")), flux_point_(p.get_floats("flux_point")), normal_(unit(vec3_value(p, "flux_normal"))),
-        spheres_(p.get_floats("solid_spheres")), radius_(p.get_float("particle_radius")) {}
+        spheres_(p.get_floats("solid_spheres")), radius_(p.get_float("particle_radius")),
+        shift_(vec3_value(p, "source_shift")), window_(p.get_ints("reference_frames")) {}
 
   static NodeSpec spec() {
     NodeSpec s;
@@ -126,7 +127,9 @@ class SequenceQuality final : public Node {
         "source p01/p99, endless p01/median/p99) for plots.";
     s.inputs = {PortSpec{"db", GroupDB::type(), "the particle database", false},
                 PortSpec{"sequence", Sequence::type(), "the emission schedule", false},
-                PortSpec{"frames", ParticleFrames::type(), "the source simulation", false}};
+                PortSpec{"frames", ParticleFrames::type(), "the source simulation", false},
+                PortSpec{"reference_db", GroupDB::type(),
+                         "for a blend: the database of `frames` (B's), whose capture window is the reference", true}};
     s.outputs = {PortSpec{"quality", Table::type(), "one row per measure: measure, endless, source", false},
                  PortSpec{"profile", Table::type(), "per cell along the axis: the source's band and the endless frames'", false}};
     ParamSpec range = vec3_param("range", std::vector<double>{0.0, 0.0}, "m", "[lo, hi] along the axis; [0, 0]: the source's extent");
@@ -135,6 +138,12 @@ class SequenceQuality final : public Node {
     point.size = 0;
     ParamSpec spheres = vec3_param("solid_spheres", std::vector<double>{}, "m", "solids to check, cx cy cz r per sphere");
     spheres.size = 0;
+    ParamSpec reference;
+    reference.name = "reference_frames";
+    reference.type = ParamType::IntList;
+    reference.size = 2;
+    reference.default_value = std::vector<std::int64_t>{-1, -1};
+    reference.doc = "first and last source frame of the reference; [-1, -1]: the database's capture window";
     s.params = {int_param("frames", 1000, "endless frames measured", 3, 1000000),
                 vec3_param("axis", std::vector<double>{1.0, 0.0, 0.0}, "1", "the flow direction the slices run along"),
                 range,
@@ -145,7 +154,10 @@ class SequenceQuality final : public Node {
                 vec3_param("flux_normal", std::vector<double>{1.0, 0.0, 0.0}, "1", "normal of the flux plane"),
                 spheres,
                 float_param("particle_radius", 0.01, "m", "particles deeper than half this inside a solid are counted", 0.0),
-                float_param("fade_frames", 3.0, "frames", "as FrameAssembly's", 0.0)};
+                float_param("fade_frames", 3.0, "frames", "as FrameAssembly's", 0.0),
+                vec3_param("source_shift", std::vector<double>{0.0, 0.0, 0.0}, "m",
+                           "added to the source's positions (a blend: B's translation onto A's capture box)"),
+                reference};
     s.check = [](const NodeCheckContext& c) {
       std::vector<ParamProblem> problems;
       const auto& fp = c.params.get_floats("flux_point");
@@ -166,8 +178,13 @@ class SequenceQuality final : public Node {
     const auto db = ctx.input_as<GroupDB>("db");
     const auto seq = ctx.input_as<Sequence>("sequence");
     const auto source = ctx.input_as<ParticleFrames>("frames");
-    const std::int64_t first = db->has_entry_times() ? db->overlap().capture_start : db->groups().front().capture_frame;
-    const std::int64_t last = std::min<std::int64_t>(db->groups().back().capture_frame, static_cast<std::int64_t>(source->size()) - 1);
+    const auto ref = ctx.input_as<GroupDB>("reference_db");
+    const GroupDB& window_db = ref ? *ref : *db;
+    std::int64_t first = window_db.has_entry_times() ? window_db.overlap().capture_start : window_db.groups().front().capture_frame;
+    std::int64_t last = window_db.groups().back().capture_frame;
+    if (window_[0] >= 0) first = window_[0];
+    if (window_[1] >= 0) last = window_[1];
+    last = std::min<std::int64_t>(last, static_cast<std::int64_t>(source->size()) - 1);
     if (last <= first) throw NodeError("the source has no frames in the database's capture window", "connect the simulation the database came from");
     std::array<double, 3> point{};
     for (int a = 0; a < 3; ++a) point[a] = flux_point_.empty() ? 0.5 * (db->box_lower()[a] + db->box_upper()[a]) : flux_point_[a];
@@ -177,8 +194,8 @@ class SequenceQuality final : public Node {
     slice.width = slice_;
     Series src, end;
     for (std::int64_t f = first; f <= last; ++f) {
-      const FrameView v = view(source->frame(static_cast<std::size_t>(f)));
-      const FrameView pv = f > first ? view(source->frame(static_cast<std::size_t>(f - 1))) : v;
+      const FrameView v = shifted(view(source->frame(static_cast<std::size_t>(f))));
+      const FrameView pv = f > first ? shifted(view(source->frame(static_cast<std::size_t>(f - 1)))) : v;
       src.add(v, f > first ? &pv : nullptr, cell, slice, point, normal_, spheres_, 0.5 * radius_);
     }
     std::vector<std::int64_t> chain;
@@ -195,11 +212,16 @@ class SequenceQuality final : public Node {
   }
 
  private:
+  FrameView shifted(FrameView v) const {
+    for (int a = 0; a < 3; ++a) v.origin[a] += shift_[a];
+    return v;
+  }
+
   /// The range along the axis from the source's positions (its 0.5 and 99.5 percentiles).
   void source_extent(const ParticleFrames& source, std::int64_t first, std::int64_t last, Slicing& s) const {
     std::vector<double> u;
     for (std::int64_t f = first; f <= last; f += std::max<std::int64_t>(1, (last - first) / 10)) {
-      const FrameView v = view(source.frame(static_cast<std::size_t>(f)));
+      const FrameView v = shifted(view(source.frame(static_cast<std::size_t>(f))));
       for (std::size_t i = 0; i < v.ids.size(); ++i) {
         const auto x = v.x(i);
         u.push_back(x[0] * axis_[0] + x[1] * axis_[1] + x[2] * axis_[2]);
@@ -292,6 +314,8 @@ class SequenceQuality final : public Node {
   std::array<double, 3> normal_;
   std::vector<double> spheres_;
   double radius_;
+  std::array<double, 3> shift_;
+  std::vector<std::int64_t> window_;
 };
 
 SPILLWAY_REGISTER_NODE(SequenceQuality);
