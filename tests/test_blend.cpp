@@ -132,6 +132,7 @@ void check_exact_blend(BlendWeight weight, int a_dies_after = -1) {
   BlendOptions o;
   o.window = 8;
   o.weight = weight;
+  o.path = BlendPath::Lerp;  // the paper's blend, checked exactly
   BlendStats stats;
   const auto out = blend_databases(*s.a, *s.b, o, &stats);
   ASSERT_EQ(out->groups().size(), 1u);
@@ -187,6 +188,7 @@ TEST(Blend, SmoothWeightKeepsTheVelocityContinuousLinearJumps) {
     BlendOptions o;
     o.window = window;
     o.weight = w;
+    o.path = BlendPath::Lerp;
     return blend_databases(*s.a, *s.b, o);
   };
   const auto lin = run(BlendWeight::Linear), smo = run(BlendWeight::Smooth);
@@ -211,6 +213,7 @@ TEST(Blend, SmoothWeightKeepsTheVelocityContinuousLinearJumps) {
     BlendOptions o;
     o.window = w;
     o.weight = kind;
+    o.path = BlendPath::Lerp;
     return measure_acceleration_spike(*blend_databases(*s.a, *s.b, o), w).start;
   };
   EXPECT_LT(jump(40, BlendWeight::Smooth) / jump(10, BlendWeight::Smooth), 0.08);  // ~ 1/16
@@ -229,6 +232,7 @@ TEST(Blend, SpikeRatioOverANoisyBaseline) {
   BlendOptions o;
   o.window = 10;
   o.weight = BlendWeight::Linear;
+  o.path = BlendPath::Lerp;
   BlendStats lin, smo;
   blend_databases(*a, *b, o, &lin);
   o.weight = BlendWeight::Smooth;
@@ -238,6 +242,46 @@ TEST(Blend, SpikeRatioOverANoisyBaseline) {
   EXPECT_GT(lin.spike.start_ratio, smo.spike.start_ratio);
   EXPECT_GT(lin.spike.end_ratio, smo.spike.end_ratio);
   EXPECT_TRUE(std::isfinite(lin.spike.start_ratio));
+}
+
+// B's water flows around a ball that lies in the blend window; A's runs straight on through where the
+// ball is. The paper's blend (lerp) follows A's path into the ball; path offset follows B's around it.
+TEST(Blend, OffsetPathKeepsBlendedWaterOutOfBsSolids) {
+  const Vec ball{0.12, 0.0, 0.0};
+  const double radius = 0.04, particle_radius = 0.01;
+  std::vector<Vec> p = random_points(60, 5);
+  for (auto& q : p) q[1] *= 0.3;  // a narrow stream, straight at the ball
+  const std::size_t rows = 40, capture = 10;
+  const Vec v{0.02, 0.0, 0.0};
+  Group ga = line_group(p, v, rows, capture, 0, 1), gb = line_group(p, v, rows, capture, 0, 1000);
+  // B: every position pushed out of the ball to at least radius + particle_radius from its centre.
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (std::size_t k = 0; k < p.size(); ++k) {
+      float* x = &gb.trajectory[3 * (r * p.size() + k)];
+      Vec d{x[0] - ball[0], x[1] - ball[1], x[2] - ball[2]};
+      const double len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      const double need = radius + particle_radius;
+      if (len < need) {
+        if (len < 1e-9) d = {0.0, 1.0, 0.0};
+        const double scale = need / std::max(len, 1e-9);
+        for (int a = 0; a < 3; ++a) x[a] = static_cast<float>(ball[a] + d[a] * (len < 1e-9 ? need : scale));
+      }
+    }
+  }
+  const auto a = make_db({0, 0, 0}, {0, 0, 0}, {ga}), b = make_db({0, 0, 0}, {0, 0, 0}, {gb});
+  const auto deepest = [&](BlendPath path) {
+    BlendOptions o;
+    o.window = 10;
+    o.path = path;
+    const auto out = blend_databases(*a, *b, o);
+    double worst = -1.0;
+    const Group& g = out->groups()[0];
+    for (std::size_t r = 0; r < g.frames(); ++r)
+      for (std::size_t k = 0; k < g.size(); ++k) worst = std::max(worst, radius - dist(at(g, r, k), ball));
+    return worst;  // how deep the deepest blended particle is inside the ball
+  };
+  EXPECT_GT(deepest(BlendPath::Lerp), 0.5 * particle_radius);  // the defect: A's path through the ball
+  EXPECT_LE(deepest(BlendPath::Offset), 0.5 * particle_radius);
 }
 
 TEST(Blend, UnequalGroupSizes) {

@@ -4,7 +4,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <set>
+#include <sstream>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -55,27 +57,38 @@ TEST(Database, CaptureBoxFormsGroupsAndGroupDbRecordsTrajectories) {
   ASSERT_EQ(db->groups().size(), 5u);
   EXPECT_EQ(db->fps(), 30.0);
   EXPECT_EQ(db->source().size(), 32u);  // the 128-bit content hash of the frames
-  std::set<std::uint64_t> seen;
+  std::set<std::uint64_t> seen_core;
   std::int64_t previous_capture = -1;
+  const double margin = db->overlap().margin_frames;
+  EXPECT_GT(margin, 0.0);
   for (const auto& g : db->groups()) {
-    EXPECT_GT(g.size(), 30u);  // more than n_min
+    ASSERT_TRUE(g.has_entry());
+    ASSERT_TRUE(g.has_velocity());
     EXPECT_GT(g.capture_frame, previous_capture);  // one group per frame at most, in order
+    // Groups tile the entry times: each one's interval starts where the previous one's ended.
+    if (previous_capture >= 0) {
+      EXPECT_DOUBLE_EQ(g.duration, static_cast<double>(g.capture_frame - previous_capture));
+    }
     previous_capture = g.capture_frame;
     EXPECT_GE(g.capture_frame, 12);  // start_time 0.4 s at 30 fps
+    std::size_t core = 0;
     const std::size_t row = g.capture_row();
     for (std::size_t k = 0; k < g.size(); ++k) {
-      EXPECT_TRUE(seen.insert(g.ids[k]).second) << "particle " << g.ids[k] << " is in two groups";
-      ASSERT_TRUE(g.is_alive(row, k));
-      // At capture, inside the box (positions are offsets from the database origin).
-      const float* x = g.position(row, k);
-      for (int a = 0; a < 3; ++a) {
-        const double absolute = db->origin()[a] + x[a];
-        EXPECT_GE(absolute, db->box_lower()[a] - 1e-5);
-        EXPECT_LE(absolute, db->box_upper()[a] + 1e-5);
-      }
+      EXPECT_LE(std::abs(g.entry[k]), margin + 1e-6);
       // The trajectory starts at emission, before the capture (the inlet is upstream of the box).
       EXPECT_LT(db->origin()[0] + g.position(0, k)[0], db->box_lower()[0]);
+      if (!g.is_core(k)) continue;
+      ++core;
+      // The group's own water entered the box within its interval, and only one group holds it as its own.
+      EXPECT_GT(g.entry[k], -0.5 * g.duration - 1e-6);
+      EXPECT_LE(g.entry[k], 0.5 * g.duration + 1e-6);
+      EXPECT_TRUE(seen_core.insert(g.ids[k]).second) << "particle " << g.ids[k] << " is the core of two groups";
+      // At capture it has entered the box (the flow runs along +x): it is past the box's upstream face.
+      ASSERT_TRUE(g.is_alive(row, k));
+      EXPECT_GE(db->origin()[0] + g.position(row, k)[0], db->box_lower()[0] - 1e-5);
     }
+    EXPECT_GT(core, 30u);  // more than n_min entered in the interval
+    EXPECT_GT(g.size(), core);  // and the overlap margin holds the neighbouring water
   }
 }
 
@@ -139,7 +152,7 @@ TEST(Database, FilesThatAreNotDatabasesAreClearErrors) {
   }
   r = load_graph("v99.h5");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("has schema version 99, this build reads version 1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("has schema version 99, this build reads version 2"), std::string::npos) << r.err;
   // Truncated: a real database cut in half.
   write_text(dir.path() / "g.yaml", pipeline(kCapture));
   ASSERT_EQ(run_spillway({"run", "g.yaml"}, dir.path(), false).exit_code, 0);
@@ -201,6 +214,71 @@ TEST(Database, OnlyASurfaceParameterChangedRecomputesOnlyTheSurfaces) {
   for (const auto& n : first.at("nodes")) EXPECT_GT(n.at("ran").get<int>(), 0) << n.at("name");
   EXPECT_EQ(spillway::testing::read_text(dir.path() / "out/endless.0001.ply"), endless_before);
   EXPECT_NE(spillway::testing::read_text(dir.path() / "out/surface.0001.ply"), surface_before);
+}
+
+/// The small channel, simulated long enough to be steady, through to SequenceQuality (out/quality.csv).
+std::string seam_pipeline(const std::string& capture_params) {
+  std::string g = pipeline(capture_params + ", n_min: 100, groups: 12");
+  g.replace(g.find("duration: 1.2"), 13, "duration: 3.5");
+  g.replace(g.find("  write:\n"), std::string::npos,
+            "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
+            "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n    params: {seed: 3}\n"
+            "  quality:\n    type: SequenceQuality\n    inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}\n"
+            "    params: {frames: 300, range: [0.1, 0.85], flux_point: [0.7, 0.1, 0.05]}\n"
+            "  write:\n    type: Writer\n    inputs: {value: quality.quality}\n    params: {path: out/quality.csv}\n"
+            "outputs: [write]\n");
+  return g;
+}
+
+std::map<std::string, std::pair<double, double>> read_quality(const fs::path& file) {
+  std::map<std::string, std::pair<double, double>> out;
+  std::istringstream in(spillway::testing::read_text(file));
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    const auto a = line.find(','), b = line.find(',', a + 1);
+    out[line.substr(0, a)] = {std::stod(line.substr(a + 1, b - a - 1)), std::stod(line.substr(b + 1))};
+  }
+  return out;
+}
+
+// Seams measured where they live, in space along the flow, against the source's own spread: the aims of
+// docs/validation.md on a small channel captured from steady flow (start_time auto).
+TEST(Database, EndlessFramesMatchTheSourceInSpace) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml", seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3]"));
+  const ProcessResult r = run_spillway({"run", "g.yaml"}, dir.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto q = read_quality(dir.path() / "out/quality.csv");
+  ASSERT_EQ(q.count("cell_ratio_p99"), 1u);
+  EXPECT_LE(q.at("cell_ratio_p99").first, std::max(1.3, q.at("cell_ratio_p99").second + 0.1));
+  EXPECT_GE(q.at("cell_ratio_p01").first, std::min(0.7, q.at("cell_ratio_p01").second - 0.1));
+  EXPECT_EQ(q.at("thin_frames").first, 0.0);
+  EXPECT_GE(q.at("count_ratio").first, 0.97);
+  EXPECT_LE(q.at("count_ratio").first, 1.03);
+  EXPECT_LE(q.at("flux_std_ratio").first, 1.5);
+  EXPECT_LE(q.at("usage_largest_share").first, 3.0 / 12.0);
+  EXPECT_GT(q.at("unweighted_ratio").first, 1.5);  // the overlaps hold more particles, at partial weights
+}
+
+// A capture that starts while the channel is still filling is called out with the figures and the advice.
+TEST(Database, AnUnsteadyCaptureIsWarnedWithTheFigures) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml", seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3], start_time: 0.5"));
+  const ProcessResult r = run_spillway({"run", "g.yaml"}, dir.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the flow through the capture box is not steady over the capture"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("the particles in flight change by"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("Use start_time: auto"), std::string::npos) << r.err;
+}
+
+TEST(Database, AStartTimeThatIsNeitherAutoNorATimeIsAnError) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml", pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3], start_time: soon"));
+  const ProcessResult r = run_spillway({"validate", "g.yaml"}, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("must be auto or a time in seconds"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("g.yaml:"), std::string::npos) << r.err;
 }
 
 }  // namespace

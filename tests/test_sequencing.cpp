@@ -9,8 +9,10 @@
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <set>
 #include <string>
 
+#include "../nodes/database/assembly.hpp"
 #include "../nodes/database/group_db.hpp"
 #include "../nodes/database/sequence.hpp"
 #include "../nodes/database/similarity.hpp"
@@ -244,6 +246,115 @@ TEST(Sequencing, AnyFrameIsComputedOnItsOwnAndTheSeedReproducesIt) {
   EXPECT_FALSE(alone.empty());
   EXPECT_EQ(in_range, alone);
   EXPECT_NE(spillway::testing::read_text(again_dir.path() / "out/f.1000000.ply"), alone);  // another seed, another schedule
+}
+
+// The successor chain used to dead-end at the last group and then loop the database's tail (19, 18, 19, ...);
+// with a near-deterministic chain (tiny sigma) it must still use every group about equally and never repeat
+// a group within min_gap emissions.
+TEST(Sequencing, SuccessorChainHasNoDeadEndOrShortLoop) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(20, 20));
+  ASSERT_EQ(run_sequencing(dir, "mode: successor, sigma_factor: 0.000001").exit_code, 0);
+  const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  ASSERT_TRUE(seq);
+  EXPECT_EQ(seq->min_gap(), 10);  // the default: half the groups
+  const auto chain = seq->groups_until(999);
+  std::vector<int> count(20, 0);
+  for (std::size_t k = 0; k < chain.size(); ++k) {
+    ++count[static_cast<std::size_t>(chain[k])];
+    for (std::size_t back = 1; back <= 10 && back <= k; ++back) ASSERT_NE(chain[k], chain[k - back]) << "emission " << k;
+  }
+  for (int c : count) {
+    EXPECT_GT(c, 0);                 // no group left out
+    EXPECT_LE(c, 3 * 1000 / 20);     // none over 3x a fair share
+  }
+}
+
+TEST(Sequencing, PaperModeIgnoresMinGapAndStaysAsPrinted) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(6, 20));
+  ASSERT_EQ(run_sequencing(dir, "mode: paper, variety: 0.5").exit_code, 0);
+  const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  const auto sim = load<Similarity>(dir.path() / "out/similarity.h5", "similarity");
+  EXPECT_EQ(seq->min_gap(), 0);
+  for (std::size_t i = 0; i < 6; ++i) {
+    double total = 0.0;
+    for (std::size_t j = 0; j < 6; ++j) total += j == i ? 0.0 : sim->d(i, j);
+    for (std::size_t j = 0; j < 6; ++j) EXPECT_NEAR(seq->p(i, j), j == i ? 0.0 : sim->d(i, j) / total, 1e-12);
+  }
+}
+
+/// The particle data of a frame's PLY: the file without its time comment.
+std::string ply_data(const fs::path& file) {
+  std::string text = spillway::testing::read_text(file);
+  const auto at = text.find("comment Spillway particles, time");
+  if (at != std::string::npos) text.erase(at, text.find('\n', at) - at);
+  return text;
+}
+
+TEST(Sequencing, ClosedLoopRepeatsExactly) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(8, 10));
+  const ProcessResult r = run_sequencing(dir, "loop_frames: 60, seed: 5", "0:130");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  ASSERT_TRUE(seq->is_loop());
+  EXPECT_EQ(seq->cycle().size(), 20u);  // 60 frames / the 3-frame capture interval
+  char a[32], b[32];
+  for (int f = 0; f <= 70; ++f) {
+    std::snprintf(a, sizeof a, "out/f.%07d.ply", f);
+    std::snprintf(b, sizeof b, "out/f.%07d.ply", f + 60);
+    const std::string first = ply_data(dir.path() / a);
+    ASSERT_GT(first.size(), 200u);
+    ASSERT_EQ(first, ply_data(dir.path() / b)) << "frame " << f << " and " << f + 60;
+  }
+  EXPECT_NE(ply_data(dir.path() / "out/f.0000000.ply"), ply_data(dir.path() / "out/f.0000030.ply"));
+}
+
+TEST(Sequencing, ALoopShorterThanTheWaterStaysIsAClearError) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(8, 10));
+  const ProcessResult r = run_sequencing(dir, "loop_frames: 20");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("loop_frames 20 is not longer than the 30 frames"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("set loop_frames above 30"), std::string::npos) << r.err;
+}
+
+// Emissions `interval` apart, each weighting its particles by seam_weight of their entry time, must sum to 1
+// at every entry time, for any overlap: the weighted density at a seam is the source's.
+TEST(Sequencing, CrossFadeWeightsArePartitionOfUnity) {
+  using spillway::database::seam_weight;
+  for (double interval : {2.0, 3.0, 3.7}) {
+    for (double overlap : {0.0, 1.5, 3.0, 6.0, 10.0}) {
+      for (double u = -20.0; u <= 20.0; u += 0.173) {
+        double sum = 0.0;
+        for (int k = -20; k <= 20; ++k) sum += seam_weight(u - k * interval, interval, overlap);
+        EXPECT_NEAR(sum, 1.0, 1e-6) << "interval " << interval << " overlap " << overlap << " entry " << u;
+      }
+    }
+  }
+}
+
+// The standing water layer is in every frame with a total weight of 1 per particle (its two copies
+// cross-fade at the loop's wrap) and unique ids.
+TEST(Sequencing, StandingWaterLayerIsInEveryFrameWithFullWeight) {
+  std::vector<Group> groups = random_groups(4, 10);
+  Group layer = make_group(25, 60, random_place(99), 0);
+  layer.capture_frame = layer.first_frame;
+  const GroupDB db({1.5, 0.2, 0.1}, {1.4, 0.0, 0.0}, {1.6, 0.4, 0.2}, 30.0, "test", groups, {}, layer);
+  const Sequence seq(4, std::vector<double>(16, 0.25), "similar", 3.0, 1, 0);
+  std::vector<std::int64_t> chain;
+  for (std::int64_t f = 0; f < 200; ++f) {
+    const auto p = spillway::database::assemble_frame(db, seq, f, 3.0, chain);
+    std::vector<double> weight(25, 0.0);
+    std::set<std::uint64_t> ids(p.ids.begin(), p.ids.end());
+    EXPECT_EQ(ids.size(), p.ids.size());
+    for (std::size_t i = 0; i < p.ids.size(); ++i) {
+      if (!(p.ids[i] & spillway::database::kLayerIds)) continue;
+      weight[p.ids[i] & 0xFFFFFF] += (*p.weight)[i];
+    }
+    for (double w : weight) EXPECT_NEAR(w, 1.0, 1e-6) << "frame " << f;
+  }
 }
 
 }  // namespace
