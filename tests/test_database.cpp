@@ -270,6 +270,11 @@ TEST(Database, AnUnsteadyCaptureIsWarnedWithTheFigures) {
   EXPECT_NE(r.err.find("the flow through the capture box is not steady over the capture"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("the particles in flight change by"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("Use start_time: auto"), std::string::npos) << r.err;
+  // A rerun that needs the capture takes it from the cache, and says so again.
+  const ProcessResult again = run_spillway({"run", "g.yaml", "--target", "capture"}, dir.path(), false);
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_NE(again.err.find("not steady over the capture"), std::string::npos) << again.err;
+  EXPECT_NE(again.err.find("(recorded when it was computed)"), std::string::npos) << again.err;
 }
 
 TEST(Database, AStartTimeThatIsNeitherAutoNorATimeIsAnError) {

@@ -71,6 +71,7 @@ json manifest_to_json(const EntryManifest& m) {
   json metrics = json::object();
   for (const auto& [k, v] : m.metrics) metrics[k] = std::isfinite(v) ? json(v) : json(nullptr);
   j["metrics"] = metrics;
+  if (!m.warnings.empty()) j["warnings"] = m.warnings;
   j["compute_seconds"] = m.compute_seconds;
   j["bytes"] = m.bytes;
   j["checksum"] = m.checksum;
@@ -90,6 +91,7 @@ EntryManifest manifest_from_json(const json& j) {
   m.inputs = j.at("inputs").get<std::map<std::string, std::string>>();
   m.outputs = j.at("outputs").get<std::map<std::string, std::string>>();
   for (const auto& [k, v] : j.at("metrics").items()) m.metrics[k] = v.is_null() ? std::nan("") : v.get<double>();
+  if (j.contains("warnings")) m.warnings = j.at("warnings").get<std::vector<std::string>>();
   m.compute_seconds = j.at("compute_seconds").get<double>();
   m.bytes = j.at("bytes").get<std::uint64_t>();
   m.checksum = j.at("checksum").get<std::string>();

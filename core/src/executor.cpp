@@ -507,6 +507,10 @@ class Executor {
     }
   }
 
+  static std::string node_warning(const NodeState& ns, std::optional<std::int64_t> frame, const std::string& w) {
+    return "node '" + ns.ir->name + "'" + (frame ? " frame " + std::to_string(*frame) : std::string()) + ": " + w;
+  }
+
   // Loads from memory or disk; nullopt (after a warning if the entry was bad) to compute instead.
   std::optional<Outputs> try_cached(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
                                     bool shared = false) {
@@ -539,6 +543,7 @@ class Executor {
         return std::nullopt;
       }
     memory_.put(key, Recorded{*outputs, manifest.metrics, manifest.compute_seconds});
+    for (const auto& w : manifest.warnings) warn(node_warning(ns, frame, w) + " (recorded when it was computed)");
     std::lock_guard lock(ns.report_mutex);
     ++ns.report.disk_hits;
     ns.report.wall_seconds += seconds_since(t0);
@@ -596,8 +601,7 @@ class Executor {
       rethrow_as_run_error(ns, frame, std::current_exception(), "failed");
     }
     double compute_s = seconds_since(tc);
-    for (const auto& w : ctx.warnings_)
-      warn("node '" + ns.ir->name + "'" + (frame ? " frame " + std::to_string(*frame) : std::string()) + ": " + w);
+    for (const auto& w : ctx.warnings_) warn(node_warning(ns, frame, w));
     for (const auto& port : ns.ir->spec->outputs)
       if (!ctx.outputs_.count(port.name))
         throw RunError(ns.ir->name, frame, "the node did not produce its output '" + port.name + "'",
@@ -625,6 +629,7 @@ class Executor {
       m.params_json = params_json(*ns.ir);
       m.inputs = input_keys;
       m.metrics = ctx.metrics_;
+      m.warnings = ctx.warnings_;
       m.compute_seconds = compute_s;
       try {
         disk_.store(m, ctx.outputs_);

@@ -68,7 +68,7 @@ struct Out {
 
 /// Appends emission `emission` (group g, source frame `s`, fractional) to `out`.
 void emit(const Group& g, double s, std::uint64_t id_base, double interval, double overlap, float fade, float fps,
-          float scale, Out& out) {
+          float scale, std::int64_t source_last, Out& out) {
   const double row = s - static_cast<double>(g.first_frame);
   const auto r0 = static_cast<std::int64_t>(std::floor(row));
   const float a = static_cast<float>(row - static_cast<double>(r0));
@@ -106,10 +106,15 @@ void emit(const Group& g, double s, std::uint64_t id_base, double interval, doub
       const float *xm = g.position(rm, i), *xp = g.position(rp, i);
       for (int k = 0; k < 3; ++k) out.vel[3 * c + k] = (xp[k] - xm[k]) * inv_span;
     }
+    // The fade: at a recording's ends, except where the source's particle itself appeared (emission) or
+    // vanished (removal) there; with the source's last frame unknown, at both ends.
     const float local = static_cast<float>(ra) + t;
-    const float w_fade = fade > 0.0f ? std::min(smoothstep((local - static_cast<float>(g.born[i]) + 1.0f) / fade),
-                                                smoothstep((static_cast<float>(g.dies[i]) - local + 1.0f) / fade))
-                                     : 1.0f;
+    const bool known = source_last >= 0;
+    const bool fade_in = !known || g.first_frame + static_cast<std::int64_t>(g.born[i]) == 0;
+    const bool fade_out = !known || g.first_frame + static_cast<std::int64_t>(g.dies[i]) == source_last;
+    float w_fade = 1.0f;
+    if (fade > 0.0f && fade_in) w_fade = std::min(w_fade, smoothstep((local - static_cast<float>(g.born[i]) + 1.0f) / fade));
+    if (fade > 0.0f && fade_out) w_fade = std::min(w_fade, smoothstep((static_cast<float>(g.dies[i]) - local + 1.0f) / fade));
     const float w = scale * w_fade * static_cast<float>(w_seam);
     if (w <= 1e-6f) continue;
     out.ids[c] = id_base + i;
@@ -180,12 +185,12 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
     if (s < static_cast<double>(g.first_frame) - 1.0 || s > static_cast<double>(g.last_frame()) + 1.0) continue;
     ++active;
     const std::uint64_t id_base = static_cast<std::uint64_t>(loop > 0 ? k % loop : k) << 24;
-    emit(g, s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()), 1.0f, o);
+    emit(g, s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()), 1.0f, db.overlap().source_last_frame, o);
   }
   if (const Group* layer = db.layer()) {
     for (const LayerCopy& c : layer_copies(*layer, sequence, frame)) {
       emit(*layer, static_cast<double>(layer->first_frame) + c.row, kLayerIds | (c.tag << 40), interval, overlap, 0.0f,
-           static_cast<float>(db.fps()), c.weight, o);
+           static_cast<float>(db.fps()), c.weight, db.overlap().source_last_frame, o);
     }
   }
   out.ids.resize(o.count);

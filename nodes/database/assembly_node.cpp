@@ -25,7 +25,7 @@ class FrameAssembly final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "FrameAssembly";
-    s.version = "3";  // 2: float arithmetic for velocities and weights; 3: cross-fade of overlapping emissions
+    s.version = "4";  // 2: float arithmetic; 3: cross-fade of overlapping emissions; 4: fade only where cut short
     s.category = "database";
     s.frames = FrameMode::PerFrame;
     s.doc =
@@ -35,13 +35,15 @@ class FrameAssembly final : public Node {
         "the steady state; positions between recorded frames are interpolated), with its simulated velocity and "
         "a weight in [0, 1]: successive emissions overlap by the database's `overlap_frames` (CaptureBox) and "
         "their particles' weights cross-fade there, summing to 1, so the weighted density at a seam is the "
-        "source's (paper sections 3.3 and 3.5; MarchingCubes uses the weights); the weight also fades a particle "
-        "in over its first `fade_frames` frames in the scene and out over its last. Ids: emission k's particle i "
+        "source's (paper sections 3.3 and 3.5; MarchingCubes uses the weights); where a particle's recording was cut short "
+        "by the end of the simulation (it was still in the scene), its weight fades out over its last `fade_frames` "
+        "frames (no fade where the source's particle itself was emitted or removed: the source shows those "
+        "abruptly too; a database of unknown source, such as a blend's, fades both ends). Ids: emission k's particle i "
         "is k x 2^24 + i (k mod K in a closed loop of K emissions). Any frame is computed on its own.";
     s.inputs = {PortSpec{"db", GroupDB::type(), "the particle database", false},
                 PortSpec{"sequence", Sequence::type(), "the emission schedule (MarkovSequencer)", false}};
     s.outputs = {PortSpec{"particles", Particles::type(), "the particles of this frame, with weights", false}};
-    s.params = {float_param("fade_frames", 3.0, "frames", "length of the fade in and out of an emission's particles", 0.0)};
+    s.params = {float_param("fade_frames", 3.0, "frames", "length of the fade where a recording ends before its particle leaves the scene", 0.0)};
     return s;
   }
 

@@ -273,8 +273,10 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   Hasher h;
   h.str("blend").str(a.source()).str(b.source()).i64(options.window).i64(options.weight == BlendWeight::Linear ? 0 : 1);
   h.i64(options.path == BlendPath::Lerp ? 0 : 1);
+  OverlapInfo overlap = a.overlap();
+  overlap.source_last_frame = -1;  // a blended recording ends in A's or B's simulation: fade both ends
   auto out = std::make_shared<GroupDB>(a.origin(), a.box_lower(), a.box_upper(), a.fps(), h.hex(), std::move(groups),
-                                       a.overlap());
+                                       overlap);
   if (stats) {
     stats->matched_groups = ma;
     stats->partner = best;

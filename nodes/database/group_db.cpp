@@ -99,6 +99,7 @@ void GroupDB::save(h5::Group& group) const {
   group.set_attr("overlap_frames", overlap_.overlap_frames);
   group.set_attr("margin_frames", overlap_.margin_frames);
   group.set_attr("capture_start", overlap_.capture_start);
+  group.set_attr("source_last_frame", overlap_.source_last_frame);
   for (std::size_t k = 0; k < groups_.size(); ++k) {
     h5::Group out = group.create_group(group_name(k));
     save_group(out, groups_[k]);
@@ -129,6 +130,7 @@ void GroupDB::hash(Hasher& hasher) const {
   for (double v : box_lower_) hasher.f64(v);
   for (double v : box_upper_) hasher.f64(v);
   hasher.u64(groups_.size()).f64(overlap_.overlap_frames).f64(overlap_.margin_frames).i64(overlap_.capture_start);
+  hasher.i64(overlap_.source_last_frame);
   std::vector<const Group*> all;
   for (const Group& g : groups_) all.push_back(&g);
   if (layer_) all.push_back(&*layer_);
@@ -237,6 +239,7 @@ ValuePtr GroupDB::load(const h5::Group& group) {
     overlap.overlap_frames = group.attr_double("overlap_frames");
     overlap.margin_frames = group.attr_double("margin_frames");
     overlap.capture_start = group.attr_int("capture_start");
+    if (group.has_attr("source_last_frame")) overlap.source_last_frame = group.attr_int("source_last_frame");
   }
   try {
     return std::make_shared<GroupDB>(read3(group, "origin"), read3(group, "box_lower"), read3(group, "box_upper"),

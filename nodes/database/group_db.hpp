@@ -25,6 +25,7 @@
 //   attribute "overlap_frames"  f64: the cross-fade length the margins were sized for (schema 2)
 //   attribute "margin_frames"   f64: every group holds the water that entered within this many frames of its centre
 //   attribute "capture_start"   i64: the first source frame of the capture window (the steady reference)
+//   attribute "source_last_frame" i64: the source's last frame (-1: unknown); recordings that end there were cut short
 //   group     "layer" (optional): the standing water, laid out as a group (ids, trajectory, alive, velocity;
 //             first_frame = capture_start): water that is in the scene over the whole capture window and the
 //             rest of the simulation, but entered the box before the capture (or never), so no group holds it;
@@ -80,6 +81,9 @@ struct OverlapInfo {
   double overlap_frames = 0.0;  ///< the cross-fade length the margins were sized for
   double margin_frames = 0.0;   ///< each group holds the water that entered within this of its centre
   std::int64_t capture_start = 0;  ///< first source frame of the capture window
+  /// The source simulation's last frame (-1: unknown): a recording that ends there was cut short by the
+  /// end of the simulation, not ended by the particle's removal.
+  std::int64_t source_last_frame = -1;
 };
 
 class GroupDB final : public Value {

@@ -136,6 +136,7 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
       }
     }
   }
+  if (v2) overlap.source_last_frame = static_cast<std::int64_t>(frames.size()) - 1;
   std::optional<Group> layer;
   if (has_layer) {
     layer = std::move(groups.back());
@@ -158,7 +159,7 @@ class GroupDBNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "GroupDB";
-    s.version = "2";  // 2: overlap margins, entry times, simulated velocities
+    s.version = "3";  // 2: overlap margins, entry times, simulated velocities; 3: the source's last frame
     s.category = "database";
     s.doc =
         "The particle database: for each group its particle ids, each particle's whole trajectory from emission "

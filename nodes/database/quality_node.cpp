@@ -65,8 +65,8 @@ struct Series {
     count.push_back(w);
     unweighted.push_back(n);
     if (previous) flux.push_back(signed_flux(*previous, f, point, normal));
-    accumulate(speed_hist, histogram(f, 0.0, 3.0, 12, false));
-    accumulate(vz_hist, histogram(f, -1.5, 1.5, 12, true));
+    accumulate(speed_hist, histogram(f, cell, 0.0, 3.0, 12, false));
+    accumulate(vz_hist, histogram(f, cell, -1.5, 1.5, 12, true));
     const SolidDepth d = solid_depth(f, spheres, depth);
     solid.deeper += d.deeper;
     solid.max_depth = std::max(solid.max_depth, d.max_depth);
@@ -107,7 +107,7 @@ class SequenceQuality final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "SequenceQuality";
-    s.version = "2";  // 2: measures in space
+    s.version = "3";  // 2: measures in space; 3: velocity distributions within the range
     s.category = "database";
     s.doc =
         "Measures how seamless an endless sequence is, in space, where seams live (docs/validation.md). It makes "
@@ -119,7 +119,7 @@ class SequenceQuality final : public Node {
         "under 20% of the source's water there (thin_frames, source_thin_frames); count_ratio (weighted) and "
         "unweighted_ratio (the excess of particles in overlaps); the signed flux through the plane at "
         "`flux_point` (default: the capture box's centre) along `flux_normal`, its mean and std against the "
-        "source's (flux_std_ratio); the speed and vertical-velocity distributions against the source's "
+        "source's (flux_std_ratio); the speed and vertical-velocity distributions within the range against the source's "
         "(speed_distance, vz_distance: half the total variation, 0 = the same); group usage (largest share, "
         "normalized entropy); and particles deeper than half `particle_radius` inside any of `solid_spheres` "
         "(cx cy cz r, ...). Cells and slices where the source holds under `min_source` particles are left out. "

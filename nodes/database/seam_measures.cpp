@@ -46,10 +46,12 @@ double signed_flux(const FrameView& a, const FrameView& b, const std::array<doub
   return flux;
 }
 
-std::vector<double> histogram(const FrameView& f, double lo, double hi, std::size_t n, bool vertical) {
+std::vector<double> histogram(const FrameView& f, const Slicing& within, double lo, double hi, std::size_t n, bool vertical) {
   std::vector<double> h(n, 0.0);
   double total = 0.0;
   for (std::size_t i = 0; i < f.ids.size(); ++i) {
+    const double u = dot(f.x(i), within.axis);
+    if (u < within.lo || u >= within.hi) continue;
     const float* v = &f.velocities[3 * i];
     const double q = vertical ? v[2] : std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2]);
     const double w = f.w(i);

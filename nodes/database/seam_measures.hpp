@@ -36,8 +36,9 @@ std::vector<double> slice_counts(const FrameView& f, const Slicing& s, bool weig
 double signed_flux(const FrameView& a, const FrameView& b, const std::array<double, 3>& point,
                    const std::array<double, 3>& normal);
 
-/// Histogram of `n` bins over [lo, hi) of a per-particle quantity, weighted, normalized to sum 1.
-std::vector<double> histogram(const FrameView& f, double lo, double hi, std::size_t n, bool vertical);
+/// Histogram of `n` bins over [lo, hi) of the speed (or the vertical velocity) of the particles within the
+/// slicing's range along its axis, weighted, normalized to sum 1 (values outside [lo, hi) in the end bins).
+std::vector<double> histogram(const FrameView& f, const Slicing& within, double lo, double hi, std::size_t n, bool vertical);
 
 /// The q-quantile (0..1) of v (v is reordered).
 double quantile(std::vector<double>& v, double q);

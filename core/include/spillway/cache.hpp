@@ -45,6 +45,7 @@ struct EntryManifest {
   std::map<std::string, std::string> inputs;   ///< port -> key of the source entry
   std::map<std::string, std::string> outputs;  ///< port -> type name
   std::map<std::string, double> metrics;
+  std::vector<std::string> warnings;  ///< the node's warnings when it was computed (repeated on a hit)
   double compute_seconds = 0;
   std::uint64_t bytes = 0;          ///< size of data.h5
   std::string checksum;             ///< XXH3-64 of data.h5
