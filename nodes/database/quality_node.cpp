@@ -3,6 +3,8 @@
 // See the spec's doc and docs/validation.md.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "../common/param_builders.hpp"
 #include "assembly.hpp"
@@ -266,6 +268,8 @@ class SequenceQuality final : public Node {
         {"solid_deep_frames", {static_cast<double>(end.frames_with_deep), static_cast<double>(src.frames_with_deep)}},
         {"solid_max_depth", {end.solid.max_depth, src.solid.max_depth}},
     };
+    warn_against_aims(ctx, ec, sc, es, scs.mean > 0 ? c.mean / scs.mean : 0.0, sfl.std > 0 ? fl.std / sfl.std : 0.0,
+                      end.solid.deeper);
     std::vector<std::string> names;
     std::vector<double> e, s;
     for (const auto& [name, v] : rows) {
@@ -280,6 +284,28 @@ class SequenceQuality final : public Node {
     table->add("endless", std::move(e));
     table->add("source", std::move(s));
     ctx.set_output("quality", std::move(table));
+  }
+
+  /// The aims of docs/validation.md: a user's graph that misses one is told so, with the figure.
+  static void warn_against_aims(ComputeContext& ctx, const RatioStats& ec, const RatioStats& sc, const RatioStats& es,
+                                double count, double flux, std::size_t deep) {
+    std::vector<std::string> missed;
+    auto fmt = [](double v) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%.3f", v);
+      return std::string(b);
+    };
+    if (es.thin_share > 0.0) missed.push_back(fmt(100.0 * es.thin_share) + "% of the frames have a thin slice (aim 0)");
+    if (ec.p99 > std::max(1.3, sc.p99 + 0.1)) missed.push_back("cell ratio p99 " + fmt(ec.p99) + " (aim <= " + fmt(std::max(1.3, sc.p99 + 0.1)) + ")");
+    if (ec.p01 < std::min(0.7, sc.p01 - 0.1)) missed.push_back("cell ratio p01 " + fmt(ec.p01) + " (aim >= " + fmt(std::min(0.7, sc.p01 - 0.1)) + ")");
+    if (count < 0.97 || count > 1.03) missed.push_back("count ratio " + fmt(count) + " (aim 0.97-1.03)");
+    if (flux > 1.5) missed.push_back("flux spread " + fmt(flux) + "x the source's (aim <= 1.5)");
+    if (deep > 0) missed.push_back(std::to_string(deep) + " particle-frames deeper than r/2 inside a solid (aim 0)");
+    if (missed.empty()) return;
+    std::string text = "the endless water misses the seam aims (docs/validation.md): ";
+    for (std::size_t i = 0; i < missed.size(); ++i) text += (i ? "; " : "") + missed[i];
+    ctx.warning(text + ". Check the CaptureBox's warnings (steady capture, a simulation long enough), raise its "
+                       "overlap_frames, or for a blend shorten the Blend's window");
   }
 
   static std::shared_ptr<Table> profile(const Series& src, const Series& end, const Slicing& cell) {
