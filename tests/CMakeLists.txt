@@ -55,6 +55,10 @@ if(SPILLWAY_HAVE_MPI)
 endif()
 include(${PROJECT_SOURCE_DIR}/docs/examples/plugin/in_tree.cmake)
 
+# The file-based seam measurement (tools/measure_seams.py) on synthetic frames with known seams:
+# Debian's python3 with numpy, scipy, matplotlib and h5py (tools/setup.sh installs them).
+add_test(NAME Tools.MeasureSeamsFindsKnownSeams COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/test_measure_seams.py)
+
 if(SPILLWAY_FUZZ)
   add_subdirectory(fuzz)
 endif()

@@ -19,7 +19,8 @@ PACKAGES=(
   libopenmpi-dev openmpi-bin
   libxxhash-dev nlohmann-json3-dev
   libpng-dev                        # the Writer's .png (Preview images)
-  python3 python3-numpy python3-scipy python3-matplotlib   # baselines and plots only
+  python3 python3-numpy python3-scipy python3-matplotlib   # baselines and plots
+  python3-h5py                      # tools/measure_seams.py reads the written HDF5 frames (and its test)
 )
 
 missing=()
