@@ -14,6 +14,7 @@
 
 #include "../nodes/database/assembly.hpp"
 #include "../nodes/database/group_db.hpp"
+#include "../nodes/database/seam_measures.hpp"
 #include "../nodes/database/sequence.hpp"
 #include "../nodes/database/similarity.hpp"
 #include "spillway/h5.hpp"
@@ -355,6 +356,26 @@ TEST(Sequencing, StandingWaterLayerIsInEveryFrameWithFullWeight) {
     }
     for (double w : weight) EXPECT_NEAR(w, 1.0, 1e-6) << "frame " << f;
   }
+}
+
+// SequenceQuality's `along: path` coordinate on a bend: the arc length of the nearest point of the path.
+TEST(Sequencing, PathCoordinateIsTheArcLengthAlongABend) {
+  std::vector<std::array<double, 3>> arc;
+  const double radius = 0.5, pi = 3.14159265358979323846;
+  for (int i = 0; i <= 60; ++i) {
+    const double a = 0.5 * pi * i / 60.0;
+    arc.push_back({radius * std::cos(a), radius * std::sin(a), 0.1});
+  }
+  const spillway::database::PathCoordinate path(arc, 0.2);
+  EXPECT_NEAR(path.length(), 0.5 * pi * radius, 1e-3);
+  for (double a : {0.1, 0.5, 0.9, 1.3}) {
+    for (double dr : {-0.08, 0.0, 0.08}) {
+      const std::array<double, 3> x{(radius + dr) * std::cos(a), (radius + dr) * std::sin(a), 0.15};
+      EXPECT_NEAR(path(x), radius * a, 2e-3) << "angle " << a << " offset " << dr;
+    }
+  }
+  EXPECT_TRUE(std::isnan(path({0.0, 0.0, 0.1})));   // the bend's centre: farther than the reach
+  EXPECT_TRUE(std::isnan(path({5.0, 5.0, 5.0})));   // outside the table
 }
 
 }  // namespace

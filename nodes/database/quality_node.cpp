@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <string>
 
 #include "../common/param_builders.hpp"
@@ -104,7 +105,8 @@ class SequenceQuality final : public Node {
         fade_(p.get_float("fade_frames")), min_source_(p.get_float("min_source")), axis_(unit(vec3_value(p, "axis"))),
         range_(p.get_floats("range")), flux_point_(p.get_floats("flux_point")), normal_(unit(vec3_value(p, "flux_normal"))),
         spheres_(p.get_floats("solid_spheres")), radius_(p.get_float("particle_radius")),
-        shift_(vec3_value(p, "source_shift")), window_(p.get_ints("reference_frames")) {}
+        shift_(vec3_value(p, "source_shift")), window_(p.get_ints("reference_frames")),
+        along_path_(p.get_string("along") == "path") {}
 
   static NodeSpec spec() {
     NodeSpec s;
@@ -115,7 +117,10 @@ class SequenceQuality final : public Node {
         "Measures how seamless an endless sequence is, in space, where seams live (docs/validation.md). It makes "
         "`frames` endless frames (as FrameAssembly with `fade_frames` does) and compares them with the source "
         "simulation's steady frames (the database's capture window). Counts are weighted by the particles' "
-        "weights. Along the unit `axis`, over `range` (m; [0, 0]: the source's extent): counts in cells of "
+        "weights. Along the unit `axis` (or, with `along: path`, along the arc length of the database's mean path: "
+        "the mean position of its groups' own water at each frame from capture, for flows that turn; particles "
+        "farther from it than 1.5 half-diagonals of the capture box are left out), over `range` (m; [0, 0]: the "
+        "source's extent): counts in cells of "
         "`cell` m, per frame, over the source's mean there: p01/p99/max of that ratio (cell_ratio_*), beside "
         "the source's own frames' (source_cell_ratio_*); the share of frames with a `slice`-m slice holding "
         "under 20% of the source's water there (thin_frames, source_thin_frames); count_ratio (weighted) and "
@@ -147,6 +152,8 @@ class SequenceQuality final : public Node {
     reference.default_value = std::vector<std::int64_t>{-1, -1};
     reference.doc = "first and last source frame of the reference; [-1, -1]: the database's capture window";
     s.params = {int_param("frames", 1000, "endless frames measured", 3, 1000000),
+                nodes::enum_param("along", "axis", {"axis", "path"},
+                                  "slice along `axis`, or along the database's mean path (arc length, m), for flows that turn"),
                 vec3_param("axis", std::vector<double>{1.0, 0.0, 0.0}, "1", "the flow direction the slices run along"),
                 range,
                 float_param("cell", 0.05, "m", "cell length along the axis", 1e-6),
@@ -191,6 +198,13 @@ class SequenceQuality final : public Node {
     std::array<double, 3> point{};
     for (int a = 0; a < 3; ++a) point[a] = flux_point_.empty() ? 0.5 * (db->box_lower()[a] + db->box_upper()[a]) : flux_point_[a];
     Slicing cell{axis_, range_[0], range_[1], cell_};
+    std::optional<PathCoordinate> path;
+    if (along_path_) {
+      path.emplace(mean_path(*db), reach(*db));
+      if (path->points() < 2) throw NodeError("the database's mean path has fewer than 2 points", "use along: axis");
+      cell.path = &*path;
+      ctx.metric("path_length", path->length());
+    }
     if (!(range_[1] > range_[0])) source_extent(*source, first, last, cell);
     Slicing slice = cell;
     slice.width = slice_;
@@ -214,6 +228,41 @@ class SequenceQuality final : public Node {
   }
 
  private:
+  /// The mean absolute position of the groups' own water at each row from their capture, where at least a
+  /// quarter of it is alive.
+  static std::vector<std::array<double, 3>> mean_path(const GroupDB& db) {
+    std::int64_t before = 0, after = 0;
+    double core_total = 0.0;
+    for (const Group& g : db.groups()) {
+      before = std::max<std::int64_t>(before, static_cast<std::int64_t>(g.capture_row()));
+      after = std::max<std::int64_t>(after, static_cast<std::int64_t>(g.frames() - 1 - g.capture_row()));
+      for (std::size_t k = 0; k < g.size(); ++k) core_total += g.is_core(k) ? 1.0 : 0.0;
+    }
+    std::vector<std::array<double, 3>> out;
+    for (std::int64_t t = -before; t <= after; ++t) {
+      std::array<double, 3> sum{};
+      double n = 0.0;
+      for (const Group& g : db.groups()) {
+        const std::int64_t r = static_cast<std::int64_t>(g.capture_row()) + t;
+        if (r < 0 || r >= static_cast<std::int64_t>(g.frames())) continue;
+        for (std::size_t k = 0; k < g.size(); ++k) {
+          if (!g.is_core(k) || !g.is_alive(static_cast<std::size_t>(r), k)) continue;
+          const float* x = g.position(static_cast<std::size_t>(r), k);
+          for (int a = 0; a < 3; ++a) sum[a] += db.origin()[a] + x[a];
+          n += 1.0;
+        }
+      }
+      if (n >= 0.25 * core_total && n > 0.0) out.push_back({sum[0] / n, sum[1] / n, sum[2] / n});
+    }
+    return out;
+  }
+
+  static double reach(const GroupDB& db) {
+    double d2 = 0.0;
+    for (int a = 0; a < 3; ++a) d2 += 0.25 * (db.box_upper()[a] - db.box_lower()[a]) * (db.box_upper()[a] - db.box_lower()[a]);
+    return 1.5 * std::sqrt(d2);
+  }
+
   FrameView shifted(FrameView v) const {
     for (int a = 0; a < 3; ++a) v.origin[a] += shift_[a];
     return v;
@@ -226,7 +275,8 @@ class SequenceQuality final : public Node {
       const FrameView v = shifted(view(source.frame(static_cast<std::size_t>(f))));
       for (std::size_t i = 0; i < v.ids.size(); ++i) {
         const auto x = v.x(i);
-        u.push_back(x[0] * axis_[0] + x[1] * axis_[1] + x[2] * axis_[2]);
+        const double c = s.coordinate(x);
+        if (std::isfinite(c)) u.push_back(c);
       }
     }
     s.lo = quantile(u, 0.005);
@@ -342,6 +392,7 @@ class SequenceQuality final : public Node {
   double radius_;
   std::array<double, 3> shift_;
   std::vector<std::int64_t> window_;
+  bool along_path_;
 };
 
 SPILLWAY_REGISTER_NODE(SequenceQuality);

@@ -21,11 +21,32 @@ struct FrameView {
   }
 };
 
-/// Bins of `width` metres along the unit `axis` over [lo, hi).
+/// Arc length along a polyline (a flow's mean path), for flows that turn: a point's coordinate is the arc
+/// length of its nearest point on the path; points farther than `reach` from it have none (NaN).
+class PathCoordinate {
+ public:
+  PathCoordinate(std::vector<std::array<double, 3>> points, double reach);
+  double operator()(const std::array<double, 3>& x) const;
+  double length() const { return arc_.empty() ? 0.0 : arc_.back(); }
+  std::size_t points() const { return points_.size(); }
+
+ private:
+  double along_segment(std::size_t k, const std::array<double, 3>& x, double& distance2) const;
+  std::vector<std::array<double, 3>> points_;
+  std::vector<double> arc_;
+  double reach_, voxel_;
+  std::array<double, 3> lower_{};
+  std::array<std::size_t, 3> dims_{};
+  std::vector<std::int32_t> nearest_;  ///< per voxel, the segment nearest its centre
+};
+
+/// Bins of `width` metres along the unit `axis` (or, when `path` is set, along its arc length) over [lo, hi).
 struct Slicing {
   std::array<double, 3> axis{1.0, 0.0, 0.0};
   double lo = 0.0, hi = 1.0, width = 0.05;
+  const PathCoordinate* path = nullptr;
   std::size_t bins() const;
+  double coordinate(const std::array<double, 3>& x) const;
 };
 
 /// Weighted (or unweighted) particle counts per bin.
