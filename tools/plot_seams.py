@@ -249,7 +249,7 @@ def main(argv=None):
              "   engine: endless unweighted / endless weighted.",
              "² measure_seams: sample std (n−1); engine: population std (n).",
              "³ measure_seams: KS, particles within range; engine: total",
-             "   variation of 12 bins of 0.25 m/s, the whole scene."]
+             "   variation of 12 bins of 0.25 m/s, within range."]
     at.text(0.0, 0.36, "\n".join(x for x in notes if x), transform=at.transAxes, fontsize=8.5, va="top", color="0.25")
 
     fig.subplots_adjust(top=0.95, left=0.05, right=0.99, bottom=0.05)
