@@ -15,7 +15,6 @@ option(SPILLWAY_WERROR "Treat warnings as errors" ON)
 option(SPILLWAY_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SPILLWAY_BUILD_BENCH "Build the benchmarks" ON)
 option(SPILLWAY_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
-option(SPILLWAY_LONG_STUDIES "Register long validation studies with ctest" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -36,14 +35,18 @@ list(APPEND CMAKE_MODULE_PATH "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/Open
 find_package(OpenVDB REQUIRED)
 find_package(PNG REQUIRED)          # the Writer's .png (nodes/io/png.cpp)
 find_package(MPI COMPONENTS C)      # optional: the MPI module (runner/mpi_comm.cpp)
-find_package(GTest REQUIRED)
-find_package(benchmark REQUIRED)
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)
 add_library(xxhash::xxhash UNKNOWN IMPORTED)
 set_target_properties(xxhash::xxhash PROPERTIES IMPORTED_LOCATION ${XXHASH_LIBRARY}
                       INTERFACE_INCLUDE_DIRECTORIES ${XXHASH_INCLUDE_DIR})
-find_package(Python3 COMPONENTS Interpreter)
+# Only for what is built: the test suite needs GoogleTest, the benchmarks Google Benchmark.
+if(SPILLWAY_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
+if(SPILLWAY_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+endif()
 
 add_library(spillway_warnings INTERFACE)
 target_compile_options(spillway_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local

@@ -6,7 +6,7 @@
 # water surfaces meshed and written as PLY, and PNG previews of frames 0, 150, 299).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash tools/setup.sh
+bash tools/setup.sh --program   # the program only: the tests and benchmarks are built by tools/test.sh
 mkdir -p graphs/out/river
 build/bin/spillway run graphs/river.yaml --report graphs/out/river/report.json "$@"
 echo "endless particle frames in graphs/out/river/endless.NNNN.ply (and .h5), surfaces in surface.NNNN.ply,"

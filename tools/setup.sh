@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package Spillway needs, then configures and builds.
 # Idempotent: packages already present are not reinstalled, and apt is quiet then.
-# Usage: tools/setup.sh [--no-build]   (as root on Debian 12)
+# Usage: tools/setup.sh [--no-build | --program]   (as root on Debian 12)
+#   --program: build only the spillway program (what the main job needs), not the tests and benchmarks
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -44,4 +45,8 @@ if [[ "${1:-}" == "--no-build" ]]; then exit 0; fi
 
 BUILD_TYPE=${SPILLWAY_BUILD_TYPE:-Release}
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE="$BUILD_TYPE" ${SPILLWAY_CMAKE_ARGS:-} >/dev/null
-cmake --build build -j"$(nproc)"
+if [[ "${1:-}" == "--program" ]]; then
+  cmake --build build --target spillway -j"$(nproc)"
+else
+  cmake --build build -j"$(nproc)"
+fi
