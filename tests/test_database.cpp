@@ -161,6 +161,17 @@ TEST(Database, FilesThatAreNotDatabasesAreClearErrors) {
   r = load_graph("half.h5");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("cannot load the group database"), std::string::npos) << r.err;
+  // A count of groups the file does not hold is refused before anything is allocated for them.
+  {
+    auto f = spillway::h5::File::create(dir.path() / "huge.h5");
+    f.set_attr("type", std::string("group_db"));
+    f.set_attr("schema_version", std::int64_t{2});
+    f.set_attr("groups", std::int64_t{10000000});
+    f.close();
+  }
+  r = load_graph("huge.h5");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("says it holds 10000000 groups"), std::string::npos) << r.err;
 }
 
 TEST(Database, FileAndInputsTogetherFailAtLoadTime) {

@@ -226,7 +226,13 @@ ValuePtr GroupDB::load(const h5::Group& group) {
                            std::to_string(kGroupDbSchemaVersion) + "; rebuild the database with this build");
   }
   const std::int64_t count = group.attr_int("groups");
-  std::vector<Group> groups(static_cast<std::size_t>(std::max<std::int64_t>(count, 0)));
+  // The count is checked against the groups the file holds before anything is sized by it.
+  if (count < 0 || (count > 0 && !group.has(group_name(static_cast<std::size_t>(count - 1))))) {
+    bad(group.where(), "says it holds " + std::to_string(count) + " groups, but '" +
+                           group_name(static_cast<std::size_t>(std::max<std::int64_t>(count - 1, 0))) +
+                           "' is missing (truncated, or not written by a Writer)");
+  }
+  std::vector<Group> groups(static_cast<std::size_t>(count));
   for (std::size_t k = 0; k < groups.size(); ++k) {
     const std::string name = group_name(k);
     if (!group.has(name)) bad(group.where(), "is missing '" + name + "' (truncated?)");
