@@ -297,4 +297,28 @@ TEST(Database, AStartTimeThatIsNeitherAutoNorATimeIsAnError) {
   EXPECT_NE(r.err.find("g.yaml:"), std::string::npos) << r.err;
 }
 
+// Sizes a user can set that would make the database or the measures unbounded are refused, saying what to change.
+TEST(Database, OverlapsAndBinsThatWouldNotFitAreClearErrors) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml", seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3], overlap_frames: 500"));
+  ProcessResult r = run_spillway({"run", "g.yaml"}, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("overlap_frames 500.0 is more than 10 capture intervals"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("use an overlap_frames of at most"), std::string::npos) << r.err;
+  std::string g = seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3]");
+  g.replace(g.find("range: [0.1, 0.85]"), 18, "range: [0.1, 0.85], cell: 0.00001");
+  write_text(dir.path() / "bins.yaml", g);
+  r = run_spillway({"run", "bins.yaml"}, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("bins (at most 10000)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("raise 'cell' or narrow 'range'"), std::string::npos) << r.err;
+  g = seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3]");
+  g.replace(g.find("range: [0.1, 0.85]"), 18, "range: [0.85, 0.1]");
+  write_text(dir.path() / "range.yaml", g);
+  r = run_spillway({"validate", "range.yaml"}, dir.path(), false);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("range.yaml:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("needs hi > lo"), std::string::npos) << r.err;
+}
+
 }  // namespace

@@ -164,6 +164,13 @@ class CaptureBox final : public Node {
     }
     double d_max = 0.0;
     for (std::size_t g = 1; g < b.size(); ++g) d_max = std::max(d_max, static_cast<double>(b[g] - b[g - 1]));
+    const double d_mean = static_cast<double>(b.back() - b.front()) / static_cast<double>(formed);
+    if (overlap_ > 10.0 * d_mean) {  // each group would hold many times its own water: bounded memory
+      throw NodeError("overlap_frames " + fixed(overlap_, 1) + " is more than 10 capture intervals (" + fixed(d_mean, 2) +
+                          " frames each): every group would hold about " + fixed(1.0 + overlap_ / d_mean, 0) +
+                          " times its own water",
+                      "use an overlap_frames of at most " + fixed(10.0 * d_mean, 1) + " (the default, 6, suits most flows)");
+    }
     const double margin = 0.5 * (d_max + overlap_) + 1.0;
     report_steadiness(ctx, flow, start, b.back(), n_frames, margin, frames->fps());
     report_ungrouped(ctx, *frames, flow, b, margin);

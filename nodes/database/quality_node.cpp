@@ -99,6 +99,8 @@ double distance(std::vector<double> a, std::vector<double> b) {
 }  // namespace
 
 class SequenceQuality final : public Node {
+  static constexpr std::size_t kMaxBins = 10000;  // per frame, so the measures' memory stays bounded
+
  public:
   explicit SequenceQuality(const Params& p)
       : frames_(p.get_int("frames")), cell_(p.get_float("cell")), slice_(p.get_float("slice")),
@@ -151,7 +153,7 @@ class SequenceQuality final : public Node {
     reference.size = 2;
     reference.default_value = std::vector<std::int64_t>{-1, -1};
     reference.doc = "first and last source frame of the reference; [-1, -1]: the database's capture window";
-    s.params = {int_param("frames", 1000, "endless frames measured", 3, 1000000),
+    s.params = {int_param("frames", 1000, "endless frames measured", 3, 100000),
                 nodes::enum_param("along", "axis", {"axis", "path"},
                                   "slice along `axis`, or along the database's mean path (arc length, m), for flows that turn"),
                 vec3_param("axis", std::vector<double>{1.0, 0.0, 0.0}, "1", "the flow direction the slices run along"),
@@ -171,6 +173,9 @@ class SequenceQuality final : public Node {
       std::vector<ParamProblem> problems;
       const auto& fp = c.params.get_floats("flux_point");
       if (!fp.empty() && fp.size() != 3) problems.push_back({"flux_point", "give 3 numbers or none", "e.g. [2.0, 0.2, 0.1]"});
+      const auto& r = c.params.get_floats("range");
+      if (!(r[0] == 0.0 && r[1] == 0.0) && !(r[1] > r[0]))
+        problems.push_back({"range", "needs hi > lo (or [0, 0] for the source's extent)", "e.g. [0.3, 2.8]"});
       if (c.params.get_floats("solid_spheres").size() % 4 != 0)
         problems.push_back({"solid_spheres", "give 4 numbers per sphere (cx, cy, cz, r)", "e.g. [0.8, 0, 0, 0.04]"});
       for (const char* name : {"axis", "flux_normal"}) {
@@ -208,6 +213,14 @@ class SequenceQuality final : public Node {
     if (!(range_[1] > range_[0])) source_extent(*source, first, last, cell);
     Slicing slice = cell;
     slice.width = slice_;
+    for (const Slicing* sl : {&cell, &slice}) {
+      if (sl->bins() > kMaxBins) {
+        throw NodeError("a " + std::to_string(sl->width) + " m " + (sl == &cell ? "cell" : "slice") + " over the range [" +
+                            std::to_string(sl->lo) + ", " + std::to_string(sl->hi) + "] m makes " +
+                            std::to_string(sl->bins()) + " bins (at most " + std::to_string(kMaxBins) + ")",
+                        std::string("raise '") + (sl == &cell ? "cell" : "slice") + "' or narrow 'range'");
+      }
+    }
     Series src, end;
     for (std::int64_t f = first; f <= last; ++f) {
       const FrameView v = shifted(view(source->frame(static_cast<std::size_t>(f))));
