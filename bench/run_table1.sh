@@ -33,12 +33,17 @@ run() {  # run NAME GRAPH ARGS...: one timed run, its report in $scratch/NAME.js
 
 river=graphs/out/.table1_river.yaml
 pipe=graphs/out/.table1_pipe_blend.yaml
-run river_sim "$river" --target sim
+# Ts is the paper's 200 frames (6.6334 s at 30 fps); the graphs simulate longer (10-12 s) so that the
+# database is captured from steady flow, and the stages after Ts use the graphs as shipped, so their
+# simulations are made first, untimed.
+run river_sim "$river" --target sim --set sim.duration=6.6334
+"$bin" run "$river" --cache-dir "$cache" --quiet --target sim >/dev/null
 run river_db "$river" --target sequence
 run river_cpg "$river" --target endless --frames 1000000
 run river_cea "$river" --target endless --frames 0:999
 run river_cea_surf "$river" --target surface --frames 0:999
-run pipe_sim "$pipe" --target curved_sim --target straight_sim
+run pipe_sim "$pipe" --target curved_sim --target straight_sim --set curved_sim.duration=6.6334 --set straight_sim.duration=6.6334
+"$bin" run "$pipe" --cache-dir "$cache" --quiet --target curved_sim --target straight_sim >/dev/null
 run pipe_db "$pipe" --target sequence
 run pipe_cpg "$pipe" --target endless --frames 1000000
 run pipe_cea "$pipe" --target endless --frames 0:999

@@ -2,7 +2,8 @@
 # its upstream end (closed by a wall) by a 0.4 x 0.12 m inlet at 1.2 m/s; particles that reach the
 # downstream end are removed by a terminal half-space. About 15,000 particles in
 # flight once the channel has filled; 12 s at 30 fps, so that the database is captured
-# from steady flow (the channel fills and the flow settles over the first ~6 s).
+# from steady flow (the channel fills and the flow settles over the first ~8 s; the capture
+# starts at 7.8 s, chosen by start_time: auto).
 spillway: 1
 description: An endless river - simulation, particle database, sequencing, endless particle frames and surfaces.
 frames: 0:299   # the endless frames written (10 s at 30 fps); any range works, e.g. --frames 1000000:1000000

@@ -1,6 +1,6 @@
 # A waterfall: an open channel whose floor drops 0.4 m at x = 1.2 m, fed upstream at
-# 1.0 m/s; particles are removed below the drop's foot. 12 s of simulation (the flow
-# settles by about 7 s), a database of groups captured just before the brink from steady
+# 1.0 m/s; particles are removed below the drop's foot. 12 s of simulation (the capture
+# starts at 4.1 s, the first steady window start_time: auto finds), a database of groups captured just before the brink from steady
 # flow (so every group carries the fall), sequenced into endless frames, meshed and written.
 spillway: 1
 description: An endless waterfall - simulation, particle database, sequencing, endless particle frames and surfaces.

@@ -77,6 +77,16 @@ struct PairMatch {
   std::vector<std::int32_t> partner;  ///< per A particle, its B particle (-1: none)
 };
 
+/// The points of a group's core (its own water) among `points` (3 per particle).
+std::vector<double> core_points(const Group& g, const std::vector<double>& points) {
+  std::vector<double> out;
+  out.reserve(points.size());
+  for (std::size_t k = 0; k < g.size(); ++k)
+    if (g.is_core(k)) out.insert(out.end(), points.begin() + static_cast<std::ptrdiff_t>(3 * k),
+                                 points.begin() + static_cast<std::ptrdiff_t>(3 * k + 3));
+  return out;
+}
+
 PairMatch match_pair(const std::vector<double>& pa, const std::vector<double>& pb) {
   const std::size_t na = pa.size() / 3, nb = pb.size() / 3;
   PairMatch m;
@@ -254,21 +264,28 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   std::vector<std::vector<double>> pa(ma), pb(mb);
   for (std::size_t g = 0; g < ma; ++g) pa[g] = capture_points(a.groups()[g], {0.0, 0.0, 0.0}, a.fps());
   for (std::size_t g = 0; g < mb; ++g) pb[g] = capture_points(b.groups()[g], shift, b.fps());
-  // Every pair's exact matching, in parallel; the choice is by index, so deterministic.
-  std::vector<PairMatch> pairs(ma * mb);
+  // The partner of each group of A: the group of B whose own water (its core; with overlap margins the
+  // groups hold several times more) matches at least cost, every pair exactly, in parallel; the choice is
+  // by index, so deterministic. Then the matching of every particle, margins included, for the chosen pairs.
+  std::vector<std::vector<double>> ca(ma), cb(mb);
+  for (std::size_t g = 0; g < ma; ++g) ca[g] = core_points(a.groups()[g], pa[g]);
+  for (std::size_t g = 0; g < mb; ++g) cb[g] = core_points(b.groups()[g], pb[g]);
+  std::vector<double> choice(ma * mb);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ma * mb, 1), [&](const tbb::blocked_range<std::size_t>& range) {
-    for (std::size_t p = range.begin(); p != range.end(); ++p) pairs[p] = match_pair(pa[p / mb], pb[p % mb]);
+    for (std::size_t p = range.begin(); p != range.end(); ++p) choice[p] = match_pair(ca[p / mb], cb[p % mb]).cost;
   });
   std::vector<std::int64_t> best(ma, 0);
   for (std::size_t i = 0; i < ma; ++i) {
     for (std::size_t j = 1; j < mb; ++j) {
-      if (pairs[i * mb + j].cost < pairs[i * mb + static_cast<std::size_t>(best[i])].cost) best[i] = static_cast<std::int64_t>(j);
+      if (choice[i * mb + j] < choice[i * mb + static_cast<std::size_t>(best[i])]) best[i] = static_cast<std::int64_t>(j);
     }
   }
+  std::vector<PairMatch> chosen(ma);
   std::vector<Group> groups(ma);
   tbb::parallel_for(std::size_t{0}, ma, [&](std::size_t i) {
     const std::size_t j = static_cast<std::size_t>(best[i]);
-    groups[i] = blend_group(a.groups()[i], b.groups()[j], pairs[i * mb + j].partner, shift, options);
+    chosen[i] = match_pair(pa[i], pb[j]);
+    groups[i] = blend_group(a.groups()[i], b.groups()[j], chosen[i].partner, shift, options);
   });
   Hasher h;
   h.str("blend").str(a.source()).str(b.source()).i64(options.window).i64(options.weight == BlendWeight::Linear ? 0 : 1);
@@ -284,7 +301,7 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
     stats->matched_particles = 0;
     stats->unmatched_particles = 0;
     for (std::size_t i = 0; i < ma; ++i) {
-      const PairMatch& pm = pairs[i * mb + static_cast<std::size_t>(best[i])];
+      const PairMatch& pm = chosen[i];
       stats->cost[i] = pm.cost;
       for (auto p : pm.partner) (p >= 0 ? stats->matched_particles : stats->unmatched_particles)++;
     }

@@ -30,12 +30,12 @@ class BlendNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Blend";
-    s.version = "3";  // 2: path offset (default), overlap margins kept; 3: each particle switches where it passes the box
+    s.version = "4";  // 2: path offset; 3: each particle switches where it passes the box; 4: partners chosen by cores
     s.category = "database";
     s.doc =
         "Blends two particle databases (paper section 3.4): B is translated so that the capture boxes coincide; "
-        "each group of A is switched to the group of B of least matching cost (Eq. 1, exact matching of the "
-        "capture positions; groups of different sizes: the smaller matched into the larger). Each matched "
+        "each group of A is switched to the group of B of least matching cost (Eq. 1: the exact matching of the groups' own water, their cores, where "
+        "they pass the box; groups of different sizes: the smaller matched into the larger; then every particle, margins included, is matched within the chosen pair). Each matched "
         "particle follows A's trajectory up to the capture, then its position blends from A's into its partner's "
         "in B (time-aligned at B's capture) over `window` frames, and follows B after it. A particles left "
         "unmatched (A's group the larger) keep following A. `path: offset` (the default) "
