@@ -270,9 +270,18 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   std::vector<std::vector<double>> ca(ma), cb(mb);
   for (std::size_t g = 0; g < ma; ++g) ca[g] = core_points(a.groups()[g], pa[g]);
   for (std::size_t g = 0; g < mb; ++g) cb[g] = core_points(b.groups()[g], pb[g]);
+  // Without margins (every particle is core) the choice's matchings are the final ones: kept, not redone.
+  bool all_core = true;
+  for (const auto* db : {&a, &b})
+    for (const Group& g : db->groups()) all_core = all_core && g.core.empty();
   std::vector<double> choice(ma * mb);
+  std::vector<PairMatch> kept(all_core ? ma * mb : 0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ma * mb, 1), [&](const tbb::blocked_range<std::size_t>& range) {
-    for (std::size_t p = range.begin(); p != range.end(); ++p) choice[p] = match_pair(ca[p / mb], cb[p % mb]).cost;
+    for (std::size_t p = range.begin(); p != range.end(); ++p) {
+      PairMatch m = match_pair(ca[p / mb], cb[p % mb]);
+      choice[p] = m.cost;
+      if (all_core) kept[p] = std::move(m);
+    }
   });
   std::vector<std::int64_t> best(ma, 0);
   for (std::size_t i = 0; i < ma; ++i) {
@@ -284,7 +293,7 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   std::vector<Group> groups(ma);
   tbb::parallel_for(std::size_t{0}, ma, [&](std::size_t i) {
     const std::size_t j = static_cast<std::size_t>(best[i]);
-    chosen[i] = match_pair(pa[i], pb[j]);
+    chosen[i] = all_core ? std::move(kept[i * mb + j]) : match_pair(pa[i], pb[j]);
     groups[i] = blend_group(a.groups()[i], b.groups()[j], chosen[i].partner, shift, options);
   });
   Hasher h;
