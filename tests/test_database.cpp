@@ -228,14 +228,14 @@ TEST(Database, OnlyASurfaceParameterChangedRecomputesOnlyTheSurfaces) {
 }
 
 /// The small channel, simulated long enough to be steady, through to SequenceQuality (out/quality.csv).
-std::string seam_pipeline(const std::string& capture_params) {
+std::string seam_pipeline(const std::string& capture_params, const std::string& quality_params = "range: [0.1, 0.85]") {
   std::string g = pipeline(capture_params + ", n_min: 100, groups: 12");
   g.replace(g.find("duration: 1.2"), 13, "duration: 3.5");
   g.replace(g.find("  write:\n"), std::string::npos,
             "  similarity:\n    type: Similarity\n    inputs: {db: db.db}\n"
             "  sequence:\n    type: MarkovSequencer\n    inputs: {db: db.db, similarity: similarity.similarity}\n    params: {seed: 3}\n"
             "  quality:\n    type: SequenceQuality\n    inputs: {db: db.db, sequence: sequence.sequence, frames: sim.frames}\n"
-            "    params: {frames: 300, range: [0.1, 0.85], flux_point: [0.7, 0.1, 0.05]}\n"
+            "    params: {frames: 300, " + quality_params + ", flux_point: [0.7, 0.1, 0.05]}\n"
             "  write:\n    type: Writer\n    inputs: {value: quality.quality}\n    params: {path: out/quality.csv}\n"
             "outputs: [write]\n");
   return g;
@@ -305,16 +305,13 @@ TEST(Database, OverlapsAndBinsThatWouldNotFitAreClearErrors) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("overlap_frames 500.0 is more than 10 capture intervals"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("use an overlap_frames of at most"), std::string::npos) << r.err;
-  std::string g = seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3]");
-  g.replace(g.find("range: [0.1, 0.85]"), 18, "range: [0.1, 0.85], cell: 0.00001");
-  write_text(dir.path() / "bins.yaml", g);
+  const std::string box = "box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3]";
+  write_text(dir.path() / "bins.yaml", seam_pipeline(box, "range: [0.1, 0.85], cell: 0.00001"));
   r = run_spillway({"run", "bins.yaml"}, dir.path(), false);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("bins (at most 10000)"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("raise 'cell' or narrow 'range'"), std::string::npos) << r.err;
-  g = seam_pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3]");
-  g.replace(g.find("range: [0.1, 0.85]"), 18, "range: [0.85, 0.1]");
-  write_text(dir.path() / "range.yaml", g);
+  write_text(dir.path() / "range.yaml", seam_pipeline(box, "range: [0.85, 0.1]"));
   r = run_spillway({"validate", "range.yaml"}, dir.path(), false);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("range.yaml:"), std::string::npos) << r.err;

@@ -174,8 +174,9 @@ class CaptureBox final : public Node {
     const double margin = 0.5 * (d_max + overlap_) + 1.0;
     report_steadiness(ctx, flow, start, b.back(), n_frames, margin, frames->fps());
     report_ungrouped(ctx, *frames, flow, b, margin);
-    auto table = members(flow, b, margin);
-    if (standing_) add_standing_water(ctx, *frames, flow, b, margin, *table);
+    const std::vector<std::uint64_t> layer = standing_ ? standing_water(*frames, flow, b, margin) : std::vector<std::uint64_t>{};
+    if (standing_) ctx.metric("standing_water_particles", static_cast<double>(layer.size()));
+    auto table = members(flow, b, margin, layer, static_cast<double>(frames->size() - 1));
     ctx.set_output("captures", std::move(table));
     ctx.metric("groups", static_cast<double>(formed));
     ctx.metric("capture_start_frame", static_cast<double>(start));
@@ -271,10 +272,10 @@ class CaptureBox final : public Node {
     ctx.metric("ungrouped_entered_before_share", total > 0 ? before / total : 0.0);
   }
 
-  /// Rows (group -1) for the standing water: in the scene in every frame from the capture's start to the
-  /// simulation's end, and entered the box before the first group's margin, or never.
-  void add_standing_water(ComputeContext& ctx, const ParticleFrames& frames, const BoxFlow& flow,
-                          const std::vector<std::int64_t>& b, double margin, Table& table) const {
+  /// The standing water: particles in the scene in every frame from the capture's start to the simulation's
+  /// end that entered the box before the first group's margin, or never (sorted ids).
+  static std::vector<std::uint64_t> standing_water(const ParticleFrames& frames, const BoxFlow& flow,
+                                                   const std::vector<std::int64_t>& b, double margin) {
     const auto start = static_cast<std::size_t>(b.front());
     const double first = static_cast<double>(b.front()) - margin;
     std::unordered_map<std::uint64_t, std::size_t> seen;
@@ -289,24 +290,13 @@ class CaptureBox final : public Node {
     for (const auto& [id, count] : seen)
       if (count == frames.size() - start) ids.push_back(id);
     std::sort(ids.begin(), ids.end());
-    ctx.metric("standing_water_particles", static_cast<double>(ids.size()));
-    std::vector<std::vector<double>> cols(table.names().size());
-    for (std::size_t c = 0; c < cols.size(); ++c) cols[c] = std::get<std::vector<double>>(table.column(table.names()[c]));
-    auto& layer_end = cols.emplace_back(cols[0].size(), static_cast<double>(frames.size() - 1));
-    for (std::uint64_t id : ids) {
-      const std::vector<double> row = {-1.0, static_cast<double>(start), static_cast<double>(id), 0.0, 0.0, 0.0,
-                                       margin, overlap_, static_cast<double>(start)};
-      for (std::size_t c = 0; c < row.size(); ++c) cols[c].push_back(row[c]);
-      layer_end.push_back(static_cast<double>(frames.size() - 1));
-    }
-    Table out;
-    for (std::size_t c = 0; c < table.names().size(); ++c) out.add(table.names()[c], std::move(cols[c]));
-    out.add("layer_end", std::move(layer_end));
-    table = std::move(out);
+    return ids;
   }
 
-  /// The rows of the captures table: every particle whose entry time is within `margin` of a group's centre.
-  std::shared_ptr<Table> members(const BoxFlow& flow, const std::vector<std::int64_t>& b, double margin) const {
+  /// The rows of the captures table: every particle whose entry time is within `margin` of a group's centre,
+  /// then the standing water `layer` (group -1), recorded from the capture's start to `layer_end`.
+  std::shared_ptr<Table> members(const BoxFlow& flow, const std::vector<std::int64_t>& b, double margin,
+                                 const std::vector<std::uint64_t>& layer, double layer_end) const {
     std::vector<std::pair<double, std::uint64_t>> by_entry;
     by_entry.reserve(flow.entry.size());
     for (const auto& [id, t] : flow.entry) by_entry.emplace_back(t, id);
@@ -324,6 +314,15 @@ class CaptureBox final : public Node {
         duration_col.push_back(hi - lo);
       }
     }
+    const auto start = static_cast<double>(b.front());
+    for (std::uint64_t id : layer) {
+      group_col.push_back(-1.0);
+      frame_col.push_back(start);
+      id_col.push_back(static_cast<double>(id));
+      entry_col.push_back(0.0);
+      core_col.push_back(0.0);
+      duration_col.push_back(0.0);
+    }
     const std::size_t rows = id_col.size();
     auto table = std::make_shared<Table>();
     table->add("group", std::move(group_col));
@@ -334,7 +333,8 @@ class CaptureBox final : public Node {
     table->add("duration", std::move(duration_col));
     table->add("margin", std::vector<double>(rows, margin));
     table->add("overlap", std::vector<double>(rows, overlap_));
-    table->add("start", std::vector<double>(rows, static_cast<double>(b.front())));
+    table->add("start", std::vector<double>(rows, start));
+    if (!layer.empty()) table->add("layer_end", std::vector<double>(rows, layer_end));
     return table;
   }
 
