@@ -7,6 +7,8 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Installed, the program and the libraries find each other in <prefix>/lib.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../lib;$ORIGIN")
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()
@@ -60,6 +62,16 @@ endif()
 add_subdirectory(core)
 add_subdirectory(nodes)
 add_subdirectory(runner)
+
+# The installed package: find_package(Spillway) gives plugins the engine and the families
+# (docs/writing-plugins.md; tests/plugin_package builds the example plugin against it).
+include(CMakePackageConfigHelpers)
+install(EXPORT SpillwayTargets NAMESPACE spillway:: DESTINATION lib/cmake/Spillway)
+configure_package_config_file(cmake/SpillwayConfig.cmake.in ${CMAKE_BINARY_DIR}/SpillwayConfig.cmake
+                              INSTALL_DESTINATION lib/cmake/Spillway)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/SpillwayConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/SpillwayConfig.cmake ${CMAKE_BINARY_DIR}/SpillwayConfigVersion.cmake
+        DESTINATION lib/cmake/Spillway)
 if(SPILLWAY_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

@@ -31,7 +31,7 @@ set_target_properties(bench_engine PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_B
 # bench_sph: the SPH neighbour search and solver steps per particle (docs/performance.md;
 # bench/run_sph_bench.sh runs it and the river scene).
 add_executable(bench_sph bench_sph.cpp)
-target_link_libraries(bench_sph PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
+target_link_libraries(bench_sph PRIVATE spillway_families spillway_core spillway_warnings benchmark::benchmark)
 target_include_directories(bench_sph PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_sph PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
@@ -47,7 +47,7 @@ set_target_properties(bench_assignment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMA
 # bench_database: endless-frame assembly (1,000 frames; frame 1,000,000 alone) and
 # a 20-group similarity matrix, on a synthetic river-like database.
 add_executable(bench_database bench_database.cpp)
-target_link_libraries(bench_database PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
+target_link_libraries(bench_database PRIVATE spillway_families spillway_core spillway_warnings benchmark::benchmark)
 target_include_directories(bench_database PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_database PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
@@ -55,7 +55,7 @@ set_target_properties(bench_database PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE
 # bench_blend: blending two databases of one group of 566 particles each (the paper's
 # Fig. 7 case; the paper took 664.6 s), 100-frame trajectories.
 add_executable(bench_blend bench_blend.cpp)
-target_link_libraries(bench_blend PRIVATE spillway_nodes spillway_core spillway_warnings benchmark::benchmark)
+target_link_libraries(bench_blend PRIVATE spillway_families spillway_core spillway_warnings benchmark::benchmark)
 target_include_directories(bench_blend PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
@@ -64,7 +64,7 @@ set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BI
 # volumeToMesh on the same 20k and 200k particles, voxel = r (docs/formats.md, issue 5).
 # Run: build/bin/bench_surface [threads=2] [repeats=7]
 add_executable(bench_surface bench_surface.cpp)
-target_link_libraries(bench_surface PRIVATE spillway_nodes spillway_core spillway_warnings OpenVDB::openvdb TBB::tbb)
+target_link_libraries(bench_surface PRIVATE spillway_families spillway_core spillway_warnings OpenVDB::openvdb TBB::tbb)
 target_include_directories(bench_surface PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
@@ -73,7 +73,7 @@ set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_
 # sphere and a box of particles at rest meshed at 3 voxel sizes x 4 kernel radii against
 # their analytic surface, with run times, as CSV. Run: tools/surface_study.sh
 add_executable(surface_accuracy surface_accuracy.cpp)
-target_link_libraries(surface_accuracy PRIVATE spillway_nodes spillway_core spillway_warnings TBB::tbb)
+target_link_libraries(surface_accuracy PRIVATE spillway_families spillway_core spillway_warnings TBB::tbb)
 target_include_directories(surface_accuracy PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(surface_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -5,6 +5,8 @@ add_library(spillway_core SHARED
   src/h5.cpp
   src/value.cpp
   src/particles.cpp
+  src/mesh.cpp
+  src/format.cpp
   src/param.cpp
   src/registry.cpp
   src/graph.cpp
@@ -14,7 +16,8 @@ add_library(spillway_core SHARED
   src/progress.cpp
 )
 add_library(spillway::core ALIAS spillway_core)
-target_include_directories(spillway_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(spillway_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                                $<INSTALL_INTERFACE:include>)
 target_include_directories(spillway_core PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(spillway_core PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
 target_link_libraries(spillway_core
@@ -22,4 +25,6 @@ target_link_libraries(spillway_core
   PRIVATE spillway_warnings yaml-cpp TBB::tbb ${HDF5_C_LIBRARIES} xxhash::xxhash
           nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 set_target_properties(spillway_core PROPERTIES OUTPUT_NAME spillway_core
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib EXPORT_NAME core)
+install(TARGETS spillway_core EXPORT SpillwayTargets LIBRARY DESTINATION lib)
+install(DIRECTORY include/spillway DESTINATION include)

@@ -1,27 +1,88 @@
-# Built-in node plugins, one folder per family. An OBJECT library so that every
-# node's static registration is linked into the programs that use it.
-add_library(spillway_nodes OBJECT
-  io/writer.cpp
-  io/ply.cpp
-  sph/neighbor_grid.cpp
-  sph/boundary.cpp sph/solver.cpp
-  sph/scene.cpp sph/emitter_node.cpp sph/boundary_node.cpp sph/solver_node.cpp
-  sph/shapes.cpp sph/mesh_boundary.cpp
-  database/group_db.cpp database/capture.cpp database/capture_node.cpp database/group_db_node.cpp
-  database/similarity.cpp database/similarity_node.cpp database/similarity_methods.cpp
-  database/sequence.cpp database/sequencer_node.cpp database/assembly_node.cpp database/assembly.cpp
-  database/quality_node.cpp database/seam_measures.cpp
-  sph/validation_node.cpp
-  database/assignment.cpp
-  database/blend.cpp database/blend_node.cpp
-  surface/mesh.cpp surface/mesh_io.cpp surface/density_grid.cpp surface/marching_cubes_node.cpp
-  io/png.cpp preview/image.cpp preview/render.cpp preview/preview_node.cpp
-)
-# Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it, and the tests include it.
-target_link_libraries(spillway_nodes PUBLIC spillway_core Eigen3::Eigen
-                      PRIVATE spillway_warnings nlohmann_json::nlohmann_json TBB::tbb CGAL::CGAL
-                              OpenVDB::openvdb)
-# libpng: only io/png.cpp includes png.h (the Writer's .png and the Preview node's images).
-target_link_libraries(spillway_nodes PRIVATE PNG::PNG)
-# OpenVDB is PRIVATE and only surface/density_grid.cpp and preview/render.cpp include it (its headers are heavy);
-# the surface headers forward-declare the grid.
+# The node families, one shared library each, linking the engine (spillway_core) and only their own
+# dependencies. A family's public headers are <spillway/FAMILY/x.hpp> (nodes/FAMILY/x.hpp): each family
+# has an include root of its own in the build tree holding one link, spillway/FAMILY -> nodes/FAMILY, and
+# declares it PUBLIC, so a target sees a family's headers exactly when it links the family. The build,
+# not a convention, keeps the families apart (docs/architecture.md draws who may use whom):
+#
+#   core  <-  common (header-only: parameter builders, text helpers)
+#   core  <-  io        the Writer; csv, json, h5, ply, obj
+#   core  <-  sph       Emitter, Boundary, MeshBoundary, SPHSolver, SurgeFront    (Eigen, TBB, CGAL)
+#   core  <-  database  CaptureBox, GroupDB, Similarity, MarkovSequencer, FrameAssembly, Blend, SequenceQuality (TBB)
+#   core  <-  surface   MarchingCubes; the volume type and .vdb                   (OpenVDB, TBB)
+#   core  <-  preview   Preview; the image type and .png                          (OpenVDB, libpng)
+#
+# Shared mesh and particle types are core's (spillway/mesh.hpp, spillway/particles.hpp), so surface and
+# preview never include each other. Every family registers its value types, formats and nodes from static
+# initialisers when its library is loaded.
+set_property(GLOBAL PROPERTY SPILLWAY_FAMILIES "")
+
+function(spillway_family_root name out)
+  set(root ${CMAKE_BINARY_DIR}/include/${name})
+  file(MAKE_DIRECTORY ${root}/spillway)
+  file(CREATE_LINK ${CMAKE_CURRENT_SOURCE_DIR}/${name} ${root}/spillway/${name} SYMBOLIC)
+  set(${out} ${root} PARENT_SCOPE)
+endfunction()
+
+# spillway_family(NAME SOURCES ... [PUBLIC libs...] [PRIVATE libs...])
+function(spillway_family name)
+  cmake_parse_arguments(F "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  spillway_family_root(${name} root)
+  add_library(spillway_${name} SHARED ${F_SOURCES})
+  add_library(spillway::${name} ALIAS spillway_${name})
+  target_include_directories(spillway_${name} PUBLIC $<BUILD_INTERFACE:${root}> $<INSTALL_INTERFACE:include>)
+  target_link_libraries(spillway_${name} PUBLIC spillway_core ${F_PUBLIC}
+                        PRIVATE spillway_warnings spillway_common ${F_PRIVATE})
+  set_target_properties(spillway_${name} PROPERTIES OUTPUT_NAME spillway_${name}
+    LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib EXPORT_NAME ${name})
+  install(TARGETS spillway_${name} EXPORT SpillwayTargets LIBRARY DESTINATION lib)
+  install(DIRECTORY ${name}/ DESTINATION include/spillway/${name} FILES_MATCHING PATTERN "*.hpp")
+  set_property(GLOBAL APPEND PROPERTY SPILLWAY_FAMILIES spillway_${name})
+endfunction()
+
+# Header-only helpers the families share (parameter builders, text formatting): <spillway/common/…>.
+spillway_family_root(common common_root)
+add_library(spillway_common INTERFACE)
+add_library(spillway::common ALIAS spillway_common)
+target_include_directories(spillway_common INTERFACE $<BUILD_INTERFACE:${common_root}> $<INSTALL_INTERFACE:include>)
+target_link_libraries(spillway_common INTERFACE spillway_core)
+set_target_properties(spillway_common PROPERTIES EXPORT_NAME common)
+install(TARGETS spillway_common EXPORT SpillwayTargets)
+install(DIRECTORY common/ DESTINATION include/spillway/common FILES_MATCHING PATTERN "*.hpp")
+
+spillway_family(io
+  SOURCES io/writer.cpp io/formats.cpp io/ply.cpp io/obj.cpp io/table_text.cpp
+  PRIVATE nlohmann_json::nlohmann_json)
+# Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it. CGAL only for MeshBoundary (mesh_boundary.cpp).
+spillway_family(sph
+  SOURCES sph/neighbor_grid.cpp sph/boundary.cpp sph/solver.cpp sph/scene.cpp sph/emitter_node.cpp
+          sph/boundary_node.cpp sph/solver_node.cpp sph/shapes.cpp sph/mesh_boundary.cpp sph/validation_node.cpp
+  PUBLIC Eigen3::Eigen
+  PRIVATE TBB::tbb CGAL::CGAL)
+spillway_family(database
+  SOURCES database/group_db.cpp database/capture.cpp database/capture_node.cpp database/group_db_node.cpp
+          database/similarity.cpp database/similarity_node.cpp database/similarity_methods.cpp
+          database/sequence.cpp database/sequencer_node.cpp database/assembly_node.cpp database/assembly.cpp
+          database/quality_node.cpp database/seam_measures.cpp database/assignment.cpp
+          database/blend.cpp database/blend_node.cpp
+  PRIVATE TBB::tbb)
+# OpenVDB is PRIVATE and only density_grid.cpp includes it (its headers are heavy); density_grid.hpp
+# forward-declares the grid.
+spillway_family(surface
+  SOURCES surface/density_grid.cpp surface/marching_cubes_node.cpp surface/formats.cpp
+  PRIVATE TBB::tbb OpenVDB::openvdb)
+spillway_family(preview
+  SOURCES preview/image.cpp preview/png.cpp preview/render.cpp preview/preview_node.cpp preview/formats.cpp
+  PRIVATE OpenVDB::openvdb PNG::PNG)
+
+# Every family, for the program, the tests and the benchmarks. The program needs none of their symbols,
+# only their static registrations, so it links them even where the linker drops unused libraries.
+add_library(spillway_families INTERFACE)
+add_library(spillway::families ALIAS spillway_families)
+get_property(families GLOBAL PROPERTY SPILLWAY_FAMILIES)
+# The loader runs the static initialisers of sibling libraries in the reverse of their order on the
+# link line; reversed here, the families register in the order above (io first), which is the order
+# `spillway formats` and the Writer's messages list the formats in.
+set(link_order ${families})
+list(REVERSE link_order)
+target_link_libraries(spillway_families INTERFACE "-Wl,--push-state,--no-as-needed" ${link_order} "-Wl,--pop-state"
+                      spillway_common)

@@ -1,9 +1,9 @@
-add_executable(spillway main.cpp commands.cpp sweep.cpp distributed.cpp)
-target_link_libraries(spillway PRIVATE spillway_core spillway_nodes spillway_warnings nlohmann_json::nlohmann_json
+add_executable(spillway main.cpp commands.cpp sweep.cpp distributed.cpp formats_cmd.cpp)
+target_link_libraries(spillway PRIVATE spillway_core spillway_families spillway_warnings nlohmann_json::nlohmann_json
                       ${CMAKE_DL_LIBS})
 set_target_properties(spillway PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
-install(TARGETS spillway spillway_core)
+install(TARGETS spillway RUNTIME DESTINATION bin)
 
 # MPI is optional: the program never links it; under mpirun/srun it loads this module
 # (runner/distributed.cpp), so a machine without MPI still runs graphs in one process.

@@ -65,6 +65,7 @@ int report_error(const std::exception& e);
 int cmd_run(Args& args, bool plan_only);
 int cmd_validate(Args& args);
 int cmd_nodes(Args& args);
+int cmd_formats(Args& args);
 int cmd_dot(Args& args);
 int cmd_cache(Args& args);
 int cmd_sweep(Args& args);

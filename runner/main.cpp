@@ -20,6 +20,7 @@ commands:
   plan GRAPH       show which nodes would run, hit the cache, or be skipped
   validate GRAPH   load and check a graph without running anything
   nodes            list node types with their ports and parameters (--markdown for docs)
+  formats          list the file formats the Writer writes, and what each holds
   sweep GRAPH      run a grid of parameter values and tabulate times and metrics
   cache CMD        ls | gc --max-size SIZE | clear
   dot GRAPH        write the graph in Graphviz dot form
@@ -87,10 +88,11 @@ int dispatch(const std::string& command, spillway::cli::Args& args) {
     if (command == "plan") return cmd_run(args, true);
     if (command == "validate") return cmd_validate(args);
     if (command == "nodes") return cmd_nodes(args);
+    if (command == "formats") return cmd_formats(args);
     if (command == "dot") return cmd_dot(args);
     if (command == "cache") return cmd_cache(args);
     if (command == "sweep") return cmd_sweep(args);
-    std::vector<std::string> known = {"run", "plan", "validate", "nodes", "sweep", "cache", "dot"};
+    std::vector<std::string> known = {"run", "plan", "validate", "nodes", "formats", "sweep", "cache", "dot"};
     std::string hint;
     if (auto m = did_you_mean(command, known)) hint = " (did you mean '" + *m + "'?)";
     std::fprintf(stderr, "spillway: error: unknown command '%s'%s\n\n%s", command.c_str(), hint.c_str(), kUsage);

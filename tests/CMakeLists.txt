@@ -15,7 +15,7 @@ set_target_properties(spillway_testnodes PROPERTIES PREFIX "lib"
 
 function(spillway_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE spillway_core spillway_nodes spillway_warnings
+  target_link_libraries(${name} PRIVATE spillway_core spillway_families spillway_warnings
                         GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} spillway spillway_testnodes)
@@ -58,6 +58,14 @@ include(${PROJECT_SOURCE_DIR}/docs/examples/plugin/in_tree.cmake)
 # The file-based seam measurement (tools/measure_seams.py) on synthetic frames with known seams:
 # Debian's python3 with numpy, scipy, matplotlib and h5py (tools/setup.sh installs them).
 add_test(NAME Tools.MeasureSeamsFindsKnownSeams COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/test_measure_seams.py)
+
+# The example plugin built out of tree against the installed package (find_package(Spillway)).
+add_test(NAME PluginPackage.BuildsOutOfTreeAgainstTheInstalledPackage
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/plugin_package.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(PluginPackage.BuildsOutOfTreeAgainstTheInstalledPackage PROPERTIES TIMEOUT 600)
+
+# The include rules of docs/architecture.md: no relative includes, no family reaching into another.
+add_test(NAME Layout.IncludesKeepFamiliesApart COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/test_check_includes.py)
 
 if(SPILLWAY_FUZZ)
   add_subdirectory(fuzz)

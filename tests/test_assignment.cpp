@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "../nodes/database/assignment.hpp"
+#include "spillway/database/assignment.hpp"
 #include "test_util.hpp"
 
 using spillway::database::Assignment;

@@ -12,8 +12,8 @@
 #include <random>
 #include <string>
 
-#include "../nodes/database/blend.hpp"
-#include "../nodes/database/group_db.hpp"
+#include "spillway/database/blend.hpp"
+#include "spillway/database/group_db.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/value.hpp"
 #include "test_util.hpp"

@@ -11,7 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../nodes/database/group_db.hpp"
+#include "spillway/database/group_db.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/value.hpp"

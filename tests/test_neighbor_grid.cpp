@@ -15,7 +15,7 @@
 #include <tuple>
 #include <vector>
 
-#include "../nodes/sph/neighbor_grid.hpp"
+#include "spillway/sph/neighbor_grid.hpp"
 
 using spillway::sph::NeighborGrid;
 using Index = NeighborGrid::Index;

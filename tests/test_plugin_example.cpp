@@ -10,6 +10,10 @@
 #include <string>
 #include <vector>
 
+#include "fake_context.hpp"
+#include "spillway/h5.hpp"
+#include "spillway/mesh.hpp"
+#include "spillway/registry.hpp"
 #include "test_util.hpp"
 
 using namespace spillway::testing;
@@ -129,6 +133,42 @@ TEST_F(PluginExample, ParameterRangesAreCheckedAtLoad) {
             std::string::npos)
       << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+// The plugin's second file (docs/examples/plugin/mesh_summary.cpp), loaded into this process: its node
+// consumes a core Mesh, its value type goes through the type registry, and the built-in Writer writes it
+// in the plugin's own format, found by the extension.
+TEST_F(PluginExample, ConsumesAMeshAndWritesItsOwnTypeInItsOwnFormat) {
+  using namespace spillway;
+  Registry::instance().load_plugin(example_plugin());
+  const RegisteredNode* node = Registry::instance().find("example.MeshSummary");
+  ASSERT_NE(node, nullptr);
+  // A tetrahedron with outward faces, far from the origin: volume 1/6 m^3, closed.
+  auto mesh = std::make_shared<Mesh>(std::array<double, 3>{10, 20, 30},
+                                     std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1},
+                                     std::vector<std::uint32_t>{0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3});
+  FakeContext ctx;
+  ctx.inputs["mesh"] = mesh;
+  ctx.frame_number = 3;
+  node->factory(ctx.params_)->compute(ctx);
+  const ValuePtr summary = ctx.outputs.at("summary");
+  EXPECT_EQ(summary->type_name(), "mesh_summary");
+  EXPECT_NEAR(ctx.metrics.at("volume_m3"), 1.0 / 6.0, 1e-12);
+
+  FakeContext write;
+  write.params_.set("path", (dir.path() / "tet.{frame:04d}.meshinfo").string());
+  write.params_.set("format", std::string("auto"));
+  write.inputs["value"] = summary;
+  write.frame_number = 3;
+  Registry::instance().find("Writer")->factory(write.params_)->compute(write);
+  EXPECT_EQ(read_text(dir / "tet.0003.meshinfo"), "vertices 4\ntriangles 4\nvolume_m3 0.166667\nopen_edges 0\n");
+
+  // As any value, to HDF5 and back through the type registry.
+  write.params_.set("path", (dir.path() / "tet.{frame:04d}.h5").string());
+  Registry::instance().find("Writer")->factory(write.params_)->compute(write);
+  const h5::File file = h5::File::open(dir / "tet.0003.h5");
+  const ValuePtr back = load_value("mesh_summary", file);
+  EXPECT_EQ(back->summary(), summary->summary());
 }
 
 TEST_F(PluginExample, WithoutThePluginTheTypeIsUnknown) {

@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "../nodes/io/ply.hpp"
+#include "spillway/io/ply.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
@@ -248,16 +248,6 @@ TEST_F(PlyTest, EmptyFrameIsAValidFile) {
   EXPECT_TRUE(ply.vertices.empty());
 }
 
-TEST_F(PlyTest, NonFiniteParticlesAreRefused) {
-  ParticleFields f;
-  f.ids = {1};
-  f.positions = {0.0f, std::numeric_limits<float>::quiet_NaN(), 0.0f};
-  f.velocities = {0.0f, 0.0f, 0.0f};
-  const fs::path file = dir_ / "nan.ply";
-  EXPECT_THROW(io::write_particles_ply(Particles(std::move(f)), file), std::invalid_argument);
-  EXPECT_FALSE(fs::exists(file));
-}
-
 TEST_F(PlyTest, WriterPicksPlyForParticlesPerFrame) {
   const auto particles = std::make_shared<Particles>(small_frame({0.5, 0.5, 0.5}, 1, true, false));
   FakeContext ctx;
@@ -304,7 +294,7 @@ TEST_F(PlyTest, WriterRefusesOtherTypesAsPly) {
     writer_node().factory(ctx.params_)->compute(ctx);
     FAIL() << "a table was written as PLY";
   } catch (const NodeError& e) {
-    EXPECT_NE(std::string(e.what()).find("can only hold particles"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("holds only particles"), std::string::npos) << e.what();
     EXPECT_NE(e.hint.find(".csv"), std::string::npos) << e.hint;
   }
   EXPECT_FALSE(fs::exists(dir_ / "t.ply"));

@@ -14,11 +14,11 @@
 #include <sstream>
 #include <string>
 
-#include "../nodes/database/group_db.hpp"
-#include "../nodes/io/png.hpp"
-#include "../nodes/preview/image.hpp"
-#include "../nodes/preview/render.hpp"
-#include "../nodes/surface/mesh.hpp"
+#include "spillway/database/group_db.hpp"
+#include "spillway/preview/png.hpp"
+#include "spillway/preview/image.hpp"
+#include "spillway/preview/render.hpp"
+#include "spillway/mesh.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -30,7 +30,7 @@
 namespace fs = std::filesystem;
 using namespace spillway;
 using spillway::preview::Image;
-using spillway::surface::Mesh;
+using spillway::Mesh;
 
 namespace {
 
@@ -165,18 +165,18 @@ TEST(PreviewImage, PngRoundTripsPixelForPixel) {
   std::vector<std::uint8_t> rgb(3 * 7 * 5);
   for (std::size_t i = 0; i < rgb.size(); ++i) rgb[i] = static_cast<std::uint8_t>((i * 37) % 256);
   const Image im(7, 5, rgb);
-  io::write_png(im, dir / "a.png");
+  preview::write_png(im, dir / "a.png");
   const std::string bytes = spillway::testing::read_text(dir / "a.png");
   ASSERT_GE(bytes.size(), 8u);
   EXPECT_EQ(bytes.substr(1, 3), "PNG");
-  const Image back = io::read_png(dir / "a.png");
+  const Image back = preview::read_png(dir / "a.png");
   EXPECT_EQ(back.width(), 7u);
   EXPECT_EQ(back.height(), 5u);
   EXPECT_TRUE(std::equal(back.rgb().begin(), back.rgb().end(), rgb.begin(), rgb.end()));
-  EXPECT_THROW(io::write_png(Image(), dir / "empty.png"), std::invalid_argument);
+  EXPECT_THROW(preview::write_png(Image(), dir / "empty.png"), std::invalid_argument);
   spillway::testing::write_text(dir / "not.png", "this is not a PNG file");
   try {
-    io::read_png(dir / "not.png");
+    preview::read_png(dir / "not.png");
     FAIL() << "a text file read as a PNG";
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("not.png"), std::string::npos) << e.what();
@@ -362,7 +362,7 @@ TEST(PreviewWriter, OnlyImagesGoToPngAndEmptyOnesAreRefused) {
     write(sphere_mesh(0.1, {0, 0, 0}, {0, 0, 0}), "m.png");
     FAIL() << "a mesh went to a PNG";
   } catch (const NodeError& e) {
-    EXPECT_EQ(std::string(e.what()), "format png can only hold images, and the input is a mesh");
+    EXPECT_EQ(std::string(e.what()), "png holds only images, and the input is a mesh");
     EXPECT_EQ(e.hint, "write it to a .ply, .obj or .h5 file instead");
   }
   const auto image = std::make_shared<Image>(2, 1, std::vector<std::uint8_t>{255, 0, 0, 0, 0, 255});
@@ -370,7 +370,7 @@ TEST(PreviewWriter, OnlyImagesGoToPngAndEmptyOnesAreRefused) {
     write(image, "i.csv");
     FAIL() << "an image went to a CSV";
   } catch (const NodeError& e) {
-    EXPECT_EQ(std::string(e.what()), "format csv can only hold tables, and the input is a image");
+    EXPECT_EQ(std::string(e.what()), "csv holds only tables, and the input is a image");
     EXPECT_EQ(e.hint, "write it to a .png or .h5 file instead");
   }
   try {
@@ -380,10 +380,10 @@ TEST(PreviewWriter, OnlyImagesGoToPngAndEmptyOnesAreRefused) {
     EXPECT_NE(std::string(e.what()).find("is empty (0 x 0)"), std::string::npos) << e.what();
   }
   const FakeContext ok = write(image, "i.png");
-  const Image back = io::read_png(dir / "i.png");
+  const Image back = preview::read_png(dir / "i.png");
   EXPECT_EQ(hash_of(back), hash_of(*image));
   write(image, "i.dat", "png");  // an explicit format
-  EXPECT_EQ(hash_of(io::read_png(dir / "i.dat")), hash_of(*image));
+  EXPECT_EQ(hash_of(preview::read_png(dir / "i.dat")), hash_of(*image));
   // Nothing but the two files: the temporaries were renamed or removed.
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(dir.path())) names.push_back(e.path().filename().string());
@@ -454,7 +454,7 @@ TEST(PreviewGraph, APngOfAFrameMatchesTheCachedImage) {
       spillway::testing::run_spillway({"run", "g.yaml", "--cache-dir", "cache", "--quiet"}, dir.path(), false);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   ASSERT_TRUE(fs::exists(dir / "out/look.0004.png")) << r.err;
-  const Image png = io::read_png(dir / "out/look.0004.png");
+  const Image png = preview::read_png(dir / "out/look.0004.png");
   EXPECT_EQ(png.width(), 200u);
   EXPECT_EQ(png.height(), 120u);
 

@@ -12,11 +12,11 @@
 #include <set>
 #include <string>
 
-#include "../nodes/database/assembly.hpp"
-#include "../nodes/database/group_db.hpp"
-#include "../nodes/database/seam_measures.hpp"
-#include "../nodes/database/sequence.hpp"
-#include "../nodes/database/similarity.hpp"
+#include "spillway/database/assembly.hpp"
+#include "spillway/database/group_db.hpp"
+#include "spillway/database/seam_measures.hpp"
+#include "spillway/database/sequence.hpp"
+#include "spillway/database/similarity.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/value.hpp"
 #include "test_util.hpp"

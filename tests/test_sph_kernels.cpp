@@ -7,7 +7,7 @@
 #include <random>
 #include <stdexcept>
 
-#include "../nodes/sph/kernels.hpp"
+#include "spillway/sph/kernels.hpp"
 
 using namespace spillway::sph;
 

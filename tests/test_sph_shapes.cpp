@@ -23,8 +23,8 @@
 #include <tuple>
 #include <vector>
 
-#include "../nodes/sph/mesh_boundary.hpp"
-#include "../nodes/sph/shapes.hpp"
+#include "spillway/sph/mesh_boundary.hpp"
+#include "spillway/sph/shapes.hpp"
 #include "test_util.hpp"
 
 namespace sph = spillway::sph;

@@ -11,8 +11,8 @@
 
 #include <tbb/global_control.h>
 
-#include "../nodes/sph/boundary.hpp"
-#include "../nodes/sph/solver.hpp"
+#include "spillway/sph/boundary.hpp"
+#include "spillway/sph/solver.hpp"
 
 namespace {
 

@@ -25,9 +25,9 @@
 #include <sstream>
 #include <string>
 
-#include "../nodes/database/group_db.hpp"
-#include "../nodes/surface/density_grid.hpp"
-#include "../nodes/surface/mesh.hpp"
+#include "spillway/database/group_db.hpp"
+#include "spillway/surface/density_grid.hpp"
+#include "spillway/mesh.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -38,7 +38,7 @@
 
 namespace fs = std::filesystem;
 using namespace spillway;
-using spillway::surface::Mesh;
+using spillway::Mesh;
 using spillway::surface::Volume;
 
 namespace {
@@ -275,7 +275,7 @@ TEST(Surface, AFrameFarFromTheOriginGivesTheSameMesh) {
 
 TEST(Surface, MeshValuesRoundTripThroughHdf5) {
   const Mesh m({1e5, 2, 3}, {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2},
-               surface::vertex_normals(std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1},
+               vertex_normals(std::vector<float>{0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1},
                                        std::vector<std::uint32_t>{0, 2, 1, 0, 1, 3, 1, 2, 3, 0, 3, 2}));
   EXPECT_EQ(m.open_edges(), 0u);
   EXPECT_NEAR(m.signed_volume(), 1.0 / 6.0, 1e-12);
@@ -578,14 +578,14 @@ TEST(SurfaceWriter, FormatsRefuseWhatTheyCannotHold) {
     write(s.mesh, (dir.path() / "m.csv").string(), std::nullopt);
     FAIL();
   } catch (const NodeError& e) {
-    EXPECT_EQ(std::string(e.what()), "format csv can only hold tables, and the input is a mesh");
+    EXPECT_EQ(std::string(e.what()), "csv holds only tables, and the input is a mesh");
     EXPECT_EQ(e.hint, "write it to a .ply, .obj or .h5 file instead");
   }
   try {
     write(s.density, (dir.path() / "d.obj").string(), std::nullopt);
     FAIL();
   } catch (const NodeError& e) {
-    EXPECT_EQ(std::string(e.what()), "format obj can only hold meshes, and the input is a volume");
+    EXPECT_EQ(std::string(e.what()), "obj holds only meshes, and the input is a volume");
   }
   // Any value still goes to .h5, and a mesh to an explicitly chosen format.
   write(s.mesh, (dir.path() / "m.h5").string(), std::nullopt);

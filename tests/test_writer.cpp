@@ -14,7 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../nodes/io/frame_path.hpp"
+#include "spillway/io/frame_path.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -263,17 +263,8 @@ TEST_F(WriterTest, NonTableToCsvOrJsonIsAnError) {
   EXPECT_TRUE(listing().empty());
 }
 
-TEST_F(WriterTest, NonFiniteValuesAreRefused) {
-  auto table = std::make_shared<Table>();
-  table->add("v", std::vector<double>{1.0, std::nan("")});
-  try {
-    run(table, (dir_ / "bad.json").string());
-    FAIL() << "writing a NaN succeeded";
-  } catch (const NodeError& e) {
-    EXPECT_NE(std::string(e.what()).find("row 1 is NaN"), std::string::npos) << e.what();
-  }
-  EXPECT_TRUE(listing().empty());
-}
+// Non-finite values never reach the Writer: the executor refuses them at the output of the node that
+// made them, and nothing is written (Engine.NonFiniteValueIsRejectedWhereItIsMadeNamingTheNode).
 
 TEST_F(WriterTest, CancelledWriteLeavesNothing) {
   for (const char* name : {"table.csv", "table.json", "table.h5"}) {

@@ -85,9 +85,8 @@ std::size_t Particles::bytes() const {
          (density_ ? density_->size() * sizeof(float) : 0) + (weight_ ? weight_->size() * sizeof(float) : 0);
 }
 
-void Particles::save(h5::Group& group) const {
+void Particles::save_fields(h5::Group& group) const {
   const std::size_t n = ids_.size();
-  group.set_attr("type", type());
   group.set_attr("time", time_);
   group.write("origin", std::span<const double>(origin_));
   group.write("ids", std::span<const std::uint64_t>(ids_));
@@ -97,8 +96,7 @@ void Particles::save(h5::Group& group) const {
   if (weight_) group.write("weight", std::span<const float>(*weight_));
 }
 
-void Particles::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Particles::hash_fields(Hasher& hasher) const {
   for (double o : origin_) hasher.f64(o);
   hasher.f64(time_);
   hasher.u64s(ids_);
@@ -191,8 +189,7 @@ std::size_t ParticleFrames::bytes() const {
   return total;
 }
 
-void ParticleFrames::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void ParticleFrames::save_fields(h5::Group& group) const {
   group.set_attr("fps", fps_);
   group.set_attr("start_time", start_time_);
   group.set_attr("count", static_cast<std::int64_t>(frames_.size()));
@@ -202,8 +199,7 @@ void ParticleFrames::save(h5::Group& group) const {
   }
 }
 
-void ParticleFrames::hash(Hasher& hasher) const {
-  hasher.str(type());
+void ParticleFrames::hash_fields(Hasher& hasher) const {
   hasher.f64(fps_);
   hasher.f64(start_time_);
   hasher.u64(frames_.size());

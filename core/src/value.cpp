@@ -21,6 +21,7 @@
 
 #include "spillway/hash.hpp"
 #include "value_detail.hpp"
+#include "spillway/mesh.hpp"
 #include "spillway/particles.hpp"
 
 namespace spillway {
@@ -73,6 +74,8 @@ void register_core_types(TypeRegistry& registry) {
   registry.add({Array::type(), "An N-d array of float32 in row-major order.", &Array::load});
   registry.add({Table::type(), "Named columns of equal length, each of doubles or strings.", &Table::load});
   registry.add({Particles::type(), "A particle frame: ids, positions, velocities, density, weight.", &Particles::load});
+  registry.add({Mesh::type(), "A triangle mesh: float32 vertex offsets from a double origin, triangles, optional "
+                "normals (mesh.hpp).", &Mesh::load});
   registry.add({ParticleFrames::type(), "A sequence of particle frames at a frame rate (a simulation).",
                 &ParticleFrames::load});
 }
@@ -80,6 +83,11 @@ void register_core_types(TypeRegistry& registry) {
 }  // namespace
 
 // ---- TypeRegistry
+
+void throw_load_error(const std::string& what, const std::string& where, const std::string& why) {
+  throw std::runtime_error(what + " " + where + ": " + why);
+}
+
 
 TypeRegistry& TypeRegistry::instance() {
   // Built on first use, so that node libraries registering their types from
@@ -130,13 +138,11 @@ ValuePtr load_value(const std::string& type_name, const h5::Group& group) {
 
 // ---- Scalar
 
-void Scalar::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Scalar::save_fields(h5::Group& group) const {
   group.set_attr("value", value);
 }
 
-void Scalar::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Scalar::hash_fields(Hasher& hasher) const {
   hasher.f64(value);
 }
 
@@ -155,13 +161,11 @@ ValuePtr Scalar::load(const h5::Group& group) {
 
 // ---- Vector
 
-void Vector::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Vector::save_fields(h5::Group& group) const {
   group.write("values", std::span<const double>(values));
 }
 
-void Vector::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Vector::hash_fields(Hasher& hasher) const {
   hasher.f64s(values);
 }
 
@@ -197,15 +201,13 @@ Array::Array(std::vector<std::size_t> shape, std::vector<float> data)
   }
 }
 
-void Array::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Array::save_fields(h5::Group& group) const {
   group.set_attr("rank", static_cast<std::int64_t>(shape_.size()));
   // Rank 0 has no HDF5 simple-dataspace form here: store its one element as 1-D.
   group.write("data", std::span<const float>(data_), shape_.empty() ? std::vector<std::size_t>{1} : shape_);
 }
 
-void Array::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Array::hash_fields(Hasher& hasher) const {
   hasher.u64(shape_.size());
   for (std::size_t d : shape_) hasher.u64(d);
   hasher.f32s(data_);
@@ -296,8 +298,7 @@ const Table::Column& Table::column(const std::string& name) const {
   return columns_[static_cast<std::size_t>(it - names_.begin())];
 }
 
-void Table::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Table::save_fields(h5::Group& group) const {
   group.set_attr("rows", static_cast<std::int64_t>(rows()));
   std::vector<std::string> kinds;
   kinds.reserve(columns_.size());
@@ -316,8 +317,7 @@ void Table::save(h5::Group& group) const {
   group.write_strings("kinds", kinds);
 }
 
-void Table::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Table::hash_fields(Hasher& hasher) const {
   hasher.u64(columns_.size());
   for (std::size_t i = 0; i < columns_.size(); ++i) {
     hasher.str(names_[i]);

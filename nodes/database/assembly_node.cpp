@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "assembly.hpp"
 #include "group_db.hpp"
 #include "sequence.hpp"

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "blend.hpp"
 #include "group_db.hpp"
 #include "spillway/node.hpp"

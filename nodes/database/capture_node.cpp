@@ -7,7 +7,7 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "capture.hpp"
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"

@@ -20,10 +20,6 @@ std::string group_name(std::size_t k) {
   return buffer;
 }
 
-[[noreturn]] void bad(const std::string& where, const std::string& why) {
-  throw std::runtime_error("group database " + where + ": " + why);
-}
-
 void check_group(const Group& g, std::size_t k) {
   const std::size_t n = g.ids.size();
   const std::string which = "group " + std::to_string(k);
@@ -43,7 +39,7 @@ void check_group(const Group& g, std::size_t k) {
 
 std::array<double, 3> read3(const h5::Group& group, const char* name) {
   const auto v = group.read<double>(name);
-  if (v.size() != 3) bad(group.where(), std::string("'") + name + "' does not hold 3 numbers");
+  if (v.size() != 3) throw_load_error("group database", group.where(), std::string("'") + name + "' does not hold 3 numbers");
   return {v[0], v[1], v[2]};
 }
 
@@ -87,8 +83,7 @@ std::size_t GroupDB::group_bytes(const Group& g) {
          g.entry.size() * 4 + g.core.size() + g.velocity.size() * 4;
 }
 
-void GroupDB::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void GroupDB::save_fields(h5::Group& group) const {
   group.set_attr("schema_version", kGroupDbSchemaVersion);
   group.set_attr("fps", fps_);
   group.set_attr("source", source_);
@@ -124,8 +119,8 @@ void GroupDB::save_group(h5::Group& out, const Group& g) {
     if (g.has_velocity()) out.write("velocity", std::span<const float>(g.velocity), {frames, n, 3});
 }
 
-void GroupDB::hash(Hasher& hasher) const {
-  hasher.str(type()).u64(static_cast<std::uint64_t>(kGroupDbSchemaVersion)).f64(fps_).str(source_);
+void GroupDB::hash_fields(Hasher& hasher) const {
+  hasher.u64(static_cast<std::uint64_t>(kGroupDbSchemaVersion)).f64(fps_).str(source_);
   for (double v : origin_) hasher.f64(v);
   for (double v : box_lower_) hasher.f64(v);
   for (double v : box_upper_) hasher.f64(v);
@@ -198,8 +193,8 @@ Group GroupDB::load_group(const h5::Group& in, std::int64_t version) {
   g.ids = in.read<std::uint64_t>("ids");
   const std::size_t n = g.ids.size();
   const auto shape = in.shape("trajectory");
-  if (shape.size() != 3 || shape[1] != n || shape[2] != 3) bad(in.where(), "'trajectory' is not [frames, n, 3]");
-  if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) bad(in.where(), "'alive' is not [frames, n]");
+  if (shape.size() != 3 || shape[1] != n || shape[2] != 3) throw_load_error("group database", in.where(), "'trajectory' is not [frames, n, 3]");
+  if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) throw_load_error("group database", in.where(), "'alive' is not [frames, n]");
   g.trajectory = in.read<float>("trajectory");
   g.alive = in.read<std::uint8_t>("alive");
   g.velocity_at_capture = in.read<float>("velocity_at_capture");
@@ -208,7 +203,7 @@ Group GroupDB::load_group(const h5::Group& in, std::int64_t version) {
     if (in.has("entry")) g.entry = in.read<float>("entry");
     if (in.has("core")) g.core = in.read<std::uint8_t>("core");
     if (in.has("velocity")) {
-      if (in.shape("velocity") != shape) bad(in.where(), "'velocity' is not [frames, n, 3]");
+      if (in.shape("velocity") != shape) throw_load_error("group database", in.where(), "'velocity' is not [frames, n, 3]");
       g.velocity = in.read<float>("velocity");
     }
   }
@@ -217,25 +212,25 @@ Group GroupDB::load_group(const h5::Group& in, std::int64_t version) {
 
 ValuePtr GroupDB::load(const h5::Group& group) {
   if (!group.has_attr("type") || group.attr_string("type") != type()) {
-    bad(group.where(), "is not a group database (attribute 'type' is not 'group_db')");
+    throw_load_error("group database", group.where(), "is not a group database (attribute 'type' is not 'group_db')");
   }
-  if (!group.has_attr("schema_version")) bad(group.where(), "has no 'schema_version'");
+  if (!group.has_attr("schema_version")) throw_load_error("group database", group.where(), "has no 'schema_version'");
   const std::int64_t version = group.attr_int("schema_version");
   if (version != kGroupDbSchemaVersion && version != 1) {
-    bad(group.where(), "has schema version " + std::to_string(version) + ", this build reads version " +
+    throw_load_error("group database", group.where(), "has schema version " + std::to_string(version) + ", this build reads version " +
                            std::to_string(kGroupDbSchemaVersion) + "; rebuild the database with this build");
   }
   const std::int64_t count = group.attr_int("groups");
   // The count is checked against the groups the file holds before anything is sized by it.
   if (count < 0 || (count > 0 && !group.has(group_name(static_cast<std::size_t>(count - 1))))) {
-    bad(group.where(), "says it holds " + std::to_string(count) + " groups, but '" +
+    throw_load_error("group database", group.where(), "says it holds " + std::to_string(count) + " groups, but '" +
                            group_name(static_cast<std::size_t>(std::max<std::int64_t>(count - 1, 0))) +
                            "' is missing (truncated, or not written by a Writer)");
   }
   std::vector<Group> groups(static_cast<std::size_t>(count));
   for (std::size_t k = 0; k < groups.size(); ++k) {
     const std::string name = group_name(k);
-    if (!group.has(name)) bad(group.where(), "is missing '" + name + "' (truncated?)");
+    if (!group.has(name)) throw_load_error("group database", group.where(), "is missing '" + name + "' (truncated?)");
     groups[k] = load_group(group.open_group(name), version);
   }
   std::optional<Group> layer;
@@ -252,13 +247,10 @@ ValuePtr GroupDB::load(const h5::Group& group) {
                                      group.attr_double("fps"), group.attr_string("source"), std::move(groups), overlap,
                                      std::move(layer));
   } catch (const std::invalid_argument& e) {
-    bad(group.where(), e.what());
+    throw_load_error("group database", group.where(), e.what());
   }
 }
 
-namespace {
-const bool registered = TypeRegistry::instance().add(
-    {GroupDB::type(), "A particle database: captured groups with their trajectories (group_db.hpp).", &GroupDB::load});
-}  // namespace
+SPILLWAY_REGISTER_VALUE_TYPE(GroupDB, "A particle database: captured groups with their trajectories (group_db.hpp).");
 
 }  // namespace spillway::database

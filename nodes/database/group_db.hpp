@@ -86,19 +86,13 @@ struct OverlapInfo {
   std::int64_t source_last_frame = -1;
 };
 
-class GroupDB final : public Value {
+class GroupDB final : public TypedValue<GroupDB> {
  public:
+  static constexpr const char* kTypeName = "group_db";
   GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper, double fps,
           std::string source, std::vector<Group> groups, OverlapInfo overlap = {},
           std::optional<Group> layer = std::nullopt);
-  static const std::string& type() {
-    static const std::string n = "group_db";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override;
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   /// Throws h5 errors (corrupt entry) on a wrong shape, and std::runtime_error
@@ -120,6 +114,8 @@ class GroupDB final : public Value {
   bool has_entry_times() const;
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   static void save_group(h5::Group& out, const Group& g);
   static Group load_group(const h5::Group& in, std::int64_t version);
   static std::size_t group_bytes(const Group& g);

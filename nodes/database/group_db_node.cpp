@@ -5,7 +5,7 @@
 #include <filesystem>
 #include <unordered_map>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "group_db.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"

@@ -7,7 +7,7 @@
 #include <optional>
 #include <string>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "assembly.hpp"
 #include "group_db.hpp"
 #include "seam_measures.hpp"

@@ -103,8 +103,7 @@ std::vector<std::int64_t> Sequence::groups_until(std::int64_t last) const {
   return out;
 }
 
-void Sequence::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Sequence::save_fields(h5::Group& group) const {
   group.set_attr("mode", mode_);
   group.set_attr("interval", interval_);
   group.set_attr("seed", static_cast<std::int64_t>(seed_));
@@ -114,8 +113,8 @@ void Sequence::save(h5::Group& group) const {
   if (!cycle_.empty()) group.write("cycle", std::span<const std::int64_t>(cycle_));
 }
 
-void Sequence::hash(Hasher& hasher) const {
-  hasher.str(type()).str(mode_).f64(interval_).u64(seed_).i64(start_group_).u64(groups_).f64s(p_).i64(min_gap_);
+void Sequence::hash_fields(Hasher& hasher) const {
+  hasher.str(mode_).f64(interval_).u64(seed_).i64(start_group_).u64(groups_).f64s(p_).i64(min_gap_);
   hasher.u64(cycle_.size());
   for (auto g : cycle_) hasher.i64(g);
 }
@@ -141,9 +140,6 @@ ValuePtr Sequence::load(const h5::Group& group) {
   }
 }
 
-namespace {
-const bool registered = TypeRegistry::instance().add(
-    {Sequence::type(), "An endless emission schedule: a Markov chain over groups (sequence.hpp).", &Sequence::load});
-}  // namespace
+SPILLWAY_REGISTER_VALUE_TYPE(Sequence, "An endless emission schedule: a Markov chain over groups (sequence.hpp).");
 
 }  // namespace spillway::database

@@ -23,19 +23,13 @@
 
 namespace spillway::database {
 
-class Sequence final : public Value {
+class Sequence final : public TypedValue<Sequence> {
  public:
+  static constexpr const char* kTypeName = "sequence";
   /// Throws std::invalid_argument unless P is M x M with non-negative rows summing to 1 (1e-9).
   Sequence(std::size_t groups, std::vector<double> p, std::string mode, double interval, std::uint64_t seed,
            std::int64_t start_group, std::int64_t min_gap = 0, std::vector<std::int64_t> cycle = {});
-  static const std::string& type() {
-    static const std::string n = "sequence";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override { return p_.size() * 8 + 64; }
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -58,6 +52,8 @@ class Sequence final : public Value {
   std::vector<std::int64_t> groups_until(std::int64_t last) const;
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::size_t groups_;
   std::vector<double> p_;
   std::vector<double> cdf_;  ///< row-wise cumulative P

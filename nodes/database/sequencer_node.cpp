@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "group_db.hpp"
 #include "sequence.hpp"
 #include "similarity.hpp"

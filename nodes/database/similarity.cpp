@@ -21,16 +21,15 @@ Similarity::Similarity(std::size_t groups, std::vector<double> d, std::string eq
   }
 }
 
-void Similarity::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Similarity::save_fields(h5::Group& group) const {
   group.set_attr("equalize", equalize_);
   group.write("D", std::span<const double>(d_), {groups_, groups_});
   group.write("match_offsets", std::span<const std::int64_t>(match_offsets_));
   group.write("match", std::span<const std::int32_t>(match_));
 }
 
-void Similarity::hash(Hasher& hasher) const {
-  hasher.str(type()).str(equalize_).u64(groups_).f64s(d_);
+void Similarity::hash_fields(Hasher& hasher) const {
+  hasher.str(equalize_).u64(groups_).f64s(d_);
   for (auto o : match_offsets_) hasher.i64(o);
   hasher.bytes(match_.data(), match_.size() * sizeof(std::int32_t));
 }
@@ -57,10 +56,7 @@ ValuePtr Similarity::load(const h5::Group& group) {
   }
 }
 
-namespace {
-const bool registered = TypeRegistry::instance().add(
-    {Similarity::type(), "D_ij of every pair of groups and their particle correspondences (similarity.hpp).",
-     &Similarity::load});
-}  // namespace
+SPILLWAY_REGISTER_VALUE_TYPE(Similarity,
+                             "D_ij of every pair of groups and their particle correspondences (similarity.hpp).");
 
 }  // namespace spillway::database

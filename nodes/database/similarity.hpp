@@ -18,18 +18,12 @@
 
 namespace spillway::database {
 
-class Similarity final : public Value {
+class Similarity final : public TypedValue<Similarity> {
  public:
+  static constexpr const char* kTypeName = "similarity";
   Similarity(std::size_t groups, std::vector<double> d, std::string equalize, std::vector<std::int64_t> match_offsets,
              std::vector<std::int32_t> match);
-  static const std::string& type() {
-    static const std::string n = "similarity";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override { return d_.size() * 8 + match_.size() * 4 + match_offsets_.size() * 8; }
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -47,6 +41,8 @@ class Similarity final : public Value {
   }
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::size_t groups_;
   std::vector<double> d_;
   std::string equalize_;

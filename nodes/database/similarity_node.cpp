@@ -7,7 +7,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "group_db.hpp"
 #include "similarity.hpp"
 #include "similarity_methods.hpp"

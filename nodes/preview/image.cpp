@@ -19,15 +19,14 @@ Image::Image(std::size_t width, std::size_t height, std::vector<std::uint8_t> rg
                                 std::to_string(3 * width * height) + ")");
 }
 
-void Image::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Image::save_fields(h5::Group& group) const {
   group.set_attr("width", static_cast<std::int64_t>(width_));
   group.set_attr("height", static_cast<std::int64_t>(height_));
   group.write("pixels", std::span<const std::uint8_t>(rgb_), {height_, width_, 3});
 }
 
-void Image::hash(Hasher& hasher) const {
-  hasher.str(type()).u64(width_).u64(height_).bytes(rgb_.data(), rgb_.size());
+void Image::hash_fields(Hasher& hasher) const {
+  hasher.u64(width_).u64(height_).bytes(rgb_.data(), rgb_.size());
 }
 
 std::string Image::summary() const {
@@ -54,9 +53,6 @@ ValuePtr Image::load(const h5::Group& group) {
   }
 }
 
-namespace {
-const bool registered = TypeRegistry::instance().add(
-    {Image::type(), "An RGB image, 8 bits per channel, top row first (Preview; the Writer's .png).", &Image::load});
-}  // namespace
+SPILLWAY_REGISTER_VALUE_TYPE(Image, "An RGB image, 8 bits per channel, top row first (Preview; the Writer's .png).");
 
 }  // namespace spillway::preview

@@ -21,22 +21,16 @@
 
 namespace spillway::preview {
 
-class Image final : public Value {
+class Image final : public TypedValue<Image> {
  public:
+  static constexpr const char* kTypeName = "image";
   /// An empty image (0 x 0).
   Image() = default;
   /// Takes `rgb` (width * height * 3 bytes, top row first) by move. Throws
   /// std::invalid_argument when its size does not match, or only one of width and height is 0.
   Image(std::size_t width, std::size_t height, std::vector<std::uint8_t> rgb);
 
-  static const std::string& type() {
-    static const std::string n = "image";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override { return sizeof(*this) + rgb_.size(); }
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override { return std::nullopt; }  // bytes only
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -52,6 +46,8 @@ class Image final : public Value {
   }
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::size_t width_ = 0, height_ = 0;
   std::vector<std::uint8_t> rgb_;
 };

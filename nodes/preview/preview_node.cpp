@@ -2,8 +2,8 @@
 #include <chrono>
 #include <cmath>
 
-#include "../common/param_builders.hpp"
-#include "../surface/mesh.hpp"
+#include "spillway/common/param_builders.hpp"
+#include "spillway/mesh.hpp"
 #include "image.hpp"
 #include "render.hpp"
 #include "spillway/node.hpp"
@@ -90,7 +90,7 @@ class Preview final : public Node {
         "gives the background alone. The image does not depend on the number of threads. Content whose level "
         "set would need more than memory_limit_mb is refused with the estimate, before anything is allocated.";
     s.inputs = {
-        PortSpec{"mesh", surface::Mesh::type(), "a surface to show (e.g. a MarchingCubes mesh)", true},
+        PortSpec{"mesh", Mesh::type(), "a surface to show (e.g. a MarchingCubes mesh)", true},
         PortSpec{"particles", Particles::type(), "particles to show as spheres (e.g. a FrameAssembly frame)", true}};
     s.outputs = {PortSpec{"image", Image::type(), "the picture: RGB, 8 bits a channel, top row first", false}};
     s.params = {
@@ -166,7 +166,7 @@ class Preview final : public Node {
   }
 
   void compute(ComputeContext& ctx) override {
-    const auto mesh = ctx.input_as<surface::Mesh>("mesh");
+    const auto mesh = ctx.input_as<Mesh>("mesh");
     const auto particles = ctx.input_as<Particles>("particles");
     if (!mesh && !particles)
       throw NodeError("neither 'mesh' nor 'particles' is connected", "connect a mesh, particles, or both");

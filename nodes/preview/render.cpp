@@ -1,7 +1,7 @@
 // Preview renders with OpenVDB's level-set tools and ray tracer (see render.hpp). The only
 // file of nodes/preview that includes OpenVDB.
 #include "render.hpp"
-#include "../common/text.hpp"
+#include "spillway/common/text.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -191,7 +191,7 @@ void check_view(const Vec3& forward, const Vec3& up, const std::string& what) {
 
 }  // namespace
 
-PreviewResult render_preview(const surface::Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
+PreviewResult render_preview(const Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
                              const std::function<void()>& check_cancelled) {
   check_settings(settings);
   const auto cancelled = [&] {

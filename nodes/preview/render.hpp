@@ -28,7 +28,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "../surface/mesh.hpp"
+#include "spillway/mesh.hpp"
 #include "image.hpp"
 #include "spillway/particles.hpp"
 
@@ -78,7 +78,7 @@ inline constexpr double kPreviewBytesPerVoxel = 16.0;
 /// PreviewTooLarge (above), std::invalid_argument on bad settings (a camera whose view
 /// direction is parallel to `up`, eye at the target, a particle radius under half a voxel).
 /// `check_cancelled`, if given, is called between stages (it may throw to stop).
-PreviewResult render_preview(const surface::Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
+PreviewResult render_preview(const Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
                              const std::function<void()>& check_cancelled = {});
 
 }  // namespace spillway::preview

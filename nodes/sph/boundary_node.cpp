@@ -3,7 +3,7 @@
 // spacing (shapes.hpp, mesh_boundary.hpp).
 #include <cmath>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "scene.hpp"
 #include "spillway/node.hpp"
 #include "spillway/registry.hpp"

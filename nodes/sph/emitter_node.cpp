@@ -1,7 +1,7 @@
 // The Emitter node: where and how water enters the simulation.
 #include <cmath>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "scene.hpp"
 #include "spillway/node.hpp"
 #include "spillway/registry.hpp"

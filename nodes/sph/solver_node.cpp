@@ -9,7 +9,7 @@
 #include <numbers>
 #include <sstream>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "mesh_boundary.hpp"
 #include "neighbor_grid.hpp"
 #include "scene.hpp"

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/registry.hpp"

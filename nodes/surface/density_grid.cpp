@@ -1,7 +1,7 @@
 // The density field and its isosurface (see density_grid.hpp). The only file of
 // the surface nodes that includes OpenVDB.
 #include "density_grid.hpp"
-#include "../common/text.hpp"
+#include "spillway/common/text.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -111,9 +111,8 @@ double Volume::sample(const std::array<double, 3>& offset) const {
   return sampler.wsSample(openvdb::Vec3d(offset[0], offset[1], offset[2]));
 }
 
-void Volume::save(h5::Group& group) const {
+void Volume::save_fields(h5::Group& group) const {
   initialise_openvdb();
-  group.set_attr("type", type());
   group.set_attr("kind", kind_name());
   group.set_attr("voxel_size", voxel_size_);
   group.write("origin", std::span<const double>(origin_));
@@ -151,8 +150,7 @@ ValuePtr Volume::load(const h5::Group& group) {
                                   kind == "level_set" ? VolumeKind::LevelSet : VolumeKind::Density);
 }
 
-void Volume::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Volume::hash_fields(Hasher& hasher) const {
   for (double v : origin_) hasher.f64(v);
   hasher.f64(voxel_size_);
   if (!grid_) {
@@ -528,9 +526,6 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
   return result;
 }
 
-namespace {
-const bool registered = TypeRegistry::instance().add(
-    {Volume::type(), "A scalar field on a sparse OpenVDB grid at a double origin (density_grid.hpp).", &Volume::load});
-}  // namespace
+SPILLWAY_REGISTER_VALUE_TYPE(Volume, "A scalar field on a sparse OpenVDB grid at a double origin (density_grid.hpp).");
 
 }  // namespace spillway::surface

@@ -55,7 +55,7 @@
 #include <string>
 #include <vector>
 
-#include "mesh.hpp"
+#include "spillway/mesh.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/value.hpp"
 
@@ -70,21 +70,15 @@ enum class VolumeKind {
 };
 
 /// A scalar field on a sparse grid (an OpenVDB FloatGrid), placed at a double origin.
-class Volume final : public Value {
+class Volume final : public TypedValue<Volume> {
  public:
+  static constexpr const char* kTypeName = "volume";
   /// An empty volume (no grid), e.g. when MarchingCubes was not asked to keep its field.
   Volume(std::array<double, 3> origin, double voxel_size);
   Volume(std::array<double, 3> origin, double voxel_size, std::shared_ptr<const VolumeGrid> grid,
          VolumeKind kind = VolumeKind::Density);
 
-  static const std::string& type() {
-    static const std::string n = "volume";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override;
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -103,6 +97,8 @@ class Volume final : public Value {
   const std::shared_ptr<const VolumeGrid>& grid() const { return grid_; }
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::array<double, 3> origin_;
   double voxel_size_;
   std::shared_ptr<const VolumeGrid> grid_;

@@ -2,9 +2,9 @@
 // density_grid.hpp).
 #include <cmath>
 
-#include "../common/param_builders.hpp"
+#include "spillway/common/param_builders.hpp"
 #include "density_grid.hpp"
-#include "mesh.hpp"
+#include "spillway/mesh.hpp"
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/registry.hpp"

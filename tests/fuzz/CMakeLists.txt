@@ -17,6 +17,8 @@ add_library(spillway_fuzz_core STATIC
   ${core_dir}/src/registry.cpp
   ${core_dir}/src/value.cpp
   ${core_dir}/src/particles.cpp
+  ${core_dir}/src/mesh.cpp
+  ${core_dir}/src/format.cpp
   ${core_dir}/src/hash.cpp
   ${core_dir}/src/h5.cpp)
 target_include_directories(spillway_fuzz_core PUBLIC ${core_dir}/include
@@ -25,26 +27,35 @@ target_compile_definitions(spillway_fuzz_core PRIVATE ${HDF5_C_DEFINITIONS} ${HD
 target_link_libraries(spillway_fuzz_core PUBLIC Threads::Threads yaml-cpp ${HDF5_C_LIBRARIES} xxhash::xxhash
                       nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 
-# The built-in nodes (the sources of the spillway_nodes library, whatever they are) and the
+# The built-in nodes (the sources of every family library, whatever they are) and the
 # engine's test nodes, compiled in so that their static registration runs in the fuzzer.
-get_target_property(node_sources spillway_nodes SOURCES)
-get_target_property(node_dir spillway_nodes SOURCE_DIR)
+get_property(families GLOBAL PROPERTY SPILLWAY_FAMILIES)
 set(node_files)
-foreach(src IN LISTS node_sources)
-  if(IS_ABSOLUTE "${src}")
-    list(APPEND node_files "${src}")
-  else()
-    list(APPEND node_files "${node_dir}/${src}")
-  endif()
+set(node_libs)
+set(node_includes)
+foreach(family IN LISTS families)
+  get_target_property(sources ${family} SOURCES)
+  get_target_property(dir ${family} SOURCE_DIR)
+  foreach(src IN LISTS sources)
+    if(IS_ABSOLUTE "${src}")
+      list(APPEND node_files "${src}")
+    else()
+      list(APPEND node_files "${dir}/${src}")
+    endif()
+  endforeach()
+  get_target_property(libs ${family} LINK_LIBRARIES)
+  list(APPEND node_libs ${libs})
+  list(APPEND node_includes $<TARGET_PROPERTY:${family},INTERFACE_INCLUDE_DIRECTORIES>)
 endforeach()
-get_target_property(node_libs spillway_nodes LINK_LIBRARIES)
-list(REMOVE_ITEM node_libs spillway_core spillway::core spillway_warnings)
+list(REMOVE_DUPLICATES node_libs)
+list(REMOVE_ITEM node_libs spillway_core spillway::core spillway_warnings spillway_common)
+list(APPEND node_includes $<TARGET_PROPERTY:spillway_common,INTERFACE_INCLUDE_DIRECTORIES>)
 
 add_executable(fuzz_graph_loader
   fuzz_graph_loader.cpp
   ${node_files}
   ${PROJECT_SOURCE_DIR}/tests/plugin/test_nodes.cpp)
-target_include_directories(fuzz_graph_loader PRIVATE ${node_dir})
+target_include_directories(fuzz_graph_loader PRIVATE ${node_includes})
 target_link_libraries(fuzz_graph_loader PRIVATE spillway_fuzz_core ${node_libs})
 target_compile_options(fuzz_graph_loader PRIVATE -fsanitize=fuzzer)
 target_link_options(fuzz_graph_loader PRIVATE -fsanitize=fuzzer)

@@ -48,22 +48,16 @@ struct ParticleFields {
 
 /// An immutable frame of particles. Ids are unique within a frame and stable
 /// over a particle's life (the same id in two frames is the same particle).
-class Particles final : public Value {
+class Particles final : public TypedValue<Particles> {
  public:
+  static constexpr const char* kTypeName = "particles";
   /// Takes the columns by move. Throws std::invalid_argument naming what is
   /// wrong on mismatched sizes or a duplicate id. Non-finite numbers are
   /// accepted here and reported by find_non_finite (the engine rejects them
   /// at node outputs, naming the node).
   explicit Particles(ParticleFields fields);
 
-  static const std::string& type() {
-    static const std::string n = "particles";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override;
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -98,6 +92,8 @@ class Particles final : public Value {
   }
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::array<double, 3> origin_;
   double time_;
   std::vector<std::uint64_t> ids_;
@@ -116,19 +112,13 @@ class Particles final : public Value {
 ///   attribute "start_time"  f64, seconds (the time of frame 0)
 ///   attribute "count"       i64, number of frames
 ///   groups    "frame_000000", "frame_000001", ...: each a particles group as above
-class ParticleFrames final : public Value {
+class ParticleFrames final : public TypedValue<ParticleFrames> {
  public:
+  static constexpr const char* kTypeName = "particle_frames";
   using FramePtr = std::shared_ptr<const Particles>;
   /// Throws std::invalid_argument on a non-positive or non-finite fps, or a null frame.
   ParticleFrames(double fps, double start_time, std::vector<FramePtr> frames);
-  static const std::string& type() {
-    static const std::string n = "particle_frames";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override;
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -142,6 +132,8 @@ class ParticleFrames final : public Value {
   static std::string group_name(std::size_t k);
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   double fps_;
   double start_time_;
   std::vector<FramePtr> frames_;

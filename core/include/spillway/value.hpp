@@ -41,6 +41,37 @@ class Value {
 
 using ValuePtr = std::shared_ptr<const Value>;
 
+/// The base of a concrete value type (in the spirit of OpenVDB's TypedMetadata<T>): `Derived` declares
+/// `static constexpr const char* kTypeName` and a `static ValuePtr load(const h5::Group&)`, writes its own
+/// content in `save_fields` and `hash_fields`, and registers itself once with SPILLWAY_REGISTER_VALUE_TYPE.
+/// The base gives the type name, and the parts every stored value shares: the "type" attribute that
+/// load_value checks, written first, and the type name hashed first (so equal content of two types
+/// never shares a hash).
+template <class Derived>
+class TypedValue : public Value {
+ public:
+  static const std::string& type() {
+    static const std::string name(Derived::kTypeName);
+    return name;
+  }
+  const std::string& type_name() const final { return type(); }
+  void save(h5::Group& group) const final {
+    group.set_attr("type", type());
+    save_fields(group);
+  }
+  void hash(Hasher& hasher) const final;
+
+ protected:
+  /// Writes the value's datasets and attributes into `group` (the "type" attribute is written already).
+  virtual void save_fields(h5::Group& group) const = 0;
+  /// Feeds the value's content to the hasher (its type name is fed already).
+  virtual void hash_fields(Hasher& hasher) const = 0;
+};
+
+/// Throws the error a loader raises on a stored group that does not hold what its type promises:
+/// "<what> <where>: <why>" (e.g. "mesh /cache/…/data.h5:/: triangles is not M x 3").
+[[noreturn]] void throw_load_error(const std::string& what, const std::string& where, const std::string& why);
+
 /// How to load a value type back from HDF5.
 struct TypeInfo {
   std::string name;
@@ -64,49 +95,49 @@ class TypeRegistry {
 inline constexpr const char* kAnyType = "any";
 
 // ---- The core's own types. `particles` (spillway/particles.hpp) is core too: points with
-// attributes, no physics. Types that need heavy libraries (meshes, volumes) register from nodes/.
+// attributes, no physics; `mesh` (spillway/mesh.hpp) is core as well. The node families register theirs
+// (volumes, images, databases) from their own libraries.
 
 /// One double.
-class Scalar final : public Value {
+class Scalar final : public TypedValue<Scalar> {
  public:
+  static constexpr const char* kTypeName = "scalar";
   explicit Scalar(double v) : value(v) {}
-  static const std::string& type() { static const std::string n = "scalar"; return n; }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override { return sizeof(double); }
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
 
   const double value;
+
+ private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
 };
 
 /// A 1-D vector of doubles.
-class Vector final : public Value {
+class Vector final : public TypedValue<Vector> {
  public:
+  static constexpr const char* kTypeName = "vector";
   explicit Vector(std::vector<double> v) : values(std::move(v)) {}
-  static const std::string& type() { static const std::string n = "vector"; return n; }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override { return values.size() * sizeof(double); }
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
 
   const std::vector<double> values;
+
+ private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
 };
 
 /// An N-d array of float32 in row-major order (bulk data: positions, fields).
-class Array final : public Value {
+class Array final : public TypedValue<Array> {
  public:
+  static constexpr const char* kTypeName = "array";
   Array(std::vector<std::size_t> shape, std::vector<float> data);
-  static const std::string& type() { static const std::string n = "array"; return n; }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override { return data_.size() * sizeof(float); }
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -116,21 +147,20 @@ class Array final : public Value {
   std::size_t size() const { return data_.size(); }
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::vector<std::size_t> shape_;
   std::vector<float> data_;
 };
 
 /// A table of named columns of equal length; each column holds doubles or strings.
 /// Column order is kept (it is the order of CSV columns).
-class Table final : public Value {
+class Table final : public TypedValue<Table> {
  public:
+  static constexpr const char* kTypeName = "table";
   using Column = std::variant<std::vector<double>, std::vector<std::string>>;
   Table() = default;
-  static const std::string& type() { static const std::string n = "table"; return n; }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override;
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -143,11 +173,33 @@ class Table final : public Value {
   const std::vector<Column>& columns() const { return columns_; }
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::vector<std::string> names_;
   std::vector<Column> columns_;
 };
 
 /// Loads a value saved by Value::save, by its type name. Throws on unknown type.
 ValuePtr load_value(const std::string& type_name, const h5::Group& group);
+
+}  // namespace spillway
+
+#include "spillway/hash.hpp"
+
+namespace spillway {
+
+template <class Derived>
+void TypedValue<Derived>::hash(Hasher& hasher) const {
+  hasher.str(type());
+  hash_fields(hasher);
+}
+
+/// Registration of a value type's loader, once, beside its implementation:
+///   SPILLWAY_REGISTER_VALUE_TYPE(Mesh, "A triangle mesh.");
+#define SPILLWAY_REGISTER_VALUE_TYPE(Class, doc)                                 \
+  static const bool SPILLWAY_VALUE_CONCAT(spillway_value_type_, __LINE__) =     \
+      ::spillway::TypeRegistry::instance().add({Class::type(), doc, &Class::load})
+#define SPILLWAY_VALUE_CONCAT_INNER(a, b) a##b
+#define SPILLWAY_VALUE_CONCAT(a, b) SPILLWAY_VALUE_CONCAT_INNER(a, b)
 
 }  // namespace spillway

@@ -4,7 +4,8 @@
 #
 # It lands in <build>/examples, not <build>/plugins, so that pointing
 # SPILLWAY_PLUGIN_PATH at <build>/plugins does not pick it up.
-add_library(spillway_example_plugin MODULE ${CMAKE_CURRENT_LIST_DIR}/hello_plugin.cpp)
+add_library(spillway_example_plugin MODULE ${CMAKE_CURRENT_LIST_DIR}/hello_plugin.cpp
+                                           ${CMAKE_CURRENT_LIST_DIR}/mesh_summary.cpp)
 target_link_libraries(spillway_example_plugin PRIVATE spillway_core spillway_warnings)
 set_target_properties(spillway_example_plugin PROPERTIES PREFIX "lib" OUTPUT_NAME hello_plugin
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/examples)

@@ -1,5 +1,5 @@
 // The mesh value type (layout in mesh.hpp).
-#include "mesh.hpp"
+#include "spillway/mesh.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,15 +9,7 @@
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 
-namespace spillway::surface {
-
-namespace {
-
-[[noreturn]] void bad(const std::string& where, const std::string& why) {
-  throw std::runtime_error("mesh " + where + ": " + why);
-}
-
-}  // namespace
+namespace spillway {
 
 Mesh::Mesh(std::array<double, 3> origin, std::vector<float> vertices, std::vector<std::uint32_t> triangles,
            std::vector<float> normals)
@@ -41,8 +33,7 @@ std::size_t Mesh::bytes() const {
   return sizeof(*this) + 4 * (vertices_.size() + triangles_.size() + normals_.size());
 }
 
-void Mesh::save(h5::Group& group) const {
-  group.set_attr("type", type());
+void Mesh::save_fields(h5::Group& group) const {
   group.write("origin", std::span<const double>(origin_));
   group.write("vertices", std::span<const float>(vertices_), {vertex_count(), 3});
   std::vector<std::int32_t> indices(triangles_.begin(), triangles_.end());
@@ -50,8 +41,7 @@ void Mesh::save(h5::Group& group) const {
   if (has_normals()) group.write("normals", std::span<const float>(normals_), {vertex_count(), 3});
 }
 
-void Mesh::hash(Hasher& hasher) const {
-  hasher.str(type());
+void Mesh::hash_fields(Hasher& hasher) const {
   for (double v : origin_) hasher.f64(v);
   hasher.u64(vertices_.size()).f32s(vertices_);
   hasher.u64(triangles_.size()).bytes(triangles_.data(), triangles_.size() * sizeof(std::uint32_t));
@@ -77,14 +67,14 @@ std::string Mesh::summary() const {
 
 ValuePtr Mesh::load(const h5::Group& group) {
   if (!group.has_attr("type") || group.attr_string("type") != type())
-    bad(group.where(), "is not a mesh (attribute 'type' is not 'mesh')");
+    throw_load_error("mesh", group.where(), "is not a mesh (attribute 'type' is not 'mesh')");
   const auto origin = group.read<double>("origin");
-  if (origin.size() != 3) bad(group.where(), "'origin' does not hold 3 numbers");
+  if (origin.size() != 3) throw_load_error("mesh", group.where(), "'origin' does not hold 3 numbers");
   auto vertices = group.read<float>("vertices");
   const auto indices = group.read<std::int32_t>("triangles");
   std::vector<std::uint32_t> triangles(indices.size());
   for (std::size_t i = 0; i < indices.size(); ++i) {
-    if (indices[i] < 0) bad(group.where(), "a triangle has a negative vertex index");
+    if (indices[i] < 0) throw_load_error("mesh", group.where(), "a triangle has a negative vertex index");
     triangles[i] = static_cast<std::uint32_t>(indices[i]);
   }
   std::vector<float> normals;
@@ -93,7 +83,7 @@ ValuePtr Mesh::load(const h5::Group& group) {
     return std::make_shared<Mesh>(std::array<double, 3>{origin[0], origin[1], origin[2]}, std::move(vertices),
                                   std::move(triangles), std::move(normals));
   } catch (const std::invalid_argument& e) {
-    bad(group.where(), e.what());
+    throw_load_error("mesh", group.where(), e.what());
   }
 }
 
@@ -157,10 +147,5 @@ std::vector<float> vertex_normals(std::span<const float> vertices, std::span<con
   return out;
 }
 
-namespace {
-const bool registered = TypeRegistry::instance().add(
-    {Mesh::type(), "A triangle mesh: float32 vertex offsets from a double origin, triangles, optional normals (mesh.hpp).",
-     &Mesh::load});
-}  // namespace
 
-}  // namespace spillway::surface
+}  // namespace spillway

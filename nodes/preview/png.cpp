@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-namespace spillway::io {
+namespace spillway::preview {
 
-void write_png(const preview::Image& image, const std::filesystem::path& file) {
+void write_png(const Image& image, const std::filesystem::path& file) {
   if (image.empty()) throw std::invalid_argument("the image is empty (0 x 0), and a PNG needs at least one pixel");
   if (image.width() > std::numeric_limits<png_uint_32>::max() / 3 ||
       image.height() > std::numeric_limits<png_uint_32>::max())
@@ -31,7 +31,7 @@ void write_png(const preview::Image& image, const std::filesystem::path& file) {
   if (ok == 0) throw std::runtime_error("libpng cannot write '" + file.string() + "': " + message);
 }
 
-preview::Image read_png(const std::filesystem::path& file) {
+Image read_png(const std::filesystem::path& file) {
   png_image png;
   std::memset(&png, 0, sizeof png);
   png.version = PNG_IMAGE_VERSION;
@@ -47,7 +47,7 @@ preview::Image read_png(const std::filesystem::path& file) {
     png_image_free(&png);
     throw std::runtime_error("libpng cannot read '" + file.string() + "': " + message);
   }
-  return preview::Image(png.width, png.height, std::move(rgb));
+  return Image(png.width, png.height, std::move(rgb));
 }
 
-}  // namespace spillway::io
+}  // namespace spillway::preview

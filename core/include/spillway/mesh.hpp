@@ -24,10 +24,11 @@
 
 #include "spillway/value.hpp"
 
-namespace spillway::surface {
+namespace spillway {
 
-class Mesh final : public Value {
+class Mesh final : public TypedValue<Mesh> {
  public:
+  static constexpr const char* kTypeName = "mesh";
   /// Takes the arrays by move. `vertices` is N*3 offsets from `origin`, `triangles` M*3
   /// indices below N, `normals` empty or N*3. Throws std::invalid_argument naming what is
   /// wrong (a size that is not a multiple of 3, an index out of range, too many vertices).
@@ -36,14 +37,7 @@ class Mesh final : public Value {
   /// An empty mesh (no vertices, no triangles) at `origin`.
   explicit Mesh(std::array<double, 3> origin = {0.0, 0.0, 0.0}) : origin_(origin) {}
 
-  static const std::string& type() {
-    static const std::string n = "mesh";
-    return n;
-  }
-  const std::string& type_name() const override { return type(); }
   std::size_t bytes() const override;
-  void save(h5::Group& group) const override;
-  void hash(Hasher& hasher) const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
   static ValuePtr load(const h5::Group& group);
@@ -69,6 +63,8 @@ class Mesh final : public Value {
   std::size_t open_edges() const;
 
  private:
+  void save_fields(h5::Group& group) const override;
+  void hash_fields(Hasher& hasher) const override;
   std::array<double, 3> origin_;
   std::vector<float> vertices_;
   std::vector<std::uint32_t> triangles_;
@@ -79,4 +75,4 @@ class Mesh final : public Value {
 /// accumulated in triangle order (deterministic).
 std::vector<float> vertex_normals(std::span<const float> vertices, std::span<const std::uint32_t> triangles);
 
-}  // namespace spillway::surface
+}  // namespace spillway

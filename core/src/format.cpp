@@ -1,0 +1,73 @@
+#include "spillway/format.hpp"
+
+#include <algorithm>
+#include <cctype>
+
+namespace spillway {
+
+namespace {
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+}  // namespace
+
+bool FileFormat::holds_type(const std::string& type) const {
+  return holds_any() || std::find(types.begin(), types.end(), type) != types.end();
+}
+
+FormatRegistry& FormatRegistry::instance() {
+  // Built on first use (families register from static initialisers) and never destroyed: the writers of
+  // a plugin's formats point into the plugin, which may be unloaded before exit.
+  static FormatRegistry* const registry = new FormatRegistry();
+  return *registry;
+}
+
+bool FormatRegistry::add(FileFormat format) {
+  if (format.name.empty() || !format.write || find(format.name) != nullptr) return true;
+  for (auto& extension : format.extensions) extension = lower(extension);
+  for (const auto& extension : format.extensions)
+    if (for_extension(extension) != nullptr) return true;
+  formats_.push_back(std::move(format));
+  return true;
+}
+
+const FileFormat* FormatRegistry::find(const std::string& name) const {
+  for (const auto& f : formats_)
+    if (f.name == name) return &f;
+  return nullptr;
+}
+
+const FileFormat* FormatRegistry::for_extension(const std::string& extension) const {
+  const std::string wanted = lower(extension);
+  for (const auto& f : formats_)
+    if (std::find(f.extensions.begin(), f.extensions.end(), wanted) != f.extensions.end()) return &f;
+  return nullptr;
+}
+
+std::vector<const FileFormat*> FormatRegistry::holding(const std::string& type) const {
+  std::vector<const FileFormat*> out;
+  for (const auto& f : formats_)
+    if (!f.holds_any() && f.holds_type(type)) out.push_back(&f);
+  for (const auto& f : formats_)
+    if (f.holds_any()) out.push_back(&f);
+  return out;
+}
+
+std::string files_holding(const std::string& type) {
+  std::vector<std::string> extensions;
+  for (const FileFormat* f : FormatRegistry::instance().holding(type))
+    if (!f->extensions.empty()) extensions.push_back(f->extensions.front());
+  if (extensions.empty()) return "a file";
+  std::string list;
+  for (std::size_t i = 0; i < extensions.size(); ++i) {
+    if (i != 0) list += i + 1 == extensions.size() ? " or " : ", ";
+    list += extensions[i];
+  }
+  // The article goes by how the first letter after the dot is spoken: "an .h5", "an .obj", "a .ply".
+  const char first = extensions.front().size() > 1 ? extensions.front()[1] : 'x';
+  const bool vowel_sound = std::string("aefhilmnorsx").find(first) != std::string::npos;
+  return std::string(vowel_sound ? "an " : "a ") + list + " file";
+}
+
+}  // namespace spillway
