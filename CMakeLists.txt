@@ -35,7 +35,7 @@ find_package(CGAL REQUIRED)
 # OpenVDB's FindOpenVDB.cmake ships in libopenvdb-dev under the library directory.
 list(APPEND CMAKE_MODULE_PATH "/usr/lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB")
 find_package(OpenVDB REQUIRED)
-find_package(PNG REQUIRED)          # the Writer's .png (nodes/io/png.cpp)
+find_package(PNG REQUIRED)          # the preview family's .png (nodes/preview/png.cpp)
 find_package(MPI COMPONENTS C)      # optional: the MPI module (runner/mpi_comm.cpp)
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
 find_library(XXHASH_LIBRARY NAMES xxhash REQUIRED)

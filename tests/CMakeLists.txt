@@ -15,7 +15,7 @@ set_target_properties(spillway_testnodes PROPERTIES PREFIX "lib"
 
 function(spillway_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE spillway_core spillway_families spillway_warnings
+  target_link_libraries(${name} PRIVATE spillway_core spillway_families spillway_warnings TBB::tbb
                         GTest::gtest GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} spillway spillway_testnodes)

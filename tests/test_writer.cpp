@@ -112,7 +112,7 @@ TEST_F(WriterTest, SpecIsRegistered) {
   EXPECT_FALSE(spec.params[0].default_value.has_value());
   EXPECT_EQ(spec.params[1].name, "format");
   EXPECT_EQ(spec.params[1].type, ParamType::Enum);
-  EXPECT_EQ(spec.params[1].choices, (std::vector<std::string>{"auto", "csv", "json", "h5", "ply", "obj", "vdb", "png"}));
+  EXPECT_EQ(enum_choices(spec.params[1]), (std::vector<std::string>{"auto", "csv", "json", "h5", "ply", "obj", "vdb", "png"}));
   ASSERT_TRUE(spec.params[1].default_value.has_value());
   EXPECT_EQ(std::get<std::string>(*spec.params[1].default_value), "auto");
 }

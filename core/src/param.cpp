@@ -70,6 +70,10 @@ std::optional<std::string> check_range(const ParamSpec& spec, double v, const st
 }
 }  // namespace
 
+std::vector<std::string> enum_choices(const ParamSpec& spec) {
+  return spec.choices_from ? spec.choices_from() : spec.choices;
+}
+
 std::optional<std::string> check_param(const ParamSpec& spec, const ParamValue& value) {
   const std::string expect = std::string("expected ") + to_string(spec.type);
   switch (spec.type) {
@@ -91,10 +95,11 @@ std::optional<std::string> check_param(const ParamSpec& spec, const ParamValue& 
     case ParamType::Enum: {
       if (!std::holds_alternative<std::string>(value)) return expect + ", got " + format_param(value);
       const auto& s = std::get<std::string>(value);
-      for (const auto& c : spec.choices)
+      const std::vector<std::string> choices = enum_choices(spec);
+      for (const auto& c : choices)
         if (c == s) return std::nullopt;
       std::string list;
-      for (const auto& c : spec.choices) list += (list.empty() ? "" : ", ") + c;
+      for (const auto& c : choices) list += (list.empty() ? "" : ", ") + c;
       return "'" + s + "' is not one of: " + list;
     }
     case ParamType::FloatList: {

@@ -235,11 +235,15 @@ class Writer final : public Node {
     path.doc = "output file, relative to the graph file; may hold a frame pattern such as {frame:04d}";
     ParamSpec format;
     format.name = "format";
-    format.type = ParamType::String;
+    format.type = ParamType::Enum;
     format.default_value = std::string("auto");
-    format.doc =
-        "file format: auto picks it from the path's extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb, .png); "
-        "or a format's name (csv, json, h5, ply, obj, vdb, png, and those of plugins: `spillway formats`)";
+    format.choices_from = [] {
+      std::vector<std::string> choices = format_names();
+      choices.insert(choices.begin(), "auto");
+      return choices;
+    };
+    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb, .png); "
+                 "the choices are the registered formats (`spillway formats`), plugins' included";
     s.params = {path, format};
 
     s.frames = FrameMode::Inherit;

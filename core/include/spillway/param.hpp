@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -38,7 +39,13 @@ struct ParamSpec {
   std::string units;                        ///< "m", "s", "kg/m^3"... empty if none
   std::string doc;                          ///< one line
   bool invalidates = true;                  ///< false: does not enter the cache key
+  /// Enum only, instead of `choices`: choices that come from a registry filled as libraries load (the
+  /// Writer's formats), asked for each time they are needed.
+  std::function<std::vector<std::string>()> choices_from{};
 };
+
+/// An Enum's choices: `choices_from()` when set, else `choices`.
+std::vector<std::string> enum_choices(const ParamSpec& spec);
 
 /// Human form of a value, as it would be written in YAML: `2.5`, `[0, 1, 0]`, `"text"`.
 std::string format_param(const ParamValue& value);
