@@ -320,61 +320,91 @@ double Solver::choose_dt(double v_max, double a_max, double dt_cap, double t_lim
   return dt;
 }
 
+namespace {
+
+/// The Jacobi loop both DFSPH solves share. Each iteration measures the mean
+/// error (error(i) stores particle i's source and returns its share); once at
+/// least min_iterations have run and it is within tolerance, or when there is
+/// nothing to correct, it stops; else stiffness(i) turns each source into a
+/// stiffness, which apply() adds to the velocities. last_error is the last mean
+/// error measured. Returns the iterations run.
+template <class Error, class Stiffness, class Apply>
+int jacobi_iterations(std::size_t n, int max_iterations, int min_iterations, double tolerance, const Error& error,
+                      const Stiffness& stiffness, const Apply& apply, double& last_error) {
+  int iterations = 0;
+  while (iterations < max_iterations) {
+    const auto [sum, max] = parallel_sum_max(n, error);
+    (void)max;
+    const double mean_error = n ? sum / static_cast<double>(n) : 0.0;
+    last_error = mean_error;
+    if (iterations >= min_iterations && mean_error <= tolerance) break;
+    if (mean_error <= tolerance * 1e-3) break;  // nothing to correct (e.g. no compressed particle)
+    parallel_each(n, stiffness);
+    apply();
+    ++iterations;
+  }
+  return iterations;
+}
+
+}  // namespace
+
+void Solver::apply_stiffness(const std::vector<double>& kappa, double dt) {
+  // v_i -= dt sum_j m (kappa_i/rho_i + kappa_j/rho_j) gradW_ij + dt psi_b kappa_i/rho_i gradW_ib
+  Work& w = *work_;
+  const std::size_t n = size();
+  std::vector<double>& kr = w.kappa_over_rho;
+  kr.resize(n);
+  parallel_each(n, [&](std::size_t i) { kr[i] = kappa[i] / rho_[i]; });
+  parallel_each(n, [&](std::size_t i) {
+    const double ki = kr[i];
+    Eigen::Vector3d dv = Eigen::Vector3d::Zero();
+    for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
+    store(w.accel, i, load(w.accel, i) - dt * (dv + ki * load(w.wall_grad, i)));
+  });
+}
+
+double Solver::predicted_density_rate(std::size_t i) const {
+  // sum m (v_i - v_j).gradW (+ boundary), on the predicted velocities in w.accel.
+  const Work& w = *work_;
+  const Eigen::Vector3d vi = load(w.accel, i);
+  double drho = 0.0;
+  for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
+    drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
+  }
+  drho += vi.dot(load(w.wall_grad, i));
+  return drho;
+}
+
 int Solver::density_solve(double dt) {
   Work& w = *work_;
   const std::size_t n = size();
   const double rho0 = params_.rest_density;
   w.source.resize(n);
   w.kappa.resize(n);
-  const auto apply = [&](const std::vector<double>& kappa) {
-    // v_i -= dt sum_j m (kappa_i/rho_i + kappa_j/rho_j) gradW_ij + dt psi_b kappa_i/rho_i gradW_ib
-    std::vector<double>& kr = w.kappa_over_rho;
-    kr.resize(n);
-    parallel_each(n, [&](std::size_t i) { kr[i] = kappa[i] / rho_[i]; });
-    parallel_each(n, [&](std::size_t i) {
-      const double ki = kr[i];
-      Eigen::Vector3d dv = Eigen::Vector3d::Zero();
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
-      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * load(w.wall_grad, i)));
-    });
-  };
   // w.accel holds the predicted velocities v* during the solve.
   w.accel = v_;
   // Warm start with half the previous stiffness (as SPlisHSPlasH does): part of
   // it corrected a position-level error of the last step and must not be repeated.
   if (params_.warm_start) {
     parallel_each(n, [&](std::size_t i) { kappa_density_[i] *= 0.5; });
-    apply(kappa_density_);
+    apply_stiffness(kappa_density_, dt);
   } else {
     std::fill(kappa_density_.begin(), kappa_density_.end(), 0.0);
   }
   const double tolerance = params_.density_tolerance_percent * 0.01;
-  int iterations = 0;
-  while (iterations < params_.max_density_iterations) {
-    // Predicted density rho* = rho + dt sum m (v_i - v_j).gradW (+ boundary), compression only.
-    const auto [sum, max] = parallel_sum_max(n, [&](std::size_t i) {
-      const Eigen::Vector3d vi = load(w.accel, i);
-      double drho = 0.0;
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
-      }
-      drho += vi.dot(load(w.wall_grad, i));
-      const double predicted = std::max(rho_[i] + dt * drho, rho0);
-      w.source[i] = predicted - rho0;
-      return (predicted - rho0) / rho0;
-    });
-    (void)max;
-    const double mean_error = n ? sum / static_cast<double>(n) : 0.0;
-    predicted_error_ = mean_error;
-    if (iterations >= 2 && mean_error <= tolerance) break;
-    if (mean_error <= tolerance * 1e-3) break;  // nothing to correct (e.g. no compressed particle)
-    parallel_each(n, [&](std::size_t i) {
-      w.kappa[i] = w.source[i] / (dt * dt) * w.alpha[i];
-      kappa_density_[i] += w.kappa[i];
-    });
-    apply(w.kappa);
-    ++iterations;
-  }
+  // Predicted density rho* = rho + dt sum m (v_i - v_j).gradW (+ boundary), compression only.
+  const auto error = [&](std::size_t i) {
+    const double drho = predicted_density_rate(i);
+    const double predicted = std::max(rho_[i] + dt * drho, rho0);
+    w.source[i] = predicted - rho0;
+    return (predicted - rho0) / rho0;
+  };
+  const auto stiffness = [&](std::size_t i) {
+    w.kappa[i] = w.source[i] / (dt * dt) * w.alpha[i];
+    kappa_density_[i] += w.kappa[i];
+  };
+  const int iterations = jacobi_iterations(n, params_.max_density_iterations, 2, tolerance, error, stiffness,
+                                           [&] { apply_stiffness(w.kappa, dt); }, predicted_error_);
   v_.swap(w.accel);
   return iterations;
 }
@@ -385,52 +415,30 @@ int Solver::divergence_solve(double dt) {
   const double rho0 = params_.rest_density;
   w.source.resize(n);
   w.kappa.resize(n);
-  const auto apply = [&](const std::vector<double>& kappa) {
-    std::vector<double>& kr = w.kappa_over_rho;
-    kr.resize(n);
-    parallel_each(n, [&](std::size_t i) { kr[i] = kappa[i] / rho_[i]; });
-    parallel_each(n, [&](std::size_t i) {
-      const double ki = kr[i];
-      Eigen::Vector3d dv = Eigen::Vector3d::Zero();
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
-      store(w.accel, i, load(w.accel, i) - dt * (dv + ki * load(w.wall_grad, i)));
-    });
-  };
   w.accel = v_;
   // The divergence stiffness removes a rate in one step, so it scales with 1/dt:
   // kappa_divergence_ is kept as kappa * dt and rescaled for this step.
   if (params_.warm_start) {
     parallel_each(n, [&](std::size_t i) { w.kappa[i] = 0.5 * kappa_divergence_[i] / dt; });
-    apply(w.kappa);
+    apply_stiffness(w.kappa, dt);
   }
   parallel_each(n, [&](std::size_t i) { kappa_divergence_[i] = params_.warm_start ? w.kappa[i] * dt : 0.0; });
   const double tolerance = params_.divergence_tolerance_percent * 0.01 / dt;
-  int iterations = 0;
-  while (iterations < params_.max_divergence_iterations) {
-    const auto [sum, max] = parallel_sum_max(n, [&](std::size_t i) {
-      const Eigen::Vector3d vi = load(w.accel, i);
-      double drho = 0.0;
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        drho += (vi - load(w.accel, w.f_indices[k])).dot(loadf(w.f_grad, k));
-      }
-      drho += vi.dot(load(w.wall_grad, i));
-      const Index neighbours = (w.f_offsets[i + 1] - w.f_offsets[i]) + (w.b_offsets[i + 1] - w.b_offsets[i]);
-      // Only compression, and only for fully supported particles (free surface).
-      const double rate = (neighbours >= kFullSupport) ? std::max(drho, 0.0) : 0.0;
-      w.source[i] = rate;
-      return rate / rho0;
-    });
-    (void)max;
-    const double mean_error = n ? sum / static_cast<double>(n) : 0.0;
-    if (iterations >= 1 && mean_error <= tolerance) break;
-    if (mean_error <= tolerance * 1e-3) break;
-    parallel_each(n, [&](std::size_t i) {
-      w.kappa[i] = w.source[i] / dt * w.alpha[i];
-      kappa_divergence_[i] += w.kappa[i] * dt;
-    });
-    apply(w.kappa);
-    ++iterations;
-  }
+  const auto error = [&](std::size_t i) {
+    const double drho = predicted_density_rate(i);
+    const Index neighbours = (w.f_offsets[i + 1] - w.f_offsets[i]) + (w.b_offsets[i + 1] - w.b_offsets[i]);
+    // Only compression, and only for fully supported particles (free surface).
+    const double rate = (neighbours >= kFullSupport) ? std::max(drho, 0.0) : 0.0;
+    w.source[i] = rate;
+    return rate / rho0;
+  };
+  const auto stiffness = [&](std::size_t i) {
+    w.kappa[i] = w.source[i] / dt * w.alpha[i];
+    kappa_divergence_[i] += w.kappa[i] * dt;
+  };
+  double last_error = 0.0;
+  const int iterations = jacobi_iterations(n, params_.max_divergence_iterations, 1, tolerance, error, stiffness,
+                                           [&] { apply_stiffness(w.kappa, dt); }, last_error);
   v_.swap(w.accel);
   return iterations;
 }

@@ -206,6 +206,11 @@ class Solver {
   double step_dfsph(double dt_cap, double t_limit);
   double step_wcsph(double dt_cap, double t_limit);
   void compute_viscosity_and_gravity(std::vector<double>& accel) const;
+  /// Adds the pressure acceleration of the stiffness `kappa` over dt to the
+  /// predicted velocities of a DFSPH solve (work_->accel).
+  void apply_stiffness(const std::vector<double>& kappa, double dt);
+  /// Particle i's density change rate from the predicted velocities (work_->accel).
+  double predicted_density_rate(std::size_t i) const;
   int density_solve(double dt);
   int divergence_solve(double dt);
   /// Removes particles at the terminal boundary or outside the domain (after the
