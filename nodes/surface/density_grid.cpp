@@ -225,66 +225,110 @@ void write_volume_vdb(const Volume& volume, const std::filesystem::path& file) {
 
 // ---- The splat and the mesh ---------------------------------------------------------------------
 
-SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& s) {
-  initialise_openvdb();
-  const auto t0 = std::chrono::steady_clock::now();
+namespace {
+
+using Origin = std::array<double, 3>;
+
+void check_surface_settings(const SurfaceSettings& s) {
   if (!(s.kernel_radius > 0.0) || !(s.voxel_size > 0.0) || !(s.particle_spacing > 0.0) || !std::isfinite(s.iso))
     throw std::invalid_argument("kernel radius, voxel size and particle spacing must be positive, iso finite");
   if (s.keep_level_set && !(s.level_set_half_width >= 1.0 && s.level_set_half_width <= 1000.0))
     throw std::invalid_argument("level_set_half_width must be between 1 and 1000 voxels");
+}
+
+double budget_bytes(const SurfaceSettings& s) { return s.memory_limit_mb * 1024.0 * 1024.0; }
+
+/// A Volume holding `grid` (which it shares).
+std::shared_ptr<Volume> volume_of(FloatGrid::Ptr grid, const Origin& origin, double v,
+                                  VolumeKind kind = VolumeKind::Density) {
+  auto holder = std::make_shared<VolumeGrid>();
+  holder->grid = std::move(grid);
+  return std::make_shared<Volume>(origin, v, std::move(holder), kind);
+}
+
+/// What volumeToMesh makes: points in the grid's local world space, and its polygons.
+struct Polygons {
+  std::vector<openvdb::Vec3s> points;
+  std::vector<openvdb::Vec3I> triangles;
+  std::vector<openvdb::Vec4I> quads;
+};
+
+// The signed distance to the closed mesh volumeToMesh made, on the same transform: see
+// "The level set" in density_grid.hpp.
+std::shared_ptr<Volume> level_set_of(const Polygons& polygons, const Origin& origin, double v,
+                                     double level_set_half_width) {
+  const auto transform = openvdb::math::Transform::createLinearTransform(v);
+  const auto half_width = static_cast<float>(level_set_half_width);
+  FloatGrid::Ptr ls;
+  if (polygons.points.empty()) {
+    ls = FloatGrid::create(static_cast<float>(v) * half_width);
+    ls->setTransform(transform);
+  } else {
+    ls = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, polygons.points, polygons.triangles, polygons.quads,
+                                                   half_width);
+  }
+  ls->setName("surface");
+  ls->setGridClass(openvdb::GRID_LEVEL_SET);
+  return volume_of(ls, origin, v, VolumeKind::LevelSet);
+}
+
+/// The result for a frame with no particle that contributes.
+SurfaceResult empty_surface(const Origin& origin, double v, const SurfaceSettings& s) {
   SurfaceResult result;
-  const auto& origin = particles.origin();
-  const double v = s.voxel_size, h = s.kernel_radius;
-  const double hv = h / v;  // kernel radius in voxels
-  const auto positions = particles.positions();
+  result.mesh = std::make_shared<Mesh>(origin);
+  if (s.keep_density) {
+    // An empty frame's field is an empty grid (a VDB file with no voxels), not "not kept".
+    FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(v));
+    result.density = volume_of(grid, origin, v);
+  } else {
+    result.density = std::make_shared<Volume>(origin, v);
+  }
+  // No surface: a kept level set is an empty grid whose background says "outside" everywhere.
+  result.level_set = s.keep_level_set ? level_set_of({}, origin, v, s.level_set_half_width)
+                                      : std::make_shared<Volume>(origin, v);
+  return result;
+}
+
+/// The particles that contribute (weight above 0), in index order.
+std::vector<std::uint32_t> live_particles(const Particles& particles) {
   const auto weight = particles.weight();
-
-  // The signed distance to the closed mesh volumeToMesh made (points in the grid's local
-  // world space), on the same transform: see "The level set" in density_grid.hpp.
-  auto level_set_of = [&](const std::vector<openvdb::Vec3s>& points, const std::vector<openvdb::Vec3I>& triangles,
-                          const std::vector<openvdb::Vec4I>& quads) {
-    const auto transform = openvdb::math::Transform::createLinearTransform(v);
-    const auto half_width = static_cast<float>(s.level_set_half_width);
-    FloatGrid::Ptr ls;
-    if (points.empty()) {
-      ls = FloatGrid::create(static_cast<float>(v) * half_width);
-      ls->setTransform(transform);
-    } else {
-      ls = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, points, triangles, quads, half_width);
-    }
-    ls->setName("surface");
-    ls->setGridClass(openvdb::GRID_LEVEL_SET);
-    auto holder = std::make_shared<VolumeGrid>();
-    holder->grid = ls;
-    return std::make_shared<Volume>(origin, v, std::move(holder), VolumeKind::LevelSet);
-  };
-
-  auto empty_result = [&] {
-    result.mesh = std::make_shared<Mesh>(origin);
-    if (s.keep_density) {
-      // An empty frame's field is an empty grid (a VDB file with no voxels), not "not kept".
-      auto holder = std::make_shared<VolumeGrid>();
-      holder->grid = FloatGrid::create(0.0f);
-      holder->grid->setTransform(openvdb::math::Transform::createLinearTransform(v));
-      result.density = std::make_shared<Volume>(origin, v, std::move(holder));
-    } else {
-      result.density = std::make_shared<Volume>(origin, v);
-    }
-    // No surface: a kept level set is an empty grid whose background says "outside" everywhere.
-    result.level_set = s.keep_level_set ? level_set_of({}, {}, {}) : std::make_shared<Volume>(origin, v);
-    return result;
-  };
-
-  // 1. Particles that contribute, binned by the leaf their centre lies in, sorted by
-  //    (leaf, index): the order every voxel's sum is taken in, whatever the threads.
   std::vector<std::uint32_t> live;
   live.reserve(particles.size());
   for (std::size_t i = 0; i < particles.size(); ++i) {
     if (weight.empty() || weight[i] > 0.0f) live.push_back(static_cast<std::uint32_t>(i));
   }
-  if (live.empty()) return empty_result();
+  return live;
+}
+
+/// The live particles binned by the leaf their centre lies in, sorted by (leaf, index):
+/// the order every voxel's sum is taken in, whatever the threads.
+struct Bins {
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> binned;  ///< (leaf key, particle), sorted
+  std::vector<std::uint64_t> cell_keys;                         ///< the occupied leaves, in key order
+  std::vector<std::uint32_t> cell_start;  ///< cell c's particles: binned[cell_start[c], cell_start[c + 1])
+};
+
+/// Throws SurfaceTooLarge for a particle beyond the range the leaf keys can pack.
+void check_index_range(std::span<const float> positions, const std::vector<std::uint32_t>& live, double v,
+                       double limit) {
+  for (std::uint32_t i : live) {
+    for (int a = 0; a < 3; ++a) {
+      if (std::fabs(static_cast<double>(positions[3 * i + a]) / v) >= limit) {
+        throw SurfaceTooLarge("particle " + std::to_string(i) + " lies " + num(positions[3 * i + a]) +
+                                  " m from the frame origin, beyond the grid's index range at voxel size " + num(v) +
+                                  " m",
+                              "raise voxel_size, or remove the stray particle upstream", 0.0);
+      }
+    }
+  }
+}
+
+Bins bin_particles(std::span<const float> positions, const std::vector<std::uint32_t>& live, double v, double hv) {
+  Bins bins;
   const double limit = static_cast<double>(kKeyBias) * kLeafDim - 2.0 * hv - 2.0;
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> binned(live.size());
+  auto& binned = bins.binned;
+  binned.resize(live.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, live.size(), 4096), [&](const auto& r) {
     for (std::size_t k = r.begin(); k != r.end(); ++k) {
       const std::uint32_t i = live[k];
@@ -296,30 +340,24 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
       binned[k] = {pack(c[0], c[1], c[2]), i};
     }
   });
-  for (std::uint32_t i : live) {
-    for (int a = 0; a < 3; ++a) {
-      if (std::fabs(static_cast<double>(positions[3 * i + a]) / v) >= limit) {
-        throw SurfaceTooLarge("particle " + std::to_string(i) + " lies " + num(positions[3 * i + a]) +
-                                  " m from the frame origin, beyond the grid's index range at voxel size " + num(v) +
-                                  " m",
-                              "raise voxel_size, or remove the stray particle upstream", 0.0);
-      }
-    }
-  }
+  check_index_range(positions, live, v, limit);
   tbb::parallel_sort(binned.begin(), binned.end());
-  std::vector<std::uint64_t> cell_keys;
-  std::vector<std::uint32_t> cell_start;
   for (std::size_t k = 0; k < binned.size(); ++k) {
     if (k == 0 || binned[k].first != binned[k - 1].first) {
-      cell_keys.push_back(binned[k].first);
-      cell_start.push_back(static_cast<std::uint32_t>(k));
+      bins.cell_keys.push_back(binned[k].first);
+      bins.cell_start.push_back(static_cast<std::uint32_t>(k));
     }
   }
-  cell_start.push_back(static_cast<std::uint32_t>(binned.size()));
+  bins.cell_start.push_back(static_cast<std::uint32_t>(binned.size()));
+  return bins;
+}
 
-  // 2. The memory guard, before any grid is allocated: the leaves the kernels can reach
-  //    are at most (cells) x (2R+1)^3 and at most the leaves of the dilated bounding box.
-  const int R = static_cast<int>(std::ceil(hv / kLeafDim));
+/// The memory guard, before any grid is allocated: the leaves the kernels can reach are at
+/// most (cells) x (2R+1)^3 and at most the leaves of the dilated bounding box. Returns the
+/// estimate in bytes; throws SurfaceTooLarge when it is over memory_limit_mb.
+double guard_grid_memory(const std::vector<std::uint64_t>& cell_keys, std::size_t live_count, int R, double hv,
+                         const SurfaceSettings& s) {
+  const double v = s.voxel_size, h = s.kernel_radius;
   std::array<std::int64_t, 3> lo{INT64_MAX, INT64_MAX, INT64_MAX}, hi{INT64_MIN, INT64_MIN, INT64_MIN};
   for (std::uint64_t key : cell_keys) {
     const auto c = unpack(key);
@@ -330,25 +368,28 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
   const double reach = std::pow(2.0 * R + 1.0, 3.0);
   const double leaf_bound = std::min(static_cast<double>(cell_keys.size()) * reach, box_leaves);
   const double voxel_bound =
-      std::min(leaf_bound * LeafT::SIZE, static_cast<double>(live.size()) * std::pow(2.0 * hv + 1.0, 3.0) +
+      std::min(leaf_bound * LeafT::SIZE, static_cast<double>(live_count) * std::pow(2.0 * hv + 1.0, 3.0) +
                                              leaf_bound * 64.0 /* partly filled leaves */);
-  result.estimated_bytes = voxel_bound * kSurfaceBytesPerVoxel + leaf_bound * 64.0;
-  const double budget = s.memory_limit_mb * 1024.0 * 1024.0;
-  if (result.estimated_bytes > budget) {
+  const double estimated_bytes = voxel_bound * kSurfaceBytesPerVoxel + leaf_bound * 64.0;
+  const double budget = budget_bytes(s);
+  if (estimated_bytes > budget) {
     // The bound scales about as voxel^-3: the voxel size that would fit, with 10% to spare.
-    const double fits = v * std::cbrt(result.estimated_bytes / budget) * 1.1;
-    throw SurfaceTooLarge("the grid for " + std::to_string(live.size()) + " particles at voxel size " + num(v) +
-                              " m (kernel radius " + num(h) + " m) would need about " + mb(result.estimated_bytes) +
+    const double fits = v * std::cbrt(estimated_bytes / budget) * 1.1;
+    throw SurfaceTooLarge("the grid for " + std::to_string(live_count) + " particles at voxel size " + num(v) +
+                              " m (kernel radius " + num(h) + " m) would need about " + mb(estimated_bytes) +
                               " (up to " + num(std::round(voxel_bound)) + " active voxels), over memory_limit_mb = " +
                               num(s.memory_limit_mb),
                           "raise voxel_size to about " + num(fits) + " m, or raise memory_limit_mb to " +
-                              num(std::ceil(result.estimated_bytes / (1024.0 * 1024.0))),
-                          result.estimated_bytes);
+                              num(std::ceil(estimated_bytes / (1024.0 * 1024.0))),
+                          estimated_bytes);
   }
+  return estimated_bytes;
+}
 
-  // 3. The target leaves: every leaf within R leaves of a cell, in key order.
-  //    Duplicates are removed whenever the list doubles, so it never holds much more than
-  //    twice the leaves the guard counted (cells x reach can be far more with a wide kernel).
+/// The target leaves: every leaf within R leaves of a cell, in key order. Duplicates are
+/// removed whenever the list doubles, so it never holds much more than twice the leaves the
+/// guard counted (cells x reach can be far more with a wide kernel).
+std::vector<std::uint64_t> target_leaves(const std::vector<std::uint64_t>& cell_keys, int R) {
   std::vector<std::uint64_t> targets;
   std::size_t unique_size = 0;
   auto dedupe = [&] {
@@ -364,17 +405,21 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
     if (targets.size() > 2 * unique_size + (std::size_t{1} << 20)) dedupe();
   }
   dedupe();
+  return targets;
+}
 
-  // 4. Each target leaf gathers the particles of the cells around it, in their fixed
-  //    order, into a dense 8^3 buffer: no sharing between threads, no atomics.
+/// The binned particles in index space, with their kernels' factors and the voxels they cover.
+std::vector<Splat> make_splats(const Particles& particles, const Bins& bins, const SurfaceSettings& s, double hv) {
+  const double v = s.voxel_size, h = s.kernel_radius;
+  const auto positions = particles.positions();
+  const auto weight = particles.weight();
   const double coefficient = std::pow(s.particle_spacing, 3) * 315.0 / (64.0 * std::numbers::pi * std::pow(h, 9)) *
                              std::pow(v, 6);  // phi in voxel units: V W = coefficient * (hv^2 - r^2)^3
-  const float hv2 = static_cast<float>(hv * hv);
   const float hvf = static_cast<float>(hv);
-  std::vector<Splat> splats(binned.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, binned.size(), 4096), [&](const auto& r) {
+  std::vector<Splat> splats(bins.binned.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bins.binned.size(), 4096), [&](const auto& r) {
     for (std::size_t k = r.begin(); k != r.end(); ++k) {
-      const std::uint32_t i = binned[k].second;
+      const std::uint32_t i = bins.binned[k].second;
       Splat& p = splats[k];
       p.x = static_cast<float>(positions[3 * i] / v);
       p.y = static_cast<float>(positions[3 * i + 1] / v);
@@ -387,139 +432,198 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
       }
     }
   });
+  return splats;
+}
+
+/// Adds one splat's kernel to the dense 8^3 `buffer` of the leaf at voxel (ox, oy, oz);
+/// returns whether it reached a voxel of the leaf.
+bool add_splat(const Splat& p, int ox, int oy, int oz, float hv2, float* buffer) {
+  const int x0 = std::max(ox, p.lo[0]), x1 = std::min(ox + kLeafDim - 1, p.hi[0]);
+  const int y0 = std::max(oy, p.lo[1]), y1 = std::min(oy + kLeafDim - 1, p.hi[1]);
+  const int z0 = std::max(oz, p.lo[2]), z1 = std::min(oz + kLeafDim - 1, p.hi[2]);
+  if (x0 > x1 || y0 > y1 || z0 > z1) return false;
+  bool any = false;
+  // Locals, so that the stores into the buffer cannot alias them: the z loop vectorises.
+  const float px = p.x, py = p.y, pz = p.z, pc = p.c;
+  float ez2[kLeafDim];
+  for (int z = z0; z <= z1; ++z) ez2[z - z0] = (static_cast<float>(z) - pz) * (static_cast<float>(z) - pz);
+  const int nz = z1 - z0 + 1;
+  for (int x = x0; x <= x1; ++x) {
+    const float ex = static_cast<float>(x) - px, ex2 = ex * ex;
+    for (int y = y0; y <= y1; ++y) {
+      const float ey = static_cast<float>(y) - py, rest = hv2 - (ex2 + ey * ey);
+      if (rest <= 0.0f) continue;
+      float* __restrict row = &buffer[static_cast<std::size_t>(((x - ox) << 6) + ((y - oy) << 3) + (z0 - oz))];
+      for (int z = 0; z < nz; ++z) {
+        const float q = std::max(0.0f, rest - ez2[z]);
+        row[z] += pc * q * q * q;
+      }
+      any = true;
+    }
+  }
+  return any;
+}
+
+/// One target leaf: gathers the particles of the cells around it, in their fixed order,
+/// into `buffer` (no sharing between threads, no atomics). Null when no kernel reaches it.
+LeafT* splat_leaf(std::uint64_t target, const Bins& bins, const std::vector<Splat>& splats, int R, float hv2,
+                  std::vector<float>& buffer) {
+  std::fill(buffer.begin(), buffer.end(), 0.0f);
+  const auto lc = unpack(target);
+  const int ox = static_cast<int>(lc[0]) * kLeafDim, oy = static_cast<int>(lc[1]) * kLeafDim,
+            oz = static_cast<int>(lc[2]) * kLeafDim;
+  bool any = false;
+  for (int dx = -R; dx <= R; ++dx)
+    for (int dy = -R; dy <= R; ++dy)
+      for (int dz = -R; dz <= R; ++dz) {
+        const std::uint64_t key = pack(lc[0] + dx, lc[1] + dy, lc[2] + dz);
+        const auto it = std::lower_bound(bins.cell_keys.begin(), bins.cell_keys.end(), key);
+        if (it == bins.cell_keys.end() || *it != key) continue;
+        const std::size_t cell = static_cast<std::size_t>(it - bins.cell_keys.begin());
+        for (std::uint32_t k = bins.cell_start[cell]; k < bins.cell_start[cell + 1]; ++k) {
+          if (add_splat(splats[k], ox, oy, oz, hv2, buffer.data())) any = true;
+        }
+      }
+  if (!any) return nullptr;
+  auto* leaf = new LeafT(Coord(ox, oy, oz), 0.0f, false);
+  float* values = leaf->buffer().data();
+  for (openvdb::Index n = 0; n < LeafT::SIZE; ++n) {
+    values[n] = buffer[n];
+    if (buffer[n] > 0.0f) leaf->setValueOn(n);
+  }
+  return leaf;
+}
+
+/// The density grid of the splats over the target leaves (`leaves`: how many hold a value),
+/// smoothed when asked.
+FloatGrid::Ptr density_grid(const std::vector<std::uint64_t>& targets, const Bins& bins,
+                            const std::vector<Splat>& splats, int R, double hv, const SurfaceSettings& s,
+                            std::size_t& leaf_count) {
+  const float hv2 = static_cast<float>(hv * hv);
   std::vector<LeafT*> leaves(targets.size(), nullptr);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, targets.size(), 16), [&](const auto& r) {
     std::vector<float> buffer(LeafT::SIZE);
-    for (std::size_t t = r.begin(); t != r.end(); ++t) {
-      std::fill(buffer.begin(), buffer.end(), 0.0f);
-      const auto lc = unpack(targets[t]);
-      const int ox = static_cast<int>(lc[0]) * kLeafDim, oy = static_cast<int>(lc[1]) * kLeafDim,
-                oz = static_cast<int>(lc[2]) * kLeafDim;
-      bool any = false;
-      for (int dx = -R; dx <= R; ++dx)
-        for (int dy = -R; dy <= R; ++dy)
-          for (int dz = -R; dz <= R; ++dz) {
-            const std::uint64_t key = pack(lc[0] + dx, lc[1] + dy, lc[2] + dz);
-            const auto it = std::lower_bound(cell_keys.begin(), cell_keys.end(), key);
-            if (it == cell_keys.end() || *it != key) continue;
-            const std::size_t cell = static_cast<std::size_t>(it - cell_keys.begin());
-            for (std::uint32_t k = cell_start[cell]; k < cell_start[cell + 1]; ++k) {
-              const Splat& p = splats[k];
-              const int x0 = std::max(ox, p.lo[0]), x1 = std::min(ox + kLeafDim - 1, p.hi[0]);
-              const int y0 = std::max(oy, p.lo[1]), y1 = std::min(oy + kLeafDim - 1, p.hi[1]);
-              const int z0 = std::max(oz, p.lo[2]), z1 = std::min(oz + kLeafDim - 1, p.hi[2]);
-              if (x0 > x1 || y0 > y1 || z0 > z1) continue;
-              // Locals, so that the stores into the buffer cannot alias them: the z loop vectorises.
-              const float px = p.x, py = p.y, pz = p.z, pc = p.c;
-              float ez2[kLeafDim];
-              for (int z = z0; z <= z1; ++z) ez2[z - z0] = (static_cast<float>(z) - pz) * (static_cast<float>(z) - pz);
-              const int nz = z1 - z0 + 1;
-              for (int x = x0; x <= x1; ++x) {
-                const float ex = static_cast<float>(x) - px, ex2 = ex * ex;
-                for (int y = y0; y <= y1; ++y) {
-                  const float ey = static_cast<float>(y) - py, rest = hv2 - (ex2 + ey * ey);
-                  if (rest <= 0.0f) continue;
-                  float* __restrict row = &buffer[static_cast<std::size_t>(((x - ox) << 6) + ((y - oy) << 3) + (z0 - oz))];
-                  for (int z = 0; z < nz; ++z) {
-                    const float q = std::max(0.0f, rest - ez2[z]);
-                    row[z] += pc * q * q * q;
-                  }
-                  any = true;
-                }
-              }
-            }
-          }
-      if (!any) continue;
-      auto* leaf = new LeafT(Coord(ox, oy, oz), 0.0f, false);
-      float* values = leaf->buffer().data();
-      for (openvdb::Index n = 0; n < LeafT::SIZE; ++n) {
-        values[n] = buffer[n];
-        if (buffer[n] > 0.0f) leaf->setValueOn(n);
-      }
-      leaves[t] = leaf;
-    }
+    for (std::size_t t = r.begin(); t != r.end(); ++t) leaves[t] = splat_leaf(targets[t], bins, splats, R, hv2, buffer);
   });
   FloatGrid::Ptr grid = FloatGrid::create(0.0f);
-  grid->setTransform(openvdb::math::Transform::createLinearTransform(v));
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(s.voxel_size));
   grid->setName("density");
   grid->setGridClass(openvdb::GRID_FOG_VOLUME);
   auto& tree = grid->tree();
   for (LeafT* leaf : leaves) {
     if (leaf != nullptr) {
       tree.addLeaf(leaf);
-      ++result.leaves;
+      ++leaf_count;
     }
   }
   if (s.smoothing > 0) {
     openvdb::tools::Filter<FloatGrid> filter(*grid);
     filter.gaussian(1, s.smoothing);
   }
-  result.active_voxels = static_cast<std::size_t>(grid->activeVoxelCount());
-  result.splat_seconds = seconds_since(t0);
+  return grid;
+}
 
-  // 5. The isosurface. volumeToMesh treats values below the iso level as inside (a level
-  //    set); here the water is above it, so each polygon is reversed to face outwards.
-  const auto t1 = std::chrono::steady_clock::now();
-  std::vector<openvdb::Vec3s> points;
-  std::vector<openvdb::Vec3I> triangles;
-  std::vector<openvdb::Vec4I> quads;
-  if (result.leaves > 0) openvdb::tools::volumeToMesh(*grid, points, triangles, quads, s.iso, 0.0);
+/// The mesh of the isosurface's polygons. volumeToMesh treats values below the iso level
+/// as inside (a level set); here the water is above it, so each polygon is reversed to face
+/// outwards.
+std::shared_ptr<const Mesh> surface_mesh(const Polygons& polygons, const Origin& origin, bool normals) {
+  const auto& points = polygons.points;
   std::vector<float> vertices(3 * points.size());
   for (std::size_t i = 0; i < points.size(); ++i) {
     for (int a = 0; a < 3; ++a) vertices[3 * i + a] = points[i][a];
   }
   std::vector<std::uint32_t> indices;
-  indices.reserve(3 * triangles.size() + 6 * quads.size());
-  for (const auto& q : quads) {
+  indices.reserve(3 * polygons.triangles.size() + 6 * polygons.quads.size());
+  for (const auto& q : polygons.quads) {
     indices.insert(indices.end(), {q[0], q[2], q[1]});
     indices.insert(indices.end(), {q[0], q[3], q[2]});
   }
-  for (const auto& tri : triangles) indices.insert(indices.end(), {tri[0], tri[2], tri[1]});
-  std::vector<float> normals;
-  if (s.normals) normals = vertex_normals(vertices, indices);
-  result.mesh = std::make_shared<Mesh>(origin, std::move(vertices), std::move(indices), std::move(normals));
-  if (s.keep_density) {
-    auto holder = std::make_shared<VolumeGrid>();
-    holder->grid = grid;
-    result.density = std::make_shared<Volume>(origin, v, std::move(holder));
-  } else {
-    result.density = std::make_shared<Volume>(origin, v);
+  for (const auto& tri : polygons.triangles) indices.insert(indices.end(), {tri[0], tri[2], tri[1]});
+  std::vector<float> vertex_normal;
+  if (normals) vertex_normal = vertex_normals(vertices, indices);
+  return std::make_shared<Mesh>(origin, std::move(vertices), std::move(indices), std::move(vertex_normal));
+}
+
+/// The mesh's area in m^2 (the vertices are offsets in metres).
+double mesh_area(const Mesh& m) {
+  double area = 0.0;
+  const auto tri = m.triangles();
+  const auto pos = m.vertices();
+  for (std::size_t t = 0; t < tri.size(); t += 3) {
+    const float* a = &pos[3 * tri[t]];
+    const float* b = &pos[3 * tri[t + 1]];
+    const float* c = &pos[3 * tri[t + 2]];
+    const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    area += 0.5 * std::sqrt(std::pow(u[1] * w[2] - u[2] * w[1], 2) + std::pow(u[2] * w[0] - u[0] * w[2], 2) +
+                            std::pow(u[0] * w[1] - u[1] * w[0], 2));
   }
+  return area;
+}
+
+/// The level set's guard: its band's estimated size (the mesh area in voxel faces x the
+/// band's 2 x half width + 1 voxels) is added to `estimated_bytes`; throws SurfaceTooLarge
+/// when the total is over memory_limit_mb.
+void guard_level_set_memory(const Mesh& mesh, const SurfaceSettings& s, double& estimated_bytes) {
+  const double v = s.voxel_size, budget = budget_bytes(s);
+  const double area = mesh_area(mesh);
+  const double band_voxels = area / (v * v) * (2.0 * s.level_set_half_width + 1.0);
+  const double band_bytes = band_voxels * kLevelSetBytesPerVoxel;
+  estimated_bytes += band_bytes;
+  if (estimated_bytes > budget) {
+    const double fits = std::max(
+        1.0, ((budget - (estimated_bytes - band_bytes)) / (area / (v * v) * kLevelSetBytesPerVoxel) - 1.0) / 2.0);
+    throw SurfaceTooLarge("the level set's band (about " + std::to_string(std::llround(band_voxels)) +
+                              " voxels at half width " + num(s.level_set_half_width) + " over a surface of " +
+                              num(area) + " m^2) with the density grid would need about " + mb(estimated_bytes) +
+                              ", over memory_limit_mb = " + num(s.memory_limit_mb),
+                          "lower level_set_half_width (to about " + num(std::floor(fits)) +
+                              "), raise voxel_size, or raise memory_limit_mb to " +
+                              num(std::ceil(estimated_bytes / (1024.0 * 1024.0))),
+                          estimated_bytes);
+  }
+}
+
+}  // namespace
+
+SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& s) {
+  initialise_openvdb();
+  const auto t0 = std::chrono::steady_clock::now();
+  check_surface_settings(s);
+  const auto& origin = particles.origin();
+  const double v = s.voxel_size;
+  const double hv = s.kernel_radius / v;  // kernel radius in voxels
+
+  // 1. The particles that contribute, binned by leaf.
+  const std::vector<std::uint32_t> live = live_particles(particles);
+  if (live.empty()) return empty_surface(origin, v, s);
+  const Bins bins = bin_particles(particles.positions(), live, v, hv);
+
+  // 2. The memory guard, before any grid is allocated.
+  SurfaceResult result;
+  const int R = static_cast<int>(std::ceil(hv / kLeafDim));  // the kernel's reach in leaves
+  result.estimated_bytes = guard_grid_memory(bins.cell_keys, live.size(), R, hv, s);
+
+  // 3. The target leaves; 4. each gathers the splats around it.
+  const std::vector<std::uint64_t> targets = target_leaves(bins.cell_keys, R);
+  const std::vector<Splat> splats = make_splats(particles, bins, s, hv);
+  FloatGrid::Ptr grid = density_grid(targets, bins, splats, R, hv, s, result.leaves);
+  result.active_voxels = static_cast<std::size_t>(grid->activeVoxelCount());
+  result.splat_seconds = seconds_since(t0);
+
+  // 5. The isosurface.
+  const auto t1 = std::chrono::steady_clock::now();
+  Polygons polygons;
+  if (result.leaves > 0)
+    openvdb::tools::volumeToMesh(*grid, polygons.points, polygons.triangles, polygons.quads, s.iso, 0.0);
+  result.mesh = surface_mesh(polygons, origin, s.normals);
+  result.density = s.keep_density ? volume_of(grid, origin, v) : std::make_shared<Volume>(origin, v);
   result.mesh_seconds = seconds_since(t1);
 
-  // 6. The level set, only when asked for: guarded by its band's estimated size (the mesh
-  //    area in voxel faces x the band's 2 x half width + 1 voxels), then meshToLevelSet.
+  // 6. The level set, only when asked for, after its guard.
   if (s.keep_level_set) {
     const auto t2 = std::chrono::steady_clock::now();
-    double area = 0.0;  // m^2 (the vertices are offsets in metres)
-    const auto& m = *result.mesh;
-    const auto tri = m.triangles();
-    const auto pos = m.vertices();
-    for (std::size_t t = 0; t < tri.size(); t += 3) {
-      const float* a = &pos[3 * tri[t]];
-      const float* b = &pos[3 * tri[t + 1]];
-      const float* c = &pos[3 * tri[t + 2]];
-      const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-      area += 0.5 * std::sqrt(std::pow(u[1] * w[2] - u[2] * w[1], 2) + std::pow(u[2] * w[0] - u[0] * w[2], 2) +
-                              std::pow(u[0] * w[1] - u[1] * w[0], 2));
-    }
-    const double band_voxels = area / (v * v) * (2.0 * s.level_set_half_width + 1.0);
-    const double band_bytes = band_voxels * kLevelSetBytesPerVoxel;
-    result.estimated_bytes += band_bytes;
-    if (result.estimated_bytes > budget) {
-      const double fits = std::max(
-          1.0,
-          ((budget - (result.estimated_bytes - band_bytes)) / (area / (v * v) * kLevelSetBytesPerVoxel) - 1.0) / 2.0);
-      throw SurfaceTooLarge("the level set's band (about " + std::to_string(std::llround(band_voxels)) +
-                                " voxels at half width " + num(s.level_set_half_width) + " over a surface of " +
-                                num(area) + " m^2) with the density grid would need about " +
-                                mb(result.estimated_bytes) + ", over memory_limit_mb = " + num(s.memory_limit_mb),
-                            "lower level_set_half_width (to about " + num(std::floor(fits)) +
-                                "), raise voxel_size, or raise memory_limit_mb to " +
-                                num(std::ceil(result.estimated_bytes / (1024.0 * 1024.0))),
-                            result.estimated_bytes);
-    }
-    result.level_set = level_set_of(points, triangles, quads);
+    guard_level_set_memory(*result.mesh, s, result.estimated_bytes);
+    result.level_set = level_set_of(polygons, origin, v, s.level_set_half_width);
     result.level_set_voxels = result.level_set->active_voxels();
     result.level_set_seconds = seconds_since(t2);
   } else {
