@@ -9,8 +9,8 @@ add_library(spillway_core SHARED
   src/registry.cpp
   src/graph.cpp
   src/cache.cpp
-  src/executor.cpp
-  src/report.cpp
+  src/executor.cpp src/plan.cpp src/cache_io.cpp src/compute.cpp src/schedule.cpp
+  src/report.cpp src/report_builder.cpp src/report_merge.cpp
   src/progress.cpp
 )
 add_library(spillway::core ALIAS spillway_core)

@@ -17,6 +17,7 @@
 #include "spillway/cache.hpp"
 #include "spillway/communicator.hpp"
 #include "spillway/graph.hpp"
+#include "spillway/observer.hpp"
 #include "spillway/progress.hpp"
 #include "spillway/report.hpp"
 
@@ -36,6 +37,8 @@ struct RunOptions {
   /// the (shared) disk cache; collective nodes run on all ranks at once. Every rank must call
   /// run() with the same graph and options; all return the same merged report.
   Communicator* comm = nullptr;
+  /// Told of every item planned and done, beside the run's report (may be null; see observer.hpp).
+  RunObserver* observer = nullptr;
 };
 
 /// A failure while running: names the node (and frame) and what to change.

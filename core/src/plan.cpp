@@ -1,0 +1,221 @@
+#include "plan.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+
+#include "spillway/hash.hpp"
+
+namespace spillway::detail {
+
+namespace {
+
+// Type name, version and the canonical invalidating parameters: the part of a key
+// that does not depend on inputs or frame.
+std::string key_prefix(const NodeIR& n) {
+  Hasher h;
+  h.str("spillway-node").str(n.type).str(n.spec->version);
+  for (const auto& [name, entry] : n.params) {  // std::map: sorted by name, so canonical
+    const ParamSpec* spec = n.spec->find_param(name);
+    if (!spec->invalidates) continue;
+    h.str(name);
+    if (spec->type == ParamType::InputFile) {
+      const std::string& file = std::get<std::string>(entry.value);
+      h.str("file-content").str(file.empty() ? std::string("no file") : file_hash128(file));
+      continue;
+    }
+    std::visit(
+        [&](const auto& v) {
+          using T = std::decay_t<decltype(v)>;
+          if constexpr (std::is_same_v<T, bool>) h.str("b").u64(v ? 1 : 0);
+          else if constexpr (std::is_same_v<T, std::int64_t>) h.str("i").i64(v);
+          else if constexpr (std::is_same_v<T, double>) h.str("f").f64(v);
+          else if constexpr (std::is_same_v<T, std::string>) h.str("s").str(v);
+          else if constexpr (std::is_same_v<T, std::vector<double>>) {
+            h.str("fl").u64(v.size());
+            for (double d : v) h.f64(d);
+          } else {
+            h.str("il").u64(v.size());
+            for (auto i : v) h.i64(i);
+          }
+        },
+        entry.value);
+  }
+  return h.hex();
+}
+
+}  // namespace
+
+std::int64_t RunState::selected_frames(const NodeIR& n) const {
+  if (!full_frames) return 0;
+  if (n.frame_filters.empty()) return full_frames->count();
+  std::int64_t c = 0;
+  for (std::int64_t f = full_frames->first; f <= full_frames->last; ++f) c += n.computes_frame(f) ? 1 : 0;
+  return c;
+}
+
+void Planner::select() {
+  const GraphIR& g = st_.g;
+  for (std::size_t i = 0; i < g.nodes.size(); ++i) st_.nodes[i].ir = &g.nodes[i];
+  std::vector<Target> targets;
+  if (!st_.opt.targets.empty()) {
+    for (const auto& t : st_.opt.targets) targets.push_back(parse_target(g, t, SourceLoc{"--target " + t, 0, 0}));
+  } else {
+    targets = g.outputs;
+  }
+  if (targets.empty())
+    throw GraphError({Diagnostic{SourceLoc{g.file.string(), 0, 0}, "nothing to compute: the graph has no outputs",
+                                 "add 'outputs: [node]' to the graph or pass --target NODE"}});
+  for (const auto& t : targets) st_.nodes[t.node].is_target = true;
+  // The needed set: everything upstream of a target.
+  std::vector<std::size_t> stack;
+  for (std::size_t i = 0; i < st_.nodes.size(); ++i)
+    if (st_.nodes[i].is_target) stack.push_back(i);
+  while (!stack.empty()) {
+    std::size_t i = stack.back();
+    stack.pop_back();
+    if (st_.nodes[i].needed) continue;
+    st_.nodes[i].needed = true;
+    for (const auto& e : g.nodes[i].inputs) stack.push_back(e.source);
+  }
+  st_.order.clear();
+  for (std::size_t i : g.topological_order())
+    if (st_.nodes[i].needed) st_.order.push_back(i);
+}
+
+void Planner::choose_frames() {
+  const GraphIR& g = st_.g;
+  bool any_per_frame = false;
+  for (std::size_t i : st_.order) any_per_frame |= g.nodes[i].per_frame;
+  if (!any_per_frame) return;
+  st_.frames = st_.opt.frames ? st_.opt.frames : g.frames;
+  if (!st_.frames) {
+    std::string name;
+    for (std::size_t i : st_.order)
+      if (g.nodes[i].per_frame) {
+        name = g.nodes[i].name;
+        break;
+      }
+    throw GraphError({Diagnostic{SourceLoc{g.file.string(), 0, 0},
+                                 "node '" + name + "' is computed per frame, but no frame range was given",
+                                 "pass --frames FIRST:LAST (e.g. --frames 0:99) or add 'frames: 0:99' to the graph"}});
+  }
+  st_.full_frames = st_.frames;
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame && st_.nodes[i].is_target && st_.selected_frames(g.nodes[i]) == 0) {
+      std::string sel;
+      for (const auto& f : g.nodes[i].frame_filters) sel += (sel.empty() ? "" : " and ") + f.str();
+      events_.warning("node '" + g.nodes[i].name + "' selects frames " + sel + ", none of which is in the run's range " +
+                      st_.frames->str() + ": it computes nothing");
+    }
+  if (st_.distributed()) {  // this rank's block of the frames
+    const FrameBlock b = frame_block(st_.frames->first, st_.frames->last, st_.rank(), st_.opt.comm->size());
+    if (b.empty()) st_.frames.reset();
+    else st_.frames = FrameRange{b.first, b.last};
+  }
+}
+
+void Planner::hash_keys() {
+  for (std::size_t i : st_.order) {
+    NodeState& ns = st_.nodes[i];
+    ns.params = ns.ir->resolved_params();
+    try {
+      ns.prefix = key_prefix(*ns.ir);
+    } catch (const std::exception& e) {
+      throw RunError(ns.ir->name, std::nullopt, std::string("cannot hash an input file: ") + e.what(),
+                     "check that the files named by its parameters are readable");
+    }
+    if (!ns.ir->per_frame) {
+      ns.static_key = item_key(i, std::nullopt, nullptr);
+      events_.node_key(i, ns.static_key);
+    }
+    for (const auto& e : ns.ir->inputs)
+      if (!st_.g.nodes[e.source].per_frame && !ns.ir->per_frame) st_.nodes[e.source].static_consumers.push_back(i);
+  }
+}
+
+std::string Planner::item_key(std::size_t i, std::optional<std::int64_t> frame,
+                              const std::vector<std::string>* frame_keys) {
+  const NodeState& ns = st_.nodes[i];
+  Hasher h;
+  h.str("spillway-key-1").str(ns.prefix);
+  if (ns.ir->per_frame) h.str("frame").i64(*frame);
+  std::vector<const InputEdge*> edges;
+  for (const auto& e : ns.ir->inputs) edges.push_back(&e);
+  std::sort(edges.begin(), edges.end(), [](auto* a, auto* b) { return a->port < b->port; });
+  for (const InputEdge* e : edges) {
+    const NodeState& src = st_.nodes[e->source];
+    h.str(e->port).str(src.ir->per_frame ? (*frame_keys)[e->source] : src.static_key).str(e->source_port);
+  }
+  return h.hex();
+}
+
+// One frame's keys and plans: backwards from the per-frame targets, a hit stops the walk and a
+// miss demands its inputs (a static input is marked for plan_static). `first`: report its keys.
+void Planner::plan_frame(FrameState& fs, bool first) {
+  const GraphIR& g = st_.g;
+  const std::size_t n = st_.nodes.size();
+  fs.keys.assign(n, {});
+  fs.plans.assign(n, Plan::None);
+  fs.preloaded.assign(n, std::nullopt);
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame) fs.keys[i] = item_key(i, fs.frame, &fs.keys);
+  std::vector<bool> demanded(n, false);
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame && st_.nodes[i].is_target && g.nodes[i].computes_frame(fs.frame)) demanded[i] = true;
+  for (auto it = st_.order.rbegin(); it != st_.order.rend(); ++it) {
+    std::size_t i = *it;
+    if (!g.nodes[i].per_frame) continue;
+    if (!g.nodes[i].computes_frame(fs.frame)) continue;  // not selected: no item at all (Plan::None)
+    if (!demanded[i]) {
+      fs.plans[i] = Plan::Elided;
+      continue;
+    }
+    fs.plans[i] = cache_.probe(i, fs.keys[i], fs.frame, [&] { return runner_.construct(i); }, &fs.preloaded[i]);
+    if (fs.plans[i] != Plan::Run) continue;
+    for (const auto& e : g.nodes[i].inputs) {
+      if (g.nodes[e.source].per_frame) demanded[e.source] = true;
+      else st_.nodes[e.source].demanded = true;
+    }
+  }
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame) events_.item_planned(i, fs.frame, fs.plans[i]);
+  if (first)
+    for (std::size_t i : st_.order)
+      if (g.nodes[i].per_frame) events_.node_key(i, fs.keys[i]);
+}
+
+void Planner::plan_frames() {
+  if (!st_.frames) return;
+  bool any = false;
+  for (std::size_t i : st_.order) any |= st_.g.nodes[i].per_frame;
+  if (!any) return;
+  st_.frame_states.resize(static_cast<std::size_t>(st_.frames->count()));
+  tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, st_.frames->count()), [&](const auto& r) {
+    for (std::int64_t k = r.begin(); k != r.end(); ++k) {
+      if (cancellation::requested()) throw Interrupted();
+      FrameState& fs = st_.frame_states[static_cast<std::size_t>(k)];
+      fs.frame = st_.frames->first + k;
+      plan_frame(fs, k == 0);
+    }
+  });
+}
+
+void Planner::plan_static() {
+  for (auto it = st_.order.rbegin(); it != st_.order.rend(); ++it) {
+    NodeState& ns = st_.nodes[*it];
+    if (ns.ir->per_frame) continue;
+    if (!ns.is_target && !ns.demanded) {
+      ns.plan = Plan::Elided;
+    } else {
+      const std::size_t i = *it;
+      ns.plan = cache_.probe(i, ns.static_key, std::nullopt, [&] { return runner_.construct(i); }, &ns.preloaded);
+      if (ns.plan == Plan::Run)
+        for (const auto& e : ns.ir->inputs) st_.nodes[e.source].demanded = true;
+    }
+    events_.item_planned(*it, std::nullopt, ns.plan);
+  }
+}
+
+}  // namespace spillway::detail

@@ -1,0 +1,32 @@
+// Scheduling what a plan decided: the static items (one process, or dealt to the ranks of a
+// distributed run) and the frames, each item pulled from its consumers.
+#pragma once
+
+#include "compute.hpp"
+
+namespace spillway::detail {
+
+class Scheduler {
+ public:
+  Scheduler(RunState& state, CacheIO& cache, NodeRunner& runner, Events& events)
+      : st_(state), cache_(cache), runner_(runner), events_(events) {}
+
+  /// Static items that must run, in parallel as their inputs become ready; then the static targets.
+  void run_static();
+  /// The same for a distributed run: each item any rank must run is computed once (see schedule.cpp).
+  void run_static_distributed();
+  /// The frames, in parallel; per frame, the items its targets pull.
+  void run_frames();
+
+ private:
+  const Outputs& obtain_static(std::size_t i);
+  const Outputs& obtain_frame(FrameState& fs, std::size_t i);
+  std::vector<bool> run_by_any_rank();
+
+  RunState& st_;
+  CacheIO& cache_;
+  NodeRunner& runner_;
+  Events& events_;
+};
+
+}  // namespace spillway::detail
