@@ -7,7 +7,7 @@ add_library(spillway_core SHARED
   src/particles.cpp
   src/param.cpp
   src/registry.cpp
-  src/graph.cpp
+  src/graph.cpp src/graph_yaml.cpp src/graph_parse.cpp src/graph_wire.cpp src/graph_resolve.cpp
   src/cache.cpp
   src/executor.cpp src/plan.cpp src/cache_io.cpp src/compute.cpp src/schedule.cpp
   src/report.cpp src/report_builder.cpp src/report_merge.cpp

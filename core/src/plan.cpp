@@ -106,8 +106,8 @@ void Planner::choose_frames() {
     if (g.nodes[i].per_frame && st_.nodes[i].is_target && st_.selected_frames(g.nodes[i]) == 0) {
       std::string sel;
       for (const auto& f : g.nodes[i].frame_filters) sel += (sel.empty() ? "" : " and ") + f.str();
-      events_.warning("node '" + g.nodes[i].name + "' selects frames " + sel + ", none of which is in the run's range " +
-                      st_.frames->str() + ": it computes nothing");
+      events_.warning("node '" + g.nodes[i].name + "' selects frames " + sel +
+                      ", none of which is in the run's range " + st_.frames->str() + ": it computes nothing");
     }
   if (st_.distributed()) {  // this rank's block of the frames
     const FrameBlock b = frame_block(st_.frames->first, st_.frames->last, st_.rank(), st_.opt.comm->size());

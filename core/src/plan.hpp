@@ -24,7 +24,8 @@ class Planner {
 
  private:
   void plan_frame(FrameState& fs, bool first);
-  // Key of node i at `frame` (nullopt for static nodes); `frame_keys` holds this frame's keys of upstream per-frame nodes.
+  // Key of node i at `frame` (nullopt for static nodes); `frame_keys` holds this frame's keys of
+  // upstream per-frame nodes.
   std::string item_key(std::size_t i, std::optional<std::int64_t> frame, const std::vector<std::string>* frame_keys);
 
   RunState& st_;

@@ -1,0 +1,141 @@
+// Resolving a wired graph: parameters without a value, frame modes and selections, paths,
+// the nodes' own checks, and the outputs.
+#include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+
+#include "graph_loader.hpp"
+
+namespace spillway::detail {
+
+void Loader::report_missing_params(GraphIR& g) {
+  for (const auto& [node, param] : pending_.missing_params) {
+    const NodeIR& n = g.nodes[*g.find(node)];
+    const ParamSpec* spec = n.spec->find_param(param);
+    error(n.loc, "node '" + node + "' (" + n.type + ") needs parameter '" + param + "'",
+          "add '" + param + ": VALUE' under its 'params:' (" + std::string(to_string(spec->type)) +
+              (spec->units.empty() || spec->units == "1" ? "" : ", in " + spec->units) +
+              (spec->doc.empty() ? "" : ": " + spec->doc) + ")");
+  }
+}
+
+void Loader::resolve(GraphIR& g) {
+  resolve_frame_modes(g);
+  resolve_paths(g);
+  run_node_checks(g);
+  read_outputs(g);
+}
+
+// In topological order so that Inherit sees its inputs resolved.
+void Loader::resolve_frame_modes(GraphIR& g) {
+  for (std::size_t i : g.topological_order()) {
+    NodeIR& n = g.nodes[i];
+    bool any_per_frame = false;
+    for (const auto& e : n.inputs) any_per_frame |= g.nodes[e.source].per_frame;
+    switch (n.spec->frames) {
+      case FrameMode::Static:
+        n.per_frame = false;
+        for (const auto& e : n.inputs)
+          if (g.nodes[e.source].per_frame)
+            error(e.loc, "node '" + n.name + "' (" + n.type + ") is computed once, but its input '" + e.port +
+                             "' comes from per-frame node '" + g.nodes[e.source].name + "'",
+                  "a node computed once cannot consume per-frame values: feed it from a static node");
+        break;
+      case FrameMode::PerFrame: n.per_frame = true; break;
+      case FrameMode::Inherit: n.per_frame = any_per_frame; break;
+    }
+    if (n.per_frame && cache_.per_frame && !cache_.explicit_nodes.count(n.name)) n.cache = *cache_.per_frame;
+    // Frame selections: its own and those of its per-frame sources (a node cannot be
+    // computed for a frame its inputs are not).
+    n.frame_filters.clear();
+    if (n.frame_selection && !n.per_frame)
+      error(pending_.frames_locs.at(n.name), "node '" + n.name + "' (" + n.type + ") is computed once, so it cannot select frames",
+            "remove 'frames:' from '" + n.name + "'; it applies to per-frame nodes (and those they feed)");
+    if (n.per_frame) {
+      if (n.frame_selection) n.frame_filters.push_back(*n.frame_selection);
+      for (const auto& e : n.inputs)
+        if (g.nodes[e.source].per_frame)
+          for (const auto& f : g.nodes[e.source].frame_filters) {
+            bool have = false;
+            for (const auto& mine : n.frame_filters) have |= mine.str() == f.str();
+            if (!have) n.frame_filters.push_back(f);
+          }
+    }
+  }
+}
+
+// Paths resolve against the graph's folder; input files must exist.
+void Loader::resolve_paths(GraphIR& g) {
+  for (auto& n : g.nodes)
+    for (auto& [name, entry] : n.params) {
+      const ParamSpec* spec = n.spec->find_param(name);
+      if (spec->type != ParamType::InputFile && spec->type != ParamType::OutputPath) continue;
+      const std::string written = std::get<std::string>(entry.value);
+      // An optional input file's "" default: no file (a written "" failed its check above).
+      if (written.empty() && spec->type == ParamType::InputFile) continue;
+      std::filesystem::path p = written;
+      if (p.is_relative()) p = g.base_dir / p;
+      p = p.lexically_normal();
+      entry.value = p.string();
+      std::error_code ec;
+      if (spec->type == ParamType::InputFile && !std::filesystem::is_regular_file(p, ec)) {
+        auto at = pending_.param_value_locs.find(n.name + "." + name);
+        error(entry.overridden || at == pending_.param_value_locs.end() ? entry.loc : at->second,
+              "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): input file '" + written +
+                  "' not found" + (written == p.string() ? "" : " (looked for '" + p.string() + "')"),
+              "relative paths are relative to the graph file's folder, " + g.base_dir.string());
+      }
+    }
+}
+
+// The nodes' own checks across parameters and wiring.
+void Loader::run_node_checks(const GraphIR& g) {
+  for (const auto& n : g.nodes) {
+    if (!n.spec->check) continue;
+    std::map<std::string, std::string> input_types;
+    for (const auto& e : n.inputs) input_types[e.port] = g.nodes[e.source].spec->find_output(e.source_port)->type;
+    Params params = n.resolved_params();
+    std::vector<ParamProblem> problems;
+    try {
+      problems = n.spec->check(NodeCheckContext{params, n.per_frame, input_types});
+    } catch (const std::exception& e) {
+      problems.push_back(ParamProblem{"", std::string("check failed: ") + e.what(),
+                                      "this is a bug in the node type's own check: please report it"});
+    }
+    for (const auto& p : problems) {
+      auto it = n.params.find(p.param);
+      SourceLoc at = it != n.params.end() && !it->second.defaulted ? it->second.loc : n.loc;
+      std::string what = p.param.empty() ? "node '" + n.name + "' (" + n.type + ")"
+                                         : "parameter '" + p.param + "' of node '" + n.name + "' (" + n.type + ")";
+      error(at, what + ": " + p.message, p.hint);
+    }
+  }
+}
+
+void Loader::read_outputs(GraphIR& g) {
+  if (pending_.has_outputs) {
+    const std::string hint = "list what to compute: 'outputs: [node, node.port]'";
+    if (pending_.outputs.IsScalar()) {
+      add_output(g, pending_.outputs.Scalar(), loc_of(pending_.outputs));
+    } else if (pending_.outputs.IsSequence()) {
+      for (std::size_t i = 0; i < pending_.outputs.size(); ++i) {
+        const YAML::Node item = pending_.outputs[i];
+        if (!item.IsScalar())
+          error(loc_near(item, loc_of(pending_.outputs)), "an output must be 'node' or 'node.port', got " + describe(item), hint);
+        else add_output(g, item.Scalar(), loc_of(item));
+      }
+    } else if (!pending_.outputs.IsNull()) {
+      error(loc_of(pending_.outputs), "'outputs' must be a list of 'node' or 'node.port', got " + describe(pending_.outputs), hint);
+    }
+  }
+}
+
+void Loader::add_output(GraphIR& g, const std::string& text, const SourceLoc& loc) {
+  try {
+    g.outputs.push_back(parse_target(g, text, loc));
+  } catch (const GraphError& e) {
+    for (const auto& d : e.diagnostics) diags_.push_back(d);
+  }
+}
+
+}  // namespace spillway::detail

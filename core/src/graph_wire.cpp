@@ -1,0 +1,112 @@
+// Wiring a graph: each input connected to an output of the right type, every required input
+// given, and no cycles.
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <functional>
+
+#include "graph_loader.hpp"
+
+namespace spillway::detail {
+
+void Loader::wire(GraphIR& g) {
+  std::vector<std::string> names;
+  for (const auto& n : g.nodes) names.push_back(n.name);
+  for (const auto& raw : pending_.inputs) wire_input(g, raw, names);
+  // A node whose inputs already failed above is not also told that they are missing.
+  for (auto& n : g.nodes)
+    for (const auto& p : n.spec->inputs)
+      if (!p.optional && !n.find_input(p.name) && !pending_.input_errors.count(n.name))
+        error(n.loc, "node '" + n.name + "' (" + n.type + ") needs input '" + p.name + "' (" + p.type + ")",
+              "add 'inputs: {" + p.name + ": NODE.PORT}' with an output of type " + p.type);
+}
+
+// Connects one input, or reports why it cannot be; `names`: the graph's nodes, for suggestions.
+void Loader::wire_input(GraphIR& g, const RawInput& raw, const std::vector<std::string>& names) {
+  NodeIR& n = g.nodes[*g.find(raw.node)];
+  const PortSpec* port = n.spec->find_input(raw.port);
+  if (!port) {
+    std::vector<std::string> ports;
+    for (const auto& p : n.spec->inputs) ports.push_back(p.name);
+    error(pending_.input_key_locs[raw.node + "." + raw.port],
+          "node '" + n.name + "' (" + n.type + ") has no input port '" + raw.port + "'",
+          suggestion(raw.port, ports, "input ports"));
+    pending_.input_errors.insert(n.name);
+    return;
+  }
+  auto dot = raw.source_text.rfind('.');
+  if (dot == std::string::npos || dot == 0 || dot + 1 == raw.source_text.size()) {
+    std::string hint = "write 'NODE.PORT', e.g. 'base.out'";
+    if (auto named = g.find(raw.source_text); named && !g.nodes[*named].spec->outputs.empty())
+      hint = "name one of its output ports: '" + raw.source_text + "." + g.nodes[*named].spec->outputs[0].name + "'";
+    error(raw.loc, "input '" + raw.port + "' of node '" + n.name + "' must name 'node.port', got '" +
+                       raw.source_text + "'",
+          hint);
+    pending_.input_errors.insert(n.name);
+    return;
+  }
+  std::string src_name = raw.source_text.substr(0, dot), src_port = raw.source_text.substr(dot + 1);
+  auto src = g.find(src_name);
+  if (!src) {
+    error(raw.loc, "input '" + raw.port + "' of node '" + n.name + "' names unknown node '" + src_name + "'",
+          suggestion(src_name, names, "nodes"));
+    pending_.input_errors.insert(n.name);
+    return;
+  }
+  const NodeIR& s = g.nodes[*src];
+  const PortSpec* out = s.spec->find_output(src_port);
+  if (!out) {
+    std::vector<std::string> ports;
+    for (const auto& p : s.spec->outputs) ports.push_back(p.name);
+    error(raw.loc, "node '" + src_name + "' (" + s.type + ") has no output port '" + src_port + "'",
+          suggestion(src_port, ports, "output ports"));
+    pending_.input_errors.insert(n.name);
+    return;
+  }
+  if (port->type != kAnyType && port->type != out->type) {
+    std::vector<std::string> fitting;  // outputs in this graph that would fit
+    for (const auto& other : g.nodes)
+      for (const auto& p : other.spec->outputs)
+        if (p.type == port->type && other.name != n.name && fitting.size() < 3)
+          fitting.push_back(other.name + "." + p.name);
+    error(raw.loc, "type mismatch: output '" + src_name + "." + src_port + "' (" + s.type + ") is " + out->type +
+                       " but input '" + n.name + "." + raw.port + "' (" + n.type + ") takes " + port->type,
+          "connect an output of type " + port->type +
+              (fitting.empty() ? std::string(" ('spillway nodes' lists each type's ports)")
+                               : ", e.g. " + quoted_list(fitting)));
+    pending_.input_errors.insert(n.name);
+    return;
+  }
+  n.inputs.push_back(InputEdge{raw.port, *src, src_port, raw.loc});
+}
+
+void Loader::check_cycles(const GraphIR& g) {
+  // Depth-first search; a back edge closes a cycle, which is reported once with its path.
+  std::vector<int> state(g.nodes.size(), 0);  // 0 new, 1 on stack, 2 done
+  std::vector<std::size_t> stack;
+  std::function<bool(std::size_t)> visit = [&](std::size_t i) -> bool {
+    state[i] = 1;
+    stack.push_back(i);
+    for (const auto& e : g.nodes[i].inputs) {
+      if (state[e.source] == 1) {
+        auto start = std::find(stack.begin(), stack.end(), e.source);
+        std::string path;
+        // Inputs point upstream, so the stack lists the cycle against the data flow; print it along the flow.
+        std::vector<std::size_t> cyc(start, stack.end());
+        std::reverse(cyc.begin(), cyc.end());
+        for (std::size_t c : cyc) path += g.nodes[c].name + " -> ";
+        path += g.nodes[cyc.front()].name;
+        error(e.loc, "cycle in the graph: " + path, "a node cannot depend on its own output; remove one of these inputs");
+        return true;
+      }
+      if (state[e.source] == 0 && visit(e.source)) return true;
+    }
+    stack.pop_back();
+    state[i] = 2;
+    return false;
+  };
+  for (std::size_t i = 0; i < g.nodes.size(); ++i)
+    if (state[i] == 0 && visit(i)) return;
+}
+
+}  // namespace spillway::detail
