@@ -51,6 +51,52 @@ bool parallel(const std::array<double, 3>& a, const std::array<double, 3>& b) {
   return length(c) < 1e-6 * length(a) * length(b);
 }
 
+/// The Preview node's own checks: its inputs, the camera's parameters and the particles' radius.
+std::vector<ParamProblem> check_preview(const NodeCheckContext& c) {
+  std::vector<ParamProblem> problems;
+  const bool mesh = c.input_types.count("mesh") != 0, particles = c.input_types.count("particles") != 0;
+  if (!mesh && !particles)
+    problems.push_back({"", "neither 'mesh' nor 'particles' is connected: there is nothing to show",
+                        "connect 'mesh' (e.g. surface.mesh of a MarchingCubes node), 'particles' (e.g. "
+                        "frames.particles of a FrameAssembly node), or both"});
+  for (const char* name : {"eye", "target"}) {
+    const auto n = c.params.get_floats(name).size();
+    if (n != 0 && n != 3)
+      problems.push_back({name, "must hold 3 numbers (x, y, z), or be [] for camera auto, got " + std::to_string(n),
+                          "give [x, y, z] in metres, or leave it out"});
+  }
+  const auto eye = optional_vec3(c.params, "eye"), target = optional_vec3(c.params, "target");
+  if (c.params.get_string("camera") == "explicit") {
+    for (const auto& [name, value] : {std::pair{"eye", eye}, std::pair{"target", target}})
+      if (!value)
+        problems.push_back({"camera", std::string("is explicit, but ") + name + " is not given",
+                            std::string("give ") + name + ": [x, y, z], or set camera: auto"});
+  }
+  const auto up = vec3_value(c.params, "up");
+  if (length(up) == 0.0) problems.push_back({"up", "is the zero vector", "give the picture's up, e.g. [0, 0, 1]"});
+  if (eye && target) {
+    const std::array<double, 3> d{(*target)[0] - (*eye)[0], (*target)[1] - (*eye)[1], (*target)[2] - (*eye)[2]};
+    if (length(d) == 0.0)
+      problems.push_back({"eye", "is at the target", "move the eye away from the target"});
+    else if (length(up) > 0.0 && parallel(d, up))
+      problems.push_back({"up", "is parallel to the view from eye to target",
+                          "choose an up across the view direction, or move the eye"});
+  } else if (!eye) {
+    const auto dir = vec3_value(c.params, "view_direction");
+    if (length(dir) == 0.0)
+      problems.push_back({"view_direction", "is the zero vector", "give a direction, e.g. [0.55, -1, 0.7]"});
+    else if (length(up) > 0.0 && parallel(dir, up))
+      problems.push_back({"view_direction", "is parallel to up: the camera's roll is undefined",
+                          "tilt view_direction away from up, e.g. [0.55, -1, 0.7]"});
+  }
+  if (particles && c.params.get_float("particle_radius") < 0.5 * c.params.get_float("voxel_size"))
+    problems.push_back({"particle_radius",
+                        "is under half a voxel (voxel_size " + format_param(c.params.get_float("voxel_size")) +
+                            " m): the spheres would not show",
+                        "use a voxel_size of at most twice particle_radius (half of it or less looks round)"});
+  return problems;
+}
+
 }  // namespace
 
 class Preview final : public Node {
@@ -118,50 +164,7 @@ class Preview final : public Node {
                     "refuse content whose level set would need more than this (the estimate is an upper bound)", 1.0,
                     1e9),
     };
-    s.check = [](const NodeCheckContext& c) {
-      std::vector<ParamProblem> problems;
-      const bool mesh = c.input_types.count("mesh") != 0, particles = c.input_types.count("particles") != 0;
-      if (!mesh && !particles)
-        problems.push_back({"", "neither 'mesh' nor 'particles' is connected: there is nothing to show",
-                            "connect 'mesh' (e.g. surface.mesh of a MarchingCubes node), 'particles' (e.g. "
-                            "frames.particles of a FrameAssembly node), or both"});
-      for (const char* name : {"eye", "target"}) {
-        const auto n = c.params.get_floats(name).size();
-        if (n != 0 && n != 3)
-          problems.push_back({name, "must hold 3 numbers (x, y, z), or be [] for camera auto, got " + std::to_string(n),
-                              "give [x, y, z] in metres, or leave it out"});
-      }
-      const auto eye = optional_vec3(c.params, "eye"), target = optional_vec3(c.params, "target");
-      if (c.params.get_string("camera") == "explicit") {
-        for (const auto& [name, value] : {std::pair{"eye", eye}, std::pair{"target", target}})
-          if (!value)
-            problems.push_back({"camera", std::string("is explicit, but ") + name + " is not given",
-                                std::string("give ") + name + ": [x, y, z], or set camera: auto"});
-      }
-      const auto up = vec3_value(c.params, "up");
-      if (length(up) == 0.0) problems.push_back({"up", "is the zero vector", "give the picture's up, e.g. [0, 0, 1]"});
-      if (eye && target) {
-        const std::array<double, 3> d{(*target)[0] - (*eye)[0], (*target)[1] - (*eye)[1], (*target)[2] - (*eye)[2]};
-        if (length(d) == 0.0)
-          problems.push_back({"eye", "is at the target", "move the eye away from the target"});
-        else if (length(up) > 0.0 && parallel(d, up))
-          problems.push_back({"up", "is parallel to the view from eye to target",
-                              "choose an up across the view direction, or move the eye"});
-      } else if (!eye) {
-        const auto dir = vec3_value(c.params, "view_direction");
-        if (length(dir) == 0.0)
-          problems.push_back({"view_direction", "is the zero vector", "give a direction, e.g. [0.55, -1, 0.7]"});
-        else if (length(up) > 0.0 && parallel(dir, up))
-          problems.push_back({"view_direction", "is parallel to up: the camera's roll is undefined",
-                              "tilt view_direction away from up, e.g. [0.55, -1, 0.7]"});
-      }
-      if (particles && c.params.get_float("particle_radius") < 0.5 * c.params.get_float("voxel_size"))
-        problems.push_back({"particle_radius",
-                            "is under half a voxel (voxel_size " + format_param(c.params.get_float("voxel_size")) +
-                                " m): the spheres would not show",
-                            "use a voxel_size of at most twice particle_radius (half of it or less looks round)"});
-      return problems;
-    };
+    s.check = check_preview;
     return s;
   }
 

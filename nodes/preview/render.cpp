@@ -189,180 +189,162 @@ void check_view(const Vec3& forward, const Vec3& up, const std::string& what) {
     throw std::invalid_argument(what + ": the view direction is parallel to up");
 }
 
-}  // namespace
+void poll(const std::function<void()>& check_cancelled) {
+  if (check_cancelled) check_cancelled();
+}
 
-PreviewResult render_preview(const surface::Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
-                             const std::function<void()>& check_cancelled) {
-  check_settings(settings);
-  const auto cancelled = [&] {
-    if (check_cancelled) check_cancelled();
-  };
-  const double voxel = settings.voxel_size;
-  const bool has_mesh = mesh != nullptr && !mesh->empty();
-  // Particles of weight 0 are faded out of a cross-fade: not drawn.
+/// The particles drawn: those of weight 0 are faded out of a cross-fade.
+std::vector<std::size_t> drawn_particles(const Particles* particles) {
   std::vector<std::size_t> drawn;
   if (particles != nullptr) {
     const auto weights = particles->weight();
     for (std::size_t i = 0; i < particles->size(); ++i)
       if (weights.empty() || weights[i] > 0.0f) drawn.push_back(i);
   }
-  const bool has_particles = !drawn.empty();
-  if (has_particles && settings.particle_radius < 0.5 * voxel)
-    throw std::invalid_argument("particle_radius " + num(settings.particle_radius) +
-                                " m is under half a voxel (voxel_size " + num(voxel) +
-                                " m): the spheres would not show");
+  return drawn;
+}
 
-  // The local frame: offsets from the mesh's origin (else the particles'), in double.
-  const Vec3 origin = has_mesh ? mesh->origin() : has_particles ? particles->origin() : Vec3{0.0, 0.0, 0.0};
-
-  // Bounds, surface area, and the memory guard, before anything is allocated.
+/// What is drawn, in the local frame (offsets from `origin`, in double), with its bounds.
+struct Content {
+  std::vector<openvdb::Vec3s> points;  ///< the mesh's vertices
+  ParticleList list;                   ///< the drawn particles
   Box mesh_box, particle_box;
-  double area = 0.0;
-  std::vector<openvdb::Vec3s> points;
-  if (has_mesh) {
-    const Vec3 shift = sub(mesh->origin(), origin);
-    const auto v = mesh->vertices();
-    points.resize(mesh->vertex_count());
-    for (std::size_t i = 0; i < points.size(); ++i) {
-      const Vec3 p{shift[0] + v[3 * i], shift[1] + v[3 * i + 1], shift[2] + v[3 * i + 2]};
-      points[i] = openvdb::Vec3s(static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2]));
-    }
-    const auto t = mesh->triangles();
-    for (std::size_t k = 0; k < t.size(); k += 3) {
-      Vec3 a, b, c;
-      for (int d = 0; d < 3; ++d) {
-        a[d] = points[t[k]][d];
-        b[d] = points[t[k + 1]][d];
-        c[d] = points[t[k + 2]][d];
-      }
-      mesh_box.grow(a);
-      mesh_box.grow(b);
-      mesh_box.grow(c);
-      area += 0.5 * norm(cross(sub(b, a), sub(c, a)));
-    }
+  double area = 0.0;  ///< the mesh's surface area
+};
+
+void add_mesh(const surface::Mesh& mesh, const Vec3& origin, Content& c) {
+  const Vec3 shift = sub(mesh.origin(), origin);
+  const auto v = mesh.vertices();
+  c.points.resize(mesh.vertex_count());
+  for (std::size_t i = 0; i < c.points.size(); ++i) {
+    const Vec3 p{shift[0] + v[3 * i], shift[1] + v[3 * i + 1], shift[2] + v[3 * i + 2]};
+    c.points[i] = openvdb::Vec3s(static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2]));
   }
-  ParticleList list;
-  list.radius = settings.particle_radius;
-  if (has_particles) {
-    const Vec3 shift = sub(particles->origin(), origin);
-    const auto x = particles->positions();
-    list.positions.reserve(drawn.size());
-    for (std::size_t i : drawn) {
-      const Vec3 p{shift[0] + x[3 * i], shift[1] + x[3 * i + 1], shift[2] + x[3 * i + 2]};
-      list.positions.push_back(vdb(p));
-      particle_box.grow(p, settings.particle_radius);
+  const auto t = mesh.triangles();
+  for (std::size_t k = 0; k < t.size(); k += 3) {
+    Vec3 a, b, d;
+    for (int j = 0; j < 3; ++j) {
+      a[j] = c.points[t[k]][j];
+      b[j] = c.points[t[k + 1]][j];
+      d[j] = c.points[t[k + 2]][j];
     }
+    c.mesh_box.grow(a);
+    c.mesh_box.grow(b);
+    c.mesh_box.grow(d);
+    c.area += 0.5 * norm(cross(sub(b, a), sub(d, a)));
   }
+}
+
+void add_particles(const Particles& particles, const std::vector<std::size_t>& drawn, const Vec3& origin,
+                   Content& c) {
+  const Vec3 shift = sub(particles.origin(), origin);
+  const auto x = particles.positions();
+  c.list.positions.reserve(drawn.size());
+  for (std::size_t i : drawn) {
+    const Vec3 p{shift[0] + x[3 * i], shift[1] + x[3 * i + 1], shift[2] + x[3 * i + 2]};
+    c.list.positions.push_back(vdb(p));
+    c.particle_box.grow(p, c.list.radius);
+  }
+}
+
+/// The memory guard, before anything is allocated: returns the estimate in bytes, throws
+/// PreviewTooLarge when it is over memory_limit_mb.
+double guard_memory(const Content& c, bool has_mesh, bool has_particles, const PreviewSettings& settings) {
+  const double voxel = settings.voxel_size;
   const double band_pad = kHalfWidth + 1.0;
   const double mesh_voxels =
-      has_mesh ? std::min(mesh_box.voxels(voxel, band_pad), 1.5 * area / (voxel * voxel) * (2.0 * band_pad)) : 0.0;
+      has_mesh ? std::min(c.mesh_box.voxels(voxel, band_pad), 1.5 * c.area / (voxel * voxel) * (2.0 * band_pad)) : 0.0;
   const double sphere_side = 2.0 * (settings.particle_radius / voxel + band_pad) + 1.0;
   const double particle_voxels =
-      has_particles ? std::min(particle_box.voxels(voxel, band_pad),
-                               static_cast<double>(drawn.size()) * sphere_side * sphere_side * sphere_side)
+      has_particles ? std::min(c.particle_box.voxels(voxel, band_pad),
+                               static_cast<double>(c.list.size()) * sphere_side * sphere_side * sphere_side)
                     : 0.0;
   const double pixels = static_cast<double>(settings.width) * static_cast<double>(settings.height);
-  PreviewResult result;
-  result.estimated_bytes =
+  const double estimated_bytes =
       (mesh_voxels + particle_voxels) * kPreviewBytesPerVoxel + pixels * (sizeof(Film::RGBA) + 3.0);
   const double limit = settings.memory_limit_mb * 1024.0 * 1024.0;
-  if (result.estimated_bytes > limit) {
+  if (estimated_bytes > limit) {
     // Voxel counts scale as voxel^-2 (a band around a surface) to voxel^-3: the cube root is safe.
-    const double fit = voxel * std::cbrt(result.estimated_bytes / limit) * 1.05;
-    throw PreviewTooLarge("the preview's level set would need about " + mb(result.estimated_bytes) +
+    const double fit = voxel * std::cbrt(estimated_bytes / limit) * 1.05;
+    throw PreviewTooLarge("the preview's level set would need about " + mb(estimated_bytes) +
                               " (memory_limit_mb is " + num(settings.memory_limit_mb) + ")",
-                          "raise voxel_size to about " + num(fit) + " m, or raise memory_limit_mb",
-                          result.estimated_bytes);
+                          "raise voxel_size to about " + num(fit) + " m, or raise memory_limit_mb", estimated_bytes);
   }
+  return estimated_bytes;
+}
 
-  // The camera, in the local frame.
-  Box content = mesh_box;
-  content.grow(particle_box);
-  const bool has_content = !content.empty();
-  const Vec3 target_local = settings.target ? sub(*settings.target, origin)
-                            : has_content   ? content.centre()
-                                            : Vec3{0.0, 0.0, 0.0};
-  Vec3 eye_local;
+/// Camera auto: backs off from the target along view_direction until every vertex and
+/// particle (a sphere) is in the frame.
+Vec3 auto_eye(const Content& c, const Box& bounds, const surface::Mesh* mesh, const Vec3& target_local,
+              const PreviewSettings& settings) {
   const double tan_h = std::tan(settings.fov_degrees * std::numbers::pi / 360.0);
   const double tan_v = tan_h * static_cast<double>(settings.height) / static_cast<double>(settings.width);
-  if (settings.eye) {
-    eye_local = sub(*settings.eye, origin);
-  } else {
-    // Back off along view_direction until every vertex and particle (a sphere) is in the frame.
-    const Vec3 back = unit(settings.view_direction);
-    const Vec3 forward = scale(back, -1.0);
-    check_view(forward, settings.up, "camera auto");
-    const Vec3 right = unit(cross(forward, settings.up));
-    const Vec3 upc = cross(right, forward);
-    double distance = 1.0;
-    if (has_content) {
-      distance = 0.0;
-      double nearest = -std::numeric_limits<double>::infinity();
-      const auto fit = [&](const Vec3& point, double pad) {
-        const Vec3 p = sub(point, target_local);
-        const double x = std::abs(dot(p, right)) + pad, y = std::abs(dot(p, upc)) + pad, z = dot(p, forward) - pad;
-        distance = std::max({distance, x / (kFrameFill * tan_h) - z, y / (kFrameFill * tan_v) - z});
-        nearest = std::max(nearest, -z);
-      };
-      if (has_mesh) {
-        for (const std::uint32_t i : mesh->triangles()) fit({points[i][0], points[i][1], points[i][2]}, 0.0);
-      }
-      for (const Vec3R& p : list.positions) fit({p[0], p[1], p[2]}, settings.particle_radius);
-      const double size = norm(sub(content.hi, content.lo));
-      distance = std::max(distance, nearest + 0.05 * size + voxel);
+  const Vec3 back = unit(settings.view_direction);
+  const Vec3 forward = scale(back, -1.0);
+  check_view(forward, settings.up, "camera auto");
+  const Vec3 right = unit(cross(forward, settings.up));
+  const Vec3 upc = cross(right, forward);
+  double distance = 1.0;
+  if (!bounds.empty()) {
+    distance = 0.0;
+    double nearest = -std::numeric_limits<double>::infinity();
+    const auto fit = [&](const Vec3& point, double pad) {
+      const Vec3 p = sub(point, target_local);
+      const double x = std::abs(dot(p, right)) + pad, y = std::abs(dot(p, upc)) + pad, z = dot(p, forward) - pad;
+      distance = std::max({distance, x / (kFrameFill * tan_h) - z, y / (kFrameFill * tan_v) - z});
+      nearest = std::max(nearest, -z);
+    };
+    if (mesh != nullptr) {
+      for (const std::uint32_t i : mesh->triangles()) fit({c.points[i][0], c.points[i][1], c.points[i][2]}, 0.0);
     }
-    eye_local = add(target_local, scale(back, distance));
+    for (const Vec3R& p : c.list.positions) fit({p[0], p[1], p[2]}, settings.particle_radius);
+    const double size = norm(sub(bounds.hi, bounds.lo));
+    distance = std::max(distance, nearest + 0.05 * size + settings.voxel_size);
   }
-  result.eye = add(origin, eye_local);
-  result.target = add(origin, target_local);
-  const Vec3 forward = sub(target_local, eye_local);
-  check_view(forward, settings.up, "the camera");
+  return add(target_local, scale(back, distance));
+}
 
-  std::vector<std::uint8_t> rgb = background_pixels(settings);
-  if (!has_content) {
-    result.image = std::make_shared<Image>(settings.width, settings.height, std::move(rgb));
-    return result;
-  }
-
-  // The level set.
-  initialise_openvdb();
-  const auto t0 = std::chrono::steady_clock::now();
+/// The narrow-band level set of the mesh (if any) united with the particles' spheres (if
+/// any); counts the particles the rasteriser drew.
+FloatGrid::Ptr content_level_set(const surface::Mesh* mesh, const Content& c, const PreviewSettings& settings,
+                                 const std::function<void()>& check_cancelled, PreviewResult& result) {
+  const double voxel = settings.voxel_size;
   FloatGrid::Ptr grid;
-  if (has_mesh) {
+  if (mesh != nullptr) {
     const auto transform = openvdb::math::Transform::createLinearTransform(voxel);
     const auto t = mesh->triangles();
     std::vector<openvdb::Vec3I> triangles(t.size() / 3);
     for (std::size_t k = 0; k < triangles.size(); ++k)
       triangles[k] = openvdb::Vec3I(t[3 * k], t[3 * k + 1], t[3 * k + 2]);
-    grid = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, points, triangles, kHalfWidth);
-    cancelled();
+    grid = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, c.points, triangles, kHalfWidth);
+    poll(check_cancelled);
   }
-  if (has_particles) {
+  if (!c.list.positions.empty()) {
     auto spheres = openvdb::createLevelSet<FloatGrid>(voxel, kHalfWidth);
     openvdb::tools::ParticlesToLevelSet<FloatGrid> raster(*spheres);
     raster.setRmin(0.5);  // voxels: small spheres still show (the default 1.5 drops them)
-    raster.rasterizeSpheres(list, settings.particle_radius);
+    raster.rasterizeSpheres(c.list, settings.particle_radius);
     raster.finalize(/*prune=*/true);
-    result.particles_rendered = drawn.size() - raster.getMinCount() - raster.getMaxCount();
+    result.particles_rendered = c.list.size() - raster.getMinCount() - raster.getMaxCount();
     if (grid) {
       openvdb::tools::csgUnion(*grid, *spheres);
     } else {
       grid = spheres;
     }
-    cancelled();
+    poll(check_cancelled);
   }
-  result.active_voxels = static_cast<std::size_t>(grid->activeVoxelCount());
-  result.level_set_seconds = seconds_since(t0);
-  if (result.active_voxels == 0) {  // degenerate triangles only: nothing to see
-    result.image = std::make_shared<Image>(settings.width, settings.height, std::move(rgb));
-    return result;
-  }
+  return grid;
+}
 
-  // The trace. Unhit pixels keep the film's fill, a negative value no shader returns.
-  const auto t1 = std::chrono::steady_clock::now();
+/// Traces `grid` from the eye into `rgb`. Unhit pixels keep the film's fill, a negative
+/// value no shader returns, and so the background.
+void trace(const FloatGrid& grid, const Box& bounds, const Vec3& eye_local, const Vec3& target_local,
+           const PreviewSettings& settings, const std::function<void()>& check_cancelled,
+           std::vector<std::uint8_t>& rgb, PreviewResult& result) {
+  const Vec3 forward = sub(target_local, eye_local);
   Film film(settings.width, settings.height, Film::RGBA(-1.0f));
   const double focal = openvdb::tools::PerspectiveCamera::fieldOfViewToFocalLength(settings.fov_degrees, kAperture);
-  const double extent = norm(sub(content.hi, content.lo)) + norm(forward);
+  const double extent = norm(sub(bounds.hi, bounds.lo)) + norm(forward);
   openvdb::tools::PerspectiveCamera camera(film, Vec3R(0.0), vdb(eye_local), focal, kAperture, 1e-6 * extent,
                                            std::numeric_limits<double>::max());
   camera.lookAt(vdb(target_local), vdb(settings.up));
@@ -373,8 +355,8 @@ PreviewResult render_preview(const surface::Mesh* mesh, const Particles* particl
   const Vec3 light = unit(add(add(scale(upc, 0.8), scale(back, 0.5)), scale(right, -0.35)));
   const WaterShader shader(
       {to_linear(settings.colour[0]), to_linear(settings.colour[1]), to_linear(settings.colour[2])}, light);
-  openvdb::tools::rayTrace(*grid, shader, camera, /*pixelSamples=*/1, /*seed=*/0, /*threaded=*/true);
-  cancelled();
+  openvdb::tools::rayTrace(grid, shader, camera, /*pixelSamples=*/1, /*seed=*/0, /*threaded=*/true);
+  poll(check_cancelled);
   for (std::size_t j = 0; j < settings.height; ++j)
     for (std::size_t i = 0; i < settings.width; ++i) {
       const Film::RGBA& c = film.pixel(i, j);
@@ -385,7 +367,59 @@ PreviewResult render_preview(const surface::Mesh* mesh, const Particles* particl
       out[1] = encode(c.g);
       out[2] = encode(c.b);
     }
-  result.trace_seconds = seconds_since(t1);
+}
+
+}  // namespace
+
+PreviewResult render_preview(const surface::Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
+                             const std::function<void()>& check_cancelled) {
+  check_settings(settings);
+  const double voxel = settings.voxel_size;
+  const bool has_mesh = mesh != nullptr && !mesh->empty();
+  const std::vector<std::size_t> drawn = drawn_particles(particles);
+  const bool has_particles = !drawn.empty();
+  if (has_particles && settings.particle_radius < 0.5 * voxel)
+    throw std::invalid_argument("particle_radius " + num(settings.particle_radius) +
+                                " m is under half a voxel (voxel_size " + num(voxel) +
+                                " m): the spheres would not show");
+
+  // The local frame: offsets from the mesh's origin (else the particles'), in double.
+  const Vec3 origin = has_mesh ? mesh->origin() : has_particles ? particles->origin() : Vec3{0.0, 0.0, 0.0};
+
+  // Bounds, surface area, and the memory guard, before anything is allocated.
+  Content content;
+  content.list.radius = settings.particle_radius;
+  if (has_mesh) add_mesh(*mesh, origin, content);
+  if (has_particles) add_particles(*particles, drawn, origin, content);
+  PreviewResult result;
+  result.estimated_bytes = guard_memory(content, has_mesh, has_particles, settings);
+
+  // The camera, in the local frame.
+  Box bounds = content.mesh_box;
+  bounds.grow(content.particle_box);
+  const bool has_content = !bounds.empty();
+  const Vec3 target_local = settings.target ? sub(*settings.target, origin)
+                            : has_content   ? bounds.centre()
+                                            : Vec3{0.0, 0.0, 0.0};
+  const Vec3 eye_local = settings.eye ? sub(*settings.eye, origin)
+                                      : auto_eye(content, bounds, has_mesh ? mesh : nullptr, target_local, settings);
+  result.eye = add(origin, eye_local);
+  result.target = add(origin, target_local);
+  check_view(sub(target_local, eye_local), settings.up, "the camera");
+
+  std::vector<std::uint8_t> rgb = background_pixels(settings);
+  if (has_content) {
+    initialise_openvdb();
+    const auto t0 = std::chrono::steady_clock::now();
+    const FloatGrid::Ptr grid = content_level_set(has_mesh ? mesh : nullptr, content, settings, check_cancelled, result);
+    result.active_voxels = static_cast<std::size_t>(grid->activeVoxelCount());
+    result.level_set_seconds = seconds_since(t0);
+    if (result.active_voxels > 0) {  // else degenerate triangles only: nothing to see
+      const auto t1 = std::chrono::steady_clock::now();
+      trace(*grid, bounds, eye_local, target_local, settings, check_cancelled, rgb, result);
+      result.trace_seconds = seconds_since(t1);
+    }
+  }
   result.image = std::make_shared<Image>(settings.width, settings.height, std::move(rgb));
   return result;
 }
