@@ -123,17 +123,9 @@ Bounds bounds_of(std::span<const Coord> xyz, std::size_t begin, std::size_t end)
   return b;
 }
 
-}  // namespace
-
-void NeighborGrid::build(std::span<const double> xyz, double radius) {
-  build_impl(xyz, radius);
-}
-void NeighborGrid::build(std::span<const float> xyz, double radius) {
-  build_impl(xyz, radius);
-}
-
+/// The checked number of particles in N*3 coordinates for a search of `radius`.
 template <class Coord>
-void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
+std::size_t checked_count(std::span<const Coord> xyz, double radius) {
   if (!(radius > 0.0) || !std::isfinite(radius)) {
     throw std::invalid_argument("neighbour search radius must be positive and finite, got " + std::to_string(radius));
   }
@@ -142,12 +134,17 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
                                 " coordinates is not a whole number of xyz triples");
   }
   const std::size_t n = xyz.size() / 3;
-  if (n >= kNone) {
+  if (n >= NeighborGrid::kNone) {
     throw std::invalid_argument("neighbour search: " + std::to_string(n) + " particles, at most " +
-                                std::to_string(kNone - 1) + " supported");
+                                std::to_string(NeighborGrid::kNone - 1) + " supported");
   }
+  return n;
+}
 
-  // Bounds; min and max are exact and order-independent, so any split gives the same box.
+/// The bounding box of n particles; throws naming the first non-finite coordinate.
+template <class Coord>
+Bounds checked_bounds(std::span<const Coord> xyz, std::size_t n) {
+  // Min and max are exact and order-independent, so any split gives the same box.
   Bounds box = tbb::parallel_reduce(
       tbb::blocked_range<std::size_t>(0, n, kChunk), Bounds{},
       [&](const tbb::blocked_range<std::size_t>& r, Bounds b) {
@@ -166,37 +163,56 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
       }
     }
   }
+  return box;
+}
 
+}  // namespace
+
+template <class Coord>
+void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
+  const std::size_t n = checked_count(xyz, radius);
+  const Bounds box = checked_bounds(xyz, n);
   n_ = n;
   radius_ = radius;
   radius2_ = radius * radius;
   if (n == 0) {
-    sorted_pos_.clear();
-    sorted_index_.clear();
-    slot_of_.clear();
-    slot_cell_.clear();
-    cell_keys_.clear();
-    cell_start_.assign(1, 0);
-    cell_ranges_.clear();
-    table_keys_.assign(1, kEmptyKey);
-    table_cells_.assign(1, kNone);
-    table_mask_ = 0;
-    dims_ = {0, 0, 0};
+    clear_cells();
     return;
   }
+  const double total_cells = size_cells(box.lo, box.hi, radius);
+  sort_by_cell(xyz, total_cells);
+  find_occupied_cells();
+  build_cell_table();
+  build_cell_ranges();
+}
 
+void NeighborGrid::clear_cells() {
+  sorted_pos_.clear();
+  sorted_index_.clear();
+  slot_of_.clear();
+  slot_cell_.clear();
+  cell_keys_.clear();
+  cell_start_.assign(1, 0);
+  cell_ranges_.clear();
+  table_keys_.assign(1, kEmptyKey);
+  table_cells_.assign(1, kNone);
+  table_mask_ = 0;
+  dims_ = {0, 0, 0};
+}
+
+double NeighborGrid::size_cells(const std::array<double, 3>& lo, const std::array<double, 3>& hi, double radius) {
   // A cell a hair wider than the radius: (x - lower) * inv_cell carries a rounding
   // error of a few ulps of the box's extent in cells, and this margin keeps any pair
   // closer than the radius in adjacent cells despite it.
   double extent = 0.0;
-  for (int k = 0; k < 3; ++k) extent = std::max(extent, box.hi[k] - box.lo[k]);
+  for (int k = 0; k < 3; ++k) extent = std::max(extent, hi[k] - lo[k]);
   const double eps = std::numeric_limits<double>::epsilon();
   const double cell = radius * (1.0 + 8.0 * eps * (2.0 + extent / radius));
   inv_cell_ = 1.0 / cell;
-  lower_ = box.lo;
+  lower_ = lo;
   double total_cells = 1.0;
   for (int k = 0; k < 3; ++k) {
-    const double cells = std::floor((box.hi[k] - box.lo[k]) * inv_cell_) + 1.0;
+    const double cells = std::floor((hi[k] - lo[k]) * inv_cell_) + 1.0;
     total_cells *= cells;
     dims_[k] = static_cast<std::int64_t>(std::min(cells, 9.0e18));
   }
@@ -205,9 +221,14 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
                                 " cells of the search radius " + std::to_string(radius) +
                                 ", more than can be keyed (2^63); the cloud is too spread out for this radius");
   }
+  return total_cells;
+}
+
+template <class Coord>
+void NeighborGrid::sort_by_cell(std::span<const Coord> xyz, double total_cells) {
+  const std::size_t n = n_;
   const std::uint64_t nx = static_cast<std::uint64_t>(dims_[0]);
   const std::uint64_t nxy = nx * static_cast<std::uint64_t>(dims_[1]);
-
   // Cell key of every particle (row-major: x fastest).
   std::vector<std::uint64_t>& keys = keys_;
   std::vector<Index>& order = sorted_index_;
@@ -236,8 +257,12 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
       slot_of_[i] = static_cast<Index>(s);
     }
   });
+}
 
+void NeighborGrid::find_occupied_cells() {
   // Occupied cells: runs of equal keys.
+  const std::size_t n = n_;
+  const std::vector<std::uint64_t>& keys = keys_;
   cell_keys_.clear();
   cell_start_.clear();
   slot_cell_.resize(n);
@@ -249,9 +274,11 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
     slot_cell_[s] = static_cast<Index>(cell_keys_.size() - 1);
   }
   cell_start_.push_back(static_cast<Index>(n));
-  const std::size_t cells = cell_keys_.size();
+}
 
+void NeighborGrid::build_cell_table() {
   // Hash table of occupied cells, load factor <= 1/2, linear probing.
+  const std::size_t cells = cell_keys_.size();
   const std::size_t capacity = std::bit_ceil(std::max<std::size_t>(2 * cells, 16));
   table_mask_ = capacity - 1;
   table_keys_.assign(capacity, kEmptyKey);
@@ -262,60 +289,72 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
     table_keys_[b] = cell_keys_[c];
     table_cells_[b] = static_cast<Index>(c);
   }
+}
 
-  // For each cell, its 9 rows of (up to) 3 cells along x as slot ranges. Cells
-  // are visited in key order, so for each of the 9 row offsets the wanted keys
-  // only grow: one forward-moving cursor per offset finds them, no hashing.
+void NeighborGrid::build_cell_ranges() {
+  const std::size_t cells = cell_keys_.size();
   cell_ranges_.resize(18 * cells);
-  const std::int64_t sx = dims_[0];
-  const std::int64_t sxy = dims_[0] * dims_[1];
-  const auto ranges_of_cells = [&](std::size_t begin, std::size_t end) {
-    std::array<std::size_t, 9> cursor;
-    for (int row = 0; row < 9; ++row) {
-      const std::int64_t offset = (row % 3 - 1) * sx + (row / 3 - 1) * sxy;
-      const std::int64_t first = static_cast<std::int64_t>(cell_keys_[begin]) + offset - 1;
-      cursor[row] =
-          static_cast<std::size_t>(std::lower_bound(cell_keys_.begin(), cell_keys_.end(),
-                                                    static_cast<std::uint64_t>(std::max<std::int64_t>(first, 0))) -
-                                   cell_keys_.begin());
-    }
-    for (std::size_t c = begin; c < end; ++c) {
-      const std::int64_t key = static_cast<std::int64_t>(cell_keys_[c]);
-      const std::int64_t x = key % sx;
-      const std::int64_t y = (key / sx) % dims_[1];
-      const std::int64_t z = key / sxy;
-      Index* out = &cell_ranges_[18 * c];
-      for (int row = 0; row < 9; ++row) {
-        const int dy = row % 3 - 1;
-        const int dz = row / 3 - 1;
-        out[2 * row] = out[2 * row + 1] = 0;
-        if (y + dy < 0 || y + dy >= dims_[1] || z + dz < 0 || z + dz >= dims_[2]) continue;
-        const std::int64_t middle = key + dy * sx + dz * sxy;
-        const auto lo = static_cast<std::uint64_t>(middle - (x > 0 ? 1 : 0));
-        const auto hi = static_cast<std::uint64_t>(middle + (x + 1 < sx ? 1 : 0));
-        std::size_t& p = cursor[row];
-        while (p < cells && cell_keys_[p] < lo) ++p;
-        std::size_t q = p;
-        while (q < cells && cell_keys_[q] <= hi) ++q;
-        if (q > p) {
-          // Cells of one row are consecutive keys, hence consecutive slots.
-          out[2 * row] = cell_start_[p];
-          out[2 * row + 1] = cell_start_[q];
-        }
-      }
-    }
-  };
   constexpr std::size_t kCellChunk = 2048;
   if (cells <= kCellChunk) {
-    ranges_of_cells(0, cells);
+    cell_ranges_of(0, cells);
   } else {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, (cells + kCellChunk - 1) / kCellChunk, 1),
                       [&](const tbb::blocked_range<std::size_t>& r) {
                         for (std::size_t b = r.begin(); b != r.end(); ++b) {
-                          ranges_of_cells(b * kCellChunk, std::min(cells, (b + 1) * kCellChunk));
+                          cell_ranges_of(b * kCellChunk, std::min(cells, (b + 1) * kCellChunk));
                         }
                       });
   }
+}
+
+void NeighborGrid::cell_ranges_of(std::size_t begin, std::size_t end) {
+  // For each cell, its 9 rows of (up to) 3 cells along x as slot ranges. Cells
+  // are visited in key order, so for each of the 9 row offsets the wanted keys
+  // only grow: one forward-moving cursor per offset finds them, no hashing.
+  const std::size_t cells = cell_keys_.size();
+  const std::int64_t sx = dims_[0];
+  const std::int64_t sxy = dims_[0] * dims_[1];
+  std::array<std::size_t, 9> cursor;
+  for (int row = 0; row < 9; ++row) {
+    const std::int64_t offset = (row % 3 - 1) * sx + (row / 3 - 1) * sxy;
+    const std::int64_t first = static_cast<std::int64_t>(cell_keys_[begin]) + offset - 1;
+    cursor[row] =
+        static_cast<std::size_t>(std::lower_bound(cell_keys_.begin(), cell_keys_.end(),
+                                                  static_cast<std::uint64_t>(std::max<std::int64_t>(first, 0))) -
+                                 cell_keys_.begin());
+  }
+  for (std::size_t c = begin; c < end; ++c) {
+    const std::int64_t key = static_cast<std::int64_t>(cell_keys_[c]);
+    const std::int64_t x = key % sx;
+    const std::int64_t y = (key / sx) % dims_[1];
+    const std::int64_t z = key / sxy;
+    Index* out = &cell_ranges_[18 * c];
+    for (int row = 0; row < 9; ++row) {
+      const int dy = row % 3 - 1;
+      const int dz = row / 3 - 1;
+      out[2 * row] = out[2 * row + 1] = 0;
+      if (y + dy < 0 || y + dy >= dims_[1] || z + dz < 0 || z + dz >= dims_[2]) continue;
+      const std::int64_t middle = key + dy * sx + dz * sxy;
+      const auto lo = static_cast<std::uint64_t>(middle - (x > 0 ? 1 : 0));
+      const auto hi = static_cast<std::uint64_t>(middle + (x + 1 < sx ? 1 : 0));
+      std::size_t& p = cursor[row];
+      while (p < cells && cell_keys_[p] < lo) ++p;
+      std::size_t q = p;
+      while (q < cells && cell_keys_[q] <= hi) ++q;
+      if (q > p) {
+        // Cells of one row are consecutive keys, hence consecutive slots.
+        out[2 * row] = cell_start_[p];
+        out[2 * row + 1] = cell_start_[q];
+      }
+    }
+  }
+}
+
+void NeighborGrid::build(std::span<const double> xyz, double radius) {
+  build_impl(xyz, radius);
+}
+void NeighborGrid::build(std::span<const float> xyz, double radius) {
+  build_impl(xyz, radius);
 }
 
 void NeighborGrid::cell_range(std::uint64_t key, Index& begin, Index& end) const {

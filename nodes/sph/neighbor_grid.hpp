@@ -98,6 +98,22 @@ class NeighborGrid {
 
   template <class Coord>
   void build_impl(std::span<const Coord> xyz, double radius);
+  // The steps of build_impl, in order.
+  /// The empty grid (no particles).
+  void clear_cells();
+  /// Cell size, corner and cells per axis for the box [lo, hi]; returns the cells in the box.
+  double size_cells(const std::array<double, 3>& lo, const std::array<double, 3>& hi, double radius);
+  /// Keys every particle by its cell and radix-sorts them: sorted_index_, sorted_pos_, slot_of_.
+  template <class Coord>
+  void sort_by_cell(std::span<const Coord> xyz, double total_cells);
+  /// The runs of equal keys: cell_keys_, cell_start_, slot_cell_.
+  void find_occupied_cells();
+  /// The hash table from cell key to occupied cell.
+  void build_cell_table();
+  /// cell_ranges_ of every occupied cell (in parallel blocks of cells).
+  void build_cell_ranges();
+  /// cell_ranges_ of the occupied cells [begin, end).
+  void cell_ranges_of(std::size_t begin, std::size_t end);
   void point_ranges(const std::array<double, 3>& point, std::array<Index, 18>& ranges) const;
   /// The 9 rows x [begin, end) of slots around integer cell coordinates c (given as doubles).
   void cell_ranges_around(const std::array<double, 3>& c, std::array<Index, 18>& ranges) const;

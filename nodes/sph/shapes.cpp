@@ -433,4 +433,33 @@ std::vector<double> sample_cylinder_obstacle(const Vec3& a, const Vec3& b, doubl
   return lipschitz_band(sdf, no_clip, segment_cylinder_bounds(a, b, u, r), lattice, what);
 }
 
+// The in-solid tests below compare squares and coordinates directly (no
+// distance function): a point exactly on a surface counts as inside, as it
+// always has for the solver's emission filter.
+
+bool box_contains(const Aabb& box, const Vec3& p) {
+  bool inside = true;
+  for (int a = 0; a < 3; ++a) inside = inside && p[a] >= box.lower[a] && p[a] <= box.upper[a];
+  return inside;
+}
+
+bool sphere_contains(const Vec3& c, double r, const Vec3& p) {
+  double r2 = 0.0;
+  for (int a = 0; a < 3; ++a) r2 += (p[a] - c[a]) * (p[a] - c[a]);
+  return r2 <= r * r;
+}
+
+bool cylinder_contains(const Vec3& a, const Vec3& b, double r, const Vec3& p) {
+  Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+  const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+  for (double& c : u) c /= len;
+  double t = 0.0, q2 = 0.0;
+  for (int k = 0; k < 3; ++k) t += (p[k] - a[k]) * u[k];
+  for (int k = 0; k < 3; ++k) {
+    const double d = p[k] - a[k] - t * u[k];
+    q2 += d * d;
+  }
+  return t >= 0.0 && t <= len && q2 <= r * r;
+}
+
 }  // namespace spillway::sph

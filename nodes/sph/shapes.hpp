@@ -129,6 +129,20 @@ std::vector<double> sample_sphere_obstacle(const std::array<double, 3>& c, doubl
 std::vector<double> sample_cylinder_obstacle(const std::array<double, 3>& a, const std::array<double, 3>& b, double r,
                                              const LatticeSpec& lattice);
 
+/// Whether p lies in the closed box: lower <= p <= upper on every axis (exact
+/// comparisons). The SPHSolver's test for water inside a box obstacle.
+bool box_contains(const Aabb& box, const std::array<double, 3>& p);
+
+/// Whether p lies in the closed ball of centre `c` and radius `r`: |p - c|^2 <=
+/// r^2, squares summed x, y, z. The SPHSolver's test for water inside a sphere obstacle.
+bool sphere_contains(const std::array<double, 3>& c, double r, const std::array<double, 3>& p);
+
+/// Whether p lies in the closed capped cylinder of axis a to b and radius r: its
+/// projection t onto the unit axis within [0, |b - a|] and its squared distance
+/// from the axis <= r^2. The SPHSolver's test for water inside a cylinder obstacle.
+bool cylinder_contains(const std::array<double, 3>& a, const std::array<double, 3>& b, double r,
+                       const std::array<double, 3>& p);
+
 namespace detail {
 
 /// The lattice index range [lo, hi] of the points inside [lower, upper] on each axis.

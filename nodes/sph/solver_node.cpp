@@ -7,6 +7,7 @@
 #include <span>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <sstream>
 
 #include "../common/param_builders.hpp"
@@ -131,6 +132,515 @@ constexpr double kBytesPerBoundaryParticle = 120.0;
 constexpr double kBytesPerFrameParticle = 36.0;
 /// Emission times closer than this to the current time count as now (s).
 constexpr double kEmitSlack = 1e-7;
+
+/// A test of points against one solid: 1 where a point (N*3 xyz) lies inside it.
+using SolidTest = std::function<std::vector<std::uint8_t>(std::span<const double>)>;
+
+/// The SolidTest of a point-wise `contains(p)`.
+template <class Contains>
+SolidTest pointwise(Contains contains) {
+  return [contains](std::span<const double> pts) {
+    std::vector<std::uint8_t> in(pts.size() / 3, 0);
+    for (std::size_t i = 0; i < in.size(); ++i) {
+      in[i] = contains(Vec3{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}) ? 1 : 0;
+    }
+    return in;
+  };
+}
+
+/// A mesh boundary's file, role and placement (no lattice, no domain).
+MeshBoundaryOptions mesh_options(const BoundarySpec& b) {
+  MeshBoundaryOptions options;
+  options.path = b.path;
+  options.role = b.role == "container" ? MeshRole::container : MeshRole::obstacle;
+  options.scale = b.scale;
+  options.translate = b.translate;
+  return options;
+}
+
+/// How the solver turns each boundary shape into boundary particles, and, for
+/// solids, the test for a point inside the solid beyond the sampled shell (water
+/// is not emitted there). The one place a Boundary's shape name is looked up.
+struct BoundaryShape {
+  const char* name;
+  std::vector<double> (*sample)(const BoundarySpec&, const LatticeSpec&, const Aabb& domain);
+  SolidTest (*solid)(const BoundarySpec&);  ///< null: nothing solid beyond the shell (containers, pipes)
+};
+
+const BoundaryShape kBoundaryShapes[] = {
+    {"box_container",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) { return sample_box_container_open_top({b.a, b.b}, l); },
+     nullptr},
+    {"open_channel",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) { return sample_open_channel({b.a, b.b}, l); },
+     nullptr},
+    {"ledge",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) {
+       return sample_ledge({b.a, b.b}, b.ledge_x, b.drop, l);
+     },
+     nullptr},
+    {"pipe", [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) { return sample_pipe(b.a, b.b, b.radius, l); },
+     nullptr},
+    {"curved_pipe",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) {
+       return sample_curved_pipe(b.a, b.axis, b.start_direction, b.bend_radius, b.angle, b.radius, l);
+     },
+     nullptr},
+    {"box", [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) { return sample_box_obstacle({b.a, b.b}, l); },
+     [](const BoundarySpec& b) {
+       return pointwise([box = Aabb{b.a, b.b}](const Vec3& p) { return box_contains(box, p); });
+     }},
+    {"sphere",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) { return sample_sphere_obstacle(b.a, b.radius, l); },
+     [](const BoundarySpec& b) {
+       return pointwise([c = b.a, r = b.radius](const Vec3& p) { return sphere_contains(c, r, p); });
+     }},
+    {"cylinder",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) {
+       return sample_cylinder_obstacle(b.a, b.b, b.radius, l);
+     },
+     [](const BoundarySpec& b) {
+       return pointwise([a = b.a, e = b.b, r = b.radius](const Vec3& p) { return cylinder_contains(a, e, r, p); });
+     }},
+    {"mesh",
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb& domain) {
+       MeshBoundaryOptions options = mesh_options(b);
+       options.lattice = l;
+       options.domain = domain;
+       return sample_mesh_boundary(options);
+     },
+     [](const BoundarySpec& b) {
+       return SolidTest([options = mesh_options(b)](std::span<const double> pts) {
+         return mesh_solid_contains(options, pts);
+       });
+     }},
+};
+
+const BoundaryShape* find_boundary_shape(const std::string& name) {
+  for (const BoundaryShape& s : kBoundaryShapes) {
+    if (name == s.name) return &s;
+  }
+  return nullptr;
+}
+
+/// An inflow emitter while the simulation runs.
+struct Inflow {
+  const EmitterSpec* spec;
+  std::size_t index;
+  std::vector<std::array<double, 2>> points;
+  Vec3 u, w;
+  double next_time;  ///< when the next layer is due at the inlet plane
+  std::uint64_t layers = 0;
+};
+
+/// The pressure gauge: the force on the boundary particles in a box, along
+/// gravity, over the box's area across gravity, averaged over the steps from `from` on.
+struct Gauge {
+  Aabb box;
+  bool on = true;
+  double from = 0.0;
+  Vec3 g_unit{};
+  double area = 1.0;
+  double sum = 0.0;
+  std::uint64_t samples = 0;
+};
+
+/// One evaluation of an SPHSolver: the scene read from the inputs and checked,
+/// the solver with its boundaries and initial water, the inflows and the gauge,
+/// then the time loop that records the frames, and the metrics.
+class SolverRun {
+ public:
+  SolverRun(const Params& params, const SolverParams& sp, ComputeContext& ctx);
+
+  /// Checks the emitters against the domain and the memory limit, then builds
+  /// the solver: boundaries, blocks of water, inflows, gauge.
+  void build_scene();
+  /// Simulates and records every frame.
+  void simulate();
+  void report_metrics() const;
+  std::vector<ParticleFrames::FramePtr> take_frames() { return std::move(frames_); }
+
+ private:
+  void estimate_fluid();
+  void check_budget(double boundary_particles) const;
+  void add_boundaries();
+  std::vector<double> sample_boundary(std::size_t k, const BoundarySpec& b, const LatticeSpec& lattice) const;
+  void drop_in_solid(std::vector<double>& xyz, std::vector<double>* vel);
+  void add_blocks();
+  void make_inflows();
+  void emit_due(double t);
+  void hold_inlets();
+  void make_gauge();
+  void advance_to_frame(std::size_t k);
+  double next_step_end(double t_frame) const;
+
+  const Params& params_;
+  const SolverParams sp_;
+  ComputeContext& ctx_;
+  const double d_;
+  const double duration_;
+  const double fps_;
+  const double budget_;
+  std::vector<EmitterSpec> emitters_;
+  std::vector<BoundarySpec> boundaries_;
+  Vec3 origin_{};
+  std::size_t frame_count_ = 0;
+  double fluid_estimate_ = 0.0;
+  std::optional<Solver> solver_;
+  std::vector<double> all_boundary_;  ///< every boundary particle, for the in-solid filter
+  /// Tests for "inside an obstacle's solid" beyond its sampled shell (box, sphere,
+  /// cylinder and mesh obstacles, and outside a container mesh).
+  std::vector<SolidTest> solid_tests_;
+  NeighborGrid boundary_grid_;
+  std::uint64_t skipped_in_solid_ = 0;
+  std::vector<Inflow> inflows_;
+  Gauge gauge_;
+  std::vector<ParticleFrames::FramePtr> frames_;
+  double seconds_ = 0.0;
+};
+
+SolverRun::SolverRun(const Params& params, const SolverParams& sp, ComputeContext& ctx)
+    : params_(params),
+      sp_(sp),
+      ctx_(ctx),
+      d_(2.0 * sp.particle_radius),
+      duration_(params.get_float("duration")),
+      fps_(params.get_float("fps")),
+      budget_(params.get_float("memory_limit_mb") * 1024.0 * 1024.0) {
+  emitters_ = emitters_from_table(*ctx.input_as<Table>("emitters"));
+  if (auto b = ctx.input_as<Table>("boundaries")) boundaries_ = boundaries_from_table(*b);
+  origin_ = lattice_origin(emitters_, boundaries_, sp_.domain.lower);
+}
+
+void SolverRun::build_scene() {
+  // Memory estimate before anything is allocated.
+  frame_count_ = static_cast<std::size_t>(std::floor(duration_ * fps_ + 1e-9)) + 1;
+  estimate_fluid();
+  check_budget(0.0);
+  solver_.emplace(sp_);
+  add_boundaries();
+  // Water is never emitted inside a solid: a sample within half a spacing of a
+  // boundary particle (in a wall's shell) or inside an obstacle is left out and
+  // counted. (A block may so enclose an obstacle, as a fill around it.)
+  if (!all_boundary_.empty()) boundary_grid_.build(std::span<const double>(all_boundary_), 0.5 * d_);
+  // Initial blocks, then the inflow layers as the simulation runs.
+  add_blocks();
+  make_inflows();
+  make_gauge();
+}
+
+/// The fluid particles the emitters will make in all, after checking each lies in the domain.
+void SolverRun::estimate_fluid() {
+  const auto inside_domain = [&](const Vec3& x) {
+    for (int a = 0; a < 3; ++a)
+      if (x[a] < sp_.domain.lower[a] || x[a] > sp_.domain.upper[a]) return false;
+    return true;
+  };
+  const std::string domain_text = fmt3(sp_.domain.lower) + " to " + fmt3(sp_.domain.upper);
+  for (std::size_t k = 0; k < emitters_.size(); ++k) {
+    const EmitterSpec& e = emitters_[k];
+    const std::string which = "emitter " + std::to_string(k) + " (" + e.kind + ")";
+    if (e.kind == "block") {
+      if (!inside_domain(e.lower) || !inside_domain(e.upper)) {
+        throw NodeError(which + ": the block " + fmt3(e.lower) + " to " + fmt3(e.upper) +
+                            " is not inside the solver's domain " + domain_text,
+                        "move the block, or widen domain_lower/domain_upper of the SPHSolver");
+      }
+      fluid_estimate_ += block_count(e, d_);
+    } else {
+      if (!inside_domain(e.center)) {
+        throw NodeError(which + ": the inlet centre " + fmt3(e.center) + " is outside the solver's domain " + domain_text,
+                        "move the inlet, or widen domain_lower/domain_upper of the SPHSolver");
+      }
+      const double area = e.shape == "disk" ? std::numbers::pi * e.radius * e.radius : e.width * e.height;
+      const double active = std::max(0.0, std::min(e.stop, duration_) - e.start);
+      fluid_estimate_ += area / (d_ * d_) * e.speed * active / d_;
+    }
+  }
+}
+
+void SolverRun::check_budget(double boundary_particles) const {
+  const double bytes =
+      fluid_estimate_ * (kBytesPerFluidParticle + kBytesPerFrameParticle * static_cast<double>(frame_count_)) +
+      boundary_particles * kBytesPerBoundaryParticle;
+  if (bytes > budget_) {
+    throw NodeError("the scene needs about " + fmt(std::round(bytes / (1024.0 * 1024.0))) + " MiB (" +
+                        fmt(std::round(fluid_estimate_)) + " fluid particles over " + std::to_string(frame_count_) +
+                        " frames, " + fmt(boundary_particles) + " boundary particles), over memory_limit_mb " +
+                        fmt(params_.get_float("memory_limit_mb")),
+                    "raise particle_radius (the count falls with its cube), shorten duration, lower fps, or raise "
+                    "memory_limit_mb");
+  }
+}
+
+void SolverRun::add_boundaries() {
+  const double lattice_max = std::max(1.0, budget_ / kBytesPerBoundaryParticle);
+  LatticeSpec lattice;
+  lattice.origin = origin_;
+  lattice.spacing = d_;
+  lattice.layers = 2;
+  lattice.max_particles = static_cast<std::size_t>(std::min(lattice_max, 5e8));
+  std::size_t boundary_count = 0;
+  for (std::size_t k = 0; k < boundaries_.size(); ++k) {
+    const BoundarySpec& b = boundaries_[k];
+    const std::vector<double> xyz = sample_boundary(k, b, lattice);
+    boundary_count += xyz.size() / 3;
+    check_budget(static_cast<double>(boundary_count));
+    all_boundary_.insert(all_boundary_.end(), xyz.begin(), xyz.end());
+    const BoundaryShape* shape = find_boundary_shape(b.shape);
+    if (shape->solid) solid_tests_.push_back(shape->solid(b));
+    if (!xyz.empty()) solver_->add_boundary(xyz);
+    ctx_.check_cancelled();
+  }
+}
+
+std::vector<double> SolverRun::sample_boundary(std::size_t k, const BoundarySpec& b, const LatticeSpec& lattice) const {
+  try {
+    const BoundaryShape* shape = find_boundary_shape(b.shape);
+    if (!shape) {
+      throw NodeError("boundary " + std::to_string(k) + " has an unknown shape '" + b.shape + "'",
+                      "connect the output of a Boundary or MeshBoundary node");
+    }
+    return shape->sample(b, lattice, sp_.domain);
+  } catch (const std::invalid_argument& e) {
+    throw NodeError("boundary " + std::to_string(k) + " (" + b.shape + "): " + e.what(),
+                    "fix the Boundary's parameters; 'spillway nodes' documents each shape");
+  }
+}
+
+/// Leaves out (and counts) the samples in a wall's shell or inside a solid; `vel` follows `xyz`.
+void SolverRun::drop_in_solid(std::vector<double>& xyz, std::vector<double>* vel) {
+  const std::size_t n = xyz.size() / 3;
+  std::vector<std::uint8_t> solid(n, 0);
+  if (!all_boundary_.empty()) {
+    for (std::size_t i = 0; i < n; ++i) {
+      boundary_grid_.for_each_neighbor_of_point({xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]},
+                                                [&](NeighborGrid::Index) { solid[i] = 1; });
+    }
+  }
+  for (const auto& test : solid_tests_) {
+    const auto in = test(xyz);
+    for (std::size_t i = 0; i < n; ++i) solid[i] |= in[i];
+  }
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (solid[i]) continue;
+    for (int c = 0; c < 3; ++c) {
+      xyz[3 * kept + c] = xyz[3 * i + c];
+      if (vel) (*vel)[3 * kept + c] = (*vel)[3 * i + c];
+    }
+    ++kept;
+  }
+  skipped_in_solid_ += n - kept;
+  xyz.resize(3 * kept);
+  if (vel) vel->resize(3 * kept);
+}
+
+void SolverRun::add_blocks() {
+  for (std::size_t k = 0; k < emitters_.size(); ++k) {
+    const EmitterSpec& e = emitters_[k];
+    if (e.kind != "block") continue;
+    std::vector<double> xyz = block_points(e, origin_, d_);
+    if (e.jitter > 0.0) {
+      for (std::size_t i = 0; i < xyz.size(); ++i) xyz[i] += e.jitter * d_ * unit_noise(e.seed, k, i);
+    }
+    const std::size_t sampled = xyz.size() / 3;
+    drop_in_solid(xyz, nullptr);
+    if (sampled > 0 && xyz.empty()) {
+      throw NodeError("emitter " + std::to_string(k) + " (block): all " + std::to_string(sampled) +
+                          " of its particles lie inside a boundary's solid",
+                      "move the block out of the obstacle or wall");
+    }
+    if (!xyz.empty()) solver_->add_fluid(xyz);
+  }
+}
+
+void SolverRun::make_inflows() {
+  for (std::size_t k = 0; k < emitters_.size(); ++k) {
+    const EmitterSpec& e = emitters_[k];
+    if (e.kind != "inflow") continue;
+    auto [u, w] = inlet_axes(e.direction);
+    Inflow f{&e, k, inlet_points(e, d_), u, w, e.start, 0};
+    if (f.points.empty()) {
+      throw NodeError("emitter " + std::to_string(k) + " (inflow): the inlet is smaller than one particle spacing (" +
+                          fmt(d_) + " m)",
+                      "widen the inlet, or lower the SPHSolver's particle_radius");
+    }
+    inflows_.push_back(std::move(f));
+  }
+}
+
+void SolverRun::emit_due(double t) {
+  for (Inflow& f : inflows_) {
+    const EmitterSpec& e = *f.spec;
+    std::vector<double> xyz, vel;
+    // Every layer due by t, placed where it has got to since it was due.
+    // (kEmitSlack: an emission due within a rounding error of t is due now, so no sliver step is taken for it.)
+    while (f.next_time <= t + kEmitSlack && f.next_time < e.stop && f.next_time <= duration_) {
+      const double advance = e.speed * std::max(0.0, t - f.next_time);
+      for (std::size_t i = 0; i < f.points.size(); ++i) {
+        const auto [a, b] = f.points[i];
+        for (int c = 0; c < 3; ++c) {
+          double x = e.center[c] + a * f.u[c] + b * f.w[c] + advance * e.direction[c];
+          if (e.jitter > 0.0) x += e.jitter * d_ * unit_noise(e.seed, f.layers * 3 + static_cast<std::uint64_t>(c), i);
+          xyz.push_back(x);
+          vel.push_back(e.speed * e.direction[c]);
+        }
+      }
+      ++f.layers;
+      f.next_time = e.start + static_cast<double>(f.layers) * d_ / e.speed;
+    }
+    drop_in_solid(xyz, &vel);
+    if (!xyz.empty()) solver_->add_fluid(xyz, vel);
+  }
+}
+
+/// Kinematic inlets: particles within kInletDepth spacings downstream of an
+/// active inlet, inside its cross-section, keep the inflow velocity (no
+/// backflow through the open inlet, no pile-up against the next layer).
+void SolverRun::hold_inlets() {
+  constexpr double kInletDepth = 2.0;
+  Solver& solver = *solver_;
+  const double t = solver.time();
+  for (const Inflow& f : inflows_) {
+    const EmitterSpec& e = *f.spec;
+    if (t < e.start || t >= e.stop) continue;
+    const double half_u = e.shape == "disk" ? e.radius : 0.5 * e.width;
+    const double half_w = e.shape == "disk" ? e.radius : 0.5 * e.height;
+    const Vec3 v{e.speed * e.direction[0], e.speed * e.direction[1], e.speed * e.direction[2]};
+    const auto x = solver.positions();
+    for (std::size_t i = 0; i < solver.size(); ++i) {
+      double along = 0.0, a = 0.0, b = 0.0;
+      for (int c = 0; c < 3; ++c) {
+        const double r = x[3 * i + c] - e.center[c];
+        along += r * e.direction[c];
+        a += r * f.u[c];
+        b += r * f.w[c];
+      }
+      if (along < -0.5 * d_ || along > kInletDepth * d_) continue;
+      const bool inside = e.shape == "disk" ? a * a + b * b <= e.radius * e.radius
+                                            : std::abs(a) <= half_u && std::abs(b) <= half_w;
+      if (inside) solver.set_velocity(i, v);
+    }
+  }
+}
+
+void SolverRun::make_gauge() {
+  Gauge& g = gauge_;
+  g.box = Aabb{vec3(params_, "gauge_lower"), vec3(params_, "gauge_upper")};
+  for (int a = 0; a < 3; ++a) g.on = g.on && g.box.upper[a] > g.box.lower[a];
+  g.from = params_.get_float("gauge_from");
+  const Vec3& gravity = sp_.gravity;
+  g.g_unit = normalised(gravity[0] == 0 && gravity[1] == 0 && gravity[2] == 0 ? Vec3{0, 0, -1} : gravity);
+  if (!g.on) return;
+  // The area the gauge reads over: the lattice columns (across gravity) of
+  // the boundary particles inside its box, d^2 each, so a box edge that cuts
+  // through a column does not bias it.
+  int along = 0;
+  for (int a = 1; a < 3; ++a)
+    if (std::abs(g.g_unit[a]) > std::abs(g.g_unit[along])) along = a;
+  const int u = along == 0 ? 1 : 0, v = along == 2 ? 1 : 2;
+  std::vector<std::pair<long, long>> columns;
+  for (std::size_t i = 0; i < all_boundary_.size() / 3; ++i) {
+    const Vec3 x{all_boundary_[3 * i], all_boundary_[3 * i + 1], all_boundary_[3 * i + 2]};
+    if (!box_contains(g.box, x)) continue;
+    columns.emplace_back(std::lround((x[u] - origin_[u]) / d_ - 0.5), std::lround((x[v] - origin_[v]) / d_ - 0.5));
+  }
+  std::sort(columns.begin(), columns.end());
+  columns.erase(std::unique(columns.begin(), columns.end()), columns.end());
+  if (columns.empty()) {
+    throw NodeError("the pressure gauge box " + fmt3(g.box.lower) + " to " + fmt3(g.box.upper) +
+                        " holds no boundary particle",
+                    "put gauge_lower/gauge_upper around a patch of wall or floor, or leave them out");
+  }
+  g.area = static_cast<double>(columns.size()) * d_ * d_;
+}
+
+void SolverRun::simulate() {
+  frames_.reserve(frame_count_);
+  const auto started = std::chrono::steady_clock::now();
+  emit_due(0.0);
+  frames_.push_back(std::make_shared<Particles>(solver_->frame()));
+  for (std::size_t k = 1; k < frame_count_; ++k) {
+    advance_to_frame(k);
+    frames_.push_back(std::make_shared<Particles>(solver_->frame()));
+    ctx_.progress(static_cast<double>(k) / static_cast<double>(frame_count_ - 1));
+  }
+  seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+}
+
+/// Where the next step ends: at the next emission, so that new layers enter at
+/// their exact place, else at the frame.
+double SolverRun::next_step_end(double t_frame) const {
+  const double now = solver_->time();
+  double t_next = t_frame;
+  for (const Inflow& f : inflows_) {
+    if (f.next_time > now + kEmitSlack && f.next_time < f.spec->stop) t_next = std::min(t_next, f.next_time);
+  }
+  return t_next > now ? t_next : t_frame;
+}
+
+/// Steps to frame k's time, emitting, holding the inlets and reading the gauge
+/// after every step; a blow-up stops the run and says which frame it was in.
+void SolverRun::advance_to_frame(std::size_t k) {
+  Solver& solver = *solver_;
+  const double t_frame = static_cast<double>(k) / fps_;
+  while (solver.time() < t_frame) {
+    ctx_.check_cancelled();
+    try {
+      solver.step(next_step_end(t_frame));
+      if (gauge_.on && solver.time() >= gauge_.from) {
+        const auto f = solver.boundary_force(gauge_.box);
+        const Vec3& g = gauge_.g_unit;
+        gauge_.sum += (f[0] * g[0] + f[1] * g[1] + f[2] * g[2]) / gauge_.area;
+        ++gauge_.samples;
+      }
+    } catch (const SimulationBlowUp& e) {
+      throw NodeError(std::string(e.what()) + " (frame " + std::to_string(k) + " of " +
+                          std::to_string(frame_count_ - 1) + " was being computed; no frame past the blow-up is output)",
+                      "see the message for what to change");
+    }
+    emit_due(solver.time());
+    hold_inlets();
+  }
+}
+
+void SolverRun::report_metrics() const {
+  const Solver& solver = *solver_;
+  const SolverMetrics& m = solver.metrics();
+  ctx_.metric("steps", static_cast<double>(m.steps));
+  ctx_.metric("retries", static_cast<double>(m.retries));
+  ctx_.metric("dt_min", m.dt_min);
+  ctx_.metric("dt_mean", m.dt_mean);
+  ctx_.metric("dt_max", m.dt_max);
+  ctx_.metric("density_error_mean", m.density_error_mean);
+  ctx_.metric("density_error_max", m.density_error_max);
+  ctx_.metric("density_error_predicted_mean", m.density_error_predicted_mean);
+  ctx_.metric("density_iterations_mean", m.density_iterations_mean);
+  ctx_.metric("density_iterations_max", m.density_iterations_max);
+  ctx_.metric("divergence_iterations_mean", m.divergence_iterations_mean);
+  ctx_.metric("divergence_iterations_max", m.divergence_iterations_max);
+  ctx_.metric("particles_emitted", static_cast<double>(m.particles_added));
+  ctx_.metric("particles_alive", static_cast<double>(solver.size()));
+  ctx_.metric("particles_removed", static_cast<double>(m.particles_removed));
+  ctx_.metric("particles_lost", static_cast<double>(m.particles_lost));
+  ctx_.metric("boundary_particles", static_cast<double>(solver.boundary_size()));
+  ctx_.metric("particles_skipped_in_solid", static_cast<double>(skipped_in_solid_));
+  ctx_.metric("simulation_seconds", seconds_);
+  double particle_steps = 0.0;
+  for (const auto& f : frames_) particle_steps += static_cast<double>(f->size());
+  if (m.steps > 0 && particle_steps > 0.0) {
+    // Mean particles per frame times steps: the cost per particle-step.
+    ctx_.metric("us_per_particle_step",
+                1e6 * seconds_ / (static_cast<double>(m.steps) * particle_steps / frames_.size()));
+  }
+  if (gauge_.on && gauge_.samples > 0) {
+    const double pressure = gauge_.sum / static_cast<double>(gauge_.samples);
+    ctx_.metric("gauge_pressure", pressure);
+    const double expected = params_.get_float("gauge_expected");
+    if (expected > 0.0) ctx_.metric("gauge_error", std::abs(pressure - expected) / expected);
+  }
+}
 
 }  // namespace
 
@@ -285,385 +795,11 @@ SolverParams SPHSolver::solver_params() const {
 }
 
 void SPHSolver::compute(ComputeContext& ctx) {
-  const SolverParams sp = solver_params();
-  const double d = 2.0 * sp.particle_radius;
-  const double duration = params_.get_float("duration");
-  const double fps = params_.get_float("fps");
-  const double budget = params_.get_float("memory_limit_mb") * 1024.0 * 1024.0;
-  const std::vector<EmitterSpec> emitters_for_origin = emitters_from_table(*ctx.input_as<Table>("emitters"));
-  std::vector<BoundarySpec> boundaries_for_origin;
-  if (auto b = ctx.input_as<Table>("boundaries")) boundaries_for_origin = boundaries_from_table(*b);
-  const Vec3 origin = lattice_origin(emitters_for_origin, boundaries_for_origin, sp.domain.lower);
-  const auto inside_domain = [&](const Vec3& x) {
-    for (int a = 0; a < 3; ++a)
-      if (x[a] < sp.domain.lower[a] || x[a] > sp.domain.upper[a]) return false;
-    return true;
-  };
-  const std::string domain_text = fmt3(sp.domain.lower) + " to " + fmt3(sp.domain.upper);
-
-  // The scene.
-  const std::vector<EmitterSpec>& emitters = emitters_for_origin;
-  const std::vector<BoundarySpec>& boundaries = boundaries_for_origin;
-
-  // Memory estimate before anything is allocated.
-  const auto frame_count = static_cast<std::size_t>(std::floor(duration * fps + 1e-9)) + 1;
-  double fluid_estimate = 0.0;
-  for (std::size_t k = 0; k < emitters.size(); ++k) {
-    const EmitterSpec& e = emitters[k];
-    const std::string which = "emitter " + std::to_string(k) + " (" + e.kind + ")";
-    if (e.kind == "block") {
-      if (!inside_domain(e.lower) || !inside_domain(e.upper)) {
-        throw NodeError(which + ": the block " + fmt3(e.lower) + " to " + fmt3(e.upper) +
-                            " is not inside the solver's domain " + domain_text,
-                        "move the block, or widen domain_lower/domain_upper of the SPHSolver");
-      }
-      fluid_estimate += block_count(e, d);
-    } else {
-      if (!inside_domain(e.center)) {
-        throw NodeError(which + ": the inlet centre " + fmt3(e.center) + " is outside the solver's domain " + domain_text,
-                        "move the inlet, or widen domain_lower/domain_upper of the SPHSolver");
-      }
-      const double area = e.shape == "disk" ? std::numbers::pi * e.radius * e.radius : e.width * e.height;
-      const double active = std::max(0.0, std::min(e.stop, duration) - e.start);
-      fluid_estimate += area / (d * d) * e.speed * active / d;
-    }
-  }
-  const auto check_budget = [&](double boundary_particles) {
-    const double bytes = fluid_estimate * (kBytesPerFluidParticle + kBytesPerFrameParticle * static_cast<double>(frame_count)) +
-                         boundary_particles * kBytesPerBoundaryParticle;
-    if (bytes > budget) {
-      throw NodeError("the scene needs about " + fmt(std::round(bytes / (1024.0 * 1024.0))) + " MiB (" +
-                          fmt(std::round(fluid_estimate)) + " fluid particles over " + std::to_string(frame_count) +
-                          " frames, " + fmt(boundary_particles) + " boundary particles), over memory_limit_mb " +
-                          fmt(params_.get_float("memory_limit_mb")),
-                      "raise particle_radius (the count falls with its cube), shorten duration, lower fps, or raise "
-                      "memory_limit_mb");
-    }
-  };
-  check_budget(0.0);
-
-  Solver solver(sp);
-  const double lattice_max = std::max(1.0, budget / kBytesPerBoundaryParticle);
-  LatticeSpec lattice;
-  lattice.origin = origin;
-  lattice.spacing = d;
-  lattice.layers = 2;
-  lattice.max_particles = static_cast<std::size_t>(std::min(lattice_max, 5e8));
-  std::size_t boundary_count = 0;
-  std::vector<double> all_boundary;  // every boundary particle, for the in-solid filter below
-  // Tests for "inside an obstacle's solid" beyond its sampled shell (box, sphere,
-  // cylinder and mesh obstacles, and outside a container mesh).
-  std::vector<std::function<std::vector<std::uint8_t>(std::span<const double>)>> solid_tests;
-  for (std::size_t k = 0; k < boundaries.size(); ++k) {
-    const BoundarySpec& b = boundaries[k];
-    std::vector<double> xyz;
-    try {
-      if (b.shape == "box_container") {
-        xyz = sample_box_container_open_top(Aabb{b.a, b.b}, lattice);
-      } else if (b.shape == "open_channel") {
-        xyz = sample_open_channel(Aabb{b.a, b.b}, lattice);
-      } else if (b.shape == "ledge") {
-        xyz = sample_ledge(Aabb{b.a, b.b}, b.ledge_x, b.drop, lattice);
-      } else if (b.shape == "pipe") {
-        xyz = sample_pipe(b.a, b.b, b.radius, lattice);
-      } else if (b.shape == "curved_pipe") {
-        xyz = sample_curved_pipe(b.a, b.axis, b.start_direction, b.bend_radius, b.angle, b.radius, lattice);
-      } else if (b.shape == "box") {
-        xyz = sample_box_obstacle(Aabb{b.a, b.b}, lattice);
-      } else if (b.shape == "sphere") {
-        xyz = sample_sphere_obstacle(b.a, b.radius, lattice);
-      } else if (b.shape == "cylinder") {
-        xyz = sample_cylinder_obstacle(b.a, b.b, b.radius, lattice);
-      } else if (b.shape == "mesh") {
-        MeshBoundaryOptions options;
-        options.path = b.path;
-        options.role = b.role == "container" ? MeshRole::container : MeshRole::obstacle;
-        options.lattice = lattice;
-        options.scale = b.scale;
-        options.translate = b.translate;
-        options.domain = sp.domain;
-        xyz = sample_mesh_boundary(options);
-      } else {
-        throw NodeError("boundary " + std::to_string(k) + " has an unknown shape '" + b.shape + "'",
-                        "connect the output of a Boundary or MeshBoundary node");
-      }
-    } catch (const std::invalid_argument& e) {
-      throw NodeError("boundary " + std::to_string(k) + " (" + b.shape + "): " + e.what(),
-                      "fix the Boundary's parameters; 'spillway nodes' documents each shape");
-    }
-    boundary_count += xyz.size() / 3;
-    check_budget(static_cast<double>(boundary_count));
-    all_boundary.insert(all_boundary.end(), xyz.begin(), xyz.end());
-    if (b.shape == "box" || b.shape == "sphere" || b.shape == "cylinder") {
-      solid_tests.push_back([b](std::span<const double> pts) {
-        std::vector<std::uint8_t> in(pts.size() / 3, 0);
-        for (std::size_t i = 0; i < in.size(); ++i) {
-          const Vec3 p{pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]};
-          bool inside = false;
-          if (b.shape == "box") {
-            inside = true;
-            for (int a = 0; a < 3; ++a) inside = inside && p[a] >= b.a[a] && p[a] <= b.b[a];
-          } else if (b.shape == "sphere") {
-            double r2 = 0.0;
-            for (int a = 0; a < 3; ++a) r2 += (p[a] - b.a[a]) * (p[a] - b.a[a]);
-            inside = r2 <= b.radius * b.radius;
-          } else {
-            Vec3 u{b.b[0] - b.a[0], b.b[1] - b.a[1], b.b[2] - b.a[2]};
-            const double len = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-            for (double& c : u) c /= len;
-            double t = 0.0, q2 = 0.0;
-            for (int a = 0; a < 3; ++a) t += (p[a] - b.a[a]) * u[a];
-            for (int a = 0; a < 3; ++a) {
-              const double r = p[a] - b.a[a] - t * u[a];
-              q2 += r * r;
-            }
-            inside = t >= 0.0 && t <= len && q2 <= b.radius * b.radius;
-          }
-          in[i] = inside ? 1 : 0;
-        }
-        return in;
-      });
-    } else if (b.shape == "mesh") {
-      MeshBoundaryOptions options;
-      options.path = b.path;
-      options.role = b.role == "container" ? MeshRole::container : MeshRole::obstacle;
-      options.scale = b.scale;
-      options.translate = b.translate;
-      solid_tests.push_back([options](std::span<const double> pts) { return mesh_solid_contains(options, pts); });
-    }
-    if (!xyz.empty()) solver.add_boundary(xyz);
-    ctx.check_cancelled();
-  }
-
-  // Water is never emitted inside a solid: a sample within half a spacing of a
-  // boundary particle (in a wall's shell) or inside an obstacle is left out and
-  // counted. (A block may so enclose an obstacle, as a fill around it.)
-  NeighborGrid boundary_grid;
-  if (!all_boundary.empty()) boundary_grid.build(std::span<const double>(all_boundary), 0.5 * d);
-  std::uint64_t skipped_in_solid = 0;
-  const auto drop_in_solid = [&](std::vector<double>& xyz, std::vector<double>* vel) {
-    const std::size_t n = xyz.size() / 3;
-    std::vector<std::uint8_t> solid(n, 0);
-    if (!all_boundary.empty()) {
-      for (std::size_t i = 0; i < n; ++i) {
-        boundary_grid.for_each_neighbor_of_point({xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]},
-                                                 [&](NeighborGrid::Index) { solid[i] = 1; });
-      }
-    }
-    for (const auto& test : solid_tests) {
-      const auto in = test(xyz);
-      for (std::size_t i = 0; i < n; ++i) solid[i] |= in[i];
-    }
-    std::size_t kept = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (solid[i]) continue;
-      for (int c = 0; c < 3; ++c) {
-        xyz[3 * kept + c] = xyz[3 * i + c];
-        if (vel) (*vel)[3 * kept + c] = (*vel)[3 * i + c];
-      }
-      ++kept;
-    }
-    skipped_in_solid += n - kept;
-    xyz.resize(3 * kept);
-    if (vel) vel->resize(3 * kept);
-  };
-
-  // Initial blocks, then the inflow layers as the simulation runs.
-  for (std::size_t k = 0; k < emitters.size(); ++k) {
-    const EmitterSpec& e = emitters[k];
-    if (e.kind != "block") continue;
-    std::vector<double> xyz = block_points(e, origin, d);
-    if (e.jitter > 0.0) {
-      for (std::size_t i = 0; i < xyz.size(); ++i) xyz[i] += e.jitter * d * unit_noise(e.seed, k, i);
-    }
-    const std::size_t sampled = xyz.size() / 3;
-    drop_in_solid(xyz, nullptr);
-    if (sampled > 0 && xyz.empty()) {
-      throw NodeError("emitter " + std::to_string(k) + " (block): all " + std::to_string(sampled) +
-                          " of its particles lie inside a boundary's solid",
-                      "move the block out of the obstacle or wall");
-    }
-    if (!xyz.empty()) solver.add_fluid(xyz);
-  }
-  struct Inflow {
-    const EmitterSpec* spec;
-    std::size_t index;
-    std::vector<std::array<double, 2>> points;
-    Vec3 u, w;
-    double next_time;  ///< when the next layer is due at the inlet plane
-    std::uint64_t layers = 0;
-  };
-  std::vector<Inflow> inflows;
-  for (std::size_t k = 0; k < emitters.size(); ++k) {
-    const EmitterSpec& e = emitters[k];
-    if (e.kind != "inflow") continue;
-    auto [u, w] = inlet_axes(e.direction);
-    Inflow f{&e, k, inlet_points(e, d), u, w, e.start, 0};
-    if (f.points.empty()) {
-      throw NodeError("emitter " + std::to_string(k) + " (inflow): the inlet is smaller than one particle spacing (" +
-                          fmt(d) + " m)",
-                      "widen the inlet, or lower the SPHSolver's particle_radius");
-    }
-    inflows.push_back(std::move(f));
-  }
-  const auto emit_due = [&](double t) {
-    for (Inflow& f : inflows) {
-      const EmitterSpec& e = *f.spec;
-      std::vector<double> xyz, vel;
-      // Every layer due by t, placed where it has got to since it was due.
-      // (kEmitSlack: an emission due within a rounding error of t is due now, so no sliver step is taken for it.)
-      while (f.next_time <= t + kEmitSlack && f.next_time < e.stop && f.next_time <= duration) {
-        const double advance = e.speed * std::max(0.0, t - f.next_time);
-        for (std::size_t i = 0; i < f.points.size(); ++i) {
-          const auto [a, b] = f.points[i];
-          for (int c = 0; c < 3; ++c) {
-            double x = e.center[c] + a * f.u[c] + b * f.w[c] + advance * e.direction[c];
-            if (e.jitter > 0.0) x += e.jitter * d * unit_noise(e.seed, f.layers * 3 + static_cast<std::uint64_t>(c), i);
-            xyz.push_back(x);
-            vel.push_back(e.speed * e.direction[c]);
-          }
-        }
-        ++f.layers;
-        f.next_time = e.start + static_cast<double>(f.layers) * d / e.speed;
-      }
-      drop_in_solid(xyz, &vel);
-      if (!xyz.empty()) solver.add_fluid(xyz, vel);
-    }
-  };
-
-  // The pressure gauge: the force on the boundary particles in a box, along
-  // gravity, over the box's area across gravity.
-  Aabb gauge{vec3(params_, "gauge_lower"), vec3(params_, "gauge_upper")};
-  bool gauge_on = true;
-  for (int a = 0; a < 3; ++a) gauge_on = gauge_on && gauge.upper[a] > gauge.lower[a];
-  const double gauge_from = params_.get_float("gauge_from");
-  const Vec3 g_unit = normalised(sp.gravity[0] == 0 && sp.gravity[1] == 0 && sp.gravity[2] == 0 ? Vec3{0, 0, -1} : sp.gravity);
-  double gauge_area = 1.0;
-  if (gauge_on) {
-    // The area the gauge reads over: the lattice columns (across gravity) of
-    // the boundary particles inside its box, d^2 each, so a box edge that cuts
-    // through a column does not bias it.
-    int along = 0;
-    for (int a = 1; a < 3; ++a)
-      if (std::abs(g_unit[a]) > std::abs(g_unit[along])) along = a;
-    const int u = along == 0 ? 1 : 0, v = along == 2 ? 1 : 2;
-    std::vector<std::pair<long, long>> columns;
-    for (std::size_t i = 0; i < all_boundary.size() / 3; ++i) {
-      bool inside = true;
-      for (int a = 0; a < 3; ++a) inside = inside && all_boundary[3 * i + a] >= gauge.lower[a] && all_boundary[3 * i + a] <= gauge.upper[a];
-      if (!inside) continue;
-      columns.emplace_back(std::lround((all_boundary[3 * i + u] - origin[u]) / d - 0.5),
-                           std::lround((all_boundary[3 * i + v] - origin[v]) / d - 0.5));
-    }
-    std::sort(columns.begin(), columns.end());
-    columns.erase(std::unique(columns.begin(), columns.end()), columns.end());
-    if (columns.empty()) {
-      throw NodeError("the pressure gauge box " + fmt3(gauge.lower) + " to " + fmt3(gauge.upper) +
-                          " holds no boundary particle",
-                      "put gauge_lower/gauge_upper around a patch of wall or floor, or leave them out");
-    }
-    gauge_area = static_cast<double>(columns.size()) * d * d;
-  }
-  double gauge_sum = 0.0;
-  std::uint64_t gauge_samples = 0;
-
-  // Kinematic inlets: particles within kInletDepth spacings downstream of an
-  // active inlet, inside its cross-section, keep the inflow velocity (no
-  // backflow through the open inlet, no pile-up against the next layer).
-  constexpr double kInletDepth = 2.0;
-  const auto hold_inlets = [&] {
-    const double t = solver.time();
-    for (const Inflow& f : inflows) {
-      const EmitterSpec& e = *f.spec;
-      if (t < e.start || t >= e.stop) continue;
-      const double half_u = e.shape == "disk" ? e.radius : 0.5 * e.width;
-      const double half_w = e.shape == "disk" ? e.radius : 0.5 * e.height;
-      const Vec3 v{e.speed * e.direction[0], e.speed * e.direction[1], e.speed * e.direction[2]};
-      const auto x = solver.positions();
-      for (std::size_t i = 0; i < solver.size(); ++i) {
-        double along = 0.0, a = 0.0, b = 0.0;
-        for (int c = 0; c < 3; ++c) {
-          const double r = x[3 * i + c] - e.center[c];
-          along += r * e.direction[c];
-          a += r * f.u[c];
-          b += r * f.w[c];
-        }
-        if (along < -0.5 * d || along > kInletDepth * d) continue;
-        const bool inside = e.shape == "disk" ? a * a + b * b <= e.radius * e.radius
-                                              : std::abs(a) <= half_u && std::abs(b) <= half_w;
-        if (inside) solver.set_velocity(i, v);
-      }
-    }
-  };
-
-  // Frames.
-  std::vector<ParticleFrames::FramePtr> frames;
-  frames.reserve(frame_count);
-  const auto started = std::chrono::steady_clock::now();
-  emit_due(0.0);
-  frames.push_back(std::make_shared<Particles>(solver.frame()));
-  for (std::size_t k = 1; k < frame_count; ++k) {
-    const double t_frame = static_cast<double>(k) / fps;
-    while (solver.time() < t_frame) {
-      ctx.check_cancelled();
-      // Steps end at the next emission so new layers enter at their exact place.
-      double t_next = t_frame;
-      for (const Inflow& f : inflows) {
-        if (f.next_time > solver.time() + kEmitSlack && f.next_time < f.spec->stop) t_next = std::min(t_next, f.next_time);
-      }
-      try {
-        solver.step(t_next > solver.time() ? t_next : t_frame);
-        if (gauge_on && solver.time() >= gauge_from) {
-          const auto f = solver.boundary_force(gauge);
-          gauge_sum += (f[0] * g_unit[0] + f[1] * g_unit[1] + f[2] * g_unit[2]) / gauge_area;
-          ++gauge_samples;
-        }
-      } catch (const SimulationBlowUp& e) {
-        throw NodeError(std::string(e.what()) + " (frame " + std::to_string(k) + " of " +
-                            std::to_string(frame_count - 1) + " was being computed; no frame past the blow-up is output)",
-                        "see the message for what to change");
-      }
-      emit_due(solver.time());
-      hold_inlets();
-    }
-    frames.push_back(std::make_shared<Particles>(solver.frame()));
-    ctx.progress(static_cast<double>(k) / static_cast<double>(frame_count - 1));
-  }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-
-  const SolverMetrics& m = solver.metrics();
-  ctx.metric("steps", static_cast<double>(m.steps));
-  ctx.metric("retries", static_cast<double>(m.retries));
-  ctx.metric("dt_min", m.dt_min);
-  ctx.metric("dt_mean", m.dt_mean);
-  ctx.metric("dt_max", m.dt_max);
-  ctx.metric("density_error_mean", m.density_error_mean);
-  ctx.metric("density_error_max", m.density_error_max);
-  ctx.metric("density_error_predicted_mean", m.density_error_predicted_mean);
-  ctx.metric("density_iterations_mean", m.density_iterations_mean);
-  ctx.metric("density_iterations_max", m.density_iterations_max);
-  ctx.metric("divergence_iterations_mean", m.divergence_iterations_mean);
-  ctx.metric("divergence_iterations_max", m.divergence_iterations_max);
-  ctx.metric("particles_emitted", static_cast<double>(m.particles_added));
-  ctx.metric("particles_alive", static_cast<double>(solver.size()));
-  ctx.metric("particles_removed", static_cast<double>(m.particles_removed));
-  ctx.metric("particles_lost", static_cast<double>(m.particles_lost));
-  ctx.metric("boundary_particles", static_cast<double>(solver.boundary_size()));
-  ctx.metric("particles_skipped_in_solid", static_cast<double>(skipped_in_solid));
-  ctx.metric("simulation_seconds", seconds);
-  double particle_steps = 0.0;
-  for (const auto& f : frames) particle_steps += static_cast<double>(f->size());
-  if (m.steps > 0 && particle_steps > 0.0) {
-    // Mean particles per frame times steps: the cost per particle-step.
-    ctx.metric("us_per_particle_step", 1e6 * seconds / (static_cast<double>(m.steps) * particle_steps / frames.size()));
-  }
-  if (gauge_on && gauge_samples > 0) {
-    const double pressure = gauge_sum / static_cast<double>(gauge_samples);
-    ctx.metric("gauge_pressure", pressure);
-    const double expected = params_.get_float("gauge_expected");
-    if (expected > 0.0) ctx.metric("gauge_error", std::abs(pressure - expected) / expected);
-  }
-  ctx.set_output("frames", std::make_shared<ParticleFrames>(fps, 0.0, std::move(frames)));
+  SolverRun run(params_, solver_params(), ctx);
+  run.build_scene();
+  run.simulate();
+  run.report_metrics();
+  ctx.set_output("frames", std::make_shared<ParticleFrames>(params_.get_float("fps"), 0.0, run.take_frames()));
 }
 
 SPILLWAY_REGISTER_NODE(SPHSolver);
