@@ -12,7 +12,8 @@ endif()
 # registry, and the nodes below register into it.
 set(core_dir ${PROJECT_SOURCE_DIR}/core)
 add_library(spillway_fuzz_core STATIC
-  ${core_dir}/src/graph.cpp
+  ${core_dir}/src/graph.cpp ${core_dir}/src/graph_yaml.cpp ${core_dir}/src/graph_parse.cpp
+  ${core_dir}/src/graph_wire.cpp ${core_dir}/src/graph_resolve.cpp
   ${core_dir}/src/param.cpp
   ${core_dir}/src/registry.cpp
   ${core_dir}/src/value.cpp
