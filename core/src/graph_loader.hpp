@@ -85,7 +85,7 @@ class Loader {
   void wire_input(GraphIR& g, const RawInput& raw, const std::vector<std::string>& names);
   void check_cycles(const GraphIR& g);
   // Resolve (graph_resolve.cpp).
-  void report_missing_params(GraphIR& g);
+  void report_missing_params(const GraphIR& g);
   void resolve(GraphIR& g);
   void resolve_frame_modes(GraphIR& g);
   void resolve_paths(GraphIR& g);

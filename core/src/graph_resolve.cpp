@@ -8,7 +8,7 @@
 
 namespace spillway::detail {
 
-void Loader::report_missing_params(GraphIR& g) {
+void Loader::report_missing_params(const GraphIR& g) {
   for (const auto& [node, param] : pending_.missing_params) {
     const NodeIR& n = g.nodes[*g.find(node)];
     const ParamSpec* spec = n.spec->find_param(param);
