@@ -234,9 +234,9 @@ AccelerationSpike measure_acceleration_spike(const GroupDB& db, int window) {
   return out;
 }
 
-std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, const BlendOptions& options,
-                                         BlendStats* stats) {
-  const auto started = std::chrono::steady_clock::now();
+namespace {
+
+void check_blendable(const GroupDB& a, const GroupDB& b, const BlendOptions& options) {
   if (options.window < 1) {
     throw std::invalid_argument("the blend window must be at least 1 frame, not " + std::to_string(options.window));
   }
@@ -253,34 +253,32 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
                                   size_text(b));
     }
   }
-  // B's offsets -> A's: x_A = x_B + origin_B - origin_A + (centre_A - centre_B).
+}
+
+/// B's offsets -> A's: x_A = x_B + origin_B - origin_A + (centre_A - centre_B).
+std::array<double, 3> b_to_a_shift(const GroupDB& a, const GroupDB& b) {
   std::array<double, 3> shift{};
   for (int i = 0; i < 3; ++i) {
     const double centre_a = 0.5 * (a.box_lower()[i] + a.box_upper()[i]);
     const double centre_b = 0.5 * (b.box_lower()[i] + b.box_upper()[i]);
     shift[i] = (b.origin()[i] - centre_b) - (a.origin()[i] - centre_a);
   }
-  const std::size_t ma = a.groups().size(), mb = b.groups().size();
-  std::vector<std::vector<double>> pa(ma), pb(mb);
-  for (std::size_t g = 0; g < ma; ++g) pa[g] = capture_points(a.groups()[g], {0.0, 0.0, 0.0}, a.fps());
-  for (std::size_t g = 0; g < mb; ++g) pb[g] = capture_points(b.groups()[g], shift, b.fps());
-  // The partner of each group of A: the group of B whose own water (its core; with overlap margins the
-  // groups hold several times more) matches at least cost, every pair exactly, in parallel; the choice is
-  // by index, so deterministic. Then the matching of every particle, margins included, for the chosen pairs.
-  std::vector<std::vector<double>> ca(ma), cb(mb);
-  for (std::size_t g = 0; g < ma; ++g) ca[g] = core_points(a.groups()[g], pa[g]);
-  for (std::size_t g = 0; g < mb; ++g) cb[g] = core_points(b.groups()[g], pb[g]);
-  // Without margins (every particle is core) the choice's matchings are the final ones: kept, not redone.
-  bool all_core = true;
-  for (const auto* db : {&a, &b})
-    for (const Group& g : db->groups()) all_core = all_core && g.core.empty();
+  return shift;
+}
+
+/// The partner of each group of A: the group of B whose own water (`ca`, `cb`: the groups' cores)
+/// matches at least cost, every pair exactly, in parallel; the choice is by index, so deterministic.
+/// With `kept`, every pair's matching is kept there (index i * mb + j).
+std::vector<std::int64_t> partner_groups(const std::vector<std::vector<double>>& ca,
+                                         const std::vector<std::vector<double>>& cb, std::vector<PairMatch>* kept) {
+  const std::size_t ma = ca.size(), mb = cb.size();
   std::vector<double> choice(ma * mb);
-  std::vector<PairMatch> kept(all_core ? ma * mb : 0);
+  if (kept) kept->resize(ma * mb);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ma * mb, 1), [&](const tbb::blocked_range<std::size_t>& range) {
     for (std::size_t p = range.begin(); p != range.end(); ++p) {
       PairMatch m = match_pair(ca[p / mb], cb[p % mb]);
       choice[p] = m.cost;
-      if (all_core) kept[p] = std::move(m);
+      if (kept) (*kept)[p] = std::move(m);
     }
   });
   std::vector<std::int64_t> best(ma, 0);
@@ -289,6 +287,49 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
       if (choice[i * mb + j] < choice[i * mb + static_cast<std::size_t>(best[i])]) best[i] = static_cast<std::int64_t>(j);
     }
   }
+  return best;
+}
+
+void fill_stats(const std::vector<std::int64_t>& best, const std::vector<PairMatch>& chosen, const GroupDB& out,
+                int window, std::chrono::steady_clock::time_point started, BlendStats& stats) {
+  const std::size_t ma = chosen.size();
+  stats.matched_groups = ma;
+  stats.partner = best;
+  stats.cost.assign(ma, 0.0);
+  stats.matched_particles = 0;
+  stats.unmatched_particles = 0;
+  for (std::size_t i = 0; i < ma; ++i) {
+    const PairMatch& pm = chosen[i];
+    stats.cost[i] = pm.cost;
+    for (auto p : pm.partner) (p >= 0 ? stats.matched_particles : stats.unmatched_particles)++;
+  }
+  stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  stats.spike = measure_acceleration_spike(out, window);
+}
+
+}  // namespace
+
+std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, const BlendOptions& options,
+                                         BlendStats* stats) {
+  const auto started = std::chrono::steady_clock::now();
+  check_blendable(a, b, options);
+  const std::array<double, 3> shift = b_to_a_shift(a, b);
+  const std::size_t ma = a.groups().size(), mb = b.groups().size();
+  std::vector<std::vector<double>> pa(ma), pb(mb);
+  for (std::size_t g = 0; g < ma; ++g) pa[g] = capture_points(a.groups()[g], {0.0, 0.0, 0.0}, a.fps());
+  for (std::size_t g = 0; g < mb; ++g) pb[g] = capture_points(b.groups()[g], shift, b.fps());
+  // Each group of A is switched to the group of B whose core matches best (with overlap margins
+  // the groups hold several times more than their own water); then the matching of every particle,
+  // margins included, for the chosen pairs.
+  std::vector<std::vector<double>> ca(ma), cb(mb);
+  for (std::size_t g = 0; g < ma; ++g) ca[g] = core_points(a.groups()[g], pa[g]);
+  for (std::size_t g = 0; g < mb; ++g) cb[g] = core_points(b.groups()[g], pb[g]);
+  // Without margins (every particle is core) the choice's matchings are the final ones: kept, not redone.
+  bool all_core = true;
+  for (const auto* db : {&a, &b})
+    for (const Group& g : db->groups()) all_core = all_core && g.core.empty();
+  std::vector<PairMatch> kept;
+  const std::vector<std::int64_t> best = partner_groups(ca, cb, all_core ? &kept : nullptr);
   std::vector<PairMatch> chosen(ma);
   std::vector<Group> groups(ma);
   tbb::parallel_for(std::size_t{0}, ma, [&](std::size_t i) {
@@ -303,20 +344,7 @@ std::shared_ptr<GroupDB> blend_databases(const GroupDB& a, const GroupDB& b, con
   overlap.source_last_frame = -1;  // a blended recording ends in A's or B's simulation: fade both ends
   auto out = std::make_shared<GroupDB>(a.origin(), a.box_lower(), a.box_upper(), a.fps(), h.hex(), std::move(groups),
                                        overlap);
-  if (stats) {
-    stats->matched_groups = ma;
-    stats->partner = best;
-    stats->cost.assign(ma, 0.0);
-    stats->matched_particles = 0;
-    stats->unmatched_particles = 0;
-    for (std::size_t i = 0; i < ma; ++i) {
-      const PairMatch& pm = chosen[i];
-      stats->cost[i] = pm.cost;
-      for (auto p : pm.partner) (p >= 0 ? stats->matched_particles : stats->unmatched_particles)++;
-    }
-    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    stats->spike = measure_acceleration_spike(*out, options.window);
-  }
+  if (stats) fill_stats(best, chosen, *out, options.window, started, *stats);
   return out;
 }
 

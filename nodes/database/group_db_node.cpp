@@ -27,65 +27,71 @@ const std::vector<double>& numbers(const Table& t, const std::string& name) {
   return std::get<std::vector<double>>(t.column(name));
 }
 
-/// Builds the database: every grouped particle's trajectory and simulated velocity over the frames in
-/// which it exists, from its first to its last frame (emission to removal). A particle in the overlap
-/// margin of two groups is stored in both.
-std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captures, const Vector& box) {
-  const auto& group_col = numbers(captures, "group");
-  const auto& frame_col = numbers(captures, "frame");
-  const auto& id_col = numbers(captures, "id");
-  const bool v2 = has_column(captures, "entry");
-  if (box.values.size() != 6) throw NodeError("input 'box' must hold 6 numbers (lower xyz, upper xyz)");
-  std::size_t count = 0;
+/// id -> (group, index) for every group the particle is in
+using Membership = std::unordered_map<std::uint64_t, std::vector<std::pair<std::uint32_t, std::uint32_t>>>;
+
+/// The groups as the capture table lists them: their particles' ids (and with a v2 table their
+/// entry times and cores), and the overlap margins.
+struct CapturedGroups {
+  std::vector<Group> groups;
+  Membership where;
+  OverlapInfo overlap;
+  std::size_t layer_index = 0;  ///< the standing water's group, when has_layer
   bool has_layer = false;
+};
+
+CapturedGroups captured_groups(const Table& captures, bool v2, const std::vector<double>& group_col,
+                               const std::vector<double>& frame_col, const std::vector<double>& id_col) {
+  CapturedGroups c;
+  std::size_t count = 0;
   for (double g : group_col) {
-    if (g < 0.0) has_layer = true;
+    if (g < 0.0) c.has_layer = true;
     else count = std::max(count, static_cast<std::size_t>(g) + 1);
   }
   // The standing water (rows of group -1) is built as one more group, recorded over [start, layer_end] only.
-  const std::size_t layer_index = count;
-  std::vector<Group> groups(count + (has_layer ? 1 : 0));
-  // id -> (group, index) for every group the particle is in
-  std::unordered_map<std::uint64_t, std::vector<std::pair<std::uint32_t, std::uint32_t>>> where;
-  where.reserve(id_col.size());
-  OverlapInfo overlap;
+  c.layer_index = count;
+  c.groups.resize(count + (c.has_layer ? 1 : 0));
+  c.where.reserve(id_col.size());
   for (std::size_t r = 0; r < id_col.size(); ++r) {
-    const auto gi = group_col[r] < 0.0 ? layer_index : static_cast<std::size_t>(group_col[r]);
-    Group& g = groups[gi];
+    const auto gi = group_col[r] < 0.0 ? c.layer_index : static_cast<std::size_t>(group_col[r]);
+    Group& g = c.groups[gi];
     const auto id = static_cast<std::uint64_t>(id_col[r]);
     g.capture_frame = static_cast<std::int64_t>(frame_col[r]);
-    where[id].emplace_back(static_cast<std::uint32_t>(gi), static_cast<std::uint32_t>(g.ids.size()));
+    c.where[id].emplace_back(static_cast<std::uint32_t>(gi), static_cast<std::uint32_t>(g.ids.size()));
     g.ids.push_back(id);
-    if (v2 && gi != layer_index) {
+    if (v2 && gi != c.layer_index) {
       g.entry.push_back(static_cast<float>(numbers(captures, "entry")[r]));
       g.core.push_back(numbers(captures, "core")[r] != 0.0 ? 1 : 0);
       g.duration = numbers(captures, "duration")[r];
-      overlap = {numbers(captures, "overlap")[r], numbers(captures, "margin")[r],
-                 static_cast<std::int64_t>(numbers(captures, "start")[r])};
+      c.overlap = {numbers(captures, "overlap")[r], numbers(captures, "margin")[r],
+                   static_cast<std::int64_t>(numbers(captures, "start")[r])};
     }
   }
-  // First and last frame of each group's particles.
-  std::vector<std::int64_t> first(groups.size(), -1), last(groups.size(), -1);
+  return c;
+}
+
+/// Sizes each group's record to the first and last frame its particles are in (the standing
+/// water's: within [start, layer_end] only).
+void size_records(const ParticleFrames& frames, const Table& captures, CapturedGroups& c) {
+  std::vector<std::int64_t> first(c.groups.size(), -1), last(c.groups.size(), -1);
   std::int64_t layer_first = 0, layer_last = -1;
-  if (has_layer) {
+  if (c.has_layer) {
     layer_first = static_cast<std::int64_t>(numbers(captures, "start").front());
     layer_last = static_cast<std::int64_t>(numbers(captures, "layer_end").front());
   }
   for (std::size_t f = 0; f < frames.size(); ++f) {
     for (std::uint64_t id : frames.frame(f).ids()) {
-      const auto it = where.find(id);
-      if (it == where.end()) continue;
+      const auto it = c.where.find(id);
+      if (it == c.where.end()) continue;
       for (const auto& [g, k] : it->second) {
-        if (g == layer_index && (static_cast<std::int64_t>(f) < layer_first || static_cast<std::int64_t>(f) > layer_last)) continue;
+        if (g == c.layer_index && (static_cast<std::int64_t>(f) < layer_first || static_cast<std::int64_t>(f) > layer_last)) continue;
         if (first[g] < 0) first[g] = static_cast<std::int64_t>(f);
         last[g] = static_cast<std::int64_t>(f);
       }
     }
   }
-  std::array<double, 3> origin{};
-  for (int a = 0; a < 3; ++a) origin[a] = std::round(0.5 * (box.values[a] + box.values[3 + a]) * 1024.0) / 1024.0;
-  for (std::size_t g = 0; g < groups.size(); ++g) {
-    Group& grp = groups[g];
+  for (std::size_t g = 0; g < c.groups.size(); ++g) {
+    Group& grp = c.groups[g];
     if (first[g] < 0) throw NodeError("group " + std::to_string(g) + "'s particles are in none of the frames",
                                       "connect the same frames to CaptureBox and GroupDB");
     grp.first_frame = first[g];
@@ -95,6 +101,11 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
     grp.alive.assign(rows * grp.size(), 0);
     grp.velocity_at_capture.assign(grp.size() * 3, 0.0f);
   }
+}
+
+/// Every grouped particle's position (relative to `origin`) and velocity in each frame of its groups' records.
+void record_trajectories(const ParticleFrames& frames, const Membership& where, const std::array<double, 3>& origin,
+                         std::vector<Group>& groups) {
   for (std::size_t f = 0; f < frames.size(); ++f) {
     const Particles& p = frames.frame(f);
     for (std::size_t i = 0; i < p.size(); ++i) {
@@ -117,37 +128,55 @@ std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captur
       }
     }
   }
-  // Frames before a particle's birth or after its removal hold its nearest
-  // recorded position (so a reader that ignores `alive` sees no jump to 0).
-  for (Group& grp : groups) {
-    const std::size_t n = grp.size(), rows = grp.frames();
-    for (std::size_t k = 0; k < n; ++k) {
-      std::size_t first_alive = rows, last_alive = 0;
-      for (std::size_t r = 0; r < rows; ++r) {
-        if (grp.alive[r * n + k]) {
-          first_alive = std::min(first_alive, r);
-          last_alive = r;
-        }
-      }
-      for (std::size_t r = 0; r < rows; ++r) {
-        if (grp.alive[r * n + k]) continue;
-        const std::size_t from = r < first_alive ? first_alive : last_alive;
-        for (int a = 0; a < 3; ++a) grp.trajectory[3 * (r * n + k) + a] = grp.trajectory[3 * (from * n + k) + a];
+}
+
+/// Frames before a particle's birth or after its removal hold its nearest recorded position
+/// (so a reader that ignores `alive` sees no jump to 0).
+void hold_unrecorded_positions(Group& grp) {
+  const std::size_t n = grp.size(), rows = grp.frames();
+  for (std::size_t k = 0; k < n; ++k) {
+    std::size_t first_alive = rows, last_alive = 0;
+    for (std::size_t r = 0; r < rows; ++r) {
+      if (grp.alive[r * n + k]) {
+        first_alive = std::min(first_alive, r);
+        last_alive = r;
       }
     }
+    for (std::size_t r = 0; r < rows; ++r) {
+      if (grp.alive[r * n + k]) continue;
+      const std::size_t from = r < first_alive ? first_alive : last_alive;
+      for (int a = 0; a < 3; ++a) grp.trajectory[3 * (r * n + k) + a] = grp.trajectory[3 * (from * n + k) + a];
+    }
   }
-  if (v2) overlap.source_last_frame = static_cast<std::int64_t>(frames.size()) - 1;
+}
+
+/// Builds the database: every grouped particle's trajectory and simulated velocity over the frames in
+/// which it exists, from its first to its last frame (emission to removal). A particle in the overlap
+/// margin of two groups is stored in both.
+std::shared_ptr<GroupDB> build(const ParticleFrames& frames, const Table& captures, const Vector& box) {
+  const auto& group_col = numbers(captures, "group");
+  const auto& frame_col = numbers(captures, "frame");
+  const auto& id_col = numbers(captures, "id");
+  const bool v2 = has_column(captures, "entry");
+  if (box.values.size() != 6) throw NodeError("input 'box' must hold 6 numbers (lower xyz, upper xyz)");
+  CapturedGroups c = captured_groups(captures, v2, group_col, frame_col, id_col);
+  size_records(frames, captures, c);
+  std::array<double, 3> origin{};
+  for (int a = 0; a < 3; ++a) origin[a] = std::round(0.5 * (box.values[a] + box.values[3 + a]) * 1024.0) / 1024.0;
+  record_trajectories(frames, c.where, origin, c.groups);
+  for (Group& grp : c.groups) hold_unrecorded_positions(grp);
+  if (v2) c.overlap.source_last_frame = static_cast<std::int64_t>(frames.size()) - 1;
   std::optional<Group> layer;
-  if (has_layer) {
-    layer = std::move(groups.back());
-    groups.pop_back();
+  if (c.has_layer) {
+    layer = std::move(c.groups.back());
+    c.groups.pop_back();
     layer->capture_frame = layer->first_frame;
   }
   Hasher h;
   frames.hash(h);
   return std::make_shared<GroupDB>(origin, std::array<double, 3>{box.values[0], box.values[1], box.values[2]},
                                    std::array<double, 3>{box.values[3], box.values[4], box.values[5]}, frames.fps(),
-                                   h.hex(), std::move(groups), overlap, std::move(layer));
+                                   h.hex(), std::move(c.groups), c.overlap, std::move(layer));
 }
 
 }  // namespace

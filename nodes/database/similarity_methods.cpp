@@ -149,87 +149,116 @@ std::vector<std::array<double, 3>> directions(int count) {
   return out;
 }
 
+/// The pairs (i < j) of m groups, in order.
+using PairIndex = std::vector<std::pair<std::size_t, std::size_t>>;
+
+/// Calls f(p) for each pair p this process computes (all, or its share), in parallel.
+template <class F>
+void for_each_pair(std::size_t pairs, const PairShare* share, const F& f) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t p = r.begin(); p != r.end(); ++p) {
+      if (share && !share->mine(p)) continue;
+      f(p);
+    }
+  });
+}
+
+/// Sliced: the sorted projections of every group on every direction, once, then each pair's
+/// mean squared difference of its quantiles.
+void sliced_distances(const std::vector<std::vector<double>>& points, const SimilarityOptions& options,
+                      const PairIndex& index, const PairShare* share, std::vector<double>& pair_d,
+                      std::vector<std::vector<std::int32_t>>& pair_match) {
+  const std::size_t m = points.size();
+  const auto dirs = directions(std::max(1, options.directions));
+  std::vector<std::vector<std::vector<double>>> sorted(m);
+  tbb::parallel_for(std::size_t{0}, m, [&](std::size_t g) {
+    const std::size_t n = points[g].size() / 3;
+    sorted[g].resize(dirs.size());
+    for (std::size_t l = 0; l < dirs.size(); ++l) {
+      auto& s = sorted[g][l];
+      s.resize(n);
+      for (std::size_t k = 0; k < n; ++k) {
+        const double* p = &points[g][3 * k];
+        s[k] = p[0] * dirs[l][0] + p[1] * dirs[l][1] + p[2] * dirs[l][2];
+      }
+      std::sort(s.begin(), s.end());
+    }
+  });
+  for_each_pair(index.size(), share, [&](std::size_t p) {
+    const auto [i, j] = index[p];
+    const bool i_small = points[i].size() <= points[j].size();
+    const std::size_t a = i_small ? i : j, b = i_small ? j : i;
+    const std::size_t ns = points[a].size() / 3, nl = points[b].size() / 3;
+    double total = 0.0;
+    for (std::size_t l = 0; l < dirs.size(); ++l) {
+      const auto& sa = sorted[a][l];
+      const auto& sb = sorted[b][l];
+      for (std::size_t k = 0; k < ns; ++k) {
+        const std::size_t q = std::min(nl - 1, static_cast<std::size_t>((static_cast<double>(k) + 0.5) * static_cast<double>(nl) / static_cast<double>(ns)));
+        const double diff = sa[k] - sb[q];
+        total += diff * diff;
+      }
+    }
+    pair_d[p] = 3.0 * total / static_cast<double>(dirs.size());
+    pair_match[p].clear();  // no correspondences: an approximation matches no particles
+  });
+}
+
+/// Representatives: k-means centroids of every group, once, then each pair's exact matching
+/// of the centroids, scaled to the smaller group's size.
+void representative_distances(const std::vector<std::vector<double>>& points, const SimilarityOptions& options,
+                              const PairIndex& index, const PairShare* share, std::vector<double>& pair_d,
+                              std::vector<std::vector<std::int32_t>>& pair_match) {
+  const std::size_t m = points.size();
+  const std::size_t k = static_cast<std::size_t>(std::max(1, options.representatives));
+  std::vector<std::vector<double>> centres(m);
+  tbb::parallel_for(std::size_t{0}, m, [&](std::size_t g) {
+    const std::size_t n = points[g].size() / 3;
+    centres[g] = n <= k ? points[g] : kmeans(points[g], k, options.seed + 7919ull * g, 20).first;
+  });
+  for_each_pair(index.size(), share, [&](std::size_t p) {
+    const auto [i, j] = index[p];
+    const bool i_small = centres[i].size() <= centres[j].size();
+    const auto& small = i_small ? centres[i] : centres[j];
+    const auto& large = i_small ? centres[j] : centres[i];
+    const Assignment a = solve_assignment(squared_distance_costs(small, large), small.size() / 3, large.size() / 3);
+    const double n_small = static_cast<double>(std::min(points[i].size(), points[j].size()) / 3);
+    pair_d[p] = a.cost * n_small / static_cast<double>(small.size() / 3);
+    pair_match[p].clear();  // no correspondences: an approximation matches no particles
+  });
+}
+
+/// Exact: each pair's matching and its correspondences.
+void exact_distances(const std::vector<std::vector<double>>& points, const SimilarityOptions& options,
+                     const PairIndex& index, const PairShare* share, std::vector<double>& pair_d,
+                     std::vector<std::vector<std::int32_t>>& pair_match) {
+  const bool use_kmeans = options.equalize == "kmeans";
+  for_each_pair(index.size(), share, [&](std::size_t p) {
+    const auto [i, j] = index[p];
+    PairResult res = match_pair(points[i], points[j], use_kmeans, options.seed + 1000003ull * p);
+    pair_d[p] = res.d;
+    pair_match[p] = std::move(res.partners);
+  });
+}
+
 }  // namespace
 
 SimilarityResult compute_similarity(const std::vector<std::vector<double>>& points, const SimilarityOptions& options,
                                     const PairShare* share) {
   const std::size_t m = points.size();
   const std::size_t pairs = m < 2 ? 0 : m * (m - 1) / 2;
-  std::vector<std::pair<std::size_t, std::size_t>> index;
+  PairIndex index;
   index.reserve(pairs);
   for (std::size_t i = 0; i < m; ++i)
     for (std::size_t j = i + 1; j < m; ++j) index.emplace_back(i, j);
   std::vector<double> pair_d(pairs, 0.0);
   std::vector<std::vector<std::int32_t>> pair_match(pairs);
   if (options.method == "sliced") {
-    // Sorted projections of every group on every direction, once.
-    const auto dirs = directions(std::max(1, options.directions));
-    std::vector<std::vector<std::vector<double>>> sorted(m);
-    tbb::parallel_for(std::size_t{0}, m, [&](std::size_t g) {
-      const std::size_t n = points[g].size() / 3;
-      sorted[g].resize(dirs.size());
-      for (std::size_t l = 0; l < dirs.size(); ++l) {
-        auto& s = sorted[g][l];
-        s.resize(n);
-        for (std::size_t k = 0; k < n; ++k) {
-          const double* p = &points[g][3 * k];
-          s[k] = p[0] * dirs[l][0] + p[1] * dirs[l][1] + p[2] * dirs[l][2];
-        }
-        std::sort(s.begin(), s.end());
-      }
-    });
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t p = r.begin(); p != r.end(); ++p) {
-        if (share && !share->mine(p)) continue;
-        const auto [i, j] = index[p];
-        const bool i_small = points[i].size() <= points[j].size();
-        const std::size_t a = i_small ? i : j, b = i_small ? j : i;
-        const std::size_t ns = points[a].size() / 3, nl = points[b].size() / 3;
-        double total = 0.0;
-        for (std::size_t l = 0; l < dirs.size(); ++l) {
-          const auto& sa = sorted[a][l];
-          const auto& sb = sorted[b][l];
-          for (std::size_t k = 0; k < ns; ++k) {
-            const std::size_t q = std::min(nl - 1, static_cast<std::size_t>((static_cast<double>(k) + 0.5) * static_cast<double>(nl) / static_cast<double>(ns)));
-            const double diff = sa[k] - sb[q];
-            total += diff * diff;
-          }
-        }
-        pair_d[p] = 3.0 * total / static_cast<double>(dirs.size());
-        pair_match[p].clear();  // no correspondences: an approximation matches no particles
-      }
-    });
+    sliced_distances(points, options, index, share, pair_d, pair_match);
   } else if (options.method == "representatives") {
-    const std::size_t k = static_cast<std::size_t>(std::max(1, options.representatives));
-    std::vector<std::vector<double>> centres(m);
-    tbb::parallel_for(std::size_t{0}, m, [&](std::size_t g) {
-      const std::size_t n = points[g].size() / 3;
-      centres[g] = n <= k ? points[g] : kmeans(points[g], k, options.seed + 7919ull * g, 20).first;
-    });
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t p = r.begin(); p != r.end(); ++p) {
-        if (share && !share->mine(p)) continue;
-        const auto [i, j] = index[p];
-        const bool i_small = centres[i].size() <= centres[j].size();
-        const auto& small = i_small ? centres[i] : centres[j];
-        const auto& large = i_small ? centres[j] : centres[i];
-        const Assignment a = solve_assignment(squared_distance_costs(small, large), small.size() / 3, large.size() / 3);
-        const double n_small = static_cast<double>(std::min(points[i].size(), points[j].size()) / 3);
-        pair_d[p] = a.cost * n_small / static_cast<double>(small.size() / 3);
-        pair_match[p].clear();  // no correspondences: an approximation matches no particles
-      }
-    });
+    representative_distances(points, options, index, share, pair_d, pair_match);
   } else {
-    const bool use_kmeans = options.equalize == "kmeans";
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pairs, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t p = r.begin(); p != r.end(); ++p) {
-        if (share && !share->mine(p)) continue;
-        const auto [i, j] = index[p];
-        PairResult res = match_pair(points[i], points[j], use_kmeans, options.seed + 1000003ull * p);
-        pair_d[p] = res.d;
-        pair_match[p] = std::move(res.partners);
-      }
-    });
+    exact_distances(points, options, index, share, pair_d, pair_match);
   }
   if (share && share->size > 1) share->exchange(pair_d, pair_match);
   SimilarityResult out;
