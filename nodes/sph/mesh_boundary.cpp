@@ -94,8 +94,8 @@ void check_placement(const MeshBoundaryOptions& o) {
   }
 }
 
-Soup load_soup(const MeshBoundaryOptions& o) {
-  check_placement(o);
+/// Checks that the mesh file exists, has a known extension and is not empty; returns its extension (lower case).
+std::string check_mesh_file(const MeshBoundaryOptions& o) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (o.path.empty()) fail(o, "no mesh file given; set the path to an .obj, .ply or .off file");
@@ -105,20 +105,21 @@ Soup load_soup(const MeshBoundaryOptions& o) {
   if (ext != ".obj" && ext != ".ply" && ext != ".off") {
     fail(o, "unknown extension '" + ext + "'; supported mesh formats are .obj, .ply (ASCII or binary) and .off");
   }
-  {
-    std::ifstream in(o.path, std::ios::binary);
-    if (!in) fail(o, "cannot be opened for reading; check its permissions");
-    // Empty: nothing but blank lines and '#' comments.
-    std::string line;
-    bool any = false;
-    while (!any && std::getline(in, line)) {
-      const auto first = line.find_first_not_of(" \t\r\f\v");
-      any = first != std::string::npos && line[first] != '#';
-    }
-    if (!any) fail(o, "has no faces: the file is empty (no vertices, no faces); export the mesh again");
+  std::ifstream in(o.path, std::ios::binary);
+  if (!in) fail(o, "cannot be opened for reading; check its permissions");
+  // Empty: nothing but blank lines and '#' comments.
+  std::string line;
+  bool any = false;
+  while (!any && std::getline(in, line)) {
+    const auto first = line.find_first_not_of(" \t\r\f\v");
+    any = first != std::string::npos && line[first] != '#';
   }
+  if (!any) fail(o, "has no faces: the file is empty (no vertices, no faces); export the mesh again");
+  return ext;
+}
 
-  Soup s;
+/// Reads the points and polygons of an .obj, .ply or .off file; a file without faces is an error.
+void read_soup(const MeshBoundaryOptions& o, const std::string& ext, Soup& s) {
   bool ok = false;
   const std::string format = ext == ".obj" ? "OBJ" : ext == ".ply" ? "PLY" : "OFF";
   try {
@@ -142,6 +143,10 @@ Soup load_soup(const MeshBoundaryOptions& o) {
     fail(o, "could not be parsed as " + format + "; check that the file is a valid " + format + " mesh" +
                 (format == "PLY" ? " (a 'vertex' element with x, y, z and a 'face' element with vertex_indices)" : ""));
   }
+}
+
+/// Every face has at least 3 vertices, all of them in the file.
+void check_faces(const MeshBoundaryOptions& o, const Soup& s) {
   for (std::size_t f = 0; f < s.polygons.size(); ++f) {
     const Polygon& poly = s.polygons[f];
     if (poly.size() < 3) {
@@ -155,7 +160,10 @@ Soup load_soup(const MeshBoundaryOptions& o) {
       }
     }
   }
-  // Place the vertices and check them.
+}
+
+/// Scales and translates the vertices, checks them, and sets the soup's bounds (checked against the domain).
+void place_vertices(const MeshBoundaryOptions& o, Soup& s) {
   for (int a = 0; a < 3; ++a) {
     s.bounds.lower[a] = std::numeric_limits<double>::infinity();
     s.bounds.upper[a] = -std::numeric_limits<double>::infinity();
@@ -184,6 +192,15 @@ Soup load_soup(const MeshBoundaryOptions& o) {
       }
     }
   }
+}
+
+Soup load_soup(const MeshBoundaryOptions& o) {
+  check_placement(o);
+  const std::string ext = check_mesh_file(o);
+  Soup s;
+  read_soup(o, ext, s);
+  check_faces(o, s);
+  place_vertices(o, s);
   // Merge duplicate vertices (files that repeat a vertex per face), drop degenerate
   // and duplicate faces.
   PMP::repair_polygon_soup(s.points, s.polygons);
@@ -246,6 +263,28 @@ void require_closed(const MeshBoundaryOptions& o, const EdgeReport& r, const Sou
   }
 }
 
+/// The soup of a mesh file that must be closed and 2-manifold (else an error naming an edge or vertex).
+Soup load_closed_soup(const MeshBoundaryOptions& o) {
+  Soup s = load_soup(o);
+  const EdgeReport edges = check_edges(s);
+  require_closed(o, edges, s);
+  return s;
+}
+
+/// The closed soup as a triangulated surface mesh.
+Mesh closed_mesh(const MeshBoundaryOptions& o, Soup& s) {
+  Mesh mesh;
+  PMP::polygon_soup_to_polygon_mesh(s.points, s.polygons, mesh);
+  PMP::triangulate_faces(mesh);
+  if (!CGAL::is_closed(mesh)) fail(o, "is not closed after conversion to a surface mesh; repair it and export again");
+  return mesh;
+}
+
+/// The side of the surface that is solid: inside an obstacle, outside a container.
+CGAL::Bounded_side solid_side(const MeshBoundaryOptions& o) {
+  return o.role == MeshRole::obstacle ? CGAL::ON_BOUNDED_SIDE : CGAL::ON_UNBOUNDED_SIDE;
+}
+
 }  // namespace
 
 MeshInfo inspect_mesh(const MeshBoundaryOptions& options) {
@@ -266,9 +305,7 @@ std::vector<double> sample_mesh_boundary(const MeshBoundaryOptions& options) {
   } catch (const std::invalid_argument& e) {
     fail(o, e.what());
   }
-  Soup s = load_soup(o);
-  const EdgeReport edges = check_edges(s);
-  require_closed(o, edges, s);
+  Soup s = load_closed_soup(o);
 
   const LatticeSpec& lattice = o.lattice;
   const double d = lattice.spacing;
@@ -289,16 +326,12 @@ std::vector<double> sample_mesh_boundary(const MeshBoundaryOptions& options) {
                 " layers / spacing^2); increase the spacing, use fewer layers or raise max_particles");
   }
 
-  Mesh mesh;
-  PMP::polygon_soup_to_polygon_mesh(s.points, s.polygons, mesh);
-  PMP::triangulate_faces(mesh);
-  if (!CGAL::is_closed(mesh)) fail(o, "is not closed after conversion to a surface mesh; repair it and export again");
-
+  const Mesh mesh = closed_mesh(o, s);
   Tree tree(faces(mesh).first, faces(mesh).second, mesh);
   tree.build();
   tree.accelerate_distance_queries();
   const Side side(tree);
-  const CGAL::Bounded_side solid = o.role == MeshRole::obstacle ? CGAL::ON_BOUNDED_SIDE : CGAL::ON_UNBOUNDED_SIDE;
+  const CGAL::Bounded_side solid = solid_side(o);
   const double tol = 1e-9 * d;
 
   const Aabb bounds{{s.bounds.lower[0] - band, s.bounds.lower[1] - band, s.bounds.lower[2] - band},
@@ -329,17 +362,12 @@ std::vector<double> sample_mesh_boundary(const MeshBoundaryOptions& options) {
 std::vector<std::uint8_t> mesh_solid_contains(const MeshBoundaryOptions& options, std::span<const double> points) {
   const MeshBoundaryOptions& o = options;
   if (points.size() % 3 != 0) fail(o, "points must be N*3 coordinates");
-  Soup s = load_soup(o);
-  const EdgeReport edges = check_edges(s);
-  require_closed(o, edges, s);
-  Mesh mesh;
-  PMP::polygon_soup_to_polygon_mesh(s.points, s.polygons, mesh);
-  PMP::triangulate_faces(mesh);
-  if (!CGAL::is_closed(mesh)) fail(o, "is not closed after conversion to a surface mesh; repair it and export again");
+  Soup s = load_closed_soup(o);
+  const Mesh mesh = closed_mesh(o, s);
   Tree tree(faces(mesh).first, faces(mesh).second, mesh);
   tree.build();
   const Side side(tree);
-  const CGAL::Bounded_side solid = o.role == MeshRole::obstacle ? CGAL::ON_BOUNDED_SIDE : CGAL::ON_UNBOUNDED_SIDE;
+  const CGAL::Bounded_side solid = solid_side(o);
   std::vector<std::uint8_t> out(points.size() / 3, 0);
   for (std::size_t i = 0; i < out.size(); ++i) {
     const Point q(points[3 * i], points[3 * i + 1], points[3 * i + 2]);

@@ -109,6 +109,24 @@ Aabb segment_cylinder_bounds(const Vec3& a, const Vec3& b, const Vec3& u, double
   return out;
 }
 
+/// The axis of a pipe or cylinder from a to b: its unit direction and length.
+struct Axis {
+  Vec3 u;
+  double length;
+};
+
+/// Checks the lattice, the ends and the radius of a pipe or cylinder, and returns its axis.
+Axis checked_axis(const char* what, const Vec3& a, const Vec3& b, double radius, const LatticeSpec& lattice) {
+  detail::check_lattice(lattice, what);
+  check_finite(what, "end a", a);
+  check_finite(what, "end b", b);
+  check_positive(what, "radius", radius);
+  const Vec3 ab = sub(b, a);
+  const double length = norm(ab);
+  if (!(length > 0.0)) fail(what, "the ends a and b must differ (both are " + vec(a) + ")");
+  return {Vec3{ab[0] / length, ab[1] / length, ab[2] / length}, length};
+}
+
 }  // namespace
 
 namespace detail {
@@ -151,6 +169,39 @@ LatticeBox lattice_box(const Aabb& bounds, const LatticeSpec& lattice, const cha
   return box;
 }
 
+namespace {
+
+constexpr long long kCullBlock = 8;  // culling block edge, in lattice points
+
+/// The culling of one slab of kCullBlock z layers of `box`: for each of its bx x by
+/// blocks of lattice points, whether cull(centre, half-diagonal) keeps it.
+void cull_slab(const LatticeBox& box, const LatticeSpec& lattice, const std::function<bool(const Vec3&, double)>& cull,
+               long long slab, long long bx, long long by, std::vector<char>& active) {
+  constexpr long long B = kCullBlock;
+  const double d = lattice.spacing;
+  active.assign(static_cast<std::size_t>(bx * by), 0);
+  const long long k0 = box.lo[2] + slab * B;
+  const long long k1 = std::min(k0 + B - 1, box.hi[2]);
+  for (long long bj = 0; bj < by; ++bj) {
+    const long long j0 = box.lo[1] + bj * B;
+    const long long j1 = std::min(j0 + B - 1, box.hi[1]);
+    for (long long bi = 0; bi < bx; ++bi) {
+      const long long i0 = box.lo[0] + bi * B;
+      const long long i1 = std::min(i0 + B - 1, box.hi[0]);
+      const Vec3 p0 = lattice_point(lattice, i0, j0, k0);
+      const Vec3 p1 = lattice_point(lattice, i1, j1, k1);
+      const Vec3 c{0.5 * (p0[0] + p1[0]), 0.5 * (p0[1] + p1[1]), 0.5 * (p0[2] + p1[2])};
+      const double hx = 0.5 * static_cast<double>(i1 - i0) * d;
+      const double hy = 0.5 * static_cast<double>(j1 - j0) * d;
+      const double hz = 0.5 * static_cast<double>(k1 - k0) * d;
+      const double half_diagonal = std::sqrt(hx * hx + hy * hy + hz * hz) * (1.0 + 1e-12);
+      active[static_cast<std::size_t>(bj * bx + bi)] = cull(c, half_diagonal) ? 1 : 0;
+    }
+  }
+}
+
+}  // namespace
+
 std::vector<double> sample_lattice_filtered(const LatticeBox& box, const LatticeSpec& lattice,
                                             const std::function<bool(const Vec3&)>& keep,
                                             const std::function<bool(const Vec3&, double)>& cull,
@@ -160,13 +211,12 @@ std::vector<double> sample_lattice_filtered(const LatticeBox& box, const Lattice
     fail(what, "the sampling box holds " + num(box.count()) + " lattice points (more than 1e11) at spacing " +
                    num(lattice.spacing) + "; increase the spacing or shrink the shape");
   }
-  constexpr long long B = 8;  // culling block edge, in lattice points
+  constexpr long long B = kCullBlock;
   const long long nx = box.hi[0] - box.lo[0] + 1;
   const long long ny = box.hi[1] - box.lo[1] + 1;
   const long long nz = box.hi[2] - box.lo[2] + 1;
   const long long bx = (nx + B - 1) / B;
   const long long by = (ny + B - 1) / B;
-  const double d = lattice.spacing;
   const std::size_t max_points = lattice.max_particles;
 
   std::vector<std::vector<double>> layers(static_cast<std::size_t>(nz));
@@ -181,25 +231,7 @@ std::vector<double> sample_lattice_filtered(const LatticeBox& box, const Lattice
       const long long k = box.lo[2] + kk;
       if (cull && kk / B != active_slab) {
         active_slab = kk / B;
-        active.assign(static_cast<std::size_t>(bx * by), 0);
-        const long long k0 = box.lo[2] + active_slab * B;
-        const long long k1 = std::min(k0 + B - 1, box.hi[2]);
-        for (long long bj = 0; bj < by; ++bj) {
-          const long long j0 = box.lo[1] + bj * B;
-          const long long j1 = std::min(j0 + B - 1, box.hi[1]);
-          for (long long bi = 0; bi < bx; ++bi) {
-            const long long i0 = box.lo[0] + bi * B;
-            const long long i1 = std::min(i0 + B - 1, box.hi[0]);
-            const Vec3 p0 = lattice_point(lattice, i0, j0, k0);
-            const Vec3 p1 = lattice_point(lattice, i1, j1, k1);
-            const Vec3 c{0.5 * (p0[0] + p1[0]), 0.5 * (p0[1] + p1[1]), 0.5 * (p0[2] + p1[2])};
-            const double hx = 0.5 * static_cast<double>(i1 - i0) * d;
-            const double hy = 0.5 * static_cast<double>(j1 - j0) * d;
-            const double hz = 0.5 * static_cast<double>(k1 - k0) * d;
-            const double half_diagonal = std::sqrt(hx * hx + hy * hy + hz * hz) * (1.0 + 1e-12);
-            active[static_cast<std::size_t>(bj * bx + bi)] = cull(c, half_diagonal) ? 1 : 0;
-          }
-        }
+        cull_slab(box, lattice, cull, active_slab, bx, by, active);
       }
       std::vector<double>& out = layers[static_cast<std::size_t>(kk)];
       for (long long jj = 0; jj < ny; ++jj) {
@@ -316,14 +348,9 @@ std::vector<double> sample_ledge(const Aabb& inner, double ledge_x, double drop,
 
 std::vector<double> sample_pipe(const Vec3& a, const Vec3& b, double radius, const LatticeSpec& lattice) {
   constexpr const char* what = "pipe";
-  detail::check_lattice(lattice, what);
-  check_finite(what, "end a", a);
-  check_finite(what, "end b", b);
-  check_positive(what, "radius", radius);
-  const Vec3 ab = sub(b, a);
-  const double length = norm(ab);
-  if (!(length > 0.0)) fail(what, "the ends a and b must differ (both are " + vec(a) + ")");
-  const Vec3 u{ab[0] / length, ab[1] / length, ab[2] / length};
+  const Axis axis = checked_axis(what, a, b, radius, lattice);
+  const Vec3& u = axis.u;
+  const double length = axis.length;
   const double band = lattice.layers * lattice.spacing;
   const auto axial = [&](const Vec3& p) { return dot(sub(p, a), u); };
   const auto sdf = [&](const Vec3& p) {  // distance to the axis line - radius
@@ -416,14 +443,9 @@ std::vector<double> sample_sphere_obstacle(const Vec3& c, double r, const Lattic
 
 std::vector<double> sample_cylinder_obstacle(const Vec3& a, const Vec3& b, double r, const LatticeSpec& lattice) {
   constexpr const char* what = "cylinder obstacle";
-  detail::check_lattice(lattice, what);
-  check_finite(what, "end a", a);
-  check_finite(what, "end b", b);
-  check_positive(what, "radius", r);
-  const Vec3 ab = sub(b, a);
-  const double length = norm(ab);
-  if (!(length > 0.0)) fail(what, "the ends a and b must differ (both are " + vec(a) + ")");
-  const Vec3 u{ab[0] / length, ab[1] / length, ab[2] / length};
+  const Axis axis = checked_axis(what, a, b, r, lattice);
+  const Vec3& u = axis.u;
+  const double length = axis.length;
   const auto sdf = [&](const Vec3& p) {  // min(distance to the mantle, to either cap), positive inside
     const Vec3 q = sub(p, a);
     const double t = dot(q, u);

@@ -648,6 +648,7 @@ class SPHSolver final : public Node {
  public:
   explicit SPHSolver(const Params& p) : params_(p) {}
 
+  // Long but declarative: the node's documentation, ports, parameter list and their checks, one entry each.
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "SPHSolver";

@@ -168,15 +168,30 @@ class SurgeFront final : public Node {
   void compute(ComputeContext& ctx) override {
     const auto frames = ctx.input_as<ParticleFrames>("frames");
     const double a = params_.get_float("column_width");
-    const double wall_x = params_.get_float("wall_x");
-    const double r = params_.get_float("particle_radius");
-    const double tongue = params_.get_float("tongue_height") > 0.0 ? params_.get_float("tongue_height") : 0.5 * a;
-    const double z_top = params_.get_float("floor_z") + tongue;
-    const double g = params_.get_float("g");
+    const double T_per_t = std::sqrt(2.0 * params_.get_float("g") / a);
+    const std::vector<ReferencePoint> reference = reference_in_range();
+    check_frames(*frames, T_per_t);
+    Trajectory trajectory = front_trajectory(*frames, a, T_per_t);
+    auto front = compare_front(ctx, reference, trajectory);
+    auto trajectory_table = std::make_shared<Table>();
+    trajectory_table->add("frame", std::move(trajectory.frame));
+    trajectory_table->add("t", std::move(trajectory.t));
+    trajectory_table->add("T", std::move(trajectory.T));
+    trajectory_table->add("Z", std::move(trajectory.Z));
+    ctx.set_output("front", front);
+    ctx.set_output("trajectory", trajectory_table);
+  }
+
+ private:
+  /// The front in every frame: frame, t, T and Z columns.
+  struct Trajectory {
+    std::vector<double> frame, t, T, Z;
+  };
+
+  /// The reference points of series 'front' with t_min_T <= T <= t_max_T.
+  std::vector<ReferencePoint> reference_in_range() const {
     const double T_min = params_.get_float("t_min_T");
     const double T_max = params_.get_float("t_max_T");
-    const double T_per_t = std::sqrt(2.0 * g / a);
-
     const std::vector<ReferencePoint> all = read_reference(params_.get_string("reference"), "front");
     std::vector<ReferencePoint> reference;
     for (const auto& p : all)
@@ -186,40 +201,56 @@ class SurgeFront final : public Node {
                           " (the file's T run from " + fmt(all.front().T) + " to " + fmt(all.back().T) + ")",
                       "widen t_min_T/t_max_T");
     }
+    return reference;
+  }
 
-    if (frames->size() == 0) {
+  /// The frames are not empty and reach t_max_T.
+  void check_frames(const ParticleFrames& frames, double T_per_t) const {
+    const double T_max = params_.get_float("t_max_T");
+    if (frames.size() == 0) {
       throw NodeError("the frame sequence is empty", "connect the frames of an SPHSolver that simulates the dam break");
     }
-    const double t_last = frames->start_time() + static_cast<double>(frames->size() - 1) / frames->fps();
+    const double t_last = frames.start_time() + static_cast<double>(frames.size() - 1) / frames.fps();
     const double t_needed = T_max / T_per_t;
     if (t_last * T_per_t < T_max * (1.0 - 1e-9)) {
       throw NodeError("the frames end at t = " + fmt(t_last) + " s (T = " + fmt(t_last * T_per_t) +
                           "), before t_max_T = " + fmt(T_max),
                       "simulate until at least t = " + fmt(t_needed) + " s (the SPHSolver's duration), or lower t_max_T");
     }
+  }
 
-    // The front in every frame.
-    std::vector<double> frame_col, t_col, T_col, Z_col;
-    for (std::size_t k = 0; k < frames->size(); ++k) {
-      const Particles& f = frames->frame(k);
+  Trajectory front_trajectory(const ParticleFrames& frames, double a, double T_per_t) const {
+    const double wall_x = params_.get_float("wall_x");
+    const double r = params_.get_float("particle_radius");
+    const double tongue = params_.get_float("tongue_height") > 0.0 ? params_.get_float("tongue_height") : 0.5 * a;
+    const double z_top = params_.get_float("floor_z") + tongue;
+    Trajectory out;
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      const Particles& f = frames.frame(k);
       double x_max = -std::numeric_limits<double>::infinity();
       for (std::size_t i = 0; i < f.size(); ++i) {
         const auto x = f.absolute_position(i);
         if (x[2] < z_top) x_max = std::max(x_max, x[0]);
       }
-      const double t = frames->start_time() + static_cast<double>(k) / frames->fps();
+      const double t = frames.start_time() + static_cast<double>(k) / frames.fps();
       if (!std::isfinite(x_max)) {
         throw NodeError("frame " + std::to_string(k) + " (t = " + fmt(t) + " s) has no particle below z = " + fmt(z_top) +
                             " (" + std::to_string(f.size()) + " particles in all)",
                         "check floor_z and tongue_height against the scene (the tongue is the water on the floor)");
       }
-      frame_col.push_back(static_cast<double>(k));
-      t_col.push_back(t);
-      T_col.push_back(t * T_per_t);
-      Z_col.push_back((x_max + r - wall_x) / a);
+      out.frame.push_back(static_cast<double>(k));
+      out.t.push_back(t);
+      out.T.push_back(t * T_per_t);
+      out.Z.push_back((x_max + r - wall_x) / a);
     }
+    return out;
+  }
 
-    // Interpolated at the reference T.
+  /// The simulated Z interpolated at the reference T, the error metrics, and the `front` table.
+  static std::shared_ptr<Table> compare_front(ComputeContext& ctx, const std::vector<ReferencePoint>& reference,
+                                              const Trajectory& trajectory) {
+    const std::vector<double>& T_col = trajectory.T;
+    const std::vector<double>& Z_col = trajectory.Z;
     std::vector<double> Tr, Zr, Zs;
     double sum_sq = 0.0, sum_ref = 0.0, max_rel = 0.0;
     for (const auto& p : reference) {
@@ -246,21 +277,13 @@ class SurgeFront final : public Node {
     ctx.metric("max_error", max_rel);
     ctx.metric("points", n);
     ctx.metric("Z_final", Z_col.back());
-
     auto front = std::make_shared<Table>();
     front->add("T", std::move(Tr));
     front->add("Z_reference", std::move(Zr));
     front->add("Z_simulated", std::move(Zs));
-    auto trajectory = std::make_shared<Table>();
-    trajectory->add("frame", std::move(frame_col));
-    trajectory->add("t", std::move(t_col));
-    trajectory->add("T", std::move(T_col));
-    trajectory->add("Z", std::move(Z_col));
-    ctx.set_output("front", front);
-    ctx.set_output("trajectory", trajectory);
+    return front;
   }
 
- private:
   Params params_;
 };
 
