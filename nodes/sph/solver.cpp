@@ -375,14 +375,20 @@ double Solver::predicted_density_rate(std::size_t i) const {
   return drho;
 }
 
-int Solver::density_solve(double dt) {
+Solver::Work& Solver::start_solve() {
   Work& w = *work_;
   const std::size_t n = size();
-  const double rho0 = params_.rest_density;
   w.source.resize(n);
   w.kappa.resize(n);
   // w.accel holds the predicted velocities v* during the solve.
   w.accel = v_;
+  return w;
+}
+
+int Solver::density_solve(double dt) {
+  Work& w = start_solve();
+  const std::size_t n = size();
+  const double rho0 = params_.rest_density;
   // Warm start with half the previous stiffness (as SPlisHSPlasH does): part of
   // it corrected a position-level error of the last step and must not be repeated.
   if (params_.warm_start) {
@@ -410,12 +416,9 @@ int Solver::density_solve(double dt) {
 }
 
 int Solver::divergence_solve(double dt) {
-  Work& w = *work_;
+  Work& w = start_solve();
   const std::size_t n = size();
   const double rho0 = params_.rest_density;
-  w.source.resize(n);
-  w.kappa.resize(n);
-  w.accel = v_;
   // The divergence stiffness removes a rate in one step, so it scales with 1/dt:
   // kappa_divergence_ is kept as kappa * dt and rescaled for this step.
   if (params_.warm_start) {

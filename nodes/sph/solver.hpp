@@ -206,6 +206,8 @@ class Solver {
   double step_dfsph(double dt_cap, double t_limit);
   double step_wcsph(double dt_cap, double t_limit);
   void compute_viscosity_and_gravity(std::vector<double>& accel) const;
+  /// Sizes a DFSPH solve's scratch and copies the velocities to work_->accel, where the solve predicts them.
+  Work& start_solve();
   /// Adds the pressure acceleration of the stiffness `kappa` over dt to the
   /// predicted velocities of a DFSPH solve (work_->accel).
   void apply_stiffness(const std::vector<double>& kappa, double dt);
