@@ -25,6 +25,8 @@ struct Writer {
   void vec(const std::string& name, const Vec3& v) {
     for (int a = 0; a < 3; ++a) num(name + "_" + "xyz"[a], v[a]);
   }
+  /// A seed as a number: its low 53 bits, which a double holds exactly.
+  void seed(const std::string& name, std::uint64_t v) { num(name, static_cast<double>(v & ((1ull << 53) - 1))); }
   std::shared_ptr<Table> table() {
     auto t = std::make_shared<Table>();
     for (std::size_t i = 0; i < names.size(); ++i) t->add(names[i], std::move(columns[i]));
@@ -57,26 +59,60 @@ struct Reader {
   }
 };
 
+/// One row of a Reader, read into fields with the Writer's calls.
+struct RowReader {
+  const Reader& r;
+  std::size_t row;
+  void text(const std::string& name, std::string& v) const { v = r.texts(name).at(row); }
+  void num(const std::string& name, double& v) const { v = r.num(name, row); }
+  void vec(const std::string& name, Vec3& v) const { v = r.vec(name, row); }
+  void seed(const std::string& name, std::uint64_t& v) const { v = static_cast<std::uint64_t>(r.num(name, row)); }
+};
+
+/// The columns of an emitter row, in table order: the one list that writing
+/// (Io = Writer, E = const EmitterSpec) and reading (Io = RowReader) share.
+template <class Io, class E>
+void emitter_columns(Io& io, E& e) {
+  io.text("kind", e.kind);
+  io.text("shape", e.shape);
+  io.vec("lower", e.lower);
+  io.vec("upper", e.upper);
+  io.vec("center", e.center);
+  io.vec("direction", e.direction);
+  io.num("width", e.width);
+  io.num("height", e.height);
+  io.num("radius", e.radius);
+  io.num("speed", e.speed);
+  io.num("start", e.start);
+  io.num("stop", e.stop);
+  io.num("jitter", e.jitter);
+  io.seed("seed", e.seed);
+}
+
+/// The columns of a boundary row, in table order (as emitter_columns).
+template <class Io, class B>
+void boundary_columns(Io& io, B& b) {
+  io.text("shape", b.shape);
+  io.text("role", b.role);
+  io.vec("a", b.a);
+  io.vec("b", b.b);
+  io.vec("axis", b.axis);
+  io.vec("start_direction", b.start_direction);
+  io.num("radius", b.radius);
+  io.num("bend_radius", b.bend_radius);
+  io.num("angle", b.angle);
+  io.num("ledge_x", b.ledge_x);
+  io.num("drop", b.drop);
+  io.text("path", b.path);
+  io.num("scale", b.scale);
+  io.vec("translate", b.translate);
+}
+
 }  // namespace
 
 std::shared_ptr<Table> emitters_to_table(const std::vector<EmitterSpec>& rows) {
   Writer w;
-  for (const EmitterSpec& e : rows) {
-    w.text("kind", e.kind);
-    w.text("shape", e.shape);
-    w.vec("lower", e.lower);
-    w.vec("upper", e.upper);
-    w.vec("center", e.center);
-    w.vec("direction", e.direction);
-    w.num("width", e.width);
-    w.num("height", e.height);
-    w.num("radius", e.radius);
-    w.num("speed", e.speed);
-    w.num("start", e.start);
-    w.num("stop", e.stop);
-    w.num("jitter", e.jitter);
-    w.num("seed", static_cast<double>(e.seed & ((1ull << 53) - 1)));
-  }
+  for (const EmitterSpec& e : rows) emitter_columns(w, e);
   return w.table();
 }
 
@@ -84,43 +120,15 @@ std::vector<EmitterSpec> emitters_from_table(const Table& table) {
   Reader r{table, "emitters"};
   std::vector<EmitterSpec> out(table.rows());
   for (std::size_t i = 0; i < out.size(); ++i) {
-    EmitterSpec& e = out[i];
-    e.kind = r.texts("kind").at(i);
-    e.shape = r.texts("shape").at(i);
-    e.lower = r.vec("lower", i);
-    e.upper = r.vec("upper", i);
-    e.center = r.vec("center", i);
-    e.direction = r.vec("direction", i);
-    e.width = r.num("width", i);
-    e.height = r.num("height", i);
-    e.radius = r.num("radius", i);
-    e.speed = r.num("speed", i);
-    e.start = r.num("start", i);
-    e.stop = r.num("stop", i);
-    e.jitter = r.num("jitter", i);
-    e.seed = static_cast<std::uint64_t>(r.num("seed", i));
+    const RowReader row{r, i};
+    emitter_columns(row, out[i]);
   }
   return out;
 }
 
 std::shared_ptr<Table> boundaries_to_table(const std::vector<BoundarySpec>& rows) {
   Writer w;
-  for (const BoundarySpec& b : rows) {
-    w.text("shape", b.shape);
-    w.text("role", b.role);
-    w.vec("a", b.a);
-    w.vec("b", b.b);
-    w.vec("axis", b.axis);
-    w.vec("start_direction", b.start_direction);
-    w.num("radius", b.radius);
-    w.num("bend_radius", b.bend_radius);
-    w.num("angle", b.angle);
-    w.num("ledge_x", b.ledge_x);
-    w.num("drop", b.drop);
-    w.text("path", b.path);
-    w.num("scale", b.scale);
-    w.vec("translate", b.translate);
-  }
+  for (const BoundarySpec& b : rows) boundary_columns(w, b);
   return w.table();
 }
 
@@ -128,21 +136,8 @@ std::vector<BoundarySpec> boundaries_from_table(const Table& table) {
   Reader r{table, "boundaries"};
   std::vector<BoundarySpec> out(table.rows());
   for (std::size_t i = 0; i < out.size(); ++i) {
-    BoundarySpec& b = out[i];
-    b.shape = r.texts("shape").at(i);
-    b.role = r.texts("role").at(i);
-    b.a = r.vec("a", i);
-    b.b = r.vec("b", i);
-    b.axis = r.vec("axis", i);
-    b.start_direction = r.vec("start_direction", i);
-    b.radius = r.num("radius", i);
-    b.bend_radius = r.num("bend_radius", i);
-    b.angle = r.num("angle", i);
-    b.ledge_x = r.num("ledge_x", i);
-    b.drop = r.num("drop", i);
-    b.path = r.texts("path").at(i);
-    b.scale = r.num("scale", i);
-    b.translate = r.vec("translate", i);
+    const RowReader row{r, i};
+    boundary_columns(row, out[i]);
   }
   return out;
 }
