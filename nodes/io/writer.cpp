@@ -49,14 +49,19 @@ std::vector<std::string> format_names() {
   return names;
 }
 
+/// The `format` parameter's choices: auto, then every registered format.
+std::vector<std::string> format_choices() {
+  std::vector<std::string> choices = format_names();
+  choices.insert(choices.begin(), "auto");
+  return choices;
+}
+
 /// The format `requested` names, or ("auto") the one of the target's extension. Throws NodeError.
 const FileFormat& resolve_format(const std::string& requested, const fs::path& target) {
   const FormatRegistry& registry = FormatRegistry::instance();
   if (requested != "auto") {
     if (const FileFormat* f = registry.find(requested)) return *f;
-    std::vector<std::string> choices = format_names();
-    choices.insert(choices.begin(), "auto");
-    throw NodeError("unknown format '" + requested + "'", "set format to one of " + spoken_list(choices));
+    throw NodeError("unknown format '" + requested + "'", "set format to one of " + spoken_list(format_choices()));
   }
   const std::string extension = lower(target.extension().string());
   if (const FileFormat* f = registry.for_extension(extension)) return *f;
@@ -237,11 +242,7 @@ class Writer final : public Node {
     format.name = "format";
     format.type = ParamType::Enum;
     format.default_value = std::string("auto");
-    format.choices_from = [] {
-      std::vector<std::string> choices = format_names();
-      choices.insert(choices.begin(), "auto");
-      return choices;
-    };
+    format.choices_from = format_choices;
     format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb, .png); "
                  "the choices are the registered formats (`spillway formats`), plugins' included";
     s.params = {path, format};
