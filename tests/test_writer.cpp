@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -15,9 +16,12 @@
 #include <nlohmann/json.hpp>
 
 #include "spillway/io/frame_path.hpp"
+#include "spillway/executor.hpp"
+#include "spillway/graph.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
+#include "spillway/observer.hpp"
 #include "spillway/registry.hpp"
 #include "spillway/value.hpp"
 #include "fake_context.hpp"
@@ -333,4 +337,44 @@ TEST_F(WriterTest, CachedOutputsValidForHdf5PerFrame) {
 
 TEST_F(WriterTest, MissingInputIsANodeError) {
   EXPECT_THROW(run(nullptr, (dir_ / "x.h5").string()), NodeError);
+}
+
+// A caller's own RunObserver (RunOptions::observer) is told of every item, as the report's own
+// observer is: the same outcomes, and on a rerun the cache hits.
+namespace {
+class CountingObserver final : public spillway::RunObserver {
+ public:
+  void item_planned(std::size_t, std::optional<std::int64_t>, spillway::ItemOutcome) override { ++planned; }
+  void item_finished(const spillway::ItemEvent& e) override {
+    std::lock_guard lock(mutex);
+    ++finished[e.outcome];
+  }
+  std::mutex mutex;
+  int planned = 0;
+  std::map<spillway::ItemOutcome, int> finished;
+};
+}  // namespace
+
+TEST_F(WriterTest, ACallersObserverSeesEveryItem) {
+  const auto graph = spillway::parse_graph(
+      "spillway: 1\nnodes:\n"
+      "  block:\n    type: Emitter\n    params: {kind: block, lower: [0, 0, 0], upper: [0.1, 0.1, 0.1]}\n"
+      "  write:\n    type: Writer\n    inputs: {value: block.emitters}\n    params: {path: out/emitters.csv}\n"
+      "outputs: [write]\n",
+      dir_ / "g.yaml", spillway::Registry::instance());
+  spillway::RunOptions options;
+  options.cache_dir = dir_ / "cache";
+  CountingObserver first;
+  options.observer = &first;
+  const auto report = spillway::run(graph, options);
+  EXPECT_EQ(first.planned, 2);
+  EXPECT_EQ(first.finished[spillway::ItemOutcome::Ran], 2);
+  for (const auto& node : report.nodes) EXPECT_EQ(node.ran, 1) << node.name;
+  EXPECT_TRUE(fs::exists(dir_ / "out/emitters.csv"));
+
+  CountingObserver second;
+  options.observer = &second;
+  spillway::run(graph, options);
+  EXPECT_EQ(second.finished[spillway::ItemOutcome::Ran], 0);
+  EXPECT_EQ(second.finished[spillway::ItemOutcome::DiskHit] + second.finished[spillway::ItemOutcome::Elided], 2);
 }
