@@ -27,7 +27,7 @@ run_in() {  # run_in DIR CMD...: with DIR's libraries
   LD_LIBRARY_PATH="$dir/lib" SPILLWAY_BENCH_PLUGIN="$dir/plugins/libspillway_testnodes.so" "$@"
 }
 
-engine_filter='^BM_Load/|^BM_Plan/.*/cache_full|^BM_Run_Cold_CacheOff/|^BM_Run_Warm_Disk/|^BM_CacheHit100MB_Run$'
+engine_filter='^BM_Load/|^BM_Plan/.*/cache_full|^BM_Run_Cold_CacheOff/|^BM_Run_Warm_Disk/|^BM_CacheHit100MB_Run(/|$)'
 for ((r = 0; r < reps; ++r)); do
   for side in old new; do
     dir=${!side}
