@@ -59,6 +59,12 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(spillway_warnings INTERFACE -Wno-restrict -Wno-dangling-pointer)
 endif()
 
+# Our shared libraries bind calls to their own functions at link time (no PLT): nothing interposes
+# their symbols, and the node families were built into the program, with direct calls, before they were
+# libraries of their own (docs/performance.md, "The libraries, side by side").
+add_library(spillway_linking INTERFACE)
+target_link_options(spillway_linking INTERFACE "LINKER:-Bsymbolic-functions")
+
 add_subdirectory(core)
 add_subdirectory(nodes)
 add_subdirectory(runner)

@@ -22,7 +22,7 @@ target_include_directories(spillway_core PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_I
 target_compile_definitions(spillway_core PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
 target_link_libraries(spillway_core
   PUBLIC Threads::Threads
-  PRIVATE spillway_warnings yaml-cpp TBB::tbb ${HDF5_C_LIBRARIES} xxhash::xxhash
+  PRIVATE spillway_warnings spillway_linking yaml-cpp TBB::tbb ${HDF5_C_LIBRARIES} xxhash::xxhash
           nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
 set_target_properties(spillway_core PROPERTIES OUTPUT_NAME spillway_core
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib EXPORT_NAME core)

@@ -31,7 +31,7 @@ function(spillway_family name)
   add_library(spillway::${name} ALIAS spillway_${name})
   target_include_directories(spillway_${name} PUBLIC $<BUILD_INTERFACE:${root}> $<INSTALL_INTERFACE:include>)
   target_link_libraries(spillway_${name} PUBLIC spillway_core ${F_PUBLIC}
-                        PRIVATE spillway_warnings spillway_common ${F_PRIVATE})
+                        PRIVATE spillway_warnings spillway_linking spillway_common ${F_PRIVATE})
   set_target_properties(spillway_${name} PROPERTIES OUTPUT_NAME spillway_${name}
     LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib EXPORT_NAME ${name})
   install(TARGETS spillway_${name} EXPORT SpillwayTargets LIBRARY DESTINATION lib)

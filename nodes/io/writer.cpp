@@ -95,15 +95,14 @@ std::optional<ParamProblem> broken_rule(const Situation& s) {
   if (!s.per_frame && !sequence && pattern)
     return ParamProblem{"path", "the path has a frame pattern but the input is not per-frame",
                         "remove the pattern, or connect a per-frame input"};
-  fs::path first;
   try {
-    first = expand_frame_pattern(s.pattern, s.per_frame || sequence ? std::optional<std::int64_t>(0) : std::nullopt);
+    (void)expand_frame_pattern(s.pattern, s.per_frame || sequence ? std::optional<std::int64_t>(0) : std::nullopt);
   } catch (const std::invalid_argument& e) {
     return ParamProblem{"path", e.what(), "use {frame}, {frame:04d} or #### in the path"};
   }
   const FileFormat* chosen = nullptr;
   try {
-    chosen = &resolve_format(s.format, first);
+    chosen = &resolve_format(s.format, fs::path(s.pattern));  // the pattern's extension is every file's
   } catch (const NodeError& e) {
     return ParamProblem{s.format == "auto" ? "path" : "format", e.what(), e.hint};
   }
