@@ -32,23 +32,21 @@ set_target_properties(bench_engine PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_B
 # bench/run_sph_bench.sh runs it and the river scene).
 add_executable(bench_sph bench_sph.cpp)
 target_link_libraries(bench_sph PRIVATE spillway_families spillway_core spillway_warnings benchmark::benchmark)
-target_include_directories(bench_sph PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_sph PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
 # bench_assignment: our exact linear-assignment solver on squared-distance costs
-# (nodes/database/assignment.cpp, compiled in directly); bench/run_assignment_bench.sh
+# (nodes/database/assignment.cpp, in the database library); bench/run_assignment_bench.sh
 # runs it and SciPy's linear_sum_assignment on the same matrix files.
-add_executable(bench_assignment bench_assignment.cpp ${PROJECT_SOURCE_DIR}/nodes/database/assignment.cpp)
-target_link_libraries(bench_assignment PRIVATE spillway_warnings benchmark::benchmark)
-target_include_directories(bench_assignment PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
-set_target_properties(bench_assignment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+add_executable(bench_assignment bench_assignment.cpp)
+target_link_libraries(bench_assignment PRIVATE spillway_database spillway_warnings benchmark::benchmark)
+set_target_properties(bench_assignment PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
 # bench_database: endless-frame assembly (1,000 frames; frame 1,000,000 alone) and
 # a 20-group similarity matrix, on a synthetic river-like database.
 add_executable(bench_database bench_database.cpp)
 target_link_libraries(bench_database PRIVATE spillway_families spillway_core spillway_warnings benchmark::benchmark)
-target_include_directories(bench_database PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_database PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
@@ -56,7 +54,6 @@ set_target_properties(bench_database PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE
 # Fig. 7 case; the paper took 664.6 s), 100-frame trajectories.
 add_executable(bench_blend bench_blend.cpp)
 target_link_libraries(bench_blend PRIVATE spillway_families spillway_core spillway_warnings benchmark::benchmark)
-target_include_directories(bench_blend PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
@@ -65,7 +62,6 @@ set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BI
 # Run: build/bin/bench_surface [threads=2] [repeats=7]
 add_executable(bench_surface bench_surface.cpp)
 target_link_libraries(bench_surface PRIVATE spillway_families spillway_core spillway_warnings OpenVDB::openvdb TBB::tbb)
-target_include_directories(bench_surface PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
@@ -74,16 +70,14 @@ set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_
 # their analytic surface, with run times, as CSV. Run: tools/surface_study.sh
 add_executable(surface_accuracy surface_accuracy.cpp)
 target_link_libraries(surface_accuracy PRIVATE spillway_families spillway_core spillway_warnings TBB::tbb)
-target_include_directories(surface_accuracy PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
 set_target_properties(surface_accuracy PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
 # make_synthetic_db: writes a synthetic GroupDB (G groups of N particles, seeded) to HDF5 for
 # the distributed and large-database benchmarks (bench/run_mpi_bench.sh,
 # bench/run_large_db_bench.sh; docs/distributed.md). Run: make_synthetic_db G N SEED OUT.h5 [FRAMES]
-# Only the GroupDB value type is compiled in (not every node), so the tool builds in seconds.
-add_executable(make_synthetic_db make_synthetic_db.cpp ${PROJECT_SOURCE_DIR}/nodes/database/group_db.cpp)
-target_link_libraries(make_synthetic_db PRIVATE spillway_core spillway_warnings)
-target_include_directories(make_synthetic_db PRIVATE ${PROJECT_SOURCE_DIR}/nodes)
+# It links only the database family (the GroupDB value type), not every family.
+add_executable(make_synthetic_db make_synthetic_db.cpp)
+target_link_libraries(make_synthetic_db PRIVATE spillway_database spillway_core spillway_warnings)
 set_target_properties(make_synthetic_db PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

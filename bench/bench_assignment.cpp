@@ -28,7 +28,7 @@
 #include <string>
 #include <vector>
 
-#include "database/assignment.hpp"
+#include "spillway/database/assignment.hpp"
 
 namespace {
 

@@ -7,8 +7,8 @@
 
 #include <random>
 
-#include "database/blend.hpp"
-#include "database/group_db.hpp"
+#include "spillway/database/blend.hpp"
+#include "spillway/database/group_db.hpp"
 
 namespace {
 

@@ -9,11 +9,11 @@
 #include <cmath>
 #include <random>
 
-#include "database/assembly.hpp"
-#include "database/assignment.hpp"
-#include "database/group_db.hpp"
-#include "database/sequence.hpp"
-#include "database/similarity_methods.hpp"
+#include "spillway/database/assembly.hpp"
+#include "spillway/database/assignment.hpp"
+#include "spillway/database/group_db.hpp"
+#include "spillway/database/sequence.hpp"
+#include "spillway/database/similarity_methods.hpp"
 
 namespace {
 

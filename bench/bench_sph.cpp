@@ -8,10 +8,10 @@
 #include <cmath>
 #include <vector>
 
-#include "sph/boundary.hpp"
-#include "sph/neighbor_grid.hpp"
-#include "sph/shapes.hpp"
-#include "sph/solver.hpp"
+#include "spillway/sph/boundary.hpp"
+#include "spillway/sph/neighbor_grid.hpp"
+#include "spillway/sph/shapes.hpp"
+#include "spillway/sph/solver.hpp"
 
 namespace {
 

@@ -20,7 +20,7 @@
 #include <random>
 #include <vector>
 
-#include "surface/density_grid.hpp"
+#include "spillway/surface/density_grid.hpp"
 
 namespace {
 

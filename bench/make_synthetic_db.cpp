@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "database/group_db.hpp"
+#include "spillway/database/group_db.hpp"
 #include "spillway/h5.hpp"
 
 namespace {

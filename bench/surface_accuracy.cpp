@@ -37,7 +37,7 @@
 #include <string>
 #include <vector>
 
-#include "surface/density_grid.hpp"
+#include "spillway/surface/density_grid.hpp"
 
 namespace {
 

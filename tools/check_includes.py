@@ -6,6 +6,7 @@
   <spillway/common/…>, which a target sees only when it links that library.
 - core/ includes no family: the engine knows nothing of water.
 - A family includes only core, common and its own folder: families meet through core types.
+- No include names a family folder other than through <spillway/…> ("database/blend.hpp").
 
 Usage: check_includes.py [ROOT]   (exit 1 with one line per violation, file:line)
 """
@@ -43,6 +44,10 @@ def violations(root):
                                "library that holds it")
                     continue
                 used = target.split("/")
+                if len(used) >= 2 and used[0] in FAMILIES | {"common"}:
+                    out.append(f"{where}: '{target}' reaches into a family folder: include it as "
+                               f"<spillway/{target}> through the family's library")
+                    continue
                 if len(used) >= 3 and used[0] == "spillway" and used[1] in FAMILIES:
                     if parts[0] == "core":
                         out.append(f"{where}: core includes the {used[1]} family ('{target}'); the engine "

@@ -12,6 +12,7 @@ FILES = {
     "nodes/preview/b.cpp": '#include "spillway/surface/density_grid.hpp"\n#include "spillway/preview/image.hpp"\n',
     "core/src/c.cpp": '#include <spillway/database/group_db.hpp>\n',
     "tests/t.cpp": '#include "../nodes/sph/solver.hpp"\n#include "spillway/sph/solver.hpp"\n',
+    "bench/b.cpp": '#include "database/blend.hpp"\n',
 }
 
 with tempfile.TemporaryDirectory() as root:
@@ -20,11 +21,11 @@ with tempfile.TemporaryDirectory() as root:
         with open(os.path.join(root, rel), "w") as f:
             f.write(text)
     found = check_includes.violations(root)
-    expected = ["nodes/surface/a.cpp:1", "nodes/preview/b.cpp:1", "core/src/c.cpp:1", "tests/t.cpp:1"]
+    expected = ["nodes/surface/a.cpp:1", "nodes/preview/b.cpp:1", "core/src/c.cpp:1", "tests/t.cpp:1", "bench/b.cpp:1"]
     where = sorted(v.split(": ")[0] for v in found)
     assert where == sorted(expected), found
 
 tree = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 real = check_includes.violations(tree)
 assert not real, "\n".join(real)
-print("check_includes finds relative, cross-family and core-to-family includes; this tree has none")
+print("check_includes finds relative, folder-path, cross-family and core-to-family includes; this tree has none")
