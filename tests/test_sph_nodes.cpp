@@ -182,6 +182,31 @@ TEST(SphNodes, HighViscosityIsStableWithTheViscousStepBound) {
   EXPECT_EQ(metric(report, "sim", "particles_alive"), 1000.0);
 }
 
+// DFSPH bounds the density error only where its solve converged: a run whose solves stop at
+// max_iterations says so, with the errors reached; at the default cap the tank's never do.
+TEST(SphNodes, DensitySolvesStoppedAtTheIterationCapAreReported) {
+  TempDir capped;
+  write_text(capped.path() / "g.yaml", tank_graph(0.2, 0.1, 0.0, "      max_iterations: 1\n", 0.2));
+  const ProcessResult r =
+      run_spillway({"run", "g.yaml", "--cache", "off", "--report", "report.json"}, capped.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("DFSPH's density solve stopped at max_iterations (1) in "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("raise max_iterations"), std::string::npos) << r.err;
+  std::ifstream in(capped.path() / "report.json");
+  const auto report = nlohmann::json::parse(in);
+  EXPECT_GT(metric(report, "sim", "density_solves_at_cap"), 0.0);
+  EXPECT_GE(metric(report, "sim", "density_error_particle_max"), metric(report, "sim", "density_error_max"));
+
+  TempDir free;
+  write_text(free.path() / "g.yaml", tank_graph(0.2, 0.1, 0.0, "", 0.2));
+  const ProcessResult ok =
+      run_spillway({"run", "g.yaml", "--cache", "off", "--report", "report.json"}, free.path(), false);
+  ASSERT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_EQ(ok.err.find("stopped at max_iterations"), std::string::npos) << ok.err;
+  std::ifstream in2(free.path() / "report.json");
+  EXPECT_EQ(metric(nlohmann::json::parse(in2), "sim", "density_solves_at_cap"), 0.0);
+}
+
 TEST(SphNodes, ABlockEntirelyInsideAnObstacleIsAClearError) {
   TempDir dir;
   write_text(dir.path() / "g.yaml",

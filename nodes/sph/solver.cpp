@@ -469,6 +469,7 @@ double Solver::step_dfsph(double dt_cap, double t_limit) {
   metrics_.density_error_predicted_max = std::max(metrics_.density_error_predicted_max, predicted_error_);
   divergence_iter_sum_ += divergence_iterations;
   metrics_.density_iterations_max = std::max(metrics_.density_iterations_max, density_iterations);
+  if (density_iterations >= params_.max_density_iterations) ++metrics_.density_solves_at_cap;
   metrics_.divergence_iterations_max = std::max(metrics_.divergence_iterations_max, divergence_iterations);
   return dt;
 }

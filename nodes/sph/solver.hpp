@@ -133,6 +133,8 @@ struct SolverMetrics {
   int density_iterations_max = 0;
   double divergence_iterations_mean = 0.0;
   int divergence_iterations_max = 0;
+  /// DFSPH: steps whose density solve stopped at max_density_iterations, not at its tolerance.
+  std::uint64_t density_solves_at_cap = 0;
   std::uint64_t particles_added = 0;
   std::uint64_t particles_alive = 0;
   std::uint64_t particles_lost = 0;    ///< removed outside the domain (through a wall or out of the scene)

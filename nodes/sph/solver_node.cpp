@@ -258,6 +258,7 @@ class SolverRun {
   /// Simulates and records every frame.
   void simulate();
   void report_metrics() const;
+  void warn_at_iteration_cap(const SolverMetrics& m) const;
   std::vector<ParticleFrames::FramePtr> take_frames() { return std::move(frames_); }
 
  private:
@@ -605,6 +606,18 @@ void SolverRun::advance_to_frame(std::size_t k) {
   }
 }
 
+/// DFSPH bounds the density error by its tolerance only where its solve converged: say so when some
+/// steps stopped at the iteration cap instead, with the errors actually reached.
+void SolverRun::warn_at_iteration_cap(const SolverMetrics& m) const {
+  if (m.density_solves_at_cap == 0) return;
+  ctx_.warning("DFSPH's density solve stopped at max_iterations (" + std::to_string(sp_.max_density_iterations) +
+               ") in " + std::to_string(m.density_solves_at_cap) + " of " + std::to_string(m.steps) +
+               " steps, not at density_tolerance: there the water is more compressed than the tolerance allows "
+               "(mean density error over the run " + fmt(100.0 * m.density_error_mean) + "%, worst particle " +
+               fmt(100.0 * m.density_error_particle_max) + "%); raise max_iterations, or lower cfl or dt_max so that "
+               "each step needs fewer iterations");
+}
+
 void SolverRun::report_metrics() const {
   const Solver& solver = *solver_;
   const SolverMetrics& m = solver.metrics();
@@ -615,7 +628,10 @@ void SolverRun::report_metrics() const {
   ctx_.metric("dt_max", m.dt_max);
   ctx_.metric("density_error_mean", m.density_error_mean);
   ctx_.metric("density_error_max", m.density_error_max);
+  ctx_.metric("density_error_particle_max", m.density_error_particle_max);
   ctx_.metric("density_error_predicted_mean", m.density_error_predicted_mean);
+  ctx_.metric("density_error_predicted_max", m.density_error_predicted_max);
+  ctx_.metric("density_solves_at_cap", static_cast<double>(m.density_solves_at_cap));
   ctx_.metric("density_iterations_mean", m.density_iterations_mean);
   ctx_.metric("density_iterations_max", m.density_iterations_max);
   ctx_.metric("divergence_iterations_mean", m.divergence_iterations_mean);
@@ -634,6 +650,7 @@ void SolverRun::report_metrics() const {
     ctx_.metric("us_per_particle_step",
                 1e6 * seconds_ / (static_cast<double>(m.steps) * particle_steps / frames_.size()));
   }
+  warn_at_iteration_cap(m);
   if (gauge_.on && gauge_.samples > 0) {
     const double pressure = gauge_.sum / static_cast<double>(gauge_.samples);
     ctx_.metric("gauge_pressure", pressure);
