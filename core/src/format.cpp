@@ -54,16 +54,21 @@ std::vector<const FileFormat*> FormatRegistry::holding(const std::string& type) 
   return out;
 }
 
+std::string spoken_list(const std::vector<std::string>& items) {
+  std::string out;
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    if (i != 0) out += i + 1 == items.size() ? " or " : ", ";
+    out += items[i];
+  }
+  return out;
+}
+
 std::string files_holding(const std::string& type) {
   std::vector<std::string> extensions;
   for (const FileFormat* f : FormatRegistry::instance().holding(type))
     if (!f->extensions.empty()) extensions.push_back(f->extensions.front());
   if (extensions.empty()) return "a file";
-  std::string list;
-  for (std::size_t i = 0; i < extensions.size(); ++i) {
-    if (i != 0) list += i + 1 == extensions.size() ? " or " : ", ";
-    list += extensions[i];
-  }
+  const std::string list = spoken_list(extensions);
   // The article goes by how the first letter after the dot is spoken: "an .h5", "an .obj", "a .ply".
   const char first = extensions.front().size() > 1 ? extensions.front()[1] : 'x';
   const bool vowel_sound = std::string("aefhilmnorsx").find(first) != std::string::npos;

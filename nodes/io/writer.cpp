@@ -28,21 +28,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return s;
-}
-
-/// "a, b or c"
-std::string spoken_list(const std::vector<std::string>& items) {
-  std::string out;
-  for (std::size_t i = 0; i < items.size(); ++i) {
-    if (i != 0) out += i + 1 == items.size() ? " or " : ", ";
-    out += items[i];
-  }
-  return out;
-}
-
 std::vector<std::string> format_names() {
   std::vector<std::string> names;
   for (const auto& f : FormatRegistry::instance().formats()) names.push_back(f.name);
@@ -63,11 +48,11 @@ const FileFormat& resolve_format(const std::string& requested, const fs::path& t
     if (const FileFormat* f = registry.find(requested)) return *f;
     throw NodeError("unknown format '" + requested + "'", "set format to one of " + spoken_list(format_choices()));
   }
-  const std::string extension = lower(target.extension().string());
-  if (const FileFormat* f = registry.for_extension(extension)) return *f;
+  const std::string extension = target.extension().string();
+  if (const FileFormat* f = registry.for_extension(extension)) return *f;  // any case
   std::vector<std::string> extensions;
   for (const auto& f : registry.formats()) extensions.insert(extensions.end(), f.extensions.begin(), f.extensions.end());
-  const std::string shown = extension.empty() ? "no extension" : "extension '" + target.extension().string() + "'";
+  const std::string shown = extension.empty() ? "no extension" : "extension '" + extension + "'";
   throw NodeError("cannot tell the output format of '" + target.string() + "' from its " + shown,
                   "end the path in " + spoken_list(extensions) + ", or set format to " + spoken_list(format_names()));
 }

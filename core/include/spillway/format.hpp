@@ -60,6 +60,9 @@ class FormatRegistry {
   std::vector<FileFormat> formats_;
 };
 
+/// "a, b or c": items joined for a message.
+std::string spoken_list(const std::vector<std::string>& items);
+
 /// "a .ply, .obj or .h5 file": the first extension of each format that holds `type`, for advice.
 std::string files_holding(const std::string& type);
 
