@@ -56,6 +56,7 @@ spillway_family(io
 spillway_family(sph
   SOURCES sph/neighbor_grid.cpp sph/boundary.cpp sph/solver.cpp sph/scene.cpp sph/emitter_node.cpp
           sph/boundary_node.cpp sph/solver_node.cpp sph/shapes.cpp sph/mesh_boundary.cpp sph/validation_node.cpp
+          sph/scene_checks.cpp
   PUBLIC Eigen3::Eigen
   PRIVATE TBB::tbb CGAL::CGAL)
 spillway_family(database

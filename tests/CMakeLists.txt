@@ -46,6 +46,7 @@ spillway_test(test_surface test_surface.cpp)
 target_link_libraries(test_surface PRIVATE OpenVDB::openvdb TBB::tbb)  # reads the .vdb files back
 spillway_test(test_blend test_blend.cpp)
 spillway_test(test_sph_validation test_sph_validation.cpp)
+spillway_test(test_sph_physics test_sph_physics.cpp)
 spillway_test(test_assignment test_assignment.cpp)
 spillway_test(test_preview test_preview.cpp)
 if(SPILLWAY_HAVE_MPI)

@@ -306,4 +306,187 @@ TEST(SphNodes, AnOpenMeshIsAClearErrorNamingTheFile) {
   EXPECT_NE(r.err.find("boundary 0 (mesh): mesh '" + mesh.string() + "'"), std::string::npos) << r.err;
 }
 
+// ---- Issue 13, item 4: scene mistakes diagnosed when the scene is built ----
+
+/// A run that may fail: its exit code and stderr, and the report (null when none was written).
+struct Outcome {
+  ProcessResult process;
+  nlohmann::json report;
+};
+
+Outcome run_outcome(const TempDir& dir, const std::string& graph, const std::vector<std::string>& extra = {}) {
+  write_text(dir.path() / "g.yaml", graph);
+  std::vector<std::string> args = {"run", "g.yaml", "--cache", "off", "--report", "report.json"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  Outcome o{run_spillway(args, dir.path(), false), nullptr};
+  std::ifstream in(dir.path() / "report.json");
+  if (in) o.report = nlohmann::json::parse(in, nullptr, false);
+  return o;
+}
+
+/// Whether a warning of the report holds every one of `parts`.
+bool has_warning(const nlohmann::json& report, const std::vector<std::string>& parts) {
+  if (!report.is_object() || !report.contains("warnings")) return false;
+  for (const auto& w : report["warnings"]) {
+    const std::string text = w.get<std::string>();
+    bool all = true;
+    for (const auto& p : parts) all = all && text.find(p) != std::string::npos;
+    if (all) return true;
+  }
+  return false;
+}
+
+/// A box container [0, 0.4] x [0, 0.2] x [0, 0.3] holding the emitters `emitters` (YAML nodes named
+/// water, or water and more2 chained into `last`), d = 0.02 m on the container's lattice.
+std::string tank_with(const std::string& emitters, const std::string& last = "water",
+                      const std::string& sim_extra = "", double duration = 0.2) {
+  return "spillway: 1\nnodes:\n" + emitters +
+         "  tank:\n    type: Boundary\n    params: {shape: box_container, a: [0, 0, 0], b: [0.4, 0.2, 0.3]}\n"
+         "  sim:\n    type: SPHSolver\n    inputs: {emitters: " + last + ".emitters, boundaries: tank.boundaries}\n"
+         "    params:\n      particle_radius: 0.01\n      domain_lower: [-0.5, -0.1, -0.6]\n"
+         "      domain_upper: [0.5, 0.3, 0.5]\n      duration: " + std::to_string(duration) + "\n      fps: 10\n" +
+         sim_extra + "outputs: [sim]\n";
+}
+
+TEST(SphNodes, ABlockReachingThroughItsContainersWallIsTrimmedWithAWarning) {
+  // x from -0.1: 15 lattice columns (x = -0.09 ... 0.19), the 5 at x < 0 outside the tank (two in the
+  // wall's shell, three beyond it, which used to fall outside the tank and end the run as a blow-up).
+  TempDir dir;
+  const Outcome o = run_outcome(dir, tank_with("  water:\n    type: Emitter\n"
+                                               "    params: {kind: block, lower: [-0.1, 0, 0], upper: [0.2, 0.2, 0.1]}\n"));
+  ASSERT_EQ(o.process.exit_code, 0) << o.process.err;
+  EXPECT_EQ(metric(o.report, "sim", "particles_skipped_outside_container"), 5.0 * 10 * 5);
+  EXPECT_EQ(metric(o.report, "sim", "particles_skipped_in_solid"), 0.0);
+  EXPECT_EQ(metric(o.report, "sim", "particles_emitted"), 10.0 * 10 * 5);
+  EXPECT_EQ(metric(o.report, "sim", "particles_lost"), 0.0);
+  EXPECT_TRUE(has_warning(o.report, {"emitter 0 (block)", "boundary 0 (box_container)", "250 of its 750",
+                                     "move the block inside the container"}))
+      << o.process.err;
+  EXPECT_NE(o.process.err.find("emitter 0 (block)"), std::string::npos) << o.process.err;
+}
+
+TEST(SphNodes, ABlockInFreeAirBesideAContainerIsKept) {
+  // Nowhere inside the tank (x < 0, beside its wall): free-falling water, as a scene may want; nothing is left out.
+  TempDir dir;
+  const Outcome o = run_outcome(dir, tank_with("  water:\n    type: Emitter\n"
+                                               "    params: {kind: block, lower: [-0.3, 0, 0.2], upper: [-0.1, 0.2, 0.3]}\n",
+                                               "water", "", 0.1));
+  ASSERT_EQ(o.process.exit_code, 0) << o.process.err;
+  EXPECT_EQ(metric(o.report, "sim", "particles_skipped_outside_container"), 0.0);
+  EXPECT_EQ(metric(o.report, "sim", "particles_emitted"), 10.0 * 10 * 5);
+  EXPECT_FALSE(has_warning(o.report, {"outside"})) << o.process.err;
+}
+
+TEST(SphNodes, AnInletWiderThanItsPipeIsTrimmedWithAWarning) {
+  // A disk inlet of radius 0.1 m in a pipe of radius 0.06 m: of its 80 points (d = 0.02 m) the 48 farther
+  // than 0.06 m from the axis lie in or behind the pipe's wall and are left out of every layer.
+  TempDir dir;
+  const Outcome o = run_outcome(
+      dir, "spillway: 1\nnodes:\n"
+           "  inflow:\n    type: Emitter\n    params: {kind: inflow, shape: disk, center: [0.02, 0, 0], "
+           "direction: [1, 0, 0], radius: 0.1, speed: 1.0}\n"
+           "  pipe:\n    type: Boundary\n    params: {shape: pipe, a: [0, 0, 0], b: [1, 0, 0], radius: 0.06}\n"
+           "  sim:\n    type: SPHSolver\n    inputs: {emitters: inflow.emitters, boundaries: pipe.boundaries}\n"
+           "    params: {particle_radius: 0.01, domain_lower: [-0.2, -0.3, -0.3], domain_upper: [1.2, 0.3, 0.3], "
+           "duration: 0.1, fps: 10}\n"
+           "outputs: [sim]\n");
+  ASSERT_EQ(o.process.exit_code, 0) << o.process.err;
+  // Layers at t = 0, 0.02, ..., 0.1.
+  EXPECT_EQ(metric(o.report, "sim", "particles_emitted"), 6.0 * 32);
+  EXPECT_EQ(metric(o.report, "sim", "particles_skipped_outside_container"), 6.0 * 48);
+  EXPECT_TRUE(has_warning(o.report, {"emitter 0 (inflow)", "boundary 0 (pipe)", "48 of its 80", "inside the container"}))
+      << o.process.err;
+}
+
+TEST(SphNodes, OverlappingBlocksFillTheirUnionOnceAndSaySo) {
+  // An L of water from two blocks: a column (5 x 10 x 10) and a floor layer (20 x 10 x 3) sharing
+  // 5 x 10 x 3 lattice points, which the later block leaves out (they would be coincident particles).
+  TempDir dir;
+  const Outcome o = run_outcome(
+      dir,
+      tank_with("  water:\n    type: Emitter\n    params: {kind: block, lower: [0, 0, 0], upper: [0.1, 0.2, 0.2]}\n"
+                "  floor:\n    type: Emitter\n    inputs: {append: water.emitters}\n"
+                "    params: {kind: block, lower: [0, 0, 0], upper: [0.4, 0.2, 0.06]}\n",
+                "floor", "", 0.3));
+  ASSERT_EQ(o.process.exit_code, 0) << o.process.err;
+  EXPECT_EQ(metric(o.report, "sim", "particles_skipped_overlapping"), 150.0);
+  EXPECT_EQ(metric(o.report, "sim", "particles_emitted"), 500.0 + 600.0 - 150.0);
+  EXPECT_EQ(metric(o.report, "sim", "particles_lost"), 0.0);
+  EXPECT_LT(metric(o.report, "sim", "density_error_particle_max"), 0.1);
+  EXPECT_TRUE(has_warning(o.report, {"emitter 1 (block)", "emitter 0 (block)", "150 of its 600"})) << o.process.err;
+}
+
+TEST(SphNodes, AFastWcsphInflowWarnsAboutItsMachNumber) {
+  // 20 m/s at the default speed of sound c = 10 x expected_max_speed = 50 m/s: Mach 0.4, about 16%
+  // compression; said when the scene is built, and measured over the frames.
+  const std::string inflow = "kind: inflow, center: [0.04, 0.1, 0.04], width: 0.1, height: 0.06, speed: 20";
+  TempDir fast;
+  const Outcome o = run_outcome(fast, channel_graph(inflow, "      method: wcsph\n", 0.05));
+  ASSERT_EQ(o.process.exit_code, 0) << o.process.err;
+  EXPECT_TRUE(has_warning(o.report, {"emitter 0 (inflow)", "speed 20 m/s", "expected_max_speed (5 m/s)",
+                                     "speed of sound 50 m/s", "Mach 0.4", "speed_of_sound"}))
+      << o.process.err;
+  EXPECT_GE(metric(o.report, "sim", "speed_max"), 20.0 * (1 - 1e-6));
+  EXPECT_GE(metric(o.report, "sim", "mach_max"), 0.4 * (1 - 1e-6));
+  EXPECT_TRUE(has_warning(o.report, {"fastest particle", "Mach", "expected_max_speed"})) << o.process.err;
+  // With room for the inflow: c = 250 m/s, Mach 0.08; no warning.
+  TempDir ok;
+  const Outcome q = run_outcome(ok, channel_graph(inflow, "      method: wcsph\n      expected_max_speed: 25\n", 0.05));
+  ASSERT_EQ(q.process.exit_code, 0) << q.process.err;
+  EXPECT_FALSE(has_warning(q.report, {"expected_max_speed"})) << q.process.err;
+  EXPECT_LT(metric(q.report, "sim", "mach_max"), 0.1);
+}
+
+TEST(SphNodes, TheSpeedMetricsOfASlowSceneAreQuiet) {
+  TempDir dir;
+  const auto report = run_graph(dir, tank_graph(0.2, 0.1, 0.0, "", 0.2));
+  EXPECT_LT(metric(report, "sim", "speed_max"), 1.0);  // water settling in a 0.1 m deep tank
+  EXPECT_FALSE(has_warning(report, {"expected_max_speed"}));
+}
+
+/// The coarse dam break (graphs/validation/dam_break.yaml at r = 0.005 m, 1,200 particles) with `jitter`.
+Outcome dam_break(const TempDir& dir, double jitter, double duration) {
+  const fs::path v = spillway::testing::source_dir() / "graphs" / "validation";
+  fs::copy_file(v / "dam_break.yaml", dir.path() / "dam_break.yaml", fs::copy_options::overwrite_existing);
+  fs::copy_file(v / "martin_moyce_1952.csv", dir.path() / "martin_moyce_1952.csv",
+                fs::copy_options::overwrite_existing);
+  std::vector<std::string> args = {"run", "dam_break.yaml", "--cache", "off", "--report", "report.json",
+                                   "--set", "sim.particle_radius=0.005", "--set", "front.particle_radius=0.005",
+                                   "--set", "column.jitter=" + std::to_string(jitter),
+                                   "--set", "sim.duration=" + std::to_string(duration)};
+  // Short: the solver alone; else the surge front only (not the column height, which needs 0.75 s).
+  if (duration < 0.2) {
+    args.insert(args.end(), {"--target", "sim"});
+  } else {
+    args.insert(args.end(), {"--target", "front", "--set", "front.compare_height=false"});
+  }
+  Outcome o{run_spillway(args, dir.path(), false), nullptr};
+  std::ifstream in(dir.path() / "report.json");
+  if (in) o.report = nlohmann::json::parse(in, nullptr, false);
+  return o;
+}
+
+TEST(SphNodes, AJitteredDamBreakStartsQuietlyAndKeepsItsFront) {
+  // jitter 0.3 (the most allowed) used to start the column with particles 0.4 d apart, which the first
+  // pressure solve blew apart at about J d / dt (5 m/s in the first 5 ms, front error 110%). Bounds set
+  // before the fix: under 0.3 m/s in the first 5 ms (free fall alone gives g t = 0.05 m/s), and a front
+  // error within 3 points of the unjittered column's.
+  TempDir start;
+  const Outcome first = dam_break(start, 0.3, 0.005);
+  ASSERT_EQ(first.process.exit_code, 0) << first.process.err;
+  const double v_start = metric(first.report, "sim", "speed_max");
+  TempDir plain_dir, jittered_dir;
+  const Outcome plain = dam_break(plain_dir, 0.0, 0.26);
+  const Outcome jittered = dam_break(jittered_dir, 0.3, 0.26);
+  ASSERT_EQ(plain.process.exit_code, 0) << plain.process.err;
+  ASSERT_EQ(jittered.process.exit_code, 0) << jittered.process.err;
+  const double rms0 = metric(plain.report, "front", "rms_error");
+  const double rms = metric(jittered.report, "front", "rms_error");
+  std::printf("[jitter 0.3] max speed in the first 5 ms %.3f m/s; front error %.1f%% (unjittered %.1f%%)\n", v_start,
+              100 * rms, 100 * rms0);
+  EXPECT_LT(v_start, 0.3);
+  EXPECT_LT(rms, rms0 + 0.03);
+  EXPECT_EQ(metric(jittered.report, "sim", "particles_emitted"), 1200.0);
+}
+
 }  // namespace

@@ -1,14 +1,19 @@
 // The dam-break validation (Martin and Moyce 1952) as a user runs it: the real
 // graphs/validation/dam_break.yaml and its reference CSV, copied to a temporary
 // folder, run by the real spillway program at a coarse resolution
-// (r = 0.005 m, a = 0.1 m: 1,200 particles). docs/validation.md has the
+// (r = 0.005 m, a = 0.1 m: 1,200 particles): the surge front (Table 2), the
+// residual column height at the wall (Table 6) and the start delay of the
+// comparison (SurgeFront, nodes/sph/validation_node.cpp). docs/validation.md has the
 // full-resolution figures and the error-against-run-time study
 // (tools/validation_study.sh, not part of the test suite).
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
+#include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -29,6 +34,16 @@ constexpr double kCoarseRadius = 0.005;
 /// The a-priori bound on the coarse dam break's RMS front error (a fraction of
 /// Z), set before the first coarse run; the first run measured 4.4% (DFSPH, cfl 0.4).
 constexpr double kCoarseBound = 0.15;
+/// The a-priori bound on the coarse dam break's RMS error of the residual column
+/// height (a fraction of H), 25%, set before the first coarse run of the height
+/// series; that run measured 6.4% (DFSPH, cfl 0.4, viscosity 0.01 m^2/s), and 11.4%
+/// with the solver's physical viscosity model (nu = 1e-6 m^2/s). Coarse: at r = 5 mm the
+/// residual layer at Table 6's last point (eta = 0.012 m at a = 0.1 m) is about
+/// one particle diameter.
+constexpr double kCoarseHeightBound = 0.25;
+/// A duration that covers Table 6: its last point, T = t sqrt(g / a) = 7.40, is
+/// t = 0.747 s at a = 0.1 m. Set here so the tests do not hang on the graph's own.
+const std::string kHeightDuration = "sim.duration=0.76";
 
 /// A temporary folder holding the validation graph and its reference data.
 void copy_validation_files(const TempDir& dir) {
@@ -42,8 +57,10 @@ std::vector<std::string> coarse() {
   return {"--set", "sim.particle_radius=" + r, "--set", "front.particle_radius=" + r};
 }
 
-ProcessResult run_dam_break(const TempDir& dir, std::vector<std::string> extra) {
-  std::vector<std::string> args = {"run", "dam_break.yaml", "--cache", "off", "--report", "report.json"};
+/// `cache`: "off", or "auto" for a test that runs the graph again with only the SurgeFront's
+/// parameters changed (the solver's frames then come from the cache in `dir`).
+ProcessResult run_dam_break(const TempDir& dir, std::vector<std::string> extra, const std::string& cache = "off") {
+  std::vector<std::string> args = {"run", "dam_break.yaml", "--cache", cache, "--report", "report.json"};
   const auto c = coarse();
   args.insert(args.end(), c.begin(), c.end());
   args.insert(args.end(), extra.begin(), extra.end());
@@ -58,13 +75,55 @@ double metric(const nlohmann::json& report, const std::string& node, const std::
   return NAN;
 }
 
+nlohmann::json read_report(const TempDir& dir) {
+  std::ifstream in(dir / "report.json");
+  return nlohmann::json::parse(in);
+}
+
+bool has_metric(const nlohmann::json& report, const std::string& node, const std::string& name) {
+  for (const auto& n : report["nodes"]) {
+    if (n["name"] == node) return n.contains("metrics") && n["metrics"].contains(name);
+  }
+  return false;
+}
+
+/// A CSV of numbers written by the graph's Writer: column name -> values.
+std::map<std::string, std::vector<double>> read_csv(const fs::path& file) {
+  std::istringstream in(spillway::testing::read_text(file));
+  std::string line, field;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  for (std::istringstream h(line); std::getline(h, field, ',');) names.push_back(field);
+  std::map<std::string, std::vector<double>> out;
+  for (const auto& n : names) out[n];
+  while (std::getline(in, line)) {
+    std::istringstream row(line);
+    for (std::size_t k = 0; k < names.size() && std::getline(row, field, ','); ++k) out[names[k]].push_back(std::stod(field));
+  }
+  return out;
+}
+
+/// The value of `v` at time `t`, linear between the rows of `t_col`, clamped at both ends.
+double interpolate(const std::vector<double>& t_col, const std::vector<double>& v, double t) {
+  if (t <= t_col.front()) return v.front();
+  if (t >= t_col.back()) return v.back();
+  const auto j = static_cast<std::size_t>(std::lower_bound(t_col.begin(), t_col.end(), t) - t_col.begin());
+  const double w = (t - t_col[j - 1]) / (t_col[j] - t_col[j - 1]);
+  return (1.0 - w) * v[j - 1] + w * v[j];
+}
+
+std::string full_precision(double v) {
+  char buffer[40];
+  std::snprintf(buffer, sizeof buffer, "%.17g", v);
+  return buffer;
+}
+
 TEST(SphValidation, CoarseDamBreakFrontFollowsMartinAndMoyce) {
   TempDir dir;
   copy_validation_files(dir);
-  const ProcessResult r = run_dam_break(dir, {});
+  const ProcessResult r = run_dam_break(dir, {"--set", kHeightDuration});
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  std::ifstream in(dir / "report.json");
-  const auto report = nlohmann::json::parse(in);
+  const auto report = read_report(dir);
   const double rms = metric(report, "front", "rms_error");
   std::printf("[dam break r = %.4f] RMS front error %.2f%% of Z, max %.2f%%, %g points, Z_final %.3f\n", kCoarseRadius,
               100 * rms, 100 * metric(report, "front", "max_error"), metric(report, "front", "points"),
@@ -78,6 +137,90 @@ TEST(SphValidation, CoarseDamBreakFrontFollowsMartinAndMoyce) {
   EXPECT_EQ(csv.rfind("T,Z_reference,Z_simulated\n", 0), 0u) << csv;
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 15) << csv;
   EXPECT_TRUE(fs::is_regular_file(dir / "out/dam_break/trajectory.csv"));
+
+  // The residual column height (Table 6), in the same run: all 17 points, T = 0.56 ... 7.40.
+  const double height_rms = metric(report, "front", "height_rms_error");
+  std::printf("[dam break r = %.4f] RMS height error %.2f%% of H, max %.2f%%, %g points, H_final %.3f\n", kCoarseRadius,
+              100 * height_rms, 100 * metric(report, "front", "height_max_error"),
+              metric(report, "front", "height_points"), metric(report, "front", "H_final"));
+  EXPECT_LT(height_rms, kCoarseHeightBound);
+  EXPECT_EQ(metric(report, "front", "height_points"), 17.0);
+  const auto height = read_csv(dir / "out/dam_break/height.csv");
+  ASSERT_EQ(height.count("H_simulated"), 1u);
+  ASSERT_EQ(height.at("T").size(), 17u);
+  EXPECT_EQ(height.at("T").front(), 0.56);
+  EXPECT_EQ(height.at("T").back(), 7.40);
+  // The column falls from its initial height: H = 1 at release, and the simulated H decreases
+  // through Table 6 as the measured one does (from 0.94 to 0.06) without reaching the floor.
+  const auto trajectory = read_csv(dir / "out/dam_break/trajectory.csv");
+  ASSERT_EQ(trajectory.count("T_height"), 1u);
+  ASSERT_EQ(trajectory.count("H"), 1u);
+  EXPECT_NEAR(trajectory.at("H").front(), 1.0, 1e-6);
+  const auto& H_sim = height.at("H_simulated");
+  EXPECT_GT(H_sim.front(), 0.8);
+  EXPECT_LT(H_sim.back(), 0.2);
+  EXPECT_GT(H_sim.back(), 0.0);
+  // start_delay 0: the metrics at the delay given are those at zero delay, and the best delay
+  // found is no worse than zero delay.
+  EXPECT_EQ(metric(report, "front", "rms_error_zero_delay"), rms);
+  EXPECT_EQ(metric(report, "front", "height_rms_error_zero_delay"), height_rms);
+  EXPECT_LE(metric(report, "front", "rms_error_at_best_delay"), rms);
+}
+
+/// start_delay shifts the simulation later: the reference at time t is compared with the simulation at
+/// t - start_delay (the trajectory interpolated there; before the first frame, the initial state).
+/// Checked against the graph's own trajectory.csv, at front_best_delay (which must reproduce the metric
+/// reported at the best delay) and at 0.1 s (past the first reference times: the initial state).
+TEST(SphValidation, CoarseDamBreakStartDelayShiftsTheComparison) {
+  TempDir dir;
+  copy_validation_files(dir);
+  ProcessResult r = run_dam_break(dir, {"--set", kHeightDuration}, "auto");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto first = read_report(dir);
+  const double best = metric(first, "front", "front_best_delay");
+  const double rms_zero = metric(first, "front", "rms_error_zero_delay");
+  const double rms_best = metric(first, "front", "rms_error_at_best_delay");
+  const double height_best = metric(first, "front", "height_rms_error_at_front_best_delay");
+  std::printf("[dam break r = %.4f] front_best_delay %.4f s: RMS front error %.2f%% (%.2f%% at zero delay), "
+              "RMS height error %.2f%% (%.2f%% at zero delay)\n",
+              kCoarseRadius, best, 100 * rms_best, 100 * rms_zero, 100 * height_best,
+              100 * metric(first, "front", "height_rms_error_zero_delay"));
+  EXPECT_GE(best, 0.0);
+  EXPECT_LE(best, 0.1);  // best_delay_max
+  EXPECT_LE(rms_best, rms_zero);
+  const auto trajectory = read_csv(dir / "out/dam_break/trajectory.csv");
+  const double T_front_per_t = std::sqrt(2.0 * 9.81 / 0.1), T_height_per_t = std::sqrt(9.81 / 0.1);
+
+  // Again at start_delay = front_best_delay (only the SurgeFront runs again, on the cached frames).
+  r = run_dam_break(dir, {"--set", kHeightDuration, "--set", "front.start_delay=" + full_precision(best)}, "auto");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto at_best = read_report(dir);
+  EXPECT_NEAR(metric(at_best, "front", "rms_error"), rms_best, 1e-9 * rms_best);
+  EXPECT_NEAR(metric(at_best, "front", "height_rms_error"), height_best, 1e-9 * height_best);
+  EXPECT_EQ(metric(at_best, "front", "rms_error_zero_delay"), rms_zero);
+  EXPECT_EQ(metric(at_best, "front", "front_best_delay"), best);
+  const auto front = read_csv(dir / "out/dam_break/front.csv");
+  ASSERT_EQ(front.at("T").size(), 14u);
+  for (std::size_t i = 0; i < front.at("T").size(); ++i) {
+    const double t = front.at("T")[i] / T_front_per_t - best;
+    EXPECT_NEAR(front.at("Z_simulated")[i], interpolate(trajectory.at("t"), trajectory.at("Z"), t), 1e-12)
+        << "T = " << front.at("T")[i];
+  }
+
+  // At start_delay = 0.1 s the first reference times precede the delay: the initial state (frame 0).
+  r = run_dam_break(dir, {"--set", kHeightDuration, "--set", "front.start_delay=0.1"}, "auto");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto late = read_csv(dir / "out/dam_break/front.csv");
+  const auto height = read_csv(dir / "out/dam_break/height.csv");
+  ASSERT_LT(late.at("T").front() / T_front_per_t, 0.1);  // T = 0.41: t = 0.093 s
+  EXPECT_EQ(late.at("Z_simulated").front(), trajectory.at("Z").front());
+  ASSERT_LT(height.at("T").front() / T_height_per_t, 0.1);  // T = 0.56: t = 0.057 s
+  EXPECT_EQ(height.at("H_simulated").front(), trajectory.at("H").front());
+  for (std::size_t i = 0; i < height.at("T").size(); ++i) {
+    const double t = height.at("T")[i] / T_height_per_t - 0.1;
+    EXPECT_NEAR(height.at("H_simulated")[i], interpolate(trajectory.at("t"), trajectory.at("H"), t), 1e-12)
+        << "T = " << height.at("T")[i];
+  }
 }
 
 TEST(SphValidation, AReferenceWithoutTheFrontSeriesIsAClearError) {
@@ -87,6 +230,28 @@ TEST(SphValidation, AReferenceWithoutTheFrontSeriesIsAClearError) {
   const ProcessResult r = run_dam_break(dir, {"--set", "front.reference=heights.csv", "--set", "sim.duration=0.24"});
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("heights.csv: no rows of series 'front' (series found: height)"), std::string::npos) << r.err;
+}
+
+/// A reference without Table 6: the error names the file, the series it has and the way out
+/// (compare_height: false), and with compare_height false the front alone is compared.
+TEST(SphValidation, AReferenceWithoutTheHeightSeriesIsAClearError) {
+  TempDir dir;
+  copy_validation_files(dir);
+  write_text(dir / "fronts.csv", "# only Table 2\nseries,T,value\nfront,0.41,1.11\nfront,0.84,1.22\n");
+  ProcessResult r =
+      run_dam_break(dir, {"--set", "front.reference=fronts.csv", "--set", "sim.duration=0.24"}, "auto");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("fronts.csv: no rows of series 'height' (series found: front)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("compare_height: false"), std::string::npos) << r.err;
+  r = run_dam_break(dir, {"--set", "front.reference=fronts.csv", "--set", "sim.duration=0.24", "--set",
+                          "front.compare_height=false"},
+                    "auto");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto report = read_report(dir);
+  EXPECT_EQ(metric(report, "front", "points"), 2.0);
+  EXPECT_TRUE(has_metric(report, "front", "rms_error"));
+  EXPECT_FALSE(has_metric(report, "front", "height_rms_error"));
+  EXPECT_EQ(spillway::testing::read_text(dir / "out/dam_break/height.csv"), "T,H_reference,H_simulated\n");
 }
 
 TEST(SphValidation, AMalformedReferenceLineIsNamed) {
@@ -106,6 +271,21 @@ TEST(SphValidation, ASimulationThatStopsBeforeTMaxIsAClearError) {
   EXPECT_NE(r.err.find("the frames end at t = 0.1 s"), std::string::npos) << r.err;
   // T = 3.3 at a = 0.1 m is t = 3.3 / sqrt(2 * 9.81 / 0.1) = 0.2356 s.
   EXPECT_NE(r.err.find("simulate until at least t = 0.235594 s"), std::string::npos) << r.err;
+  // The hint also says what the height series needs (T_height = 7.40 is t = 0.747132 s).
+  EXPECT_NE(r.err.find("the height series needs t = 0.747132 s"), std::string::npos) << r.err;
+}
+
+TEST(SphValidation, ASimulationThatStopsBeforeTheLastHeightPointIsAClearError) {
+  TempDir dir;
+  copy_validation_files(dir);
+  // Past the front's t_max_T (t = 0.236 s), short of Table 6's last point.
+  const ProcessResult r = run_dam_break(dir, {"--set", "sim.duration=0.3"});
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("the frames end at t = 0.3 s"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("before the last point of the height series compared, T_height = 7.4"), std::string::npos)
+      << r.err;
+  // T_height = 7.40 at a = 0.1 m is t = 7.40 / sqrt(9.81 / 0.1) = 0.747132 s.
+  EXPECT_NE(r.err.find("simulate until at least t = 0.747132 s"), std::string::npos) << r.err;
 }
 
 /// The CFL sweep on the coarse dam break, through `spillway sweep`: cfl 0.1, 0.4 and 1.0.
@@ -115,12 +295,15 @@ TEST(SphValidation, ASimulationThatStopsBeforeTMaxIsAClearError) {
 /// cfl, take fewer steps as cfl grows, lose nothing and keep the front within the coarse
 /// bound. WCSPH must either complete with its step bounded by the acoustic CFL
 /// (dt <= cfl * 2r / c, c = sound_speed_factor x expected_max_speed = 50 m/s), or stop
-/// with the solver's blow-up diagnosis; the test prints which.
+/// with the solver's blow-up diagnosis; the test prints which. The front only, to t = 0.26 s
+/// (compare_height false: the sweep is about the solver's step, and Table 6 would need t = 0.747 s).
+/// dt_max 5 ms (the default before issue 13; now 2 ms), so that the CFL, not dt_max, sets the step at cfl 0.4 and 1.0.
 TEST(SphValidation, CflSweepDfsphStaysStableWcsphShrinksItsStep) {
   TempDir dir;
   copy_validation_files(dir);
   std::vector<std::string> args = {"sweep", "dam_break.yaml", "--cache", "off", "--quiet", "--target", "front",
-                                   "--set", "sim.viscosity=0.001", "--vary", "sim.method=dfsph,wcsph",
+                                   "--set", "sim.viscosity=0.001", "--set", "sim.duration=0.26", "--set", "sim.dt_max=0.005",
+                                   "--set", "front.compare_height=false", "--vary", "sim.method=dfsph,wcsph",
                                    "--vary", "sim.cfl=0.1,0.4,1.0", "--out", "cfl"};
   const auto c = coarse();
   args.insert(args.end(), c.begin(), c.end());

@@ -3,7 +3,8 @@
 
 Reads the CSV tables that `spillway sweep` wrote for the dam break
 (dam_break.rR.csv: one per particle radius R, varying sim.method; error: the
-SurgeFront metric rms_error) and the hydrostatic tank (hydrostatic.rR.csv, the
+SurgeFront metric rms_error, and height_rms_error, the residual column height's,
+where the table has it) and the hydrostatic tank (hydrostatic.rR.csv, the
 same; error: the SPHSolver metric gauge_error),
 draws error against the solver's run time (SPHSolver metric simulation_seconds)
 on log-log axes, one line per case and method, and prints a Markdown table.
@@ -12,7 +13,9 @@ on log-log axes, one line per case and method, and prints a Markdown table.
         --table build/validation-study/table.md build/validation-study/*.csv
 
 With --front LABEL=TRAJECTORY.csv (the dam-break graph's out/dam_break/trajectory.csv;
-repeatable) it also draws Z against T with the experiment (--reference), to --front-out.
+repeatable) it also draws Z against T with the experiment (--reference, Table 2), to
+--front-out, and, for the trajectories with the columns T_height and H, the residual
+column height H against T_height with the experiment's Table 6, to --height-out.
 """
 import argparse
 import csv
@@ -38,14 +41,18 @@ def number(row, key):
 
 
 def collect(paths):
-    """One record per sweep point: case, method, r, particles, steps, seconds, wall, error."""
+    """One record per sweep point: case, method, r, particles, steps, seconds, wall, error, height_error.
+
+    height_error: the dam break's SurgeFront metric height_rms_error, None where the table lacks it
+    (sweeps from before the height series, or with front.compare_height false)."""
     records = []
     for path in paths:
         name = os.path.basename(path)
         m = re.search(r"\.r([0-9.eE+-]+?)\.csv$", name)
         file_r = float(m.group(1)) if m else None
+        height_key = None
         if name.startswith("dam_break"):
-            case, error_key = "dam break", "front:rms_error"
+            case, error_key, height_key = "dam break", "front:rms_error", "front:height_rms_error"
         elif name.startswith("hydrostatic"):
             case, error_key = "hydrostatic", "sim:gauge_error"
         else:
@@ -63,6 +70,7 @@ def collect(paths):
                 "seconds": number(row, "sim:simulation_seconds"),
                 "wall": number(row, "wall_seconds"),
                 "error": number(row, error_key),
+                "height_error": number(row, height_key) if height_key else None,
             }
             records.append(rec)
     records.sort(key=lambda x: (x["case"], x["method"], -(x["r"] or 0)))
@@ -70,18 +78,27 @@ def collect(paths):
 
 
 def table(records):
-    lines = [
-        "| case | method | r (m) | particles | steps | solver time (s) | point wall time (s) | error |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
+    """The Markdown table; a column 'height error' (the dam break's residual column height) where any record has it."""
+    with_height = any(x.get("height_error") is not None for x in records)
+    header = "| case | method | r (m) | particles | steps | solver time (s) | point wall time (s) | error |"
+    rule = "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"
+    if with_height:
+        header += " height error |"
+        rule += " ---: |"
+    lines = [header, rule]
     for x in records:
         if x["status"] != "ok":
-            lines.append(f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | | | | | failed |")
+            lines.append(f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | | | | | failed |" +
+                         (" |" if with_height else ""))
             continue
-        lines.append(
+        line = (
             f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | {x['particles']:,.0f} | {x['steps']:,.0f} | "
             f"{x['seconds']:.1f} | {x['wall']:.1f} | {100 * x['error']:.2f}% |"
         )
+        if with_height:
+            h = x.get("height_error")
+            line += f" {100 * h:.2f}% |" if h is not None else " |"
+        lines.append(line)
     return "\n".join(lines) + "\n"
 
 
@@ -100,6 +117,10 @@ def plot(records, out):
             for p in pts:
                 ax.annotate(f"r={p['r'] * 1000:g} mm", (p["seconds"], 100 * p["error"]), fontsize=7,
                             textcoords="offset points", xytext=(4, 4))
+            heights = [p for p in pts if p.get("height_error") is not None]
+            if heights:
+                ax.plot([p["seconds"] for p in heights], [100 * p["height_error"] for p in heights],
+                        styles.get(method, ":"), marker="^", label=f"{case} (column height), {method.upper()}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     for axis in (ax.xaxis, ax.yaxis):
@@ -107,8 +128,9 @@ def plot(records, out):
     ax.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     ax.set_xlabel("solver run time (s, 2-core VM)")
     ax.set_ylabel("error (%)")
-    ax.set_title("Error against run time: dam break (RMS front, % of Z) and hydrostatic (floor pressure)",
-                 fontsize=9)
+    with_height = any(x.get("height_error") is not None for x in records)
+    ax.set_title("Error against run time: dam break (RMS front, % of Z" + ("; column height, % of H" if with_height else "")
+                 + ")\nand hydrostatic (floor pressure)", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -117,12 +139,18 @@ def plot(records, out):
     print(f"plot_validation: wrote {out}", file=sys.stderr)
 
 
-def plot_front(fronts, reference, out):
+def read_reference(reference, series):
+    """The (T, value) rows of one series of the reference CSV (series, T, value; # comments)."""
     ref = []
     with open(reference) as f:
         for row in csv.DictReader(line for line in f if not line.startswith("#")):
-            if row["series"] == "front":
+            if row["series"] == series:
                 ref.append((float(row["T"]), float(row["value"])))
+    return ref
+
+
+def plot_front(fronts, reference, out):
+    ref = read_reference(reference, "front")
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
     for spec in fronts:
         label, _, path = spec.rpartition("=")
@@ -141,6 +169,39 @@ def plot_front(fronts, reference, out):
     print(f"plot_validation: wrote {out}", file=sys.stderr)
 
 
+def plot_height(fronts, reference, out):
+    """H against T_height (the trajectories' columns of those names) with Table 6; False when no trajectory has them."""
+    curves = []
+    for spec in fronts:
+        label, _, path = spec.rpartition("=")
+        traj = read_rows(path)
+        if not traj or "T_height" not in traj[0] or "H" not in traj[0]:
+            print(f"plot_validation: {path} has no T_height and H columns (a SurgeFront before version 2); "
+                  "not in the height plot", file=sys.stderr)
+            continue
+        curves.append((label or path, [float(r["T_height"]) for r in traj], [float(r["H"]) for r in traj]))
+    if not curves:
+        return False
+    ref = read_reference(reference, "height")
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    for label, T, H in curves:
+        ax.plot(T, H, "-", label=label)
+    if ref:
+        ax.plot([t for t, _ in ref], [h for _, h in ref], "o", label="Martin and Moyce (1952), Table 6")
+    ax.axvspan(0.5, 7.5, color="0.9", zorder=0, label="compared: T = 0.5 to 7.5")
+    ax.set_xlabel("T = t sqrt(g/a)")
+    ax.set_ylabel("H = eta/(n^2 a)")
+    ax.set_xlim(0, 8)
+    ax.set_ylim(0, 1.05)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    fig.savefig(out)
+    print(f"plot_validation: wrote {out}", file=sys.stderr)
+    return True
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", nargs="*", help="sweep tables (dam_break.rR.csv, hydrostatic.rR.csv)")
@@ -150,6 +211,8 @@ def main():
                     help="LABEL=TRAJECTORY.csv: a dam-break trajectory to plot against the experiment (repeatable)")
     ap.add_argument("--reference", default="graphs/validation/martin_moyce_1952.csv")
     ap.add_argument("--front-out", default="docs/images/dam_break_front.png")
+    ap.add_argument("--height-out", default="docs/images/dam_break_height.png",
+                    help="where the residual column height against T_height goes (with --front)")
     args = ap.parse_args()
     if args.csv:
         records = collect(args.csv)
@@ -161,6 +224,7 @@ def main():
         plot(records, args.out)
     if args.front:
         plot_front(args.front, args.reference, args.front_out)
+        plot_height(args.front, args.reference, args.height_out)
 
 
 if __name__ == "__main__":

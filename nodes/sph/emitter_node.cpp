@@ -48,7 +48,12 @@ class Emitter final : public Node {
         "cubic lattice of the solver's spacing (2 x particle_radius). `kind: inflow` emits through an inlet "
         "centred at `center` facing `direction` (a `box` inlet width x height, or a `disk` of `radius`): a new "
         "layer of particles at `speed` whenever the last one has advanced one spacing, for start <= t < stop. "
-        "`jitter` moves each particle by up to that fraction of the spacing, drawn from `seed` (deterministic). "
+        "`jitter` moves each particle by up to that fraction of the spacing, drawn from `seed` (deterministic); "
+        "the SPHSolver relaxes jittered blocks to the rest density before t = 0 (without it, jitter 0.3 starts "
+        "particles 0.4 spacings apart and the first pressure solve throws them apart at up to 5 m/s). "
+        "Blocks that overlap fill their union once (the later block leaves out the shared lattice points, with "
+        "a warning), so an L-shaped fill can be two blocks. A block or inlet that is partly inside a container "
+        "keeps only its samples inside it (the SPHSolver warns with the count). "
         "Several emitters chain: connect one's `emitters` output to the next one's `append` input.";
     s.inputs = {PortSpec{"append", Table::type(), "emitters to add this one to (another Emitter's output)", true}};
     s.outputs = {PortSpec{"emitters", Table::type(), "the emitters, one row each (append's rows first)", false}};
@@ -65,7 +70,10 @@ class Emitter final : public Node {
         float_param("speed", 1.0, "m/s", "inflow speed", 0.0, 1000.0),
         float_param("start", 0.0, "s", "inflow: first emission time", 0.0),
         float_param("stop", 1e30, "s", "inflow: no emission from this time on", 0.0),
-        float_param("jitter", 0.0, "", "random offset of each particle, a fraction of the spacing", 0.0, 0.3),
+        float_param("jitter", 0.0, "",
+                    "random offset of each particle per axis, a fraction of the spacing (blocks are relaxed to the "
+                    "rest density before t = 0)",
+                    0.0, 0.3),
         int_param("seed", 1, "seed of the jitter", 0),
     };
     s.check = [](const NodeCheckContext& c) {

@@ -95,6 +95,8 @@ struct Solver::Work {
   std::vector<double> accel;                ///< N*3
   std::vector<double> source;               ///< per-particle solver source term
   std::vector<double> kappa;                ///< per-iteration stiffness
+  std::vector<double> wall_p_over_rho2;     ///< WCSPH, extrapolated walls: p_b / rho_b^2 per boundary particle
+  std::vector<double> wall_weight;          ///< scratch of the extrapolation
 };
 
 Solver::Solver(const SolverParams& params) : params_(params) {
@@ -134,6 +136,24 @@ Solver::Solver(const SolverParams& params) : params_(params) {
             "set speed_of_sound, or expected_max_speed and sound_speed_factor, positive");
     sound_speed_ = p.sound_speed_factor * p.expected_max_speed;
   }
+  require(std::isfinite(p.artificial_viscosity) && p.artificial_viscosity >= 0.0 && p.artificial_viscosity <= 10.0,
+          "artificial_viscosity must be in [0, 10]");
+  require(std::isfinite(p.wall_friction) && p.wall_friction >= 0.0 && p.wall_friction <= 10.0,
+          "wall_friction must be in [0, 10]");
+  // The explicit viscosity is stable only for dt <= viscous_factor d^2 / nu: a
+  // step that dt_min holds above that bound would blow up, whatever the retries.
+  const double nu_max = max_kinematic_viscosity();
+  if (nu_max > 0.0) {
+    const double bound = p.viscous_factor * spacing() * spacing() / nu_max;
+    if (bound < p.dt_min) {
+      std::ostringstream why;
+      why << "viscosity: the explicit viscosity needs steps of at most " << p.viscous_factor << " d^2 / nu = " << bound
+          << " s (nu = " << nu_max << " m^2/s, d = " << spacing() << " m), below dt_min = " << p.dt_min
+          << " s, so every step would be unstable; lower the viscosity below "
+          << p.viscous_factor * spacing() * spacing() / p.dt_min << " m^2/s or dt_min below " << bound << " s";
+      require(false, why.str());
+    }
+  }
   work_ = std::make_unique<Work>(support_radius());
   // Mass from the kernel sum over a full cubic lattice at the rest spacing.
   const double d = spacing();
@@ -142,6 +162,17 @@ Solver::Solver(const SolverParams& params) : params_(params) {
     for (int j = -2; j <= 2; ++j)
       for (int i = -2; i <= 2; ++i) lattice_sum += work_->kernel.W(d * std::sqrt(double(i * i + j * j + k * k)));
   mass_ = p.rest_density / lattice_sum;
+}
+
+double Solver::artificial_kinematic_viscosity() const {
+  if (params_.viscosity_model != ViscosityModel::physical) return 0.0;
+  return params_.artificial_viscosity * sound_speed_ * spacing() / 10.0;
+}
+
+double Solver::max_kinematic_viscosity() const {
+  const double fluid = params_.viscosity + artificial_kinematic_viscosity();
+  const double wall = params_.viscosity_model == ViscosityModel::physical ? params_.wall_friction * params_.viscosity : 0.0;
+  return std::max(fluid, wall);
 }
 
 Solver::~Solver() = default;
@@ -283,20 +314,37 @@ void Solver::compute_viscosity_and_gravity(std::vector<double>& accel) const {
   const std::size_t n = size();
   accel.resize(3 * n);
   const Eigen::Vector3d g(params_.gravity[0], params_.gravity[1], params_.gravity[2]);
+  // The explicit Laplacian (Monaghan 2005), 2(d+2) = 10 in 3-D: a_i += 10 sum_j nu_ij (m/rho_j)
+  // (v_ij.x_ij) / (|x_ij|^2 + 0.01 h^2) gradW_ij. Monaghan's artificial viscosity Pi_ij =
+  // -alpha c h_s mu_ij / rho is the same form with nu_ij = alpha c d / 10 on approaching pairs
+  // (v_ij.x_ij < 0) only. The walls (static, v_b = 0) add the same with psi_b / rho_i and the
+  // physical nu times wall_friction: the artificial term stabilises the fluid, it is no friction.
   const double nu = params_.viscosity;
-  const double h = support_radius();
+  const double nu_art = artificial_kinematic_viscosity();
+  const bool physical = params_.viscosity_model == ViscosityModel::physical;
+  const double friction = physical ? params_.wall_friction : 0.0;
+  const double eps = 0.01 * support_radius() * support_radius();
+  const bool any = nu > 0.0 || nu_art > 0.0;
+  const bool walls = friction > 0.0 && nu > 0.0;
   parallel_each(n, [&](std::size_t i) {
     Eigen::Vector3d a = g;
-    if (nu > 0.0) {
+    if (any) {
       const Eigen::Vector3d xi = load(x_, i), vi = load(v_, i);
       Eigen::Vector3d visc = Eigen::Vector3d::Zero();
       for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
         const Index j = w.f_indices[k];
         const Eigen::Vector3d xij = xi - load(x_, j);
-        const Eigen::Vector3d vij = vi - load(v_, j);
-        visc += (vij.dot(xij) / (rho_[j] * (xij.squaredNorm() + 0.01 * h * h))) * loadf(w.f_grad, k);
+        const double vx = (vi - load(v_, j)).dot(xij);
+        const double nu_ij = vx < 0.0 ? nu + nu_art : nu;
+        visc += (nu_ij * vx / (rho_[j] * (xij.squaredNorm() + eps))) * loadf(w.f_grad, k);
       }
-      a += 10.0 * nu * visc;  // 2(d+2) with d = 3
+      if (walls) {
+        for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
+          const Eigen::Vector3d xib = xi - load(boundary_xyz_, w.b_indices[k]);
+          visc += (friction * nu * vi.dot(xib) / (rho_[i] * (xib.squaredNorm() + eps))) * loadf(w.b_grad, k);
+        }
+      }
+      a += 10.0 * visc;  // 2(d+2) with d = 3
     }
     store(accel, i, a);
   });
@@ -307,9 +355,12 @@ double Solver::choose_dt(double v_max, double a_max, double dt_cap, double t_lim
   double dt = params_.dt_max;
   const double signal = params_.method == Method::wcsph ? sound_speed_ + v_max : v_max;
   if (signal > 0.0) dt = std::min(dt, params_.cfl * d / signal);
-  if (params_.viscosity > 0.0) dt = std::min(dt, params_.viscous_factor * d * d / params_.viscosity);
   if (a_max > 0.0) dt = std::min(dt, params_.force_factor * std::sqrt(d / a_max));
   dt = std::max(dt, params_.dt_min);
+  // The viscous bound is a stability bound: never clamped up to dt_min (the
+  // constructor refuses a viscosity whose bound lies under dt_min).
+  const double nu_max = max_kinematic_viscosity();
+  if (nu_max > 0.0) dt = std::min(dt, params_.viscous_factor * d * d / nu_max);
   dt = std::min(dt, dt_cap);  // a retry may go below dt_min only as far as try_step allows
   // Never end on a sliver before t_limit (a DFSPH step corrects the whole
   // position error of a step, so a tiny step means huge corrective speeds):
@@ -474,6 +525,47 @@ double Solver::step_dfsph(double dt_cap, double t_limit) {
   return dt;
 }
 
+double Solver::wall_pressure_term(double p_over_rho2, Index b) const {
+  if (params_.method != Method::wcsph || params_.wall_pressure == SolverParams::WallPressure::akinci) return p_over_rho2;
+  return p_over_rho2 + work_->wall_p_over_rho2[b];
+}
+
+void Solver::extrapolate_wall_pressure() {
+  // Adami, Hu and Adams 2012: each boundary particle's pressure is the
+  // kernel-weighted mean of its fluid neighbours' pressures, each extrapolated
+  // along gravity to it, p_b = sum_f (p_f + rho_f g.(x_b - x_f)) W_bf / sum_f W_bf
+  // (>= 0, no tension), and its density follows from the equation of state.
+  // A serial sum in fluid order (deterministic); only pairs near walls exist.
+  Work& w = *work_;
+  const std::size_t nb = boundary_size();
+  std::vector<double>& pw = w.wall_p_over_rho2;
+  std::vector<double>& weight = w.wall_weight;
+  pw.assign(nb, 0.0);
+  weight.assign(nb, 0.0);
+  const std::array<double, 3>& g = params_.gravity;
+  for (std::size_t i = 0; i < size(); ++i) {
+    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
+      const Index b = w.b_indices[k];
+      double gdx = 0.0, r2 = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        const double dx = boundary_xyz_[3 * b + a] - x_[3 * i + a];
+        gdx += g[a] * dx;
+        r2 += dx * dx;
+      }
+      const double W = w.kernel.W(std::sqrt(r2));
+      pw[b] += (p_[i] + rho_[i] * gdx) * W;
+      weight[b] += W;
+    }
+  }
+  const double rho0 = params_.rest_density;
+  const double B = rho0 * sound_speed_ * sound_speed_ / 7.0;
+  parallel_each(nb, [&](std::size_t b) {
+    const double p = weight[b] > 0.0 ? std::max(pw[b] / weight[b], 0.0) : 0.0;
+    const double rho = rho0 * std::pow(p / B + 1.0, 1.0 / 7.0);
+    pw[b] = p / (rho * rho);
+  });
+}
+
 double Solver::step_wcsph(double dt_cap, double t_limit) {
   Work& w = *work_;
   const std::size_t n = size();
@@ -485,6 +577,7 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
     const double r2 = ratio * ratio;
     p_[i] = std::max(0.0, stiffness * (r2 * r2 * r2 * ratio - 1.0));
   });
+  if (params_.wall_pressure == SolverParams::WallPressure::extrapolated) extrapolate_wall_pressure();
   compute_viscosity_and_gravity(w.accel);
   parallel_each(n, [&](std::size_t i) {
     const double pi = p_[i] / (rho_[i] * rho_[i]);
@@ -493,7 +586,13 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
       const Index j = w.f_indices[k];
       a -= (pi + p_[j] / (rho_[j] * rho_[j])) * loadf(w.f_grad, k);
     }
-    a -= pi * load(w.wall_grad, i);
+    if (params_.wall_pressure == SolverParams::WallPressure::akinci) {
+      a -= pi * load(w.wall_grad, i);
+    } else {
+      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
+        a -= (pi + w.wall_p_over_rho2[w.b_indices[k]]) * loadf(w.b_grad, k);
+      }
+    }
     store(w.accel, i, load(w.accel, i) + a);
   });
   const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
@@ -646,9 +745,10 @@ double Solver::step(double t_limit) {
       std::ostringstream message;
       message << "SPH simulation blew up at t = " << time_ << " s, step " << metrics_.steps + 1 << " (" << size()
               << " particles, dt = " << dt << " s, after " << attempt << " retries with halved dt): " << why
-              << "what to change: lower dt_max or cfl, lower dt_min so the step may shrink further, raise "
-                 "max_retries, lower the speed of sound (WCSPH) or raise the viscosity; check the initial "
-                 "particles do not overlap the boundary";
+              << "what to change: lower cfl or dt_max, or dt_min so that a retry may halve the step further; "
+                 "for WCSPH a speed of sound below 10 x the fastest flow compresses the water (raise "
+                 "expected_max_speed or speed_of_sound); check that no water starts inside a wall, outside its "
+                 "container or on another emitter's water";
       throw SimulationBlowUp(message.str());
     }
     ++metrics_.retries;
@@ -710,7 +810,7 @@ std::array<double, 3> Solver::boundary_force(const Aabb& patch) const {
     const double pi = p_[i] / (rho_[i] * rho_[i]);
     for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
       const Index b = w.b_indices[k];
-      if (inside(b)) force += mass_ * pi * loadf(w.b_grad, k);
+      if (inside(b)) force += (mass_ * wall_pressure_term(pi, b)) * loadf(w.b_grad, k);
     }
   }
   return {force.x(), force.y(), force.z()};

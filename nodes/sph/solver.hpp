@@ -57,12 +57,30 @@ namespace spillway::sph {
 
 enum class Method { dfsph, wcsph };
 
+/// physical: the kinematic viscosity nu (water's by default) plus Monaghan's
+/// artificial viscosity alpha c d / 10 on approaching pairs (vanishes with the
+/// spacing d), and nu against the walls times wall_friction (the artificial
+/// term is a numerical stabiliser of the fluid, not a friction).
+/// fixed: nu alone on every pair, walls free-slip (the form before issue 13).
+enum class ViscosityModel { physical, fixed };
+
 struct SolverParams {
   Method method = Method::dfsph;
   double particle_radius = 0.01;    ///< r, metres; spacing d = 2r, kernel support 4r
   double rest_density = 1000.0;     ///< rho0, kg/m^3
   std::array<double, 3> gravity{0.0, 0.0, -9.81};
   double viscosity = 0.0;           ///< kinematic nu, m^2/s (explicit Laplacian)
+  ViscosityModel viscosity_model = ViscosityModel::fixed;
+  /// physical model: Monaghan's alpha; nu_art = alpha c d / 10 with c the speed of sound below.
+  double artificial_viscosity = 0.0;
+  /// physical model: the walls' viscosity over nu (1: no-slip-like boundary viscosity, 0: free-slip).
+  double wall_friction = 0.0;
+  /// WCSPH's wall pressure: extrapolated (Adami et al. 2012: the boundary
+  /// particle takes p_i + rho_i g.(x_b - x_i) and rho_i, so a wall holds water at
+  /// rest at its hydrostatic density) or akinci (Akinci 2012's single term
+  /// p_i / rho_i^2, under which the layer at a floor reads ~+80% pressure).
+  /// DFSPH always uses Akinci's term (its solve holds the density at the wall).
+  enum class WallPressure { extrapolated, akinci } wall_pressure = WallPressure::extrapolated;
 
   // Time step.
   double cfl = 0.4;
@@ -153,8 +171,12 @@ class Solver {
   double spacing() const { return 2.0 * params_.particle_radius; }
   double support_radius() const { return 4.0 * params_.particle_radius; }
   double particle_mass() const { return mass_; }
-  /// The WCSPH speed of sound (also defined for DFSPH, unused there).
+  /// The WCSPH speed of sound (also defined for DFSPH, where it scales the artificial viscosity).
   double speed_of_sound() const { return sound_speed_; }
+  /// The artificial viscosity's kinematic viscosity alpha c d / 10 (0 in the fixed model), m^2/s.
+  double artificial_kinematic_viscosity() const;
+  /// The largest kinematic viscosity any pair sees (fluid or wall), which bounds the step.
+  double max_kinematic_viscosity() const;
 
   /// Adds static boundary particles (N*3 xyz); volumes are recomputed over all
   /// of them. Throws std::invalid_argument on a non-finite coordinate.
@@ -208,6 +230,10 @@ class Solver {
   double step_dfsph(double dt_cap, double t_limit);
   double step_wcsph(double dt_cap, double t_limit);
   void compute_viscosity_and_gravity(std::vector<double>& accel) const;
+  /// The wall pair term p_i/rho_i^2 + p_b/rho_b^2 of a fluid particle and boundary particle b.
+  double wall_pressure_term(double p_over_rho2, std::uint32_t b) const;
+  /// WCSPH: the boundary particles' pressures from their fluid neighbours (Adami et al. 2012).
+  void extrapolate_wall_pressure();
   /// Sizes a DFSPH solve's scratch and copies the velocities to work_->accel, where the solve predicts them.
   Work& start_solve();
   /// Adds the pressure acceleration of the stiffness `kappa` over dt to the

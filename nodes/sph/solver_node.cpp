@@ -14,6 +14,7 @@
 #include "mesh_boundary.hpp"
 #include "neighbor_grid.hpp"
 #include "scene.hpp"
+#include "scene_checks.hpp"
 #include "shapes.hpp"
 #include "solver.hpp"
 #include "spillway/node.hpp"
@@ -87,12 +88,9 @@ std::vector<std::array<double, 2>> inlet_points(const EmitterSpec& e, double d) 
 
 /// Lattice points origin + (i + 0.5) d strictly inside (lower, upper).
 std::vector<double> block_points(const EmitterSpec& e, const Vec3& origin, double d) {
-  std::array<long, 3> first{}, last{};
-  for (int a = 0; a < 3; ++a) {
-    // Strictly inside (a point on a face would sit on a wall's face).
-    first[a] = static_cast<long>(std::ceil((e.lower[a] - origin[a]) / d - 0.5 + 1e-9));
-    last[a] = static_cast<long>(std::floor((e.upper[a] - origin[a]) / d - 0.5 - 1e-9));
-  }
+  const BlockLattice lattice = block_lattice(e, origin, d);
+  const std::array<long, 3>& first = lattice.first;
+  const std::array<long, 3>& last = lattice.last;
   std::vector<double> out;
   for (long k = first[2]; k <= last[2]; ++k)
     for (long j = first[1]; j <= last[1]; ++j)
@@ -231,6 +229,7 @@ struct Inflow {
   Vec3 u, w;
   double next_time;  ///< when the next layer is due at the inlet plane
   std::uint64_t layers = 0;
+  std::size_t outside_per_layer = 0;  ///< inlet points left out of every layer (outside its container)
 };
 
 /// The pressure gauge: the force on the boundary particles in a box, along
@@ -259,6 +258,7 @@ class SolverRun {
   void simulate();
   void report_metrics() const;
   void warn_at_iteration_cap(const SolverMetrics& m) const;
+  void warn_compression(const SolverMetrics& m) const;
   std::vector<ParticleFrames::FramePtr> take_frames() { return std::move(frames_); }
 
  private:
@@ -267,8 +267,21 @@ class SolverRun {
   void add_boundaries();
   std::vector<double> sample_boundary(std::size_t k, const BoundarySpec& b, const LatticeSpec& lattice) const;
   void drop_in_solid(std::vector<double>& xyz, std::vector<double>* vel);
+  /// Marks (in `drop`) the samples `xyz` of emitter k that lie outside a container whose fluid region
+  /// holds some of them (and inside no container), counts them and warns; `what` names the samples.
+  void drop_outside_containers(std::size_t k, std::span<const double> xyz, std::vector<std::uint8_t>& drop,
+                               const std::string& what);
+  /// Marks (in `drop`) block k's lattice points that are an earlier block's too, counts them and warns.
+  void drop_overlapping(std::size_t k, std::span<const double> xyz, std::vector<std::uint8_t>& drop);
+  /// Block k's samples: its lattice points less those outside its container or in an earlier
+  /// block, jittered, less those in a solid.
+  std::vector<double> block_samples(std::size_t k);
+  /// Relaxes the blocks' particles (some jittered) before t = 0 (relax_start).
+  void relax_blocks(std::vector<std::vector<double>>& blocks);
   void add_blocks();
   void make_inflows();
+  void warn_inflow_speeds() const;
+  void record_frame();
   void emit_due(double t);
   void hold_inlets();
   void make_gauge();
@@ -294,9 +307,20 @@ class SolverRun {
   std::vector<SolidTest> solid_tests_;
   NeighborGrid boundary_grid_;
   std::uint64_t skipped_in_solid_ = 0;
+  /// The container primitives' fluid regions, with their boundary's index.
+  std::vector<std::pair<std::size_t, ContainerRegion>> containers_;
+  std::uint64_t skipped_outside_container_ = 0;
+  std::uint64_t skipped_overlapping_ = 0;
+  std::optional<RelaxationResult> relaxation_;
+  double speed_max_ = 0.0;  ///< the fastest particle over the recorded frames
   std::vector<Inflow> inflows_;
   Gauge gauge_;
   std::vector<ParticleFrames::FramePtr> frames_;
+  /// The compression of the frames as written (from their densities).
+  struct FrameError {
+    double mean_sum = 0.0, mean_max = 0.0, particle_max = 0.0;
+    std::size_t frames = 0;
+  } frame_error_;
   double seconds_ = 0.0;
 };
 
@@ -390,6 +414,7 @@ void SolverRun::add_boundaries() {
     all_boundary_.insert(all_boundary_.end(), xyz.begin(), xyz.end());
     const BoundaryShape* shape = find_boundary_shape(b.shape);
     if (shape->solid) solid_tests_.push_back(shape->solid(b));
+    if (auto region = ContainerRegion::of(b)) containers_.emplace_back(k, *region);
     if (!xyz.empty()) solver_->add_boundary(xyz);
     ctx_.check_cancelled();
   }
@@ -437,21 +462,132 @@ void SolverRun::drop_in_solid(std::vector<double>& xyz, std::vector<double>* vel
   if (vel) vel->resize(3 * kept);
 }
 
+/// Where a container's fluid region is, in words for a warning.
+std::string container_extent(const BoundarySpec& b) {
+  if (b.shape == "pipe" || b.shape == "curved_pipe") return "within its radius " + fmt(b.radius) + " m of its axis";
+  std::string text = "a = " + fmt3(b.a) + " to b = " + fmt3(b.b);
+  if (b.shape == "box_container") text += " (open at the top)";
+  return text;
+}
+
+void SolverRun::drop_outside_containers(std::size_t k, std::span<const double> xyz, std::vector<std::uint8_t>& drop,
+                                        const std::string& what) {
+  if (containers_.empty()) return;
+  const std::size_t n = xyz.size() / 3;
+  // side[c * n + i]: where sample i lies relative to container c.
+  std::vector<ContainerSide> side(containers_.size() * n);
+  std::vector<std::uint8_t> holds(containers_.size(), 0), in_any(n, 0);
+  for (std::size_t c = 0; c < containers_.size(); ++c) {
+    for (std::size_t i = 0; i < n; ++i) {
+      side[c * n + i] = containers_[c].second.side({xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]});
+      if (side[c * n + i] == ContainerSide::inside) holds[c] = in_any[i] = 1;
+    }
+  }
+  // Only against containers the emitter is in (water beside or above one may be meant), and
+  // never where another container holds the sample (a pipe that opens into a tank).
+  const EmitterSpec& e = emitters_[k];
+  for (std::size_t c = 0; c < containers_.size(); ++c) {
+    if (!holds[c]) continue;
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (drop[i] || in_any[i] || side[c * n + i] != ContainerSide::outside) continue;
+      drop[i] = 1;
+      ++count;
+    }
+    if (count == 0) continue;
+    const std::size_t b = containers_[c].first;
+    const BoundarySpec& spec = boundaries_[b];
+    const std::string thing = e.kind == "block" ? "the block" : "the inlet";
+    ctx_.warning("emitter " + std::to_string(k) + " (" + e.kind + ") reaches outside boundary " + std::to_string(b) +
+                 " (" + spec.shape + "): " + std::to_string(count) + " of its " + std::to_string(n) + " " + what +
+                 " lie outside the container (in or behind its walls, where they would fall outside it) and are left "
+                 "out; move " + thing + " inside the container (" + container_extent(spec) + "), or make it smaller (" +
+                 (e.kind == "block" ? "lower/upper" : e.shape == "disk" ? "radius" : "width/height") +
+                 "); the metric particles_skipped_outside_container counts them");
+  }
+}
+
+void SolverRun::drop_overlapping(std::size_t k, std::span<const double> xyz, std::vector<std::uint8_t>& drop) {
+  const std::size_t n = xyz.size() / 3;
+  for (std::size_t j = 0; j < k; ++j) {
+    if (emitters_[j].kind != "block") continue;
+    const BlockLattice earlier = block_lattice(emitters_[j], origin_, d_);
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (drop[i] || !earlier.contains(lattice_index({xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, origin_, d_)))
+        continue;
+      drop[i] = 1;
+      ++count;
+    }
+    if (count == 0) continue;
+    skipped_overlapping_ += count;
+    ctx_.warning("emitter " + std::to_string(k) + " (block) overlaps emitter " + std::to_string(j) + " (block): " +
+                 std::to_string(count) + " of its " + std::to_string(n) + " samples are emitter " + std::to_string(j) +
+                 "'s too and are left out, so the blocks fill their union once (coincident particles would blow up "
+                 "in the first step); nothing to change for an L-shaped or stepped fill, else make the blocks' "
+                 "lower/upper disjoint; the metric particles_skipped_overlapping counts them");
+  }
+}
+
+std::vector<double> SolverRun::block_samples(std::size_t k) {
+  const EmitterSpec& e = emitters_[k];
+  std::vector<double> xyz = block_points(e, origin_, d_);
+  const std::size_t sampled = xyz.size() / 3;
+  // On the lattice points, before the jitter (which is drawn per lattice point, kept or not).
+  std::vector<std::uint8_t> drop(sampled, 0);
+  drop_overlapping(k, xyz, drop);
+  const std::size_t overlapping = static_cast<std::size_t>(std::count(drop.begin(), drop.end(), 1));
+  drop_outside_containers(k, xyz, drop, "samples");
+  skipped_outside_container_ += static_cast<std::size_t>(std::count(drop.begin(), drop.end(), 1)) - overlapping;
+  if (e.jitter > 0.0) {
+    for (std::size_t i = 0; i < xyz.size(); ++i) xyz[i] += e.jitter * d_ * unit_noise(e.seed, k, i);
+  }
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < sampled; ++i) {
+    if (drop[i]) continue;
+    for (int c = 0; c < 3; ++c) xyz[3 * kept + c] = xyz[3 * i + c];
+    ++kept;
+  }
+  xyz.resize(3 * kept);
+  drop_in_solid(xyz, nullptr);
+  if (kept > 0 && xyz.empty()) {
+    throw NodeError("emitter " + std::to_string(k) + " (block): all " + std::to_string(kept) +
+                        " of its particles lie inside a boundary's solid",
+                    "move the block out of the obstacle or wall");
+  }
+  return xyz;
+}
+
+/// Relaxation sweeps of jittered blocks before t = 0, at most, and the worst compression (rho / rho0 - 1)
+/// they stop at: 0.1%, because WCSPH turns a compression delta into speeds of about c delta (0.05 m/s at
+/// c = 50 m/s). The coarse dam break at jitter 0.3 (1,200 particles) needs 6 sweeps.
+constexpr int kRelaxSweeps = 20;
+constexpr double kRelaxTarget = 0.001;
+
+void SolverRun::relax_blocks(std::vector<std::vector<double>>& blocks) {
+  std::vector<double> all;
+  for (const auto& b : blocks) all.insert(all.end(), b.begin(), b.end());
+  relaxation_ = relax_start(sp_, all_boundary_, all, kRelaxSweeps, kRelaxTarget);
+  if (!relaxation_->applied) return;
+  std::size_t at = 0;
+  for (auto& b : blocks) {
+    std::copy(all.begin() + static_cast<std::ptrdiff_t>(at), all.begin() + static_cast<std::ptrdiff_t>(at + b.size()),
+              b.begin());
+    at += b.size();
+  }
+}
+
 void SolverRun::add_blocks() {
+  std::vector<std::vector<double>> blocks;
+  bool jittered = false;
   for (std::size_t k = 0; k < emitters_.size(); ++k) {
-    const EmitterSpec& e = emitters_[k];
-    if (e.kind != "block") continue;
-    std::vector<double> xyz = block_points(e, origin_, d_);
-    if (e.jitter > 0.0) {
-      for (std::size_t i = 0; i < xyz.size(); ++i) xyz[i] += e.jitter * d_ * unit_noise(e.seed, k, i);
-    }
-    const std::size_t sampled = xyz.size() / 3;
-    drop_in_solid(xyz, nullptr);
-    if (sampled > 0 && xyz.empty()) {
-      throw NodeError("emitter " + std::to_string(k) + " (block): all " + std::to_string(sampled) +
-                          " of its particles lie inside a boundary's solid",
-                      "move the block out of the obstacle or wall");
-    }
+    if (emitters_[k].kind != "block") continue;
+    blocks.push_back(block_samples(k));
+    jittered = jittered || (emitters_[k].jitter > 0.0 && !blocks.back().empty());
+  }
+  // Jittered particles start as close as (1 - 2 jitter) d: moved apart first, at rest.
+  if (jittered) relax_blocks(blocks);
+  for (const auto& xyz : blocks) {
     if (!xyz.empty()) solver_->add_fluid(xyz);
   }
 }
@@ -467,7 +603,28 @@ void SolverRun::make_inflows() {
                           fmt(d_) + " m)",
                       "widen the inlet, or lower the SPHSolver's particle_radius");
     }
+    // The inlet points outside its container are left out of every layer.
+    std::vector<double> plane;
+    for (const auto& [a, b] : f.points) {
+      for (int c = 0; c < 3; ++c) plane.push_back(e.center[c] + a * f.u[c] + b * f.w[c]);
+    }
+    std::vector<std::uint8_t> drop(f.points.size(), 0);
+    drop_outside_containers(k, plane, drop, "inlet points");
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < f.points.size(); ++i) {
+      if (!drop[i]) f.points[kept++] = f.points[i];
+    }
+    f.outside_per_layer = f.points.size() - kept;
+    f.points.resize(kept);
     inflows_.push_back(std::move(f));
+  }
+  warn_inflow_speeds();
+}
+
+void SolverRun::warn_inflow_speeds() const {
+  for (const Inflow& f : inflows_) {
+    const std::string w = inflow_speed_warning(f.index, *f.spec, sp_, solver_->speed_of_sound());
+    if (!w.empty()) ctx_.warning(w);
   }
 }
 
@@ -489,6 +646,7 @@ void SolverRun::emit_due(double t) {
         }
       }
       ++f.layers;
+      skipped_outside_container_ += f.outside_per_layer;
       f.next_time = e.start + static_cast<double>(f.layers) * d_ / e.speed;
     }
     drop_in_solid(xyz, &vel);
@@ -561,13 +719,40 @@ void SolverRun::simulate() {
   frames_.reserve(frame_count_);
   const auto started = std::chrono::steady_clock::now();
   emit_due(0.0);
-  frames_.push_back(std::make_shared<Particles>(solver_->frame()));
+  record_frame();
   for (std::size_t k = 1; k < frame_count_; ++k) {
     advance_to_frame(k);
-    frames_.push_back(std::make_shared<Particles>(solver_->frame()));
+    record_frame();
     ctx_.progress(static_cast<double>(k) / static_cast<double>(frame_count_ - 1));
   }
   seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+}
+
+/// Keeps the solver's state as the next frame, and its fastest particle.
+void SolverRun::record_frame() {
+  frames_.push_back(std::make_shared<Particles>(solver_->frame()));
+  const auto v = frames_.back()->velocities();
+  for (std::size_t i = 0; i + 2 < v.size(); i += 3) {
+    const double s2 = static_cast<double>(v[i]) * v[i] + static_cast<double>(v[i + 1]) * v[i + 1] +
+                      static_cast<double>(v[i + 2]) * v[i + 2];
+    speed_max_ = std::max(speed_max_, std::sqrt(s2));
+  }
+  // The compression of the frame as written (its densities): mean over particles of max(rho/rho0 - 1, 0), and
+  // the worst particle.
+  const auto rho = frames_.back()->density();
+  double sum = 0.0, worst = 0.0;
+  for (const float r : rho) {
+    const double e = std::max(static_cast<double>(r) / sp_.rest_density - 1.0, 0.0);
+    sum += e;
+    worst = std::max(worst, e);
+  }
+  if (!rho.empty()) {
+    const double mean = sum / static_cast<double>(rho.size());
+    frame_error_.mean_sum += mean;
+    frame_error_.mean_max = std::max(frame_error_.mean_max, mean);
+    frame_error_.particle_max = std::max(frame_error_.particle_max, worst);
+    ++frame_error_.frames;
+  }
 }
 
 /// Where the next step ends: at the next emission, so that new layers enter at
@@ -618,6 +803,26 @@ void SolverRun::warn_at_iteration_cap(const SolverMetrics& m) const {
                "each step needs fewer iterations");
 }
 
+/// The compression the steps actually left (densities recomputed from the positions after each step), against
+/// what the method promises: DFSPH its density_tolerance, and no particle past 5% for either method.
+void SolverRun::warn_compression(const SolverMetrics& m) const {
+  constexpr double kParticleLimit = 0.05;
+  const double tolerance = 0.01 * sp_.density_tolerance_percent;
+  const bool dfsph = sp_.method == Method::dfsph;
+  const std::string measured = "mean density error over the steps " + fmt(100.0 * m.density_error_mean) +
+                               "% (worst step " + fmt(100.0 * m.density_error_max) + "%), worst particle " +
+                               fmt(100.0 * m.density_error_particle_max) + "%";
+  if (dfsph && m.density_error_mean > 2.0 * tolerance) {
+    ctx_.warning("the water is more compressed than DFSPH's density_tolerance (" + fmt(sp_.density_tolerance_percent) +
+                 "%) promises: " + measured + " after the steps (the solve bounds its linear prediction; the step "
+                 "it cannot foresee adds the rest); lower cfl or dt_max, or lower density_tolerance");
+  } else if (m.density_error_particle_max > kParticleLimit) {
+    ctx_.warning("some water is compressed more than 5%: " + measured + "; " +
+                 (dfsph ? std::string("lower cfl or dt_max (a large first step from rest compresses corners most)")
+                        : std::string("raise speed_of_sound (or expected_max_speed), or lower cfl")));
+  }
+}
+
 void SolverRun::report_metrics() const {
   const Solver& solver = *solver_;
   const SolverMetrics& m = solver.metrics();
@@ -642,6 +847,17 @@ void SolverRun::report_metrics() const {
   ctx_.metric("particles_lost", static_cast<double>(m.particles_lost));
   ctx_.metric("boundary_particles", static_cast<double>(solver.boundary_size()));
   ctx_.metric("particles_skipped_in_solid", static_cast<double>(skipped_in_solid_));
+  ctx_.metric("particles_skipped_outside_container", static_cast<double>(skipped_outside_container_));
+  ctx_.metric("particles_skipped_overlapping", static_cast<double>(skipped_overlapping_));
+  if (relaxation_) {
+    ctx_.metric("start_relaxation_sweeps", relaxation_->applied ? relaxation_->sweeps : 0.0);
+    if (relaxation_->applied) ctx_.metric("start_relaxation_compression", relaxation_->compression_after);
+  }
+  ctx_.metric("speed_max", speed_max_);
+  if (sp_.method == Method::wcsph) ctx_.metric("mach_max", speed_max_ / solver.speed_of_sound());
+  if (const std::string w = measured_speed_warning(speed_max_, sp_, solver.speed_of_sound()); !w.empty()) {
+    ctx_.warning(w);
+  }
   ctx_.metric("simulation_seconds", seconds_);
   double particle_steps = 0.0;
   for (const auto& f : frames_) particle_steps += static_cast<double>(f->size());
@@ -651,6 +867,12 @@ void SolverRun::report_metrics() const {
                 1e6 * seconds_ / (static_cast<double>(m.steps) * particle_steps / frames_.size()));
   }
   warn_at_iteration_cap(m);
+  warn_compression(m);
+  if (frame_error_.frames > 0) {
+    ctx_.metric("frame_density_error_mean", frame_error_.mean_sum / static_cast<double>(frame_error_.frames));
+    ctx_.metric("frame_density_error_mean_max", frame_error_.mean_max);
+    ctx_.metric("frame_density_error_particle_max", frame_error_.particle_max);
+  }
   if (gauge_.on && gauge_.samples > 0) {
     const double pressure = gauge_.sum / static_cast<double>(gauge_.samples);
     ctx_.metric("gauge_pressure", pressure);
@@ -661,6 +883,28 @@ void SolverRun::report_metrics() const {
 
 }  // namespace
 
+/// The explicit viscosity is stable for dt <= 0.125 d^2 / nu: a viscosity whose bound lies under dt_min cannot
+/// be followed by the step (the solver refuses it too; here it is said at load time, with the parameter).
+static std::optional<ParamProblem> viscous_bound_problem(const Params& p) {
+  const double d = 2.0 * p.get_float("particle_radius");
+  const double nu = p.get_float("viscosity");
+  const bool physical = p.get_string("viscosity_model") == "physical";
+  const double c = p.get_float("speed_of_sound") > 0.0 ? p.get_float("speed_of_sound")
+                                                       : p.get_float("sound_speed_factor") * p.get_float("expected_max_speed");
+  const double fluid = nu + (physical ? p.get_float("artificial_viscosity") * c * d / 10.0 : 0.0);
+  const double nu_max = std::max(fluid, physical ? p.get_float("wall_friction") * nu : 0.0);
+  if (!(nu_max > 0.0)) return std::nullopt;
+  const double bound = 0.125 * d * d / nu_max;
+  const double dt_min = p.get_float("dt_min");
+  if (bound >= dt_min) return std::nullopt;
+  return ParamProblem{"viscosity",
+                      "a kinematic viscosity of " + fmt(nu_max) + " m^2/s needs time steps of at most 0.125 d^2 / nu = " +
+                          fmt(bound) + " s at particle_radius " + fmt(p.get_float("particle_radius")) +
+                          " m, below dt_min (" + fmt(dt_min) + " s): every step would be unstable",
+                      "lower viscosity below " + fmt(0.125 * d * d / dt_min) + " m^2/s, or dt_min below " + fmt(bound) +
+                          " s (the steps then follow the bound; the run gets slower)"};
+}
+
 class SPHSolver final : public Node {
  public:
   explicit SPHSolver(const Params& p) : params_(p) {}
@@ -670,7 +914,7 @@ class SPHSolver final : public Node {
     NodeSpec s;
     s.type = "SPHSolver";
     s.category = "sph";
-    s.version = "1";
+    s.version = "2";
     s.doc =
         "Simulates the water of its emitters against its boundaries for `duration` seconds and outputs particle "
         "frames at `fps` (frame k at t = k / fps, frame 0 the initial state): ids stable over a particle's life, "
@@ -684,8 +928,19 @@ class SPHSolver final : public Node {
         "filling a container starts at rest density. Particles that reach the terminal boundary are removed and "
         "counted; particles leaving the domain are "
         "counted as lost. Water is never emitted inside a solid: samples in a wall's shell or inside an obstacle "
-        "are left out and counted (a block may enclose an obstacle). Metrics: steps, dt statistics, density "
-        "errors, solver iterations, particles emitted, alive, removed, lost, skipped in solids.";
+        "are left out and counted (a block may enclose an obstacle). Nor outside its container: the samples of "
+        "an emitter that is partly inside a box container (open top), open channel, ledge, pipe or curved pipe "
+        "that lie beside that container's fluid region (in or behind its walls; not past an open end, and not "
+        "inside another container) are left out with a warning; an emitter wholly outside every container is "
+        "left alone (water may fall beside one). Overlapping blocks fill their union once: a later block leaves "
+        "out the lattice points of an earlier one, with a warning naming both (an L-shaped fill from two blocks "
+        "works). Jittered blocks are relaxed before t = 0: DFSPH density sweeps with gravity off and velocities "
+        "dropped after each (at most 20, until no particle is compressed by over 0.1%), so they start at rest "
+        "density and at rest. Warnings when an inflow is faster than expected_max_speed or (WCSPH) over Mach 0.1 "
+        "at the speed of sound, and when the fastest particle over the frames is. Metrics: steps, dt statistics, "
+        "density errors, solver iterations, particles emitted, alive, removed, lost, skipped in solids, skipped "
+        "outside containers, skipped overlapping; speed_max (m/s, over the frames), mach_max (WCSPH); "
+        "start_relaxation_sweeps and start_relaxation_compression (jittered blocks).";
     s.inputs = {PortSpec{"emitters", Table::type(), "the water sources (Emitter)", false},
                 PortSpec{"boundaries", Table::type(), "walls and obstacles (Boundary, MeshBoundary)", true}};
     s.outputs = {PortSpec{"frames", ParticleFrames::type(), "the particle frames", false}};
@@ -693,16 +948,28 @@ class SPHSolver final : public Node {
         enum_param("method", "dfsph", {"dfsph", "wcsph"}, "pressure solver"),
         float_param("particle_radius", 0.01, "m", "r: particle spacing is 2r, kernel support 4r", 1e-6, 10.0),
         float_param("rest_density", 1000.0, "kg/m^3", "rest density of the water", 1.0, 1e5),
-        float_param("viscosity", 0.01, "m^2/s", "kinematic viscosity (explicit Laplacian; 0.01 as in SPlisHSPlasH)",
-                    0.0, 100.0),
+        float_param("viscosity", 1.0e-6, "m^2/s",
+                    "kinematic viscosity nu (water at 20 C: 1.0e-6; the Reynolds number is U L / nu)", 0.0, 100.0),
+        enum_param("viscosity_model", "physical", {"physical", "fixed"},
+                   "physical: nu plus Monaghan's artificial viscosity alpha c d / 10 on approaching pairs and wall "
+                   "friction; fixed: nu alone on every pair, free-slip walls (the form before version 2)"),
+        float_param("artificial_viscosity", 0.01, "",
+                    "physical model: Monaghan's alpha (0.01 as DualSPHysics recommends for near-irrotational flow); "
+                    "nu_art = alpha c d / 10, c the speed of sound (both methods), d = 2 particle_radius",
+                    0.0, 10.0),
+        float_param("wall_friction", 1.0, "",
+                    "physical model: the walls' viscosity over `viscosity` (1: no-slip-like boundary viscosity "
+                    "with the water's nu; the artificial term is not applied at walls; 0: free-slip)", 0.0, 10.0),
         vec3_param("gravity", std::vector<double>{0, 0, -9.81}, "m/s^2", "gravity"),
         vec3_param("domain_lower", std::nullopt, "m", "lower corner of the domain: particles outside are lost"),
         vec3_param("domain_upper", std::nullopt, "m", "upper corner of the domain"),
         float_param("duration", 1.0, "s", "simulated time", 0.0, 1e6),
         float_param("fps", 30.0, "1/s", "output frame rate", 1e-3, 1e4),
-        float_param("cfl", 0.4, "", "CFL number of the time step", 1e-3, 1.0),
+        float_param("cfl", 0.3, "", "CFL number of the time step (0.3: no particle over 3% compressed in the dam "
+                    "break, docs/validation.md)", 1e-3, 1.0),
         float_param("dt_min", 1e-6, "s", "smallest time step the adaptive step may take", 1e-12, 1.0),
-        float_param("dt_max", 5e-3, "s", "largest time step", 1e-12, 1.0),
+        float_param("dt_max", 2e-3, "s", "largest time step (2 ms: a 5 ms first step from rest compressed single "
+                    "particles 30% in the dam break's corner)", 1e-12, 1.0),
         float_param("density_tolerance", 0.05, "%", "DFSPH: mean compression allowed after the density solve", 1e-5, 10.0),
         float_param("divergence_tolerance", 0.1, "%", "DFSPH: mean density change per step from divergence", 1e-5, 100.0),
         int_param("max_iterations", 100, "DFSPH: most iterations of each pressure solve", 1, 100000),
@@ -731,6 +998,7 @@ class SPHSolver final : public Node {
     s.check = [](const NodeCheckContext& c) {
       std::vector<ParamProblem> problems;
       const auto& p = c.params;
+      if (auto problem = viscous_bound_problem(p)) problems.push_back(*problem);
       if (p.get_float("dt_max") < p.get_float("dt_min")) {
         problems.push_back({"dt_max",
                             "dt_max (" + fmt(p.get_float("dt_max")) + " s) is smaller than dt_min (" +
@@ -783,6 +1051,9 @@ SolverParams SPHSolver::solver_params() const {
   s.particle_radius = p.get_float("particle_radius");
   s.rest_density = p.get_float("rest_density");
   s.viscosity = p.get_float("viscosity");
+  s.viscosity_model = p.get_string("viscosity_model") == "fixed" ? ViscosityModel::fixed : ViscosityModel::physical;
+  s.artificial_viscosity = p.get_float("artificial_viscosity");
+  s.wall_friction = p.get_float("wall_friction");
   s.gravity = vec3(p, "gravity");
   s.cfl = p.get_float("cfl");
   s.dt_min = p.get_float("dt_min");
