@@ -32,7 +32,8 @@ using spillway::testing::write_text;
 
 constexpr double kCoarseRadius = 0.005;
 /// The a-priori bound on the coarse dam break's RMS front error (a fraction of
-/// Z), set before the first coarse run; the first run measured 4.4% (DFSPH, cfl 0.4).
+/// Z), set before the first coarse run; the first run measured 4.4% (DFSPH, cfl 0.4, nu = 0.01 m^2/s);
+/// at water's viscosity (the physical model, issue 13) and zero delay 13.3%.
 constexpr double kCoarseBound = 0.15;
 /// The a-priori bound on the coarse dam break's RMS error of the residual column
 /// height (a fraction of H), 25%, set before the first coarse run of the height
@@ -121,7 +122,8 @@ std::string full_precision(double v) {
 TEST(SphValidation, CoarseDamBreakFrontFollowsMartinAndMoyce) {
   TempDir dir;
   copy_validation_files(dir);
-  const ProcessResult r = run_dam_break(dir, {"--set", kHeightDuration});
+  // At zero delay (the graph's start_delay is the front's fit; the delay is tested below).
+  const ProcessResult r = run_dam_break(dir, {"--set", kHeightDuration, "--set", "front.start_delay=0"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto report = read_report(dir);
   const double rms = metric(report, "front", "rms_error");
@@ -288,21 +290,20 @@ TEST(SphValidation, ASimulationThatStopsBeforeTheLastHeightPointIsAClearError) {
   EXPECT_NE(r.err.find("simulate until at least t = 0.747132 s"), std::string::npos) << r.err;
 }
 
-/// The CFL sweep on the coarse dam break, through `spillway sweep`: cfl 0.1, 0.4 and 1.0.
-/// At viscosity 1e-3 m^2/s, so that the CFL bounds DFSPH's step (at the graph's 0.01 and
-/// r = 0.005 the viscous bound 0.125 d^2 / nu = 1.25 ms is smaller than the CFL step from
-/// cfl 0.4 up, and cfl 0.4 and 1.0 take the same 251 steps). DFSPH must complete at every
-/// cfl, take fewer steps as cfl grows, lose nothing and keep the front within the coarse
-/// bound. WCSPH must either complete with its step bounded by the acoustic CFL
-/// (dt <= cfl * 2r / c, c = sound_speed_factor x expected_max_speed = 50 m/s), or stop
-/// with the solver's blow-up diagnosis; the test prints which. The front only, to t = 0.26 s
+/// The CFL sweep on the coarse dam break, through `spillway sweep`: cfl 0.1, 0.4 and 1.0, at the
+/// graph's water viscosity (physical model: its viscous bound, 0.125 d^2 / (nu + alpha c d / 10) =
+/// 0.25 s at r = 5 mm, never binds) and dt_max 5 ms (the default before issue 13; now 2 ms), so
+/// that the CFL, not dt_max, sets the step at cfl 0.4 and 1.0. DFSPH must complete at every
+/// cfl, take fewer steps as cfl grows, lose nothing and keep the front (at zero start delay, as
+/// the bound was set) within the coarse bound. WCSPH must either complete with its step bounded by
+/// the acoustic CFL (dt <= cfl * 2r / c, c = sound_speed_factor x expected_max_speed = 50 m/s), or
+/// stop with the solver's blow-up diagnosis; the test prints which. The front only, to t = 0.26 s
 /// (compare_height false: the sweep is about the solver's step, and Table 6 would need t = 0.747 s).
-/// dt_max 5 ms (the default before issue 13; now 2 ms), so that the CFL, not dt_max, sets the step at cfl 0.4 and 1.0.
 TEST(SphValidation, CflSweepDfsphStaysStableWcsphShrinksItsStep) {
   TempDir dir;
   copy_validation_files(dir);
   std::vector<std::string> args = {"sweep", "dam_break.yaml", "--cache", "off", "--quiet", "--target", "front",
-                                   "--set", "sim.viscosity=0.001", "--set", "sim.duration=0.26", "--set", "sim.dt_max=0.005",
+                                   "--set", "sim.duration=0.26", "--set", "sim.dt_max=0.005", "--set", "front.start_delay=0",
                                    "--set", "front.compare_height=false", "--vary", "sim.method=dfsph,wcsph",
                                    "--vary", "sim.cfl=0.1,0.4,1.0", "--out", "cfl"};
   const auto c = coarse();

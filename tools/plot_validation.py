@@ -71,6 +71,11 @@ def collect(paths):
                 "wall": number(row, "wall_seconds"),
                 "error": number(row, error_key),
                 "height_error": number(row, height_key) if height_key else None,
+                # At the start delay fitted on the front series (SurgeFront), where the table has it.
+                "delay": number(row, "front:front_best_delay") if height_key else None,
+                "error_delay": number(row, "front:rms_error_at_best_delay") if height_key else None,
+                "height_error_delay": number(row, "front:height_rms_error_at_front_best_delay") if height_key else None,
+                "particle_max": number(row, "sim:density_error_particle_max"),
             }
             records.append(rec)
     records.sort(key=lambda x: (x["case"], x["method"], -(x["r"] or 0)))
@@ -78,26 +83,30 @@ def collect(paths):
 
 
 def table(records):
-    """The Markdown table; a column 'height error' (the dam break's residual column height) where any record has it."""
+    """The Markdown table; where any record has the height series, also the errors at the start
+    delay fitted on the front (the delay in ms) and the worst particle's compression."""
     with_height = any(x.get("height_error") is not None for x in records)
     header = "| case | method | r (m) | particles | steps | solver time (s) | point wall time (s) | error |"
     rule = "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"
     if with_height:
-        header += " height error |"
-        rule += " ---: |"
+        header += " height error | fitted delay | front error at it | height error at it | worst particle |"
+        rule += " ---: | ---: | ---: | ---: | ---: |"
     lines = [header, rule]
+    pct = lambda v: f" {100 * v:.2f}% |" if v is not None else " |"  # noqa: E731
     for x in records:
         if x["status"] != "ok":
             lines.append(f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | | | | | failed |" +
-                         (" |" if with_height else ""))
+                         (" | | | | |" if with_height else ""))
             continue
         line = (
             f"| {x['case']} | {x['method'].upper()} | {x['r']:g} | {x['particles']:,.0f} | {x['steps']:,.0f} | "
             f"{x['seconds']:.1f} | {x['wall']:.1f} | {100 * x['error']:.2f}% |"
         )
         if with_height:
-            h = x.get("height_error")
-            line += f" {100 * h:.2f}% |" if h is not None else " |"
+            line += pct(x.get("height_error"))
+            d = x.get("delay")
+            line += f" {1000 * d:.1f} ms |" if d is not None else " |"
+            line += pct(x.get("error_delay")) + pct(x.get("height_error_delay")) + pct(x.get("particle_max"))
         lines.append(line)
     return "\n".join(lines) + "\n"
 
@@ -121,6 +130,14 @@ def plot(records, out):
             if heights:
                 ax.plot([p["seconds"] for p in heights], [100 * p["height_error"] for p in heights],
                         styles.get(method, ":"), marker="^", label=f"{case} (column height), {method.upper()}")
+            delayed = [p for p in pts if p.get("error_delay") is not None]
+            if delayed:
+                ax.plot([p["seconds"] for p in delayed], [100 * p["error_delay"] for p in delayed],
+                        styles.get(method, ":"), marker="o", mfc="none",
+                        label=f"{case} (front, fitted delay), {method.upper()}")
+                ax.plot([p["seconds"] for p in delayed], [100 * p["height_error_delay"] for p in delayed],
+                        styles.get(method, ":"), marker="^", mfc="none",
+                        label=f"{case} (column height, front's delay), {method.upper()}")
     ax.set_xscale("log")
     ax.set_yscale("log")
     for axis in (ax.xaxis, ax.yaxis):
@@ -149,13 +166,18 @@ def read_reference(reference, series):
     return ref
 
 
-def plot_front(fronts, reference, out):
+def plot_front(fronts, reference, out, delay=0.0, a=0.1):
+    """Z against T; with delay > 0 s each trajectory again, dashed, shifted later by the start delay."""
     ref = read_reference(reference, "front")
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    shift = delay * (2 * 9.81 / a) ** 0.5
     for spec in fronts:
         label, _, path = spec.rpartition("=")
         traj = read_rows(path)
-        ax.plot([float(r["T"]) for r in traj], [float(r["Z"]) for r in traj], "-", label=label or path)
+        line, = ax.plot([float(r["T"]) for r in traj], [float(r["Z"]) for r in traj], "-", label=label or path)
+        if delay > 0:
+            ax.plot([float(r["T"]) + shift for r in traj], [float(r["Z"]) for r in traj], "--", color=line.get_color(),
+                    label=f"{label or path}, {1000 * delay:g} ms later")
     ax.plot([t for t, _ in ref], [z for _, z in ref], "o", label="Martin and Moyce (1952), Table 2")
     ax.axvspan(0.4, 3.3, color="0.9", zorder=0, label="compared: T = 0.4 to 3.3")
     ax.set_xlabel("T = t sqrt(2g/a)")
@@ -169,8 +191,9 @@ def plot_front(fronts, reference, out):
     print(f"plot_validation: wrote {out}", file=sys.stderr)
 
 
-def plot_height(fronts, reference, out):
-    """H against T_height (the trajectories' columns of those names) with Table 6; False when no trajectory has them."""
+def plot_height(fronts, reference, out, delay=0.0, a=0.1):
+    """H against T_height (the trajectories' columns of those names) with Table 6, and with delay > 0 s each again,
+    dashed, shifted later by the start delay; False when no trajectory has them."""
     curves = []
     for spec in fronts:
         label, _, path = spec.rpartition("=")
@@ -184,8 +207,11 @@ def plot_height(fronts, reference, out):
         return False
     ref = read_reference(reference, "height")
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    shift = delay * (9.81 / a) ** 0.5
     for label, T, H in curves:
-        ax.plot(T, H, "-", label=label)
+        line, = ax.plot(T, H, "-", label=label)
+        if delay > 0:
+            ax.plot([t + shift for t in T], H, "--", color=line.get_color(), label=f"{label}, {1000 * delay:g} ms later")
     if ref:
         ax.plot([t for t, _ in ref], [h for _, h in ref], "o", label="Martin and Moyce (1952), Table 6")
     ax.axvspan(0.5, 7.5, color="0.9", zorder=0, label="compared: T = 0.5 to 7.5")
@@ -213,6 +239,9 @@ def main():
     ap.add_argument("--front-out", default="docs/images/dam_break_front.png")
     ap.add_argument("--height-out", default="docs/images/dam_break_height.png",
                     help="where the residual column height against T_height goes (with --front)")
+    ap.add_argument("--delay", type=float, default=0.0,
+                    help="with --front: also draw each trajectory shifted later by this start delay (s)")
+    ap.add_argument("--column-width", type=float, default=0.1, help="a, m, for the T scales of --delay")
     args = ap.parse_args()
     if args.csv:
         records = collect(args.csv)
@@ -223,8 +252,8 @@ def main():
                 f.write(md)
         plot(records, args.out)
     if args.front:
-        plot_front(args.front, args.reference, args.front_out)
-        plot_height(args.front, args.reference, args.height_out)
+        plot_front(args.front, args.reference, args.front_out, args.delay, args.column_width)
+        plot_height(args.front, args.reference, args.height_out, args.delay, args.column_width)
 
 
 if __name__ == "__main__":

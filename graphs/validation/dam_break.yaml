@@ -43,7 +43,11 @@ nodes:
       compare_height: true      # Table 6; false compares the front only (and needs t = 0.236 s only)
       height_t_min_T: 0.5
       height_t_max_T: 7.5       # the whole of Table 6 (its last point, T = 7.40, is t = 0.747 s)
-      start_delay: 0            # s; the experiment at t is compared with the simulation at t - start_delay
+      # s; the experiment at t is compared with the simulation at t - start_delay. One delay for
+      # every run: the front's best fit on the finest DFSPH run (r = 2.5 mm; 16.6-18.3 ms at
+      # every radius). It does not validate on the height series (docs/validation.md); the
+      # errors at zero delay are reported beside it (rms_error_zero_delay, height_rms_error_zero_delay).
+      start_delay: 0.0177
       best_delay_max: 0.1       # s; front_best_delay is searched in [0, best_delay_max]
   front_csv:
     type: Writer
