@@ -1,6 +1,7 @@
 # A waterfall: an open channel whose floor drops 0.4 m at x = 1.2 m, fed upstream at
-# 1.0 m/s; particles are removed below the drop's foot. 12 s of simulation (the capture
-# starts at 4.1 s, the first steady window start_time: auto finds), a database of groups captured just before the brink from steady
+# 1.0 m/s; particles are removed below the drop's foot. 16 s of simulation (at water's
+# viscosity the flow at the brink is steady within 1% from 5.2 s on, the first steady window
+# start_time: auto finds; it needs 9.8 s after it), a database of groups captured just before the brink from steady
 # flow (so every group carries the fall), sequenced into endless frames, meshed and written.
 spillway: 1
 description: An endless waterfall - simulation, particle database, sequencing, endless particle frames and surfaces.
@@ -26,8 +27,9 @@ nodes:
       terminal: halfspace
       terminal_point: [2.3, 0, 0]
       terminal_normal: [1, 0, 0]
-      duration: 12.0
+      duration: 16.0
       fps: 30
+      expected_max_speed: 6.5   # the fall reaches 5.9 m/s; sets c (65 m/s), which the artificial viscosity scales with
   write:   # the source simulation's frames (--target write)
     type: Writer
     inputs: {value: sim.frames}
