@@ -5,7 +5,8 @@
 # SPHSolver gauge_error against rho0 g H), for DFSPH and WCSPH at three particle
 # radii each, then tools/plot_validation.py for the table and the plot.
 #
-# Not part of the test suite (tens of minutes on a 2-core machine). From the
+# Not part of the test suite (about 16 minutes on a 2-core machine, 7 of them WCSPH at
+# r = 2.5 mm). From the
 # repository root:
 #
 #   bash tools/validation_study.sh [OUT_DIR]     # default OUT_DIR: build/validation-study
