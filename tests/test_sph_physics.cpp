@@ -13,6 +13,7 @@
 
 #include "spillway/h5.hpp"
 #include "spillway/particles.hpp"
+#include "report_util.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -46,13 +47,7 @@ nlohmann::json run_graph(const TempDir& dir, const std::string& graph, ProcessRe
   return nlohmann::json::parse(in);
 }
 
-double metric(const nlohmann::json& report, const std::string& node, const std::string& name) {
-  for (const auto& n : report["nodes"]) {
-    if (n["name"] == node) return n["metrics"].at(name)["last"].get<double>();
-  }
-  ADD_FAILURE() << "no node " << node;
-  return NAN;
-}
+using spillway::testing::metric;
 
 std::shared_ptr<const spillway::Particles> read_frame(const TempDir& dir, int k) {
   char name[32];

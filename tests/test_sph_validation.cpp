@@ -19,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "report_util.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -68,13 +69,7 @@ ProcessResult run_dam_break(const TempDir& dir, std::vector<std::string> extra, 
   return run_spillway(args, dir.path(), false);
 }
 
-double metric(const nlohmann::json& report, const std::string& node, const std::string& name) {
-  for (const auto& n : report["nodes"]) {
-    if (n["name"] == node) return n["metrics"].at(name)["last"].get<double>();
-  }
-  ADD_FAILURE() << "no node " << node;
-  return NAN;
-}
+using spillway::testing::metric;
 
 nlohmann::json read_report(const TempDir& dir) {
   std::ifstream in(dir / "report.json");

@@ -16,13 +16,21 @@
 //    B = rho0 c^2 / 7, clamped at p >= 0 (no tension at the free surface);
 //    symmetric pressure force -sum m (p_i/rho_i^2 + p_j/rho_j^2) gradW.
 //  - Viscosity (both): the explicit Laplacian of Monaghan 2005 as used in
-//    SPlisHSPlasH ("Standard"), a_i += 2(d+2) nu sum_j (m/rho_j)
-//    (v_ij . x_ij)/(|x_ij|^2 + 0.01 h^2) gradW_ij, d = 3, nu the kinematic
-//    viscosity; fluid-fluid only (the walls are free-slip).
+//    SPlisHSPlasH ("Standard"), a_i += 2(d+2) sum_j nu_ij (m/rho_j)
+//    (v_ij . x_ij)/(|x_ij|^2 + 0.01 h^2) gradW_ij, d = 3. ViscosityModel::physical:
+//    nu_ij = nu + nu_art on approaching pairs (v_ij . x_ij < 0), nu elsewhere,
+//    with Monaghan's artificial viscosity nu_art = alpha c d / 10 (the same form
+//    as Pi_ij = -alpha c h mu_ij / rho), and a boundary viscosity against the
+//    static walls with nu * wall_friction (psi_b / rho_i in place of m / rho_j).
+//    ViscosityModel::fixed: nu on every pair, free-slip walls.
 //  - Boundaries: Akinci et al. 2012 boundary particles, static; their volume
 //    psi_b = min(rho0 / sum_k W_bk, m) enters the density, the alpha factors
-//    and the pressure force -psi_b (p_i/rho_i^2) gradW_ib (Akinci eq. 10, no
-//    mirrored term). The cap at the fluid mass m: shells are sampled at least
+//    and the pressure force. DFSPH: -psi_b (p_i/rho_i^2) gradW_ib (Akinci eq.
+//    10, no mirrored term). WCSPH (WallPressure::extrapolated, the default):
+//    -psi_b (p_i/rho_i^2 + p_b/rho_b^2) gradW_ib with p_b extrapolated from the
+//    fluid along gravity (Adami, Hu and Adams 2012) and rho_b from the equation
+//    of state, so a floor holds water at rest at its hydrostatic density. The
+//    cap at the fluid mass m: shells are sampled at least
 //    a kernel support thick (shapes.hpp), so a wall particle's missing
 //    neighbours are not a sampling deficit; without it a fluid lattice at a
 //    lattice wall starts a few % compressed and a 20k-particle column blows up.
@@ -31,10 +39,12 @@
 //    particle inside a lattice block is at rest density exactly.
 //  - Integration: symplectic Euler.
 //
-// Time step: dt = min(cfl * d / v, viscous_factor * d^2 / nu, force_factor *
-// sqrt(d / |a|max)), clamped to [dt_min, dt_max], with d = 2r the particle
-// spacing (the cubic spline's smoothing length h/2). v is the maximum speed for
-// DFSPH and speed of sound + maximum speed for WCSPH (acoustic CFL).
+// Time step: dt = min(cfl * d / v, force_factor * sqrt(d / |a|max), dt_max),
+// at least dt_min, then at most viscous_factor * d^2 / nu_max (a stability
+// bound, never clamped up: the constructor refuses a viscosity whose bound is
+// under dt_min), with d = 2r the particle spacing (the cubic spline's smoothing
+// length h/2) and nu_max the largest viscosity a pair sees. v is the maximum
+// speed for DFSPH and speed of sound + maximum speed for WCSPH (acoustic CFL).
 //
 // Determinism: every loop writes per-particle results in a fixed neighbour
 // order, and every sum over particles is reduced in fixed chunks: the state
