@@ -57,12 +57,14 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "spillway: error: %s\n", e.what());
     return kExitUsage;
   }
+  // `spillway help CMD` is `spillway CMD --help`.
+  if (rest.size() >= 2 && rest[0] == "help") rest = {rest[1], "--help"};
   if (rest.empty() || rest[0] == "--help" || rest[0] == "-h" || rest[0] == "help") {
     std::fputs(kUsage, rest.empty() ? stderr : stdout);
     return rest.empty() ? kExitUsage : kExitOk;
   }
   if (rest[0] == "--version") {
-    std::printf("spillway 0.1.0\n");
+    std::printf("spillway %s\n", SPILLWAY_VERSION);  // the project's version, from CMakeLists.txt
     return kExitOk;
   }
   std::string command = rest[0];

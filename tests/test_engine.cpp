@@ -678,6 +678,14 @@ TEST_F(Engine, EveryCommandHasHelp) {
     EXPECT_EQ(r.exit_code, 0) << cmd[0];
     EXPECT_NE(r.out.find("usage"), std::string::npos) << cmd[0] << ": " << r.out;
   }
+  // `spillway help CMD` prints CMD's own help, not the general usage.
+  for (const std::string cmd : {"run", "sweep", "cache"}) {
+    ProcessResult help = run_spillway({"help", cmd}, dir_.path());
+    ProcessResult own = run_spillway({cmd, "--help"}, dir_.path());
+    EXPECT_EQ(help.exit_code, 0) << cmd;
+    EXPECT_EQ(help.out, own.out) << cmd;
+    EXPECT_NE(help.out.find("usage: spillway " + cmd), std::string::npos) << help.out;
+  }
   EXPECT_EQ(run_spillway({"frobnicate"}, dir_.path()).exit_code, 2);
   EXPECT_EQ(run_spillway({"run", "graph.yaml", "--frames", "9:1"}, dir_.path()).exit_code, 2);
   EXPECT_EQ(run_spillway({"run", "graph.yaml", "--bogus"}, dir_.path()).exit_code, 2);
