@@ -199,3 +199,39 @@ TEST(Run, BadOverrideExitsTwoBeforeRunning) {
 }
 
 }  // namespace
+
+namespace {
+
+/// A chain of n test.Scale nodes fed by one test.Constant, written downstream-first (the loader's
+/// depth-first walk then goes the whole length at once); `close` feeds the constant's consumer from
+/// the last node instead, which makes the whole chain one cycle.
+std::string long_chain(int n, bool close) {
+  std::ostringstream y;
+  y << "spillway: 1\nnodes:\n";
+  for (int i = n - 1; i >= 1; --i) {
+    y << "  s" << i << ": {type: test.Scale, inputs: {in: s" << (i - 1) << ".out}}\n";
+  }
+  if (close) {
+    y << "  s0: {type: test.Scale, inputs: {in: s" << (n - 1) << ".out}}\n";
+  } else {
+    y << "  s0: {type: test.Scale, inputs: {in: c.out}}\n  c: {type: test.Constant}\n";
+  }
+  y << "outputs: [s" << (n - 1) << "]\n";
+  return y.str();
+}
+
+// The cycle check walked the graph recursively: a valid 50,000-node chain written downstream-first,
+// and a 100,000-node cycle, overflowed the stack (SIGSEGV) in `validate`.
+TEST(GraphErrors, LongChainsAndLongCyclesAreCheckedWithoutOverflowingTheStack) {
+  TempDir dir;
+  write_text(dir.path() / "chain.yaml", long_chain(50000, false));
+  const ProcessResult chain = run_spillway({"validate", "chain.yaml"}, dir.path());
+  EXPECT_EQ(chain.exit_code, 0) << chain.err.substr(0, 2000);
+  write_text(dir.path() / "cycle.yaml", long_chain(100000, true));
+  const ProcessResult cycle = run_spillway({"validate", "cycle.yaml"}, dir.path());
+  EXPECT_EQ(cycle.exit_code, 2) << cycle.err.substr(0, 2000);
+  EXPECT_NE(cycle.err.find("cycle in the graph: "), std::string::npos) << cycle.err.substr(0, 2000);
+  EXPECT_NE(cycle.err.find("s99999 -> s0"), std::string::npos) << cycle.err.substr(0, 300);
+}
+
+}  // namespace

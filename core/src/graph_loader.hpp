@@ -84,6 +84,7 @@ class Loader {
   void wire(GraphIR& g);
   void wire_input(GraphIR& g, const RawInput& raw, const std::vector<std::string>& names);
   void check_cycles(const GraphIR& g);
+  void report_cycle(const GraphIR& g, const std::vector<std::size_t>& path, const InputEdge& e);
   // Resolve (graph_resolve.cpp).
   void report_missing_params(const GraphIR& g);
   void resolve(GraphIR& g);

@@ -3,7 +3,6 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
-#include <functional>
 
 #include "graph_loader.hpp"
 
@@ -81,32 +80,48 @@ void Loader::wire_input(GraphIR& g, const RawInput& raw, const std::vector<std::
 }
 
 void Loader::check_cycles(const GraphIR& g) {
-  // Depth-first search; a back edge closes a cycle, which is reported once with its path.
-  std::vector<int> state(g.nodes.size(), 0);  // 0 new, 1 on stack, 2 done
-  std::vector<std::size_t> stack;
-  std::function<bool(std::size_t)> visit = [&](std::size_t i) -> bool {
-    state[i] = 1;
-    stack.push_back(i);
-    for (const auto& e : g.nodes[i].inputs) {
-      if (state[e.source] == 1) {
-        auto start = std::find(stack.begin(), stack.end(), e.source);
-        std::string path;
-        // Inputs point upstream, so the stack lists the cycle against the data flow; print it along the flow.
-        std::vector<std::size_t> cyc(start, stack.end());
-        std::reverse(cyc.begin(), cyc.end());
-        for (std::size_t c : cyc) path += g.nodes[c].name + " -> ";
-        path += g.nodes[cyc.front()].name;
-        error(e.loc, "cycle in the graph: " + path, "a node cannot depend on its own output; remove one of these inputs");
-        return true;
+  // Depth-first search with an explicit stack (a recursive one overflowed on chains of
+  // 50,000 nodes); a back edge closes a cycle, which is reported once with its path.
+  std::vector<int> state(g.nodes.size(), 0);  // 0 new, 1 on the path, 2 done
+  std::vector<std::size_t> path;              // the nodes on the current path
+  std::vector<std::size_t> next_input;        // per path entry: the next of its inputs to follow
+  for (std::size_t root = 0; root < g.nodes.size(); ++root) {
+    if (state[root] != 0) continue;
+    state[root] = 1;
+    path.assign(1, root);
+    next_input.assign(1, 0);
+    while (!path.empty()) {
+      const std::size_t i = path.back();
+      const auto& inputs = g.nodes[i].inputs;
+      if (next_input.back() == inputs.size()) {
+        state[i] = 2;
+        path.pop_back();
+        next_input.pop_back();
+        continue;
       }
-      if (state[e.source] == 0 && visit(e.source)) return true;
+      const auto& e = inputs[next_input.back()++];
+      if (state[e.source] == 1) {
+        report_cycle(g, path, e);
+        return;
+      }
+      if (state[e.source] == 0) {
+        state[e.source] = 1;
+        path.push_back(e.source);
+        next_input.push_back(0);
+      }
     }
-    stack.pop_back();
-    state[i] = 2;
-    return false;
-  };
-  for (std::size_t i = 0; i < g.nodes.size(); ++i)
-    if (state[i] == 0 && visit(i)) return;
+  }
+}
+
+void Loader::report_cycle(const GraphIR& g, const std::vector<std::size_t>& path, const InputEdge& e) {
+  // Inputs point upstream, so the path lists the cycle against the data flow; print it along the flow.
+  auto start = std::find(path.begin(), path.end(), e.source);
+  std::vector<std::size_t> cyc(start, path.end());
+  std::reverse(cyc.begin(), cyc.end());
+  std::string text;
+  for (std::size_t c : cyc) text += g.nodes[c].name + " -> ";
+  text += g.nodes[cyc.front()].name;
+  error(e.loc, "cycle in the graph: " + text, "a node cannot depend on its own output; remove one of these inputs");
 }
 
 }  // namespace spillway::detail
