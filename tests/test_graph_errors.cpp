@@ -235,3 +235,27 @@ TEST(GraphErrors, LongChainsAndLongCyclesAreCheckedWithoutOverflowingTheStack) {
 }
 
 }  // namespace
+
+namespace {
+
+// 10,000 inputs naming missing nodes: each error's hint listed all 10,000 node names (690 MB of
+// messages) and each looked for a spelling among all of them. Now the hint lists at most 20 names,
+// and the first 100 errors get a did-you-mean.
+TEST(GraphErrors, ThousandsOfUnknownNodesGiveBoundedHints) {
+  TempDir dir;
+  std::ostringstream y;
+  y << "spillway: 1\nnodes:\n";
+  for (int i = 0; i < 10000; ++i) y << "  node" << i << ": {type: test.Scale, inputs: {in: nodx" << i << ".out}}\n";
+  y << "outputs: [node0]\n";
+  write_text(dir.path() / "g.yaml", y.str());
+  const ProcessResult r = run_spillway({"validate", "g.yaml"}, dir.path());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("spillway: 10000 errors; nothing was run"), std::string::npos) << r.err.substr(r.err.size() - 300);
+  EXPECT_LT(r.err.size(), 4'000'000u);  // 10,000 errors of about 200 bytes each
+  EXPECT_NE(r.err.find("names unknown node 'nodx0'\n  hint: did you mean 'node0'?"), std::string::npos)
+      << r.err.substr(0, 500);
+  EXPECT_NE(r.err.find("names unknown node 'nodx9999'\n  hint: known nodes: node0, node1, "), std::string::npos);
+  EXPECT_NE(r.err.find(", node19 and 9980 more"), std::string::npos);
+}
+
+}  // namespace

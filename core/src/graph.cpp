@@ -177,27 +177,41 @@ std::vector<std::size_t> GraphIR::topological_order() const {
 }
 
 std::optional<std::string> did_you_mean(const std::string& word, const std::vector<std::string>& candidates) {
-  auto distance = [](const std::string& a, const std::string& b) {
-    std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+  // Levenshtein distance, case-insensitive, given up as soon as it cannot beat `limit`: a candidate
+  // whose length differs by `limit` or more, or a row whose every entry has reached it, is skipped
+  // (so 10,000 missing names among 10,000 nodes cost milliseconds, not seconds).
+  auto lower = [](char c) { return std::tolower(static_cast<unsigned char>(c)); };  // UTF-8 bytes: unsigned
+  std::vector<std::size_t> prev, cur;
+  auto distance = [&](const std::string& a, const std::string& b, std::size_t limit) {
+    const std::size_t diff = a.size() > b.size() ? a.size() - b.size() : b.size() - a.size();
+    if (diff >= limit) return limit;
+    prev.resize(b.size() + 1);
+    cur.resize(b.size() + 1);
     for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
     for (std::size_t i = 1; i <= a.size(); ++i) {
       cur[0] = i;
+      std::size_t row_min = cur[0];
       for (std::size_t j = 1; j <= b.size(); ++j) {
-        // unsigned char: std::tolower of a negative char (UTF-8 bytes) is undefined.
-        std::size_t sub = prev[j - 1] + (std::tolower(static_cast<unsigned char>(a[i - 1])) ==
-                                                 std::tolower(static_cast<unsigned char>(b[j - 1]))
-                                             ? 0
-                                             : 1);
+        const std::size_t sub = prev[j - 1] + (lower(a[i - 1]) == lower(b[j - 1]) ? 0 : 1);
         cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
+        row_min = std::min(row_min, cur[j]);
       }
+      if (row_min >= limit) return limit;
       std::swap(prev, cur);
     }
-    return prev[b.size()];
+    return std::min(prev[b.size()], limit);
   };
   std::optional<std::string> best;
   std::size_t best_d = std::max<std::size_t>(2, word.size() / 3) + 1;
+  auto same_but_case = [&](const std::string& c) {
+    if (c.size() != word.size()) return false;
+    for (std::size_t i = 0; i < c.size(); ++i)
+      if (lower(c[i]) != lower(word[i])) return false;
+    return true;
+  };
   for (const auto& c : candidates) {
-    std::size_t d = distance(word, c);
+    // At distance 1 only a spelling that differs in case alone (distance 0) is closer: test just that.
+    const std::size_t d = best_d == 1 ? (same_but_case(c) ? 0 : 1) : distance(word, c, best_d);
     if (d < best_d) {
       best_d = d;
       best = c;

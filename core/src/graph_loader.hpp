@@ -123,6 +123,7 @@ class Loader {
   std::vector<Diagnostic> diags_;
   CacheChoices cache_;
   Pending pending_;
+  std::size_t spelled_node_hints_ = 0;  ///< unknown-node errors given a did-you-mean so far
 };
 
 }  // namespace spillway::detail

@@ -47,8 +47,12 @@ void Loader::wire_input(GraphIR& g, const RawInput& raw, const std::vector<std::
   std::string src_name = raw.source_text.substr(0, dot), src_port = raw.source_text.substr(dot + 1);
   auto src = g.find(src_name);
   if (!src) {
+    // A spelling suggestion compares with every node name: the first kSpelledNodeHints errors get one,
+    // the rest the (short) list, so thousands of unknown names stay linear in the graph's size.
+    constexpr std::size_t kSpelledNodeHints = 100;
     error(raw.loc, "input '" + raw.port + "' of node '" + n.name + "' names unknown node '" + src_name + "'",
-          suggestion(src_name, names, "nodes"));
+          spelled_node_hints_++ < kSpelledNodeHints ? suggestion(src_name, names, "nodes")
+                                                    : "known nodes: " + quoted_list(names));
     pending_.input_errors.insert(n.name);
     return;
   }

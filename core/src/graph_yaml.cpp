@@ -14,8 +14,11 @@
 namespace spillway::detail {
 
 std::string quoted_list(const std::vector<std::string>& names) {
+  // At most 20 names: a hint under every error of a graph with thousands of nodes must not list them all.
+  constexpr std::size_t kMost = 20;
   std::string s;
-  for (const auto& n : names) s += (s.empty() ? "" : ", ") + n;
+  for (std::size_t i = 0; i < names.size() && i < kMost; ++i) s += (s.empty() ? "" : ", ") + names[i];
+  if (names.size() > kMost) s += " and " + std::to_string(names.size() - kMost) + " more";
   return s;
 }
 
