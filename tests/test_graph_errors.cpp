@@ -7,6 +7,8 @@
 // `FILE:LINE:COL: error:` (FILE as passed on the command line) and every SUBSTRING.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <ostream>
@@ -256,6 +258,29 @@ TEST(GraphErrors, ThousandsOfUnknownNodesGiveBoundedHints) {
       << r.err.substr(0, 500);
   EXPECT_NE(r.err.find("names unknown node 'nodx9999'\n  hint: known nodes: node0, node1, "), std::string::npos);
   EXPECT_NE(r.err.find(", node19 and 9980 more"), std::string::npos);
+}
+
+}  // namespace
+
+namespace {
+
+// A graph path that is a FIFO blocked the read forever; /dev/zero was read until memory ran out.
+// Both, and a folder, are refused before a byte is read (the FIFO test would hang on the old code:
+// it runs under a timeout of its own, the ctest timeout).
+TEST(GraphErrors, AGraphPathThatIsNoRegularFileIsRefusedBeforeReading) {
+  TempDir dir;
+  const auto fifo = dir.path() / "graph.yaml";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  const ProcessResult p = run_spillway({"validate", "graph.yaml"}, dir.path());
+  EXPECT_EQ(p.exit_code, 2);
+  EXPECT_NE(p.err.find("graph.yaml: error: the graph path is not a regular file (a pipe, socket or device)"),
+            std::string::npos) << p.err;
+  const ProcessResult z = run_spillway({"validate", "/dev/zero"}, dir.path());
+  EXPECT_EQ(z.exit_code, 2);
+  EXPECT_NE(z.err.find("/dev/zero: error: the graph path is not a regular file"), std::string::npos) << z.err;
+  const ProcessResult d = run_spillway({"run", "."}, dir.path());
+  EXPECT_EQ(d.exit_code, 2);
+  EXPECT_NE(d.err.find("the graph path is a folder, not a file"), std::string::npos) << d.err;
 }
 
 }  // namespace

@@ -297,13 +297,41 @@ GraphIR parse_graph(const std::string& text, const std::filesystem::path& file, 
   return loader.load(text, overrides);
 }
 
-GraphIR load_graph(const std::filesystem::path& file, const Registry& registry, const std::vector<Override>& overrides) {
+namespace {
+
+/// A graph file is a regular file of at most kMaxGraphBytes: a FIFO would block the read forever and a
+/// device such as /dev/zero would fill memory, so both are refused before a byte is read.
+constexpr std::uintmax_t kMaxGraphBytes = 64ull << 20;
+
+std::string read_graph_file(const std::filesystem::path& file) {
+  const auto fail = [&](const std::string& what, const std::string& hint) {
+    throw GraphError({Diagnostic{SourceLoc{file.string(), 0, 0}, what, hint}});
+  };
+  std::error_code ec;
+  const auto status = std::filesystem::status(file, ec);
+  if (ec || !std::filesystem::exists(status)) fail("cannot open graph file", "check the path");
+  if (std::filesystem::is_directory(status)) fail("the graph path is a folder, not a file", "name the .yaml file in it");
+  if (!std::filesystem::is_regular_file(status)) {
+    fail("the graph path is not a regular file (a pipe, socket or device)", "give the path of a .yaml file on disk");
+  }
+  const std::uintmax_t size = std::filesystem::file_size(file, ec);
+  if (!ec && size > kMaxGraphBytes) {
+    fail("the graph file is " + std::to_string(size >> 20) + " MiB, over the 64 MiB a graph file may be",
+         "check that this is a graph file; a graph of a million nodes is about 60 MiB");
+  }
   std::ifstream in(file, std::ios::binary);
-  if (!in)
-    throw GraphError({Diagnostic{SourceLoc{file.string(), 0, 0}, "cannot open graph file", "check the path"}});
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_graph(ss.str(), file, registry, overrides);
+  if (!in) fail("cannot open graph file", "check the path and its permissions");
+  std::string text;
+  text.resize(static_cast<std::size_t>(ec ? 0 : size));
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  return text;
+}
+
+}  // namespace
+
+GraphIR load_graph(const std::filesystem::path& file, const Registry& registry, const std::vector<Override>& overrides) {
+  return parse_graph(read_graph_file(file), file, registry, overrides);
 }
 
 }  // namespace spillway
