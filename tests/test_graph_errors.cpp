@@ -284,3 +284,24 @@ TEST(GraphErrors, AGraphPathThatIsNoRegularFileIsRefusedBeforeReading) {
 }
 
 }  // namespace
+
+namespace {
+
+// `--frames 0:1000000000000` sized the per-frame plans of the whole range up front (std::bad_alloc);
+// a range whose plans would not fit is refused before anything is allocated or walked, naming the
+// range that fits.
+TEST(GraphErrors, AFrameRangeTooLargeToPlanIsRefusedWithTheRangeThatFits) {
+  TempDir dir;
+  const std::string river = (source_dir() / "graphs" / "river.yaml").string();
+  for (const char* cmd : {"plan", "run"}) {
+    const ProcessResult r = run_spillway({cmd, river, "--frames", "0:1000000000000", "--cache-dir", "cache"},
+                                         dir.path(), false);
+    EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.err;
+    EXPECT_NE(r.err.find("error: the frame range 0:1000000000000 holds 1000000000001 frames"), std::string::npos)
+        << r.err;
+    EXPECT_NE(r.err.find("hint: run at most "), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir.path() / "cache" / "entries")) << "nothing may be written";
+  }
+}
+
+}  // namespace

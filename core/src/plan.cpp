@@ -1,5 +1,7 @@
 #include "plan.hpp"
 
+#include <unistd.h>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -102,6 +104,7 @@ void Planner::choose_frames() {
                                  "pass --frames FIRST:LAST (e.g. --frames 0:99) or add 'frames: 0:99' to the graph"}});
   }
   st_.full_frames = st_.frames;
+  check_frame_state_size();  // before anything walks the range frame by frame
   for (std::size_t i : st_.order)
     if (g.nodes[i].per_frame && st_.nodes[i].is_target && st_.selected_frames(g.nodes[i]) == 0) {
       std::string sel;
@@ -184,6 +187,32 @@ void Planner::plan_frame(FrameState& fs, bool first) {
   if (first)
     for (std::size_t i : st_.order)
       if (g.nodes[i].per_frame) events_.node_key(i, fs.keys[i]);
+}
+
+/// Every frame of the run's range gets its plan up front (keys, plans, outputs of each per-frame
+/// node: measured 11 KB a frame for the river's 7 per-frame nodes, 10.7 GB for 10^6 frames): a range
+/// whose state would pass half the machine's memory (at most 16 GiB) is refused with the range that
+/// fits, instead of failing in new[] or being killed.
+void Planner::check_frame_state_size() const {
+  constexpr double kBytesPerFrameNode = 2048.0;
+  const double physical = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
+  const double kMaxFrameStateBytes = std::min(16.0 * 1024 * 1024 * 1024, physical > 0 ? 0.5 * physical : 1e300);
+  double per_frame_nodes = 0.0;
+  for (std::size_t i : st_.order) per_frame_nodes += st_.g.nodes[i].per_frame ? 1.0 : 0.0;
+  // Each rank plans only its block of the range.
+  const double ranks = st_.distributed() ? static_cast<double>(st_.opt.comm->size()) : 1.0;
+  const double count = static_cast<double>(st_.frames->count()) / ranks;
+  const double bytes = count * per_frame_nodes * kBytesPerFrameNode;
+  if (bytes <= kMaxFrameStateBytes) return;
+  const auto most = static_cast<std::int64_t>(ranks * kMaxFrameStateBytes / (per_frame_nodes * kBytesPerFrameNode));
+  throw GraphError({Diagnostic{
+      SourceLoc{st_.g.file.string(), 0, 0},
+      "the frame range " + st_.frames->str() + " holds " + std::to_string(st_.frames->count()) +
+          " frames; planning them at once would take about " + std::to_string(static_cast<long long>(bytes / (1u << 30))) +
+          " GiB (" + std::to_string(static_cast<int>(per_frame_nodes)) + " per-frame nodes)",
+      "run at most " + std::to_string(most) + " frames at a time (e.g. --frames " + std::to_string(st_.frames->first) +
+          ":" + std::to_string(st_.frames->first + most - 1) + ", then the next range), or spread them over ranks "
+          "(mpirun): each rank plans only its block"}});
 }
 
 void Planner::plan_frames() {

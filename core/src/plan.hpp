@@ -20,6 +20,7 @@ class Planner {
   void hash_keys();
   /// Plans every frame's items (in parallel), then the static items they and the targets need.
   void plan_frames();
+  void check_frame_state_size() const;
   void plan_static();
 
  private:
