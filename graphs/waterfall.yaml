@@ -1,6 +1,6 @@
 # A waterfall: an open channel whose floor drops 0.4 m at x = 1.2 m, fed upstream at
 # 1.0 m/s; particles are removed below the drop's foot. 16 s of simulation (at water's
-# viscosity the flow at the brink is steady within 1% from 5.2 s on, the first steady window
+# viscosity the flow at the brink is steady within 1% from 5.5 s on, the first steady window
 # start_time: auto finds; it needs 9.8 s after it), a database of groups captured just before the brink from steady
 # flow (so every group carries the fall), sequenced into endless frames, meshed and written.
 spillway: 1
