@@ -69,8 +69,11 @@ def collect(paths):
                 "steps": number(row, "sim:steps"),
                 "seconds": number(row, "sim:simulation_seconds"),
                 "wall": number(row, "wall_seconds"),
-                "error": number(row, error_key),
-                "height_error": number(row, height_key) if height_key else None,
+                # The dam break's errors at zero delay where the table has them (the graph's start_delay may not be 0).
+                "error": number(row, error_key + "_zero_delay") if height_key and number(row, error_key + "_zero_delay")
+                is not None else number(row, error_key),
+                "height_error": (number(row, height_key + "_zero_delay") if number(row, height_key + "_zero_delay")
+                                 is not None else number(row, height_key)) if height_key else None,
                 # At the start delay fitted on the front series (SurgeFront), where the table has it.
                 "delay": number(row, "front:front_best_delay") if height_key else None,
                 "error_delay": number(row, "front:rms_error_at_best_delay") if height_key else None,
