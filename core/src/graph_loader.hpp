@@ -90,6 +90,7 @@ class Loader {
   void resolve(GraphIR& g);
   void resolve_frame_modes(GraphIR& g);
   void resolve_paths(GraphIR& g);
+  void check_output_paths(const GraphIR& g);
   void run_node_checks(const GraphIR& g);
   void read_outputs(GraphIR& g);
   void add_output(GraphIR& g, const std::string& text, const SourceLoc& loc);

@@ -6,6 +6,8 @@
 
 #include "graph_loader.hpp"
 
+#include <map>
+
 namespace spillway::detail {
 
 void Loader::report_missing_params(const GraphIR& g) {
@@ -22,6 +24,7 @@ void Loader::report_missing_params(const GraphIR& g) {
 void Loader::resolve(GraphIR& g) {
   resolve_frame_modes(g);
   resolve_paths(g);
+  check_output_paths(g);
   run_node_checks(g);
   read_outputs(g);
 }
@@ -84,6 +87,36 @@ void Loader::resolve_paths(GraphIR& g) {
               "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): input file '" + written +
                   "' not found" + (written == p.string() ? "" : " (looked for '" + p.string() + "')"),
               "relative paths are relative to the graph file's folder, " + g.base_dir.string());
+      }
+    }
+}
+
+// No two nodes write one file (they would overwrite each other on every run), and none writes
+// the graph file itself. Two nodes that both select frames may share a pattern (their frames may
+// differ); one without a selection writes every frame.
+void Loader::check_output_paths(const GraphIR& g) {
+  std::map<std::string, const NodeIR*> writers;
+  for (const auto& n : g.nodes)
+    for (const auto& [name, entry] : n.params) {
+      const ParamSpec* spec = n.spec->find_param(name);
+      if (spec->type != ParamType::OutputPath) continue;
+      const std::string path = std::get<std::string>(entry.value);
+      if (path.empty()) continue;
+      auto at = pending_.param_value_locs.find(n.name + "." + name);
+      const SourceLoc loc = entry.overridden || at == pending_.param_value_locs.end() ? entry.loc : at->second;
+      std::error_code ec;
+      if (std::filesystem::equivalent(path, g.file, ec)) {
+        error(loc, "parameter '" + name + "' of node '" + n.name + "' (" + n.type + ") names the graph file itself ('" +
+                       path + "'): writing it would overwrite the graph",
+              "write the output to another file, e.g. under out/");
+        continue;
+      }
+      const auto [it, added] = writers.emplace(path, &n);
+      const bool both_select = !it->second->frame_filters.empty() && !n.frame_filters.empty();
+      if (!added && !both_select) {
+        error(loc, "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): node '" + it->second->name +
+                       "' writes the same file, '" + path + "'; each run would overwrite one with the other",
+              "give each node its own path");
       }
     }
 }
