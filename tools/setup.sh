@@ -1,28 +1,39 @@
 #!/usr/bin/env bash
-# Installs every Debian 12 package Spillway needs, then configures and builds.
+# Installs the Debian 12 packages Spillway needs, then configures and builds: with --program only
+# what the main job needs (the program), otherwise everything the tests need as well.
 # Idempotent: packages already present are not reinstalled, and apt is quiet then.
 # Usage: tools/setup.sh [--no-build | --program]   (as root on Debian 12)
 #   --program: build only the spillway program (what the main job needs), not the tests and benchmarks
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-PACKAGES=(
+# What the main job (tools/run-example.sh: the spillway program and the river) needs.
+PROGRAM_PACKAGES=(
   build-essential cmake ninja-build pkg-config ccache git
-  clang libclang-rt-14-dev          # libFuzzer target for the graph loader
   libeigen3-dev
   libopenvdb-dev libboost-iostreams-dev libblosc-dev
-  libhdf5-dev hdf5-tools
+  libhdf5-dev
   libcgal-dev libgmp-dev libmpfr-dev
   libyaml-cpp-dev
   libtbb-dev
+  libxxhash-dev nlohmann-json3-dev
+  libpng-dev                        # the Writer's .png (Preview images)
+)
+# What only the test command needs on top: test and benchmark libraries, the fuzzer's compiler,
+# Open MPI (the MPI module and its tests), Python for baselines, plots and file checks, and the
+# viewers whose readers the tests check (Blender, ParaView with pvpython).
+TEST_PACKAGES=(
+  clang libclang-rt-14-dev          # libFuzzer target for the graph loader
+  hdf5-tools
   libgtest-dev libgmock-dev googletest
   libbenchmark-dev
   libopenmpi-dev openmpi-bin
-  libxxhash-dev nlohmann-json3-dev
-  libpng-dev                        # the Writer's .png (Preview images)
   python3 python3-numpy python3-scipy python3-matplotlib   # baselines and plots
   python3-h5py                      # tools/measure_seams.py reads the written HDF5 frames (and its test)
+  blender paraview python3-paraview # viewer checks: what Blender and ParaView read of the outputs
 )
+PACKAGES=("${PROGRAM_PACKAGES[@]}")
+if [[ "${1:-}" != "--program" ]]; then PACKAGES+=("${TEST_PACKAGES[@]}"); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -44,9 +55,14 @@ fi
 if [[ "${1:-}" == "--no-build" ]]; then exit 0; fi
 
 BUILD_TYPE=${SPILLWAY_BUILD_TYPE:-Release}
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE="$BUILD_TYPE" ${SPILLWAY_CMAKE_ARGS:-} >/dev/null
 if [[ "${1:-}" == "--program" ]]; then
+  # Tests and benchmarks off: CMake then needs neither GoogleTest nor Google Benchmark.
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE="$BUILD_TYPE" -DSPILLWAY_BUILD_TESTS=OFF \
+    -DSPILLWAY_BUILD_BENCH=OFF ${SPILLWAY_CMAKE_ARGS:-} >/dev/null
   cmake --build build --target spillway -j"$(nproc)"
 else
+  # -U MPI_*: a build dir first configured by the main job, before Open MPI was installed, looks again.
+  cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE="$BUILD_TYPE" -DSPILLWAY_BUILD_TESTS=ON \
+    -DSPILLWAY_BUILD_BENCH=ON -U 'MPI_*' ${SPILLWAY_CMAKE_ARGS:-} >/dev/null
   cmake --build build -j"$(nproc)"
 fi

@@ -980,6 +980,7 @@ class SPHSolver final : public Node {
         float_param("speed_limit", 100.0, "m/s", "a particle faster than this counts as a blow-up", 1e-3, 1e6),
         int_param("max_retries", 4, "halvings of a step before a blow-up stops the run", 0, 30),
         float_param("settle_time", 0.0, "s", "damped pre-roll: velocities decay while t < settle_time", 0.0, 1e6),
+        float_param("settle_rate", 20.0, "1/s", "damped pre-roll: velocities decay by exp(-settle_rate dt) per step", 0.0, 1e6),
         enum_param("terminal", "none", {"none", "box", "halfspace"}, "where particles are removed (and counted)"),
         vec3_param("terminal_lower", std::vector<double>{0, 0, 0}, "m", "terminal box: lower corner"),
         vec3_param("terminal_upper", std::vector<double>{0, 0, 0}, "m", "terminal box: upper corner"),
@@ -1067,6 +1068,7 @@ SolverParams SPHSolver::solver_params() const {
   s.speed_limit = p.get_float("speed_limit");
   s.max_retries = static_cast<int>(p.get_int("max_retries"));
   s.settle_time = p.get_float("settle_time");
+  s.settle_rate = p.get_float("settle_rate");
   s.has_domain = true;
   s.domain.lower = vec3(p, "domain_lower");
   s.domain.upper = vec3(p, "domain_upper");
