@@ -46,38 +46,44 @@ std::shared_ptr<GroupDB> synthetic_db(std::size_t groups, std::size_t n, std::si
                                    std::array<double, 3>{1.6, 0.4, 0.2}, 30.0, "synthetic", std::move(out));
 }
 
-std::shared_ptr<Sequence> uniform_sequence(std::size_t groups, double interval) {
+/// A uniform chain with min_gap 9 (just under half the groups); `block` 0: one chain from emission 0, else drawn in
+/// blocks (random access).
+std::shared_ptr<Sequence> uniform_sequence(std::size_t groups, double interval, std::int64_t block = 64) {
   std::vector<double> p(groups * groups, 1.0 / static_cast<double>(groups));
-  return std::make_shared<Sequence>(groups, std::move(p), "bench", interval, 7, 0);
+  return std::make_shared<Sequence>(groups, std::move(p), "bench", interval, 7, 0, 9, std::vector<std::int64_t>{}, block);
 }
 
+/// 1,000 consecutive frames from state.range(0) on, one cursor, drawn in blocks (state.range(1) = 1) or as one chain.
 void BM_Assemble1000Frames(benchmark::State& state) {
   const auto db = synthetic_db(20, 1000, 75);
-  const auto seq = uniform_sequence(20, 3.0);
+  const auto seq = uniform_sequence(20, 3.0, state.range(1) ? 64 : 0);
   double particles = 0.0;
   for (auto _ : state) {
-    std::vector<std::int64_t> chain;
+    SequenceCursor cursor(*seq);
     particles = 0.0;
-    for (std::int64_t f = 0; f < 1000; ++f) {
-      ParticleFields fields = assemble_frame(*db, *seq, f, 3.0, chain);
+    for (std::int64_t f = state.range(0); f < state.range(0) + 1000; ++f) {
+      ParticleFields fields = assemble_frame(*db, *seq, f, 3.0, cursor);
       particles += static_cast<double>(fields.ids.size());
       benchmark::DoNotOptimize(fields.positions.data());
     }
   }
   state.counters["particles_per_frame"] = particles / 1000.0;
 }
-BENCHMARK(BM_Assemble1000Frames)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Assemble1000Frames)->Args({0, 1})->Args({1000000, 1})->Args({0, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
 
-void BM_AssembleFrameOneMillion(benchmark::State& state) {
+/// Frame state.range(0) alone, cold (a fresh cursor), the schedule drawn in blocks (state.range(1) = 1) or as
+/// one chain from emission 0 (0): with blocks frame 10^9 costs what frame 10 does.
+void BM_AssembleFrameCold(benchmark::State& state) {
   const auto db = synthetic_db(20, 1000, 75);
-  const auto seq = uniform_sequence(20, 3.0);
+  const auto seq = uniform_sequence(20, 3.0, state.range(1) ? 64 : 0);
   for (auto _ : state) {
-    std::vector<std::int64_t> chain;  // cold: the schedule from emission 0
-    ParticleFields fields = assemble_frame(*db, *seq, 1000000, 3.0, chain);
+    SequenceCursor cursor(*seq);
+    ParticleFields fields = assemble_frame(*db, *seq, state.range(0), 3.0, cursor);
     benchmark::DoNotOptimize(fields.positions.data());
   }
 }
-BENCHMARK(BM_AssembleFrameOneMillion)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_AssembleFrameCold)->Args({10, 1})->Args({1000000, 1})->Args({1000000000, 1})->Args({10, 0})->Args({1000000, 0})
+    ->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_SimilarityMatrix20Groups(benchmark::State& state) {
   // All 190 pairs of a 20-group database of `n` particles per group (serial here; the node runs pairs in parallel).

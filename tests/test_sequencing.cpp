@@ -258,12 +258,15 @@ TEST(Sequencing, SuccessorChainHasNoDeadEndOrShortLoop) {
   ASSERT_EQ(run_sequencing(dir, "mode: successor, sigma_factor: 0.000001").exit_code, 0);
   const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
   ASSERT_TRUE(seq);
-  EXPECT_EQ(seq->min_gap(), 10);  // the default: half the groups
+  // The default: just under half the groups, as the chain is drawn in blocks (random access) and an emission at
+  // a block's join must differ from min_gap emissions on either side (half, 10, with block: 0).
+  EXPECT_EQ(seq->min_gap(), 9);
+  EXPECT_GT(seq->block(), 0);
   const auto chain = seq->groups_until(999);
   std::vector<int> count(20, 0);
   for (std::size_t k = 0; k < chain.size(); ++k) {
     ++count[static_cast<std::size_t>(chain[k])];
-    for (std::size_t back = 1; back <= 10 && back <= k; ++back) ASSERT_NE(chain[k], chain[k - back]) << "emission " << k;
+    for (std::size_t back = 1; back <= 9 && back <= k; ++back) ASSERT_NE(chain[k], chain[k - back]) << "emission " << k;
   }
   for (int c : count) {
     EXPECT_GT(c, 0);                 // no group left out
@@ -344,9 +347,9 @@ TEST(Sequencing, StandingWaterLayerIsInEveryFrameWithFullWeight) {
   layer.capture_frame = layer.first_frame;
   const GroupDB db({1.5, 0.2, 0.1}, {1.4, 0.0, 0.0}, {1.6, 0.4, 0.2}, 30.0, "test", groups, {}, layer);
   const Sequence seq(4, std::vector<double>(16, 0.25), "similar", 3.0, 1, 0);
-  std::vector<std::int64_t> chain;
+  spillway::database::SequenceCursor cursor(seq);
   for (std::int64_t f = 0; f < 200; ++f) {
-    const auto p = spillway::database::assemble_frame(db, seq, f, 3.0, chain);
+    const auto p = spillway::database::assemble_frame(db, seq, f, 3.0, cursor);
     std::vector<double> weight(25, 0.0);
     std::set<std::uint64_t> ids(p.ids.begin(), p.ids.end());
     EXPECT_EQ(ids.size(), p.ids.size());
@@ -379,3 +382,76 @@ TEST(Sequencing, PathCoordinateIsTheArcLengthAlongABend) {
 }
 
 }  // namespace
+
+namespace {
+/// A random row-stochastic m x m matrix with a zero diagonal (no group right after itself).
+std::vector<double> random_p(std::size_t m, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> p(m * m, 0.0);
+  for (std::size_t i = 0; i < m; ++i) {
+    double sum = 0.0;
+    for (std::size_t j = 0; j < m; ++j) sum += (p[i * m + j] = i == j ? 0.0 : u(rng) * u(rng));
+    for (std::size_t j = 0; j < m; ++j) p[i * m + j] /= sum;
+  }
+  return p;
+}
+}  // namespace
+
+// Random access (issue 16): drawn in blocks, any emission comes from its own block alone, so a cursor that
+// jumps to emission k gives what the chain read from emission 0 gives, emission 10^9 included, and min_gap
+// holds across the blocks' joins as inside them.
+TEST(Sequencing, BlockedChainGivesAnyEmissionOnItsOwnAndKeepsMinGapAcrossJoins) {
+  const std::size_t m = 12;
+  const std::int64_t gap = 5;
+  const Sequence seq(m, random_p(m, 3), "successor", 4.0, 11, 2, gap, {}, 24);
+  const auto chain = seq.groups_until(20000);
+  EXPECT_EQ(chain.front(), 2);  // block 0 opens at start_group
+  for (std::size_t k = 1; k < chain.size(); ++k)
+    for (std::size_t back = 1; back <= static_cast<std::size_t>(gap) && back <= k; ++back)
+      ASSERT_NE(chain[k], chain[k - back]) << "emission " << k << " (block " << k / 24 << ")";
+  std::mt19937_64 rng(5);
+  std::uniform_int_distribution<std::int64_t> pick(0, 20000);
+  for (int t = 0; t < 300; ++t) {
+    const std::int64_t k = pick(rng);
+    spillway::database::SequenceCursor fresh(seq);
+    ASSERT_EQ(fresh.group(k), chain[static_cast<std::size_t>(k)]) << "emission " << k;
+  }
+  // Far out: the same from two cursors, and min_gap across the join around emission 10^9.
+  spillway::database::SequenceCursor a(seq), b(seq);
+  const std::int64_t far = 1000000000 - 1000000000 % 24;  // a join
+  std::vector<std::int64_t> around;
+  for (std::int64_t k = far - 30; k < far + 30; ++k) around.push_back(a.group(k));
+  for (std::int64_t k = far + 29; k >= far - 30; --k) EXPECT_EQ(b.group(k), around[static_cast<std::size_t>(k - far + 30)]);
+  for (std::size_t k = 1; k < around.size(); ++k)
+    for (std::size_t back = 1; back <= static_cast<std::size_t>(gap) && back <= k; ++back) EXPECT_NE(around[k], around[k - back]);
+}
+
+// The blocks' joins bend the chain only near them: over 300,000 emissions the transitions drawn follow P
+// as closely as the sequential chain's do (min_gap 0, so the draw is P's own).
+TEST(Sequencing, BlockedChainFollowsTheTransitionMatrix) {
+  const std::size_t m = 6;
+  const auto p = random_p(m, 9);
+  const Sequence blocked(m, p, "successor", 4.0, 7, 0, 0, {}, 64), sequential(m, p, "successor", 4.0, 7, 0, 0, {}, 0);
+  for (const Sequence* seq : {&blocked, &sequential}) {
+    const auto chain = seq->groups_until(300000);
+    std::vector<double> count(m * m, 0.0), row(m, 0.0);
+    for (std::size_t k = 1; k < chain.size(); ++k) {
+      count[static_cast<std::size_t>(chain[k - 1]) * m + static_cast<std::size_t>(chain[k])] += 1.0;
+      row[static_cast<std::size_t>(chain[k - 1])] += 1.0;
+    }
+    double worst = 0.0;
+    for (std::size_t i = 0; i < m; ++i)
+      for (std::size_t j = 0; j < m; ++j) worst = std::max(worst, std::abs(count[i * m + j] / row[i] - p[i * m + j]));
+    std::printf("[transitions] %s: largest |P_drawn - P| %.4f\n", seq->block() ? "blocked" : "sequential", worst);
+    EXPECT_LT(worst, 0.01) << (seq->block() ? "blocked" : "sequential");
+  }
+}
+
+// Too long a min_gap for blocks is refused, saying what works.
+TEST(Sequencing, BlockedChainRefusesAMinGapOfHalfTheGroups) {
+  EXPECT_THROW(Sequence(10, random_p(10, 1), "successor", 4.0, 1, 0, 5, {}, 64), std::invalid_argument);
+  EXPECT_THROW(Sequence(10, random_p(10, 1), "successor", 4.0, 1, 0, 4, {}, 8), std::invalid_argument);  // block < 4 (gap + 1)
+  EXPECT_NO_THROW(Sequence(10, random_p(10, 1), "successor", 4.0, 1, 0, 4, {}, 20));
+  EXPECT_NO_THROW(Sequence(10, random_p(10, 1), "successor", 4.0, 1, 0, 5, {}, 0));  // one chain: half is fine
+}

@@ -153,23 +153,40 @@ std::vector<LayerCopy> layer_copies(const Group& layer, const Sequence& sequence
   return out;
 }
 
-ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
-                              std::vector<std::int64_t>& chain, AssemblyStats* stats) {
-  const auto& groups = db.groups();
+namespace {
+/// The schedule's frame that endless frame `frame` shows: frame 0 already holds every overlapping emission.
+double shown_frame(const GroupDB& db, std::int64_t frame) {
+  const EmissionSpan span = emission_span(db);
+  return static_cast<double>(frame) + std::ceil(span.before) + std::ceil(span.after);
+}
+}  // namespace
+
+std::pair<std::int64_t, std::int64_t> emissions_at(const GroupDB& db, const Sequence& sequence, std::int64_t frame) {
   const EmissionSpan span = emission_span(db);
   const double interval = sequence.interval();
+  const double f = shown_frame(db, frame);
+  return {std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor((f - span.after) / interval)) - 1),
+          static_cast<std::int64_t>(std::ceil((f + span.before) / interval)) + 1};
+}
+
+ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
+                              SequenceCursor& cursor, AssemblyStats* stats) {
+  const auto& groups = db.groups();
+  const double interval = sequence.interval();
   const double overlap = db.overlap().overlap_frames;
-  // frame 0 already holds every overlapping emission
-  const double f = static_cast<double>(frame) + std::ceil(span.before) + std::ceil(span.after);
-  const auto k_first = std::max<std::int64_t>(0, static_cast<std::int64_t>(std::floor((f - span.after) / interval)) - 1);
-  const auto k_last = static_cast<std::int64_t>(std::ceil((f + span.before) / interval)) + 1;
-  sequence.extend(chain, k_last);
+  const double f = shown_frame(db, frame);
+  const auto [k_first, k_last] = emissions_at(db, sequence, frame);
+  std::vector<std::int64_t> active_groups;  // emissions k_first..k_last
+  for (std::int64_t k = k_first; k <= k_last; ++k) active_groups.push_back(cursor.group(k));
+  const auto group_of = [&](std::int64_t k) -> const Group& {
+    return groups[static_cast<std::size_t>(active_groups[static_cast<std::size_t>(k - k_first)])];
+  };
   ParticleFields out;
   out.origin = db.origin();
   out.time = static_cast<double>(frame) / db.fps();
   out.weight.emplace();
   std::size_t reserve = 0;
-  for (std::int64_t k = k_first; k <= k_last; ++k) reserve += groups[static_cast<std::size_t>(chain[static_cast<std::size_t>(k)])].size();
+  for (std::int64_t k = k_first; k <= k_last; ++k) reserve += group_of(k).size();
   if (db.layer()) reserve += 2 * db.layer()->size();
   // Sized for every particle of the active emissions, written by index, cut to the count.
   out.ids.resize(reserve);
@@ -180,7 +197,7 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
   const auto loop = static_cast<std::int64_t>(sequence.cycle().size());
   std::size_t active = 0;
   for (std::int64_t k = k_first; k <= k_last; ++k) {
-    const Group& g = groups[static_cast<std::size_t>(chain[static_cast<std::size_t>(k)])];
+    const Group& g = group_of(k);
     const double s = centre_frame(g) + (f - placement(g, sequence, k));  // the source frame shown
     if (s < static_cast<double>(g.first_frame) - 1.0 || s > static_cast<double>(g.last_frame()) + 1.0) continue;
     ++active;

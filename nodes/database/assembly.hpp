@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "group_db.hpp"
@@ -43,6 +44,9 @@ std::vector<LayerCopy> layer_copies(const Group& layer, const Sequence& sequence
 /// interval and the database's cross-fade (an emission would show water its group does not hold).
 void check_overlap(const GroupDB& db, const Sequence& sequence);
 
+/// The emissions endless frame `frame` may show, first and last (a margin of one either side).
+std::pair<std::int64_t, std::int64_t> emissions_at(const GroupDB& db, const Sequence& sequence, std::int64_t frame);
+
 /// The particles of endless frame `frame` (>= 0): every emission k active at it
 /// (its group's trajectories replayed with the group's centre at frame
 /// k * interval, shifted so that frame 0 is in the steady state; between two
@@ -53,10 +57,11 @@ void check_overlap(const GroupDB& db, const Sequence& sequence);
 /// `fade_frames` frames in the scene and out over its last. Particles of weight 0
 /// are left out. Ids: e * 2^24 + index in the group, e = k (or k mod K for a
 /// closed loop of K emissions). Schema-1 groups (no entry times) are placed at
-/// whole frames round(k * interval) with weight 1, as before. `chain` may hold the
-/// schedule's groups from emission 0 for reuse across frames; it is extended as
-/// needed. O(particles in the frame) plus O(new chain steps).
+/// whole frames round(k * interval) with weight 1, as before. `cursor` reads the
+/// schedule (it may be reused across frames). O(particles in the frame) plus, for
+/// a blocked schedule, O(block) per block entered (any frame alike), or, for a
+/// sequential one, O(new chain steps).
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
-                              std::vector<std::int64_t>& chain, AssemblyStats* stats = nullptr);
+                              SequenceCursor& cursor, AssemblyStats* stats = nullptr);
 
 }  // namespace spillway::database

@@ -61,9 +61,9 @@ class FrameAssembly final : public Node {
       throw NodeError(e.what(), "raise the CaptureBox's overlap_frames (it widens the margins), or lower the "
                                 "MarkovSequencer's interval to the database's mean capture interval (0)");
     }
-    std::vector<std::int64_t> chain;
+    SequenceCursor cursor(*seq);
     AssemblyStats stats;
-    auto particles = std::make_shared<Particles>(assemble_frame(*db, *seq, *ctx.frame(), fade_, chain, &stats));
+    auto particles = std::make_shared<Particles>(assemble_frame(*db, *seq, *ctx.frame(), fade_, cursor, &stats));
     ctx.metric("emissions_active", static_cast<double>(stats.emissions_active));
     ctx.metric("particles", static_cast<double>(particles->size()));
     ctx.set_output("particles", std::move(particles));

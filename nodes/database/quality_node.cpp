@@ -227,16 +227,17 @@ class SequenceQuality final : public Node {
       const FrameView pv = f > first ? shifted(view(source->frame(static_cast<std::size_t>(f - 1)))) : v;
       src.add(v, f > first ? &pv : nullptr, cell, slice, point, normal_, spheres_, 0.5 * radius_);
     }
-    std::vector<std::int64_t> chain;
+    SequenceCursor cursor(*seq);
     ParticleFields previous;
     for (std::int64_t f = 0; f < frames_; ++f) {
-      ParticleFields p = assemble_frame(*db, *seq, f, fade_, chain);
+      ParticleFields p = assemble_frame(*db, *seq, f, fade_, cursor);
       const FrameView pv = view(previous);
       end.add(view(p), f > 0 ? &pv : nullptr, cell, slice, point, normal_, spheres_, 0.5 * radius_);
       previous = std::move(p);
       ctx.check_cancelled();
     }
-    publish(ctx, src, end, chain, seq->groups());
+    // The groups' use over the emissions the frames showed (the last frame's newest emission and before).
+    publish(ctx, src, end, seq->groups_until(emissions_at(*db, *seq, frames_ - 1).second), seq->groups());
     ctx.set_output("profile", profile(src, end, cell));
   }
 

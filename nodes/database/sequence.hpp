@@ -10,9 +10,22 @@
 // (`cycle`, K groups) makes emission k emit cycle[k mod K], so the schedule
 // repeats every K emissions.
 //
+// Random access (`block` B > 0): the chain is drawn in blocks of B emissions,
+// each from (seed, block number) alone, so emission k costs O(B) whatever k is.
+// Block b opens with a head of h = max(min_gap, 1) emissions: an anchor (block 0:
+// start_group; any other block: drawn from the chain's stationary distribution)
+// and the chain from it. The rest of the block is the chain from its head; its
+// last steps are drawn conditioned on reaching the next block's anchor (a Markov
+// bridge: step j after i with weight P(i,j) (P^n)(j, anchor), n the steps left,
+// over the last kBridgeSteps), and its last min_gap emissions avoid the groups
+// of the next head, so min_gap holds across the joins too. Within a block the
+// draws are the chain's own. B = 0: one chain from emission 0 (emission k costs
+// O(k); the paper's chain as printed).
+//
 // HDF5 layout: attributes "type" = "sequence", "mode", "interval" (f64, frames),
-// "seed" (i64), "start_group" (i64), "min_gap" (i64); dataset "P" f64 [M, M]
-// (rows sum to 1); dataset "cycle" i64 [K] only for a closed loop.
+// "seed" (i64), "start_group" (i64), "min_gap" (i64), "block" (i64; absent: 0);
+// dataset "P" f64 [M, M] (rows sum to 1); dataset "cycle" i64 [K] only for a
+// closed loop.
 #pragma once
 
 #include <cstdint>
@@ -27,8 +40,11 @@ class Sequence final : public TypedValue<Sequence> {
  public:
   static constexpr const char* kTypeName = "sequence";
   /// Throws std::invalid_argument unless P is M x M with non-negative rows summing to 1 (1e-9).
+  /// `block`: emissions per independently drawn block (0: one sequential chain); throws unless 0 or
+  /// at least 4 (min_gap + 1).
   Sequence(std::size_t groups, std::vector<double> p, std::string mode, double interval, std::uint64_t seed,
-           std::int64_t start_group, std::int64_t min_gap = 0, std::vector<std::int64_t> cycle = {});
+           std::int64_t start_group, std::int64_t min_gap = 0, std::vector<std::int64_t> cycle = {},
+           std::int64_t block = 0);
   std::size_t bytes() const override { return p_.size() * 8 + 64; }
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
@@ -44,6 +60,10 @@ class Sequence final : public TypedValue<Sequence> {
   /// The closed loop's groups (empty: an endless chain).
   const std::vector<std::int64_t>& cycle() const { return cycle_; }
   bool is_loop() const { return !cycle_.empty(); }
+  /// Emissions per block (0: sequential; see the file comment).
+  std::int64_t block() const { return block_; }
+  /// The groups of block b's B emissions (block() > 0, no closed loop); O(B M).
+  std::vector<std::int64_t> block_groups(std::int64_t b) const;
   /// The group of the next emission after `chain` (the groups of emissions 0..chain.size()-1; not empty).
   std::int64_t next(const std::vector<std::int64_t>& chain) const;
   /// Appends to `chain` (emissions from 0) until it holds emissions 0..last.
@@ -63,6 +83,29 @@ class Sequence final : public TypedValue<Sequence> {
   std::int64_t start_group_;
   std::int64_t min_gap_;
   std::vector<std::int64_t> cycle_;
+  std::int64_t block_ = 0;
+  std::vector<double> stationary_;  ///< block_ > 0: the chain's stationary distribution (anchors' draw)
+
+  std::vector<std::int64_t> head(std::int64_t b) const;
+  std::int64_t draw(std::int64_t current, const std::vector<double>& weight, double u,
+                    const std::vector<std::int64_t>& history, std::int64_t last_use_fallback) const;
+};
+
+/// Reads a sequence's groups emission by emission for one caller: the sequential chain as far as it
+/// was needed, or the last block drawn. Not shared between threads (each frame has its own).
+class SequenceCursor {
+ public:
+  explicit SequenceCursor(const Sequence& sequence) : sequence_(sequence) {}
+  /// The group of emission k (k >= 0).
+  std::int64_t group(std::int64_t k);
+  /// The groups of emissions 0..last.
+  std::vector<std::int64_t> groups_until(std::int64_t last);
+
+ private:
+  const Sequence& sequence_;
+  std::vector<std::int64_t> chain_;  ///< sequential: emissions 0..
+  std::int64_t block_index_ = -1;
+  std::vector<std::int64_t> block_;  ///< blocked: block block_index_'s groups
 };
 
 }  // namespace spillway::database

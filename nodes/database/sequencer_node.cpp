@@ -91,12 +91,13 @@ class MarkovSequencer final : public Node {
       : mode_(p.get_string("mode")), sigma_factor_(p.get_float("sigma_factor")),
         forbid_repeats_(p.get_bool("forbid_repeats")), interval_(p.get_float("interval")),
         seed_(static_cast<std::uint64_t>(p.get_int("seed"))), start_group_(p.get_int("start_group")),
-        min_gap_(p.get_int("min_gap")), variety_(p.get_float("variety")), loop_frames_(p.get_int("loop_frames")) {}
+        min_gap_(p.get_int("min_gap")), variety_(p.get_float("variety")), loop_frames_(p.get_int("loop_frames")),
+        block_(p.get_int("block")) {}
 
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "MarkovSequencer";
-    s.version = "2";  // 2: no dead end at the last group, min_gap, variety, closed loops
+    s.version = "3";  // 2: no dead end at the last group, min_gap, variety, closed loops; 3: drawn in blocks
     s.category = "database";
     s.doc =
         "The endless schedule of group emissions: a start group, then each next group drawn from transition "
@@ -106,14 +107,21 @@ class MarkovSequencer final : public Node {
         "favours dissimilar groups). sigma = sigma_factor x the mean non-zero D. The last group has no successor; "
         "its row uses D between it and j's predecessor, so the chain does not dead-end there. `forbid_repeats` "
         "forbids emitting a group right after itself; `min_gap` forbids emitting a group again within that many "
-        "emissions of its last use (default: half the groups; the draw is renormalized over the rest), so there "
+        "emissions of its last use (default: half the groups, (M - 1) / 2 when drawn in blocks; the draw is renormalized "
+        "over the rest), so there "
         "are no short loops; `variety` in [0, 1] mixes each row with the uniform choice. A row with no allowed or "
         "no positive entry falls back to the uniform choice, so the chain never gets stuck. `mode: paper` applies "
         "neither min_gap nor variety, so it stays the paper's chain as printed. One emission every `interval` "
         "frames (0: the database's mean capture interval). `loop_frames: N` makes a closed loop: K = round(N / "
         "interval) emissions, exactly N / K frames apart, that repeat, so frame f + N holds the same particles as "
         "frame f (N must exceed the frames the water spends in the scene). Group usage over 1,000 emissions is "
-        "reported (usage_largest_share, usage_entropy). Reproducible from `seed`.";
+        "reported (usage_largest_share, usage_entropy). Reproducible from `seed`. Random access: the endless chain is "
+        "drawn in blocks of `block` emissions, each from the seed and its number alone, so any frame costs the same "
+        "(frame 10^9 as frame 10): a block opens at an anchor group (block 0: start_group; the others drawn from "
+        "the chain's stationary distribution) and its last 8 steps are drawn conditioned on reaching the next "
+        "block's anchor (a Markov bridge), with min_gap kept across the joins; within a block the draws are the "
+        "chain's own. `block: 0` draws one chain from emission 0 (frame f then costs O(f)); `mode: paper` does so by "
+        "default, to stay the paper's chain as printed.";
     s.inputs = {PortSpec{"db", GroupDB::type(), "the particle database", false},
                 PortSpec{"similarity", Similarity::type(), "D of the database's groups", false}};
     s.outputs = {PortSpec{"sequence", Sequence::type(), "the emission schedule", false}};
@@ -123,9 +131,10 @@ class MarkovSequencer final : public Node {
                 float_param("interval", 0.0, "frames", "frames between emissions; 0 = the mean capture interval", 0.0),
                 int_param("seed", 1, "seed of the chain", 0),
                 int_param("start_group", 0, "the first group emitted", 0),
-                int_param("min_gap", -1, "emissions before a group may be emitted again; -1: half the groups (paper: 0)", -1),
+                int_param("min_gap", -1, "emissions before a group may be emitted again; -1: half the groups, under half when drawn in blocks (paper: 0)", -1),
                 float_param("variety", 0.0, "1", "weight of the uniform choice mixed into each row", 0.0, 1.0),
-                int_param("loop_frames", 0, "a closed loop of this many frames; 0: endless", 0, 100000000)};
+                int_param("loop_frames", 0, "a closed loop of this many frames; 0: endless", 0, 100000000),
+                int_param("block", -1, "emissions per independently drawn block (random access); 0: one chain from emission 0; -1: max(64, 4 (min_gap + 1)), paper mode 0", -1, 1 << 20)};
     return s;
   }
 
@@ -190,10 +199,12 @@ class MarkovSequencer final : public Node {
     ctx.metric("interval_frames", interval);
     ctx.metric("uniform_fallback_rows", static_cast<double>(fallbacks));
     const std::int64_t gap = effective_gap(m);
-    auto endless = std::make_shared<Sequence>(m, p, mode_, interval, seed_, start_group_, gap);
+    const std::int64_t block = loop_frames_ > 0 ? 0 : effective_block(gap);  // a closed loop is its own random access
+    auto endless = std::make_shared<Sequence>(m, p, mode_, interval, seed_, start_group_, gap, std::vector<std::int64_t>{}, block);
     std::shared_ptr<Sequence> out = endless;
     if (loop_frames_ > 0) out = make_loop(*db, *endless, interval);
     ctx.metric("min_gap", static_cast<double>(gap));
+    ctx.metric("block", static_cast<double>(loop_frames_ > 0 ? 0 : block));
     const Usage u = usage(out->groups_until(999), m);
     ctx.metric("usage_largest_share", u.largest_share);
     ctx.metric("usage_entropy", u.entropy);
@@ -209,9 +220,30 @@ class MarkovSequencer final : public Node {
                           std::to_string(m) + ")",
                       "set min_gap below " + std::to_string(m) + ", or -1 for half the groups");
     }
-    if (min_gap_ >= 0) return min_gap_;
-    return std::min<std::int64_t>(static_cast<std::int64_t>(m) - 1,
-                                  std::max<std::int64_t>(forbid_repeats_ ? 1 : 0, static_cast<std::int64_t>(m) / 2));
+    const bool blocked = block_ != 0 && loop_frames_ == 0;
+    if (min_gap_ >= 0) {
+      if (blocked && 2 * min_gap_ >= static_cast<std::int64_t>(m)) {
+        throw NodeError("min_gap " + std::to_string(min_gap_) + " is not under half the database's " + std::to_string(m) +
+                            " groups: drawn in blocks (random access), an emission at a block's join must differ from "
+                            "min_gap emissions on either side",
+                        "set min_gap to at most " + std::to_string((static_cast<std::int64_t>(m) - 1) / 2) +
+                            ", or -1, or block: 0 for one chain from emission 0");
+      }
+      return min_gap_;
+    }
+    // Half the groups; drawn in blocks, just under half (a join needs a group outside both sides' min_gap).
+    const std::int64_t half = blocked ? (static_cast<std::int64_t>(m) - 1) / 2 : static_cast<std::int64_t>(m) / 2;
+    return std::min<std::int64_t>(static_cast<std::int64_t>(m) - 1, std::max<std::int64_t>(forbid_repeats_ ? 1 : 0, half));
+  }
+
+  std::int64_t effective_block(std::int64_t gap) const {
+    if (block_ < 0) return mode_ == "paper" ? 0 : std::max<std::int64_t>(64, 4 * (gap + 1));
+    if (block_ > 0 && block_ < 4 * (gap + 1)) {
+      throw NodeError("block " + std::to_string(block_) + " is too short for min_gap " + std::to_string(gap) +
+                          " (a block opens with min_gap emissions and must leave room for the chain's own draws)",
+                      "set block to at least " + std::to_string(4 * (gap + 1)) + ", 0 for one chain, or -1");
+    }
+    return block_;
   }
 
   std::shared_ptr<Sequence> make_loop(const GroupDB& db, const Sequence& endless, double interval) const {
@@ -247,6 +279,7 @@ class MarkovSequencer final : public Node {
   std::int64_t min_gap_;
   double variety_;
   std::int64_t loop_frames_;
+  std::int64_t block_;
 };
 
 SPILLWAY_REGISTER_NODE(MarkovSequencer);

@@ -6,7 +6,7 @@ namespace spillway::surface {
 
 SPILLWAY_REGISTER_FORMAT(FileFormat{
     .name = "vdb", .extensions = {".vdb"}, .types = {Volume::type()}, .holds = "volumes",
-    .doc = "OpenVDB: one float grid at the volume's origin, read by Blender, Houdini and ParaView",
+    .doc = "OpenVDB: one float grid at the volume's origin, read by Blender and Houdini (Debian's ParaView 5.11 has no VDB reader)",
     .write = [](const Value& v, const std::filesystem::path& f) { write_volume_vdb(dynamic_cast<const Volume&>(v), f); },
     .refuse = [](const Value& v, const std::filesystem::path& target) -> std::optional<FormatRefusal> {
       if (!dynamic_cast<const Volume&>(v).empty()) return std::nullopt;
