@@ -9,6 +9,13 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 # Installed, the program and the libraries find each other in <prefix>/lib.
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../lib;$ORIGIN")
+# The build tree uses the same search path (build/bin, build/lib, build/plugins, build/tests and
+# build/examples all sit one level below the build folder). Otherwise CMake pads the build tree's
+# absolute path with empty entries ("build/lib::", room for the install path) and the loader reads
+# an empty entry as the current directory: a library of the same name there would be loaded.
+# Outside dependencies in non-default folders (Debian's serial HDF5, Open MPI) keep their absolute entry.
+set(CMAKE_BUILD_WITH_INSTALL_RPATH ON)
+set(CMAKE_INSTALL_RPATH_USE_LINK_PATH ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()

@@ -11,10 +11,13 @@ add_library(spillway_core SHARED
   src/registry.cpp
   src/graph.cpp src/graph_yaml.cpp src/graph_parse.cpp src/graph_wire.cpp src/graph_resolve.cpp
   src/cache.cpp
-  src/executor.cpp src/plan.cpp src/cache_io.cpp src/compute.cpp src/schedule.cpp
+  src/executor.cpp src/plan.cpp src/cache_io.cpp src/compute.cpp src/schedule.cpp src/gather.cpp src/checkpoints.cpp
   src/report.cpp src/report_builder.cpp src/report_merge.cpp
   src/progress.cpp
+  src/version.cpp
 )
+# The version is written once, in the top-level project(); only version.cpp sees the macro.
+set_source_files_properties(src/version.cpp PROPERTIES COMPILE_DEFINITIONS SPILLWAY_VERSION="${PROJECT_VERSION}")
 add_library(spillway::core ALIAS spillway_core)
 target_include_directories(spillway_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                                 $<INSTALL_INTERFACE:include>)

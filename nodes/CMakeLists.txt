@@ -5,11 +5,11 @@
 # not a convention, keeps the families apart (docs/architecture.md draws who may use whom):
 #
 #   core  <-  common (header-only: parameter builders, text helpers)
-#   core  <-  io        the Writer; csv, json, h5, ply, obj
+#   core  <-  io        the Writer, ParticleReader, Replay, FileSeries; csv, json, h5, ply, obj, vtp
 #   core  <-  sph       Emitter, Boundary, MeshBoundary, SPHSolver, SurgeFront    (Eigen, TBB, CGAL)
 #   core  <-  database  CaptureBox, GroupDB, Similarity, MarkovSequencer, FrameAssembly, Blend, SequenceQuality (TBB)
 #   core  <-  surface   MarchingCubes; the volume type and .vdb                   (OpenVDB, TBB)
-#   core  <-  preview   Preview; the image type and .png                          (OpenVDB, libpng)
+#   core  <-  preview   Preview, Movie; the image type and .png       (OpenVDB, libpng; FFmpeg for Movie)
 #
 # Shared mesh and particle types are core's (spillway/mesh.hpp, spillway/particles.hpp), so surface and
 # preview never include each other. Every family registers its value types, formats and nodes from static
@@ -50,12 +50,13 @@ install(TARGETS spillway_common EXPORT SpillwayTargets)
 install(DIRECTORY common/ DESTINATION include/spillway/common FILES_MATCHING PATTERN "*.hpp")
 
 spillway_family(io
-  SOURCES io/writer.cpp io/formats.cpp io/ply.cpp io/obj.cpp io/table_text.cpp
+  SOURCES io/writer.cpp io/formats.cpp io/ply.cpp io/obj.cpp io/table_text.cpp io/replay_node.cpp io/axes.cpp
+          io/vtp.cpp io/particle_reader_node.cpp io/ply_read.cpp io/file_series_node.cpp
   PRIVATE nlohmann_json::nlohmann_json)
 # Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it. CGAL only for MeshBoundary (mesh_boundary.cpp).
 spillway_family(sph
   SOURCES sph/neighbor_grid.cpp sph/boundary.cpp sph/solver.cpp sph/scene.cpp sph/emitter_node.cpp
-          sph/boundary_node.cpp sph/solver_node.cpp sph/shapes.cpp sph/mesh_boundary.cpp sph/validation_node.cpp
+          sph/boundary_node.cpp sph/solver_node.cpp sph/solver_checkpoint.cpp sph/shapes.cpp sph/mesh_boundary.cpp sph/validation_node.cpp
           sph/scene_checks.cpp
   PUBLIC Eigen3::Eigen
   PRIVATE TBB::tbb CGAL::CGAL)
@@ -71,9 +72,23 @@ spillway_family(database
 spillway_family(surface
   SOURCES surface/density_grid.cpp surface/marching_cubes_node.cpp surface/formats.cpp
   PRIVATE TBB::tbb OpenVDB::openvdb)
-spillway_family(preview
-  SOURCES preview/image.cpp preview/png.cpp preview/render.cpp preview/preview_node.cpp preview/formats.cpp
-  PRIVATE OpenVDB::openvdb PNG::PNG)
+# The Movie node (an MP4 film of the preview) needs FFmpeg's libraries; without them the family is built
+# without it and the program says so nowhere else, so say it here.
+set(preview_sources preview/image.cpp preview/png.cpp preview/render.cpp preview/preview_node.cpp preview/formats.cpp)
+set(preview_libs OpenVDB::openvdb PNG::PNG)
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(LIBAV QUIET IMPORTED_TARGET libavformat libavcodec libswscale libavutil)
+endif()
+if(LIBAV_FOUND)
+  list(APPEND preview_sources preview/movie.cpp preview/movie_node.cpp)
+  list(APPEND preview_libs PkgConfig::LIBAV)
+else()
+  message(WARNING "FFmpeg's libraries (libavformat, libavcodec, libswscale, libavutil) were not found: the "
+                  "Movie node (MP4 films) is left out. Install them (Debian: apt-get install libavcodec-dev "
+                  "libavformat-dev libswscale-dev libavutil-dev) and configure again to have it.")
+endif()
+spillway_family(preview SOURCES ${preview_sources} PRIVATE ${preview_libs})
 
 # Every family, for the program, the tests and the benchmarks. The program needs none of their symbols,
 # only their static registrations, so it links them even where the linker drops unused libraries.

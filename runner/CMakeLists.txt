@@ -1,8 +1,7 @@
 add_executable(spillway main.cpp commands.cpp sweep.cpp distributed.cpp formats_cmd.cpp)
 target_link_libraries(spillway PRIVATE spillway_core spillway_families spillway_warnings nlohmann_json::nlohmann_json
                       ${CMAKE_DL_LIBS})
-# The version is written once, in the top-level project().
-target_compile_definitions(spillway PRIVATE SPILLWAY_VERSION="${PROJECT_VERSION}")
+# The version is written once, in the top-level project(), and compiled into core (spillway/version.hpp).
 set_target_properties(spillway PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 install(TARGETS spillway RUNTIME DESTINATION bin)

@@ -194,6 +194,24 @@ int report_error(const std::exception& e) {
   return kExitFailure;
 }
 
+namespace {
+
+// Refused before anything runs: a folder (the report's temporary would land beside it, and the
+// rename would fail after the run) and the graph file itself (the report would replace it).
+void check_report_path(const GraphOptions& g) {
+  if (g.report_path.empty()) return;
+  const fs::path p = g.report_path;
+  std::error_code ec;
+  if (!p.has_filename() || fs::is_directory(p, ec))
+    throw UsageError("--report: '" + g.report_path + "' is a folder; give the report a file name, e.g. '" +
+                     (p / "report.json").lexically_normal().string() + "'");
+  if (fs::equivalent(p, g.graph, ec))
+    throw UsageError("--report: '" + g.report_path +
+                     "' is the graph file itself, which the report would overwrite; give another file, e.g. 'run.json'");
+}
+
+}  // namespace
+
 int cmd_run(Args& args, bool plan_only) {
   const char* usage = plan_only ? "usage: spillway plan GRAPH [graph options]\n\n"
                                   "Shows, node by node, what a run with the same options would do: run, load\n"
@@ -203,6 +221,7 @@ int cmd_run(Args& args, bool plan_only) {
                                   "they need and what is not in the cache.\n\n";
   GraphOptions g;
   if (!parse_graph_command(args, g, usage, true)) return kExitOk;
+  check_report_path(g);
   GraphIR graph = load(g);
   if (plan_only) {
     RunOptions o = to_run_options(g, graph, nullptr);
@@ -288,6 +307,7 @@ const char* frames_text(FrameMode m) {
     case FrameMode::Static: return "static";
     case FrameMode::PerFrame: return "per frame";
     case FrameMode::Inherit: return "per frame when an input is";
+    case FrameMode::Gather: return "once, over the frame range (gathers its per-frame inputs)";
   }
   return "";
 }

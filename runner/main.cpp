@@ -8,6 +8,7 @@
 #include "cli.hpp"
 #include "distributed.hpp"
 #include "spillway/registry.hpp"
+#include "spillway/version.hpp"
 
 namespace {
 
@@ -64,7 +65,7 @@ int main(int argc, char** argv) {
     return rest.empty() ? kExitUsage : kExitOk;
   }
   if (rest[0] == "--version") {
-    std::printf("spillway %s\n", SPILLWAY_VERSION);  // the project's version, from CMakeLists.txt
+    std::printf("spillway %s\n", spillway::version());  // the project's version, from CMakeLists.txt
     return kExitOk;
   }
   std::string command = rest[0];

@@ -8,7 +8,7 @@ endif()
 include(GoogleTest)
 
 # The engine's test nodes live in a real plugin, so plugin loading is tested for real.
-add_library(spillway_testnodes MODULE plugin/test_nodes.cpp)
+add_library(spillway_testnodes MODULE plugin/test_nodes.cpp plugin/test_gather_node.cpp)
 target_link_libraries(spillway_testnodes PRIVATE spillway_core spillway_warnings)
 set_target_properties(spillway_testnodes PROPERTIES PREFIX "lib"
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins)
@@ -40,6 +40,8 @@ spillway_test(test_ply test_ply.cpp)
 spillway_test(test_sph_solver test_sph_solver.cpp)
 spillway_test(test_sph_shapes test_sph_shapes.cpp)
 spillway_test(test_sph_nodes test_sph_nodes.cpp)
+# Checkpoints: a run killed with SIGKILL resumes and writes byte-identical frames.
+spillway_test(test_sph_resume test_sph_resume.cpp)
 spillway_test(test_database test_database.cpp)
 spillway_test(test_sequencing test_sequencing.cpp)
 spillway_test(test_surface test_surface.cpp)
@@ -49,6 +51,33 @@ spillway_test(test_sph_validation test_sph_validation.cpp)
 spillway_test(test_sph_physics test_sph_physics.cpp)
 spillway_test(test_assignment test_assignment.cpp)
 spillway_test(test_preview test_preview.cpp)
+# What farms and generic readers get: the report's files, version, host, memory; self-describing HDF5
+# (read by h5py, tests/read_h5_generic.py); the checksums are recomputed with libxxhash itself.
+spillway_test(test_report_farm test_report_farm.cpp)
+target_link_libraries(test_report_farm PRIVATE xxhash::xxhash)
+if(SPILLWAY_HAVE_MPI)
+  add_dependencies(test_report_farm spillway_mpi)  # a distributed run's merged file list
+endif()
+spillway_test(test_h5_described test_h5_described.cpp)
+# Opens the Writer's files in ParaView (pvpython, tests/paraview_read.py); skipped where it is not installed.
+spillway_test(test_paraview test_paraview.cpp)
+spillway_test(test_replay test_replay.cpp)
+spillway_test(test_axes test_axes.cpp)
+spillway_test(test_viewers_axes test_viewers_axes.cpp)  # runs Blender where installed
+spillway_test(test_particle_reader test_particle_reader.cpp)  # runs tests/write_foreign_frames.py
+spillway_test(test_lost_output test_lost_output.cpp)  # non-UTF-8 paths, temporaries, cache modes, RUNPATH
+# Gather nodes (tests/plugin/test_gather_node.cpp); the MPI refusal where the program was built with MPI.
+spillway_test(test_gather test_gather.cpp)
+if(SPILLWAY_HAVE_MPI)
+  add_dependencies(test_gather spillway_mpi)
+endif()
+# The Movie node's films, read back by ffprobe (Debian package ffmpeg); skipped without it or without the node.
+spillway_test(test_movie test_movie.cpp)
+# A full disk (a real tmpfs where run as root, RLIMIT_FSIZE otherwise), headers that declare more than
+# their files hold, interrupts mid-node. Writes its hostile HDF5 files with the C API.
+spillway_test(test_hostile_inputs test_hostile_inputs.cpp)
+target_include_directories(test_hostile_inputs PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
+target_link_libraries(test_hostile_inputs PRIVATE ${HDF5_C_LIBRARIES})
 if(SPILLWAY_HAVE_MPI)
   # Real MPI processes (mpirun -n 2|3 --oversubscribe); the program loads build/lib/libspillway_mpi.so.
   spillway_test(test_mpi test_mpi.cpp)

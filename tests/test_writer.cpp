@@ -110,15 +110,20 @@ TEST_F(WriterTest, SpecIsRegistered) {
   ASSERT_EQ(spec.outputs.size(), 1u);
   EXPECT_EQ(spec.outputs[0].name, "files");
   EXPECT_EQ(spec.outputs[0].type, "table");
-  ASSERT_EQ(spec.params.size(), 2u);
+  ASSERT_EQ(spec.params.size(), 4u);
   EXPECT_EQ(spec.params[0].name, "path");
   EXPECT_EQ(spec.params[0].type, ParamType::OutputPath);
   EXPECT_FALSE(spec.params[0].default_value.has_value());
   EXPECT_EQ(spec.params[1].name, "format");
   EXPECT_EQ(spec.params[1].type, ParamType::Enum);
-  EXPECT_EQ(enum_choices(spec.params[1]), (std::vector<std::string>{"auto", "csv", "json", "h5", "ply", "obj", "vdb", "png"}));
+  EXPECT_EQ(enum_choices(spec.params[1]), (std::vector<std::string>{"auto", "csv", "json", "h5", "ply", "obj", "vtp", "vdb", "png"}));
   ASSERT_TRUE(spec.params[1].default_value.has_value());
   EXPECT_EQ(std::get<std::string>(*spec.params[1].default_value), "auto");
+  EXPECT_EQ(spec.params[2].name, "up_axis");
+  EXPECT_EQ(enum_choices(spec.params[2]), (std::vector<std::string>{"z", "y"}));
+  EXPECT_EQ(std::get<std::string>(*spec.params[2].default_value), "z");
+  EXPECT_EQ(spec.params[3].name, "first_frame");
+  EXPECT_EQ(std::get<std::int64_t>(*spec.params[3].default_value), 0);
 }
 
 TEST_F(WriterTest, CsvContentIsExact) {

@@ -19,9 +19,12 @@
 #include <random>
 #include <regex>
 #include <sstream>
+#include <thread>
 
+#include "json_text.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
+#include "spillway/progress.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -118,7 +121,8 @@ std::optional<EntryManifest> read_manifest(const fs::path& dir, std::string* why
     json j = json::parse(in);
     return manifest_from_json(j);
   } catch (const std::exception& e) {
-    if (why) *why = std::string("manifest unreadable (") + e.what() + ")";
+    // A corrupt manifest is a miss; the parser quotes what it read, which may be any bytes.
+    if (why) *why = "manifest unreadable (" + detail::escape_non_utf8(e.what()) + ")";
     return std::nullopt;
   }
 }
@@ -186,9 +190,11 @@ std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::
       h5::Group g = file.open_group(port);
       outputs[port] = load_value(type, g);
     }
-    // Touch the manifest so that gc keeps recently used entries.
+    // Touch the manifest so that gc keeps recently used entries; a read-only cache (a shared
+    // one on a farm) is never written to, so its use is not recorded.
     std::error_code ec;
-    if (touch) fs::last_write_time(dir / kManifest, fs::file_time_type::clock::now(), ec);
+    if (touch && mode_ != CacheMode::ReadOnly)
+      fs::last_write_time(dir / kManifest, fs::file_time_type::clock::now(), ec);
     if (out_manifest) *out_manifest = *m;
     return outputs;
   } catch (const std::exception& e) {
@@ -228,7 +234,7 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
     manifest.created = now_iso8601();
     {
       std::ofstream out(tmp / kManifest);
-      out << manifest_to_json(manifest).dump(2) << "\n";
+      out << detail::dump_json(manifest_to_json(manifest), 2) << "\n";  // paths that are not UTF-8: \xHH
       out.close();
       if (!out) throw std::runtime_error("cannot write manifest in " + tmp.string());
     }
@@ -397,13 +403,18 @@ DiskCache::Claim DiskCache::claim(const std::string& key) const {
   const fs::path file = dir / (bucket + ".lock");
   int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd < 0) return c;
-  if (flock(fd, LOCK_EX | LOCK_NB) != 0) {
+  // The kernel drops the lock of a process that dies (kill -9 included), so no claim outlives
+  // its holder and there is nothing stale to take over: the wait lasts while the holder computes.
+  // It polls rather than blocks so that Ctrl-C stops it (an empty claim; the caller then stops).
+  auto pause = std::chrono::milliseconds(1);
+  while (flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    if ((errno != EWOULDBLOCK && errno != EINTR) || cancellation::requested()) {
+      close(fd);
+      return c;
+    }
     c.waited_ = true;
-    while (flock(fd, LOCK_EX) != 0)
-      if (errno != EINTR) {
-        close(fd);
-        return c;
-      }
+    std::this_thread::sleep_for(pause);
+    pause = std::min(pause * 2, std::chrono::milliseconds(50));
   }
   c.fd_ = fd;
   return c;

@@ -2,6 +2,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "checkpoints.hpp"
+#include "json_text.hpp"
+
 namespace spillway::detail {
 
 namespace {
@@ -11,7 +14,7 @@ std::string params_json(const NodeIR& n) {
   for (const auto& [name, entry] : n.params) {
     std::visit([&](const auto& v) { j[name] = v; }, entry.value);
   }
-  return j.dump();
+  return dump_json(j);  // a path parameter may hold bytes that are not UTF-8
 }
 
 }  // namespace
@@ -79,7 +82,7 @@ std::optional<Outputs> CacheIO::load(std::size_t i, const std::string& key, std:
   auto t0 = Clock::now();
   if (auto m = memory_.get(key)) {
     events_.item_finished(ItemEvent{i, frame, ItemOutcome::MemoryHit, seconds_since(t0), m->compute_seconds,
-                                    &m->metrics, outputs_bytes(m->outputs)});
+                                    &m->metrics, outputs_bytes(m->outputs), &m->outputs});
     return std::move(m->outputs);
   }
   if (!disk_enabled(ns) || !disk_.reads()) return std::nullopt;
@@ -103,8 +106,24 @@ std::optional<Outputs> CacheIO::load(std::size_t i, const std::string& key, std:
   for (const auto& w : manifest.warnings)
     events_.warning(item_name(*ns.ir, frame) + ": " + w + " (recorded when it was computed)");
   events_.item_finished(ItemEvent{i, frame, ItemOutcome::DiskHit, seconds_since(t0), manifest.compute_seconds,
-                                  &manifest.metrics, outputs_bytes(*outputs)});
+                                  &manifest.metrics, outputs_bytes(*outputs), &*outputs});
   return outputs;
+}
+
+std::optional<Outputs> CacheIO::load_published(std::size_t i, const std::string& key,
+                                               std::optional<std::int64_t> frame, const Node& node) {
+  const NodeState& ns = st_.nodes[i];
+  if (st_.opt.cache_mode == CacheMode::Refresh || !disk_enabled(ns) || !disk_.reads()) return std::nullopt;
+  if (memory_.contains(key)) return load(i, key, frame);
+  // An entry that is absent, or still as unusable as when planning warned of it, is no news.
+  if (!disk_.probe(ns.ir->type, key, nullptr)) return std::nullopt;
+  if (!ns.ir->spec->writes_files) return load(i, key, frame);
+  // A writer planned to run because its files changed must write them again, entry or not.
+  std::optional<LoadedEntry> entry = LoadedEntry{};
+  auto outputs = disk_.load(ns.ir->type, key, &entry->manifest, nullptr);
+  if (!outputs || !node.cached_outputs_valid(*outputs)) return std::nullopt;
+  entry->outputs = std::move(*outputs);
+  return load(i, key, frame, &entry);
 }
 
 std::optional<Outputs> CacheIO::load_shared(std::size_t i, const std::string& key) {
@@ -123,6 +142,16 @@ std::optional<Outputs> CacheIO::load_shared(std::size_t i, const std::string& ke
   }
   memory_.put(key, Recorded{*outputs, manifest.metrics, manifest.compute_seconds});
   events_.item_finished(ItemEvent{i, std::nullopt, ItemOutcome::SharedLoad, seconds_since(t0)});
+  return outputs;
+}
+
+std::optional<Outputs> CacheIO::reload(std::size_t i, const std::string& key) {
+  const NodeState& ns = st_.nodes[i];
+  if (auto m = memory_.get(key)) return std::move(m->outputs);
+  // Keys are content addresses, so an entry this run refreshed is as good as one it read.
+  if (!disk_enabled(ns) || !(disk_.reads() || disk_.writes())) return std::nullopt;
+  auto outputs = disk_.load(ns.ir->type, key, nullptr, nullptr);
+  if (!outputs || !usable(ns, *outputs)) return std::nullopt;
   return outputs;
 }
 
@@ -150,6 +179,7 @@ void CacheIO::store(std::size_t i, const std::string& key, std::optional<std::in
   m.compute_seconds = recorded.compute_seconds;
   try {
     disk_.store(m, recorded.outputs);
+    remove_checkpoints(disk_, m.node_type, key);  // the entry holds what they were for
   } catch (const std::exception& e) {
     events_.warning("could not write the cache entry of node '" + ns.ir->name + "': " + e.what());
   }

@@ -25,8 +25,16 @@ class CacheIO {
   /// Loads from memory, `preloaded` or disk; nullopt (after a warning if the entry was bad) to compute instead.
   std::optional<Outputs> load(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
                               std::optional<LoadedEntry>* preloaded = nullptr);
+  /// The item, if another process published it since planning (checked under its claim, so
+  /// that a concurrent run reuses what this one has not started). Quiet when there is none.
+  /// A writer's entry counts only while its files are as recorded (`node` checks them).
+  std::optional<Outputs> load_published(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
+                                        const Node& node);
   /// A static value another rank computed in this run and stored in the shared disk cache.
   std::optional<Outputs> load_shared(std::size_t i, const std::string& key);
+  /// An item this run has already had, read again without an event (how a gatherer reads the frames'
+  /// items after they ran): from the memory store, else the disk cache; nullopt if neither holds it.
+  std::optional<Outputs> reload(std::size_t i, const std::string& key);
   /// Reports the recorded metrics of an entry that was not loaded (an elided static item).
   void add_recorded_metrics(std::size_t i, const std::string& key);
 

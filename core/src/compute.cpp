@@ -2,6 +2,7 @@
 
 #include <tbb/task_arena.h>
 
+#include "checkpoints.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/registry.hpp"
 
@@ -15,6 +16,19 @@ class ExecContext final : public ComputeContext {
               const std::map<std::string, ValuePtr>& inputs, ProgressSink* progress, Communicator* comm)
       : ir_(ir), params_(params), frame_(frame), inputs_(inputs), progress_(progress), comm_(comm) {}
   Communicator* communicator() const override { return comm_; }
+  void set_checkpoints(Checkpoints* checkpoints) { checkpoints_ = checkpoints; }
+  bool save_checkpoint(double position, const std::map<std::string, ValuePtr>& state) override {
+    return checkpoints_ && checkpoints_->save(position, state);
+  }
+  std::optional<Checkpoint> load_latest_checkpoint() override {
+    return checkpoints_ ? checkpoints_->load_latest() : std::nullopt;
+  }
+  void set_feed(const FrameFeed* feed) { feed_ = feed; }
+  void for_each_frame(const FrameFeed::Each& fn) override {
+    if (!feed_) ComputeContext::for_each_frame(fn);
+    else feed_->each(fn);
+  }
+  std::int64_t gathered_frames() const override { return feed_ ? feed_->frames : 0; }
 
   ValuePtr input(const std::string& port) const override {
     auto it = inputs_.find(port);
@@ -60,6 +74,8 @@ class ExecContext final : public ComputeContext {
   const std::map<std::string, ValuePtr>& inputs_;
   ProgressSink* progress_;
   Communicator* comm_;
+  Checkpoints* checkpoints_ = nullptr;
+  const FrameFeed* feed_ = nullptr;
 };
 
 }  // namespace
@@ -110,7 +126,7 @@ void NodeRunner::check_outputs(const NodeState& ns, std::optional<std::int64_t> 
 
 Outputs NodeRunner::compute(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
                             const std::map<std::string, ValuePtr>& inputs,
-                            const std::map<std::string, std::string>& input_keys) {
+                            const std::map<std::string, std::string>& input_keys, const FrameFeed* feed) {
   NodeState& ns = st_.nodes[i];
   if (cancellation::requested()) throw Interrupted();
   auto t0 = Clock::now();
@@ -119,14 +135,27 @@ Outputs NodeRunner::compute(std::size_t i, const std::string& key, std::optional
   const bool collective = st_.distributed() && ns.ir->spec->collective && !ns.ir->per_frame;
   const bool counted = !collective || st_.rank() == 0;  // one rank stores and reports it
   // Another process (a rank, a sweep point, a second run) computing the same entry: wait
-  // for it and load its result rather than compute it twice at once.
+  // for it and load its result rather than compute it twice at once. Once claimed, the entry
+  // may be there even without a wait: the other process finished it after this one planned.
   DiskCache::Claim claim;
   if (!collective && cache_.shareable(ns)) {
     claim = cache_.claim(key);
-    if (claim.waited())
-      if (auto done = cache_.load(i, key, frame)) return std::move(*done);
+    if (cancellation::requested()) throw Interrupted();
+    if (auto done = cache_.load_published(i, key, frame, *node)) return std::move(*done);
   }
   ExecContext ctx(*ns.ir, ns.params, frame, inputs, st_.opt.progress, collective ? st_.opt.comm : nullptr);
+  // The item's checkpoints: written where its entry will be (under its claim), read unless refreshing.
+  EntryManifest base;
+  base.key = key;
+  base.node_type = ns.ir->type;
+  base.node_version = ns.ir->spec->version;
+  base.node_name = ns.ir->name;
+  base.frame = frame;
+  base.inputs = input_keys;
+  Checkpoints checkpoints(cache_.disk(), events_, std::move(base), !collective && cache_.shareable(ns),
+                          !collective && cache_.disk_enabled(ns) && cache_.disk().reads());
+  ctx.set_checkpoints(&checkpoints);
+  ctx.set_feed(feed);
   auto tc = Clock::now();
   try {
     // Isolation: a node's own parallel loops must not pick up other items while
@@ -147,7 +176,8 @@ Outputs NodeRunner::compute(std::size_t i, const std::string& key, std::optional
   }
   cache_.store(i, key, frame, input_keys, recorded, ctx.warnings_);
   events_.item_finished(
-      ItemEvent{i, frame, ItemOutcome::Ran, seconds_since(t0), compute_s, &ctx.metrics_, outputs_bytes(ctx.outputs_)});
+      ItemEvent{i, frame, ItemOutcome::Ran, seconds_since(t0), compute_s, &ctx.metrics_, outputs_bytes(ctx.outputs_),
+                &ctx.outputs_});
   return std::move(ctx.outputs_);
 }
 

@@ -6,6 +6,13 @@
 
 namespace spillway::detail {
 
+/// A Gather node's per-frame inputs, handed over in frame order by the scheduler (gather.cpp).
+struct FrameFeed {
+  using Each = std::function<void(std::int64_t, const std::map<std::string, ValuePtr>&)>;
+  std::int64_t frames = 0;                 ///< how many frames `each` hands over
+  std::function<void(const Each&)> each;  ///< calls its argument once a frame, in frame order
+};
+
 class NodeRunner {
  public:
   NodeRunner(RunState& state, CacheIO& cache, Events& events) : st_(state), cache_(cache), events_(events) {}
@@ -14,7 +21,8 @@ class NodeRunner {
   Node* construct(std::size_t i);
   /// Computes node i's item at `frame` from its inputs (with their keys, for the manifest).
   Outputs compute(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
-                  const std::map<std::string, ValuePtr>& inputs, const std::map<std::string, std::string>& input_keys);
+                  const std::map<std::string, ValuePtr>& inputs, const std::map<std::string, std::string>& input_keys,
+                  const FrameFeed* feed = nullptr);
 
  private:
   /// Throws a RunError unless every declared output is there and every value is finite.

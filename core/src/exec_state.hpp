@@ -44,6 +44,10 @@ struct NodeState {
   std::exception_ptr construct_error;
   std::atomic<bool> constructed{false};
   std::vector<std::size_t> static_consumers;
+  // A Gather node or a node downstream of one: keyed, planned and run after the frames (gather.cpp).
+  bool gathered = false;
+  // A per-frame node a Gather node that runs reads every frame: its items are pulled with the targets'.
+  bool feeds_gather = false;
 
   // Static items only.
   std::mutex item_mutex;
@@ -97,6 +101,7 @@ struct RunState {
   std::optional<FrameRange> frames;        ///< this rank's frames (all of them in one process)
   std::optional<FrameRange> full_frames;   ///< the run's whole range
   std::vector<FrameState> frame_states;
+  bool gathers = false;                    ///< a needed node gathers frames (frame keys are kept)
 };
 
 using Clock = std::chrono::steady_clock;

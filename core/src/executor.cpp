@@ -115,6 +115,7 @@ class Executor {
           scheduler_.run_static();
         }
         scheduler_.run_frames();
+        scheduler_.run_gathers();  // over the frames just run
       });
     } catch (...) {
       finish(t0, false);

@@ -90,6 +90,7 @@ class Loader {
   void resolve(GraphIR& g);
   void resolve_frame_modes(GraphIR& g);
   void resolve_paths(GraphIR& g);
+  void check_named_files(const GraphIR& g, const NodeIR& n, const std::string& name, const std::string& written);
   void check_output_paths(const GraphIR& g);
   void run_node_checks(const GraphIR& g);
   void read_outputs(GraphIR& g);

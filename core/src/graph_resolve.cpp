@@ -31,10 +31,12 @@ void Loader::resolve(GraphIR& g) {
 
 // In topological order so that Inherit sees its inputs resolved.
 void Loader::resolve_frame_modes(GraphIR& g) {
+  std::vector<bool> gathered(g.nodes.size(), false);  // a Gather node or downstream of one
   for (std::size_t i : g.topological_order()) {
     NodeIR& n = g.nodes[i];
     bool any_per_frame = false;
     for (const auto& e : n.inputs) any_per_frame |= g.nodes[e.source].per_frame;
+    for (const auto& e : n.inputs) gathered[i] = gathered[i] || gathered[e.source];
     switch (n.spec->frames) {
       case FrameMode::Static:
         n.per_frame = false;
@@ -46,7 +48,22 @@ void Loader::resolve_frame_modes(GraphIR& g) {
         break;
       case FrameMode::PerFrame: n.per_frame = true; break;
       case FrameMode::Inherit: n.per_frame = any_per_frame; break;
+      case FrameMode::Gather:
+        n.per_frame = false;
+        gathered[i] = true;
+        if (!any_per_frame)
+          error(n.loc, "node '" + n.name + "' (" + n.type + ") gathers a per-frame input over the frame range, "
+                       "but none of its inputs comes from a per-frame node",
+                "connect an output of a per-frame node (e.g. a Preview of each frame) to one of its inputs");
+        break;
     }
+    if (n.per_frame)
+      for (const auto& e : n.inputs)
+        if (gathered[e.source])
+          error(e.loc, "node '" + n.name + "' (" + n.type + ") is computed per frame, but its input '" + e.port +
+                           "' comes from '" + g.nodes[e.source].name + "', which is made once from the whole frame range",
+                "a result over the whole range cannot feed a per-frame node: feed '" + n.name +
+                    "' from elsewhere, or write the result with a node computed once");
     if (n.per_frame && cache_.per_frame && !cache_.explicit_nodes.count(n.name)) n.cache = *cache_.per_frame;
     // Frame selections: its own and those of its per-frame sources (a node cannot be
     // computed for a frame its inputs are not).
@@ -69,7 +86,8 @@ void Loader::resolve_frame_modes(GraphIR& g) {
 
 // Paths resolve against the graph's folder; input files must exist.
 void Loader::resolve_paths(GraphIR& g) {
-  for (auto& n : g.nodes)
+  for (auto& n : g.nodes) {
+    std::map<std::string, std::string> naming_several;  // name -> as written; checked once all paths are resolved
     for (auto& [name, entry] : n.params) {
       const ParamSpec* spec = n.spec->find_param(name);
       if (spec->type != ParamType::InputFile && spec->type != ParamType::OutputPath) continue;
@@ -81,7 +99,9 @@ void Loader::resolve_paths(GraphIR& g) {
       p = p.lexically_normal();
       entry.value = p.string();
       std::error_code ec;
-      if (spec->type == ParamType::InputFile && !std::filesystem::is_regular_file(p, ec)) {
+      if (spec->type == ParamType::InputFile && spec->files_from) {
+        naming_several.emplace(name, written);
+      } else if (spec->type == ParamType::InputFile && !std::filesystem::is_regular_file(p, ec)) {
         auto at = pending_.param_value_locs.find(n.name + "." + name);
         error(entry.overridden || at == pending_.param_value_locs.end() ? entry.loc : at->second,
               "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): input file '" + written +
@@ -89,6 +109,36 @@ void Loader::resolve_paths(GraphIR& g) {
               "relative paths are relative to the graph file's folder, " + g.base_dir.string());
       }
     }
+    for (const auto& [name, written] : naming_several) check_named_files(g, n, name, written);
+  }
+}
+
+// A parameter that names several files (a frame pattern over a range): each must exist, and the
+// first missing one is named with how many before it were found, which says what range is there.
+void Loader::check_named_files(const GraphIR& g, const NodeIR& n, const std::string& name,
+                               const std::string& written) {
+  const ParamEntry& entry = n.params.at(name);
+  auto at = pending_.param_value_locs.find(n.name + "." + name);
+  const SourceLoc loc = entry.overridden || at == pending_.param_value_locs.end() ? entry.loc : at->second;
+  const std::string what = "parameter '" + name + "' of node '" + n.name + "' (" + n.type + ")";
+  const std::string& value = std::get<std::string>(entry.value);
+  std::vector<std::string> files;
+  try {
+    files = n.spec->find_param(name)->files_from(value, n.resolved_params());
+  } catch (const std::exception& e) {
+    error(loc, what + ": " + e.what(), "check the path and the range of files it names");
+    return;
+  }
+  for (std::size_t k = 0; k < files.size(); ++k) {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(files[k], ec)) continue;
+    error(loc, what + ": input file '" + files[k] + "' not found (file " + std::to_string(k + 1) + " of the " +
+                   std::to_string(files.size()) + " that '" + written + "' names; the " + std::to_string(k) +
+                   " before it exist)",
+          "shorten the range to the files that exist, or write the missing ones; relative paths are relative to "
+          "the graph file's folder, " + g.base_dir.string());
+    return;
+  }
 }
 
 // No two nodes write one file (they would overwrite each other on every run), and none writes

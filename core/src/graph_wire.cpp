@@ -3,10 +3,42 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cctype>
 
 #include "graph_loader.hpp"
+#include "spillway/registry.hpp"
 
 namespace spillway::detail {
+
+namespace {
+
+/// "; or put a X node between them (...)" when a registered node type takes `from` on its
+/// one required input and gives `to`, else nothing. Any family's or plugin's converter, found by its
+/// ports, so the engine needs no list of them.
+std::string converter_hint(const Registry& registry, const std::string& from, const std::string& to,
+                           const std::string& source) {
+  for (const auto& type : registry.names()) {
+    const NodeSpec& spec = registry.find(type)->spec;
+    const PortSpec* in = nullptr;
+    std::size_t required = 0;
+    for (const auto& p : spec.inputs) {
+      if (p.optional) continue;
+      ++required;
+      if (p.type == from) in = &p;
+    }
+    const auto out =
+        std::find_if(spec.outputs.begin(), spec.outputs.end(), [&](const PortSpec& p) { return p.type == to; });
+    if (in == nullptr || required != 1 || out == spec.outputs.end()) continue;
+    std::string name = type.substr(type.rfind('.') + 1);  // "test.Sum" -> "sum": a valid node name
+    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
+    return "; or put a " + type + " node between them (" + from + " in, " + to + " out): add '" + name +
+           ": {type: " + type + ", inputs: {" + in->name + ": " + source + "}}' and connect '" + name + "." +
+           out->name + "' here";
+  }
+  return {};
+}
+
+}  // namespace
 
 void Loader::wire(GraphIR& g) {
   std::vector<std::string> names;
@@ -76,7 +108,8 @@ void Loader::wire_input(GraphIR& g, const RawInput& raw, const std::vector<std::
                        " but input '" + n.name + "." + raw.port + "' (" + n.type + ") takes " + port->type,
           "connect an output of type " + port->type +
               (fitting.empty() ? std::string(" ('spillway nodes' lists each type's ports)")
-                               : ", e.g. " + quoted_list(fitting)));
+                               : ", e.g. " + quoted_list(fitting)) +
+              converter_hint(registry_, out->type, port->type, src_name + "." + src_port));
     pending_.input_errors.insert(n.name);
     return;
   }

@@ -9,8 +9,11 @@
 
 #include <hdf5.h>
 #include <sys/mman.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <mutex>
 #include <type_traits>
@@ -31,6 +34,12 @@ std::recursive_mutex& library_mutex() {
 class Lock {
  public:
   Lock() : lock_(library_mutex()) {
+    // No atexit handler: HDF5 1.10 frees a file whose H5Fclose fails (a full disk) but
+    // keeps its id, and its exit handler then closes the freed file and crashes. Every
+    // file is closed by its owner (File), so the handler has nothing to do for us anyway.
+    // Effective only before the library initialises, which the first Lock precedes.
+    static const bool no_atexit = H5dont_atexit() >= 0;
+    (void)no_atexit;
     // The automatic error printer is a per-thread setting in a thread-safe
     // build, so each thread that touches HDF5 must turn it off for itself;
     // otherwise TBB workers would spray HDF5 stack traces onto stderr.
@@ -44,6 +53,20 @@ class Lock {
  private:
   std::scoped_lock<std::recursive_mutex> lock_;
 };
+
+/// An I/O failure's message from HDF5's file driver is a dump of the write call ("file write
+/// failed: time = ..., errno = 28, error message = 'No space left on device', buf = ...");
+/// the user needs the system's reason, so that is what it becomes.
+std::string plain_os_error(const std::string& text) {
+  const std::string key = "errno = ";
+  const std::size_t at = text.find(key);
+  if (at == std::string::npos) return text;
+  const int code = std::atoi(text.c_str() + at + key.size());
+  if (code <= 0) return text;
+  const std::size_t colon = text.find(':');
+  const std::string what = colon == std::string::npos ? std::string("I/O failed") : text.substr(0, colon);
+  return std::string(std::strerror(code)) + " (" + what + ")";
+}
 
 /// The most specific message on HDF5's error stack; clears the stack.
 std::string take_error_stack() {
@@ -66,7 +89,7 @@ std::string take_error_stack() {
   };
   H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, innermost, &found);
   H5Eclear2(H5E_DEFAULT);
-  return found.text;
+  return plain_os_error(found.text);
 }
 
 [[noreturn]] void fail(const std::string& what) {
@@ -388,6 +411,42 @@ OpenDataset open_dataset(hid_t group, const std::string& where, const std::strin
   return OpenDataset{std::move(dataset), std::move(space), count};
 }
 
+/// Deflate, the strongest filter a stock HDF5 has, shrinks data at most ~1032 times.
+constexpr std::uint64_t kMaxCompression = 1100;
+/// Declared data this small is read even when the file holds none of it (fill values).
+constexpr std::uint64_t kUncheckedBytes = std::uint64_t{1} << 20;
+
+/// Refuses a dataset whose declared size its file cannot hold, before a buffer is sized
+/// by it: a damaged or hostile file may declare 4e8 elements in 38 KB, and reading it
+/// would reserve gigabytes first. The data stored for it must lie in the file, and
+/// account for the declared elements (allowing for compression).
+void check_declared_size(const OpenDataset& d, const std::string& target) {
+  if (d.count == 0) return;
+  Handle type = checked(H5Dget_type(d.dataset.get()), H5Tclose, "cannot read the type of " + target);
+  const std::uint64_t width = std::max<std::size_t>(H5Tget_size(type.get()), 1);
+  const std::uint64_t count = d.count;
+  const bool overflows = count > std::numeric_limits<std::uint64_t>::max() / width;
+  const std::uint64_t declared = overflows ? std::numeric_limits<std::uint64_t>::max() : count * width;
+  const std::uint64_t stored = H5Dget_storage_size(d.dataset.get());
+  hsize_t file_bytes = 0;
+  {
+    Handle file = checked(H5Iget_file_id(d.dataset.get()), H5Fclose, "cannot find the file of " + target);
+    if (H5Fget_filesize(file.get(), &file_bytes) < 0) fail("cannot read the size of the file of " + target);
+  }
+  const auto damaged = [&](const std::string& why) {
+    throw Error(target + ": declares " + std::to_string(count) + " elements (" + std::to_string(declared) +
+                " bytes) but " + why + "; the file is damaged or was not written whole");
+  };
+  if (stored > file_bytes) {
+    damaged("claims " + std::to_string(stored) + " bytes of storage in a file of " + std::to_string(file_bytes));
+  }
+  // No overflow: stored is at most the file's size.
+  if (declared > std::max(kUncheckedBytes, stored * kMaxCompression)) {
+    damaged(stored == 0 ? std::string("the file holds no data for it")
+                        : "the file holds only " + std::to_string(stored) + " bytes of data for it");
+  }
+}
+
 }  // namespace
 
 void Group::write(const std::string& name, std::span<const float> data, std::vector<std::size_t> shape) {
@@ -463,6 +522,7 @@ std::vector<T> Group::read(const std::string& name) const {
   Lock lock;
   require_open(id_, where_);
   OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, join_where(where_, name));
   std::vector<T> out;
   out.reserve(d.count);
   advise_huge_pages(out.data(), d.count * sizeof(T));
@@ -481,6 +541,7 @@ void Group::read_into(const std::string& name, std::span<T> out) const {
   require_open(id_, where_);
   const std::string target = join_where(where_, name);
   OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, target);
   if (d.count != out.size()) {
     throw Error(target + ": dataset has " + std::to_string(d.count) + " elements, the buffer " +
                 std::to_string(out.size()));
@@ -506,6 +567,7 @@ std::vector<std::string> Group::read_strings(const std::string& name) const {
   require_open(id_, where_);
   const std::string target = join_where(where_, name);
   OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, target);
   Handle type = checked(H5Dget_type(d.dataset.get()), H5Tclose, "cannot read the type of " + target);
   const hid_t dataset = d.dataset.get();
   return read_string_data(
@@ -610,11 +672,85 @@ double Group::attr_double(const std::string& name) const {
   return value;
 }
 
+void Group::set_dataset_attr(const std::string& dataset, const std::string& name, const std::string& value) {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string where = join_where(where_, dataset);
+  check_no_nul(value, where + "@" + name);
+  OpenDataset d = open_dataset(id_, where_, dataset);
+  Handle type = vlen_utf8_type();
+  const char* pointer = value.c_str();
+  write_scalar_attr(d.dataset.get(), where, name, type.get(), type.get(), &pointer);
+}
+
+void Group::set_dataset_attr(const std::string& dataset, const std::string& name, double value) {
+  Lock lock;
+  require_open(id_, where_);
+  OpenDataset d = open_dataset(id_, where_, dataset);
+  write_scalar_attr(d.dataset.get(), join_where(where_, dataset), name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &value);
+}
+
+bool Group::has_dataset_attr(const std::string& dataset, const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  OpenDataset d = open_dataset(id_, where_, dataset);
+  const htri_t exists = H5Aexists(d.dataset.get(), name.c_str());
+  if (exists < 0) fail("cannot look up attribute " + join_where(where_, dataset) + "@" + name);
+  return exists > 0;
+}
+
+std::string Group::dataset_attr_string(const std::string& dataset, const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  OpenDataset d = open_dataset(id_, where_, dataset);
+  OpenAttr a = open_scalar_attr(d.dataset.get(), join_where(where_, dataset), name);
+  Handle type = checked(H5Aget_type(a.attr.get()), H5Tclose, "cannot read the type of " + a.target);
+  const hid_t attr = a.attr.get();
+  return read_string_data(
+             type.get(), a.space.get(), 1, [attr](hid_t memory, void* buffer) { return H5Aread(attr, memory, buffer); },
+             a.target)
+      .front();
+}
+
 std::string Group::where() const {
   return where_;
 }
 
 // ---- File
+
+namespace {
+
+/// Empties a file being written whose flush failed: its contents are lost anyway, and
+/// on a full disk this gives back the space that HDF5's close needs for the file's own
+/// metadata. Only the default (sec2) driver's handle is a file descriptor.
+void discard_contents(hid_t file) {
+  Handle fapl(H5Fget_access_plist(file), H5Pclose);
+  if (fapl.get() < 0 || H5Pget_driver(fapl.get()) != H5FD_SEC2) return;
+  void* handle = nullptr;
+  if (H5Fget_vfd_handle(file, H5P_DEFAULT, &handle) < 0 || handle == nullptr) return;
+  (void)::ftruncate(*static_cast<int*>(handle), 0);
+}
+
+/// Closes a file id; returns the first error, empty if none. A file open for writing is
+/// flushed first, and emptied if that fails, so that H5Fclose itself succeeds: a failed
+/// H5Fclose leaves a half-closed file inside the library (see Lock).
+std::string close_file(hid_t file) {
+  std::string error;
+  unsigned intent = 0;
+  if (H5Fget_intent(file, &intent) >= 0 && (intent & H5F_ACC_RDWR) != 0 && H5Fflush(file, H5F_SCOPE_LOCAL) < 0) {
+    error = take_error_stack();
+    if (error.empty()) error = "cannot flush";
+    discard_contents(file);
+  }
+  if (H5Fclose(file) < 0) {
+    const std::string detail = take_error_stack();
+    if (error.empty()) error = detail.empty() ? "cannot close" : detail;
+  }
+  H5Eclear2(H5E_DEFAULT);
+  return error;
+}
+
+}  // namespace
 
 File::File(std::int64_t file_id, std::int64_t root_id, std::string where)
     : Group(root_id, std::move(where)), file_id_(file_id) {}
@@ -627,7 +763,7 @@ File& File::operator=(File&& other) noexcept {
     Group::operator=(std::move(other));
     if (file_id_ >= 0) {
       Lock lock;
-      H5Fclose(file_id_);
+      (void)close_file(file_id_);
     }
     file_id_ = std::exchange(other.file_id_, -1);
   }
@@ -639,7 +775,7 @@ File::~File() {
   // The root group goes first so that the file's last open object is gone
   // when H5Fclose runs, and the file really closes here.
   if (id_ >= 0) H5Gclose(std::exchange(id_, -1));
-  if (file_id_ >= 0) H5Fclose(std::exchange(file_id_, -1));
+  if (file_id_ >= 0) (void)close_file(std::exchange(file_id_, -1));
 }
 
 namespace {
@@ -686,11 +822,13 @@ void File::close() {
   Lock lock;
   if (file_id_ < 0 && id_ < 0) return;
   const std::string name = where_;
-  bool ok = true;
-  if (file_id_ >= 0 && H5Fflush(file_id_, H5F_SCOPE_LOCAL) < 0) ok = false;
-  if (id_ >= 0 && H5Gclose(std::exchange(id_, -1)) < 0) ok = false;
-  if (file_id_ >= 0 && H5Fclose(std::exchange(file_id_, -1)) < 0) ok = false;
-  if (!ok) fail("cannot close HDF5 file " + name);
+  std::string error;
+  if (id_ >= 0 && H5Gclose(std::exchange(id_, -1)) < 0) error = take_error_stack();
+  if (file_id_ >= 0) {
+    const std::string closing = close_file(std::exchange(file_id_, -1));
+    if (!closing.empty()) error = closing;
+  }
+  if (!error.empty()) throw Error("cannot close HDF5 file " + name + ": " + error);
 }
 
 }  // namespace spillway::h5

@@ -33,12 +33,31 @@ std::size_t Mesh::bytes() const {
   return sizeof(*this) + 4 * (vertices_.size() + triangles_.size() + normals_.size());
 }
 
+namespace {
+
+/// A dataset's unit, openPMD-style, as on particle frames (particles.cpp; docs/formats.md).
+void describe(h5::Group& group, const std::string& dataset, const char* unit, const char* description) {
+  group.set_dataset_attr(dataset, "unit", unit);
+  group.set_dataset_attr(dataset, "unitSI", 1.0);
+  group.set_dataset_attr(dataset, "description", description);
+}
+
+}  // namespace
+
 void Mesh::save_fields(h5::Group& group) const {
   group.write("origin", std::span<const double>(origin_));
+  describe(group, "origin", "m", "the point the vertices are offsets from, in double precision");
   group.write("vertices", std::span<const float>(vertices_), {vertex_count(), 3});
+  describe(group, "vertices", "m",
+           "offsets from origin: a vertex is origin + vertices[i] (add them in double precision)");
+  group.set_dataset_attr("vertices", "offset_from", "origin");
   std::vector<std::int32_t> indices(triangles_.begin(), triangles_.end());
   group.write("triangles", std::span<const std::int32_t>(indices), {triangle_count(), 3});
-  if (has_normals()) group.write("normals", std::span<const float>(normals_), {vertex_count(), 3});
+  describe(group, "triangles", "1", "vertex indices from 0, counter-clockwise seen from outside the water");
+  if (has_normals()) {
+    group.write("normals", std::span<const float>(normals_), {vertex_count(), 3});
+    describe(group, "normals", "1", "unit vertex normals, pointing out of the water");
+  }
 }
 
 void Mesh::hash_fields(Hasher& hasher) const {

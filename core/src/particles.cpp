@@ -85,15 +85,41 @@ std::size_t Particles::bytes() const {
          (density_ ? density_->size() * sizeof(float) : 0) + (weight_ ? weight_->size() * sizeof(float) : 0);
 }
 
+namespace {
+
+/// A dataset's unit in the spirit of openPMD: `unit` says it, `unitSI` is the factor to SI (every
+/// value here is SI already), so that a generic reader need not know this layout to scale it.
+void describe(h5::Group& group, const std::string& dataset, const char* unit, const char* description) {
+  group.set_dataset_attr(dataset, "unit", unit);
+  group.set_dataset_attr(dataset, "unitSI", 1.0);
+  group.set_dataset_attr(dataset, "description", description);
+}
+
+}  // namespace
+
+// The attributes go into the cache's copy too: one layout for every file, and the cache keys
+// hash the values, never the file bytes (a file's checksum is taken from the file as written).
 void Particles::save_fields(h5::Group& group) const {
   const std::size_t n = ids_.size();
   group.set_attr("time", time_);
   group.write("origin", std::span<const double>(origin_));
+  describe(group, "origin", "m", "the point the positions are offsets from, in double precision");
   group.write("ids", std::span<const std::uint64_t>(ids_));
+  describe(group, "ids", "1", "particle ids, unique in a frame and stable over a particle's life");
   group.write("positions", std::span<const float>(positions_), {n, 3});
+  describe(group, "positions", "m",
+           "offsets from origin: a particle's position is origin + positions[i] (add them in double precision)");
+  group.set_dataset_attr("positions", "offset_from", "origin");
   group.write("velocities", std::span<const float>(velocities_), {n, 3});
-  if (density_) group.write("density", std::span<const float>(*density_));
-  if (weight_) group.write("weight", std::span<const float>(*weight_));
+  describe(group, "velocities", "m/s", "velocities");
+  if (density_) {
+    group.write("density", std::span<const float>(*density_));
+    describe(group, "density", "kg/m^3", "mass densities");
+  }
+  if (weight_) {
+    group.write("weight", std::span<const float>(*weight_));
+    describe(group, "weight", "1", "cross-fade weights in [0, 1]");
+  }
 }
 
 void Particles::hash_fields(Hasher& hasher) const {

@@ -22,6 +22,13 @@ std::string key_prefix(const NodeIR& n) {
     const ParamSpec* spec = n.spec->find_param(name);
     if (!spec->invalidates) continue;
     h.str(name);
+    if (spec->type == ParamType::InputFile && spec->files_from && !std::get<std::string>(entry.value).empty()) {
+      // Every file the value names, in order: editing any frame of a sequence recomputes.
+      const std::vector<std::string> files = spec->files_from(std::get<std::string>(entry.value), n.resolved_params());
+      h.str("files-content").u64(files.size());
+      for (const auto& file : files) h.str(file_hash128(file));
+      continue;
+    }
     if (spec->type == ParamType::InputFile) {
       const std::string& file = std::get<std::string>(entry.value);
       h.str("file-content").str(file.empty() ? std::string("no file") : file_hash128(file));
@@ -84,6 +91,7 @@ void Planner::select() {
   st_.order.clear();
   for (std::size_t i : g.topological_order())
     if (st_.nodes[i].needed) st_.order.push_back(i);
+  mark_gathered();
 }
 
 void Planner::choose_frames() {
@@ -129,12 +137,13 @@ void Planner::hash_keys() {
       throw RunError(ns.ir->name, std::nullopt, std::string("cannot hash an input file: ") + e.what(),
                      "check that the files named by its parameters are readable");
     }
-    if (!ns.ir->per_frame) {
+    if (!ns.ir->per_frame && !ns.gathered) {  // a gathered node's key waits for the frames' (plan_gathers)
       ns.static_key = item_key(i, std::nullopt, nullptr);
       events_.node_key(i, ns.static_key);
     }
     for (const auto& e : ns.ir->inputs)
-      if (!st_.g.nodes[e.source].per_frame && !ns.ir->per_frame) st_.nodes[e.source].static_consumers.push_back(i);
+      if (!st_.g.nodes[e.source].per_frame && !ns.ir->per_frame && !ns.gathered)
+        st_.nodes[e.source].static_consumers.push_back(i);
   }
 }
 
@@ -156,17 +165,22 @@ std::string Planner::item_key(std::size_t i, std::optional<std::int64_t> frame,
 
 // One frame's keys and plans: backwards from the per-frame targets, a hit stops the walk and a
 // miss demands its inputs (a static input is marked for plan_static). `first`: report its keys.
+void Planner::frame_keys(FrameState& fs) {
+  fs.keys.assign(st_.nodes.size(), {});
+  for (std::size_t i : st_.order)
+    if (st_.g.nodes[i].per_frame) fs.keys[i] = item_key(i, fs.frame, &fs.keys);
+}
+
 void Planner::plan_frame(FrameState& fs, bool first) {
   const GraphIR& g = st_.g;
   const std::size_t n = st_.nodes.size();
-  fs.keys.assign(n, {});
   fs.plans.assign(n, Plan::None);
   fs.preloaded.assign(n, std::nullopt);
-  for (std::size_t i : st_.order)
-    if (g.nodes[i].per_frame) fs.keys[i] = item_key(i, fs.frame, &fs.keys);
   std::vector<bool> demanded(n, false);
   for (std::size_t i : st_.order)
-    if (g.nodes[i].per_frame && st_.nodes[i].is_target && g.nodes[i].computes_frame(fs.frame)) demanded[i] = true;
+    if (g.nodes[i].per_frame && (st_.nodes[i].is_target || st_.nodes[i].feeds_gather) &&
+        g.nodes[i].computes_frame(fs.frame))
+      demanded[i] = true;
   for (auto it = st_.order.rbegin(); it != st_.order.rend(); ++it) {
     std::size_t i = *it;
     if (!g.nodes[i].per_frame) continue;
@@ -226,7 +240,14 @@ void Planner::plan_frames() {
       if (cancellation::requested()) throw Interrupted();
       FrameState& fs = st_.frame_states[static_cast<std::size_t>(k)];
       fs.frame = st_.frames->first + k;
-      plan_frame(fs, k == 0);
+      frame_keys(fs);
+    }
+  });
+  plan_gathers();
+  tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, st_.frames->count()), [&](const auto& r) {
+    for (std::int64_t k = r.begin(); k != r.end(); ++k) {
+      if (cancellation::requested()) throw Interrupted();
+      plan_frame(st_.frame_states[static_cast<std::size_t>(k)], k == 0);
     }
   });
 }
@@ -234,7 +255,7 @@ void Planner::plan_frames() {
 void Planner::plan_static() {
   for (auto it = st_.order.rbegin(); it != st_.order.rend(); ++it) {
     NodeState& ns = st_.nodes[*it];
-    if (ns.ir->per_frame) continue;
+    if (ns.ir->per_frame || ns.gathered) continue;  // gathered: planned by plan_gathers
     if (!ns.is_target && !ns.demanded) {
       ns.plan = Plan::Elided;
     } else {

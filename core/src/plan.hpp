@@ -24,6 +24,13 @@ class Planner {
   void plan_static();
 
  private:
+  // Gather nodes (gather.cpp): which nodes are gathered (refused in a distributed run), then, once
+  // every frame's keys are known, their keys and plans (before the frames': a running gatherer
+  // demands its per-frame inputs in every frame).
+  void mark_gathered();
+  void plan_gathers();
+  std::string gather_key(std::size_t i) const;
+  void frame_keys(FrameState& fs);
   void plan_frame(FrameState& fs, bool first);
   // Key of node i at `frame` (nullopt for static nodes); `frame_keys` holds this frame's keys of
   // upstream per-frame nodes.

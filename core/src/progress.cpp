@@ -42,13 +42,36 @@ void install_signal_handlers() {
 }
 }  // namespace cancellation
 
-TerminalProgress::TerminalProgress(bool quiet) : tty_(isatty(STDERR_FILENO) != 0), quiet_(quiet) {}
+namespace {
+
+std::int64_t now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+/// "42s", "3:07", "1:02:09": short, and minutes:seconds where a glance wants them.
+std::string clock_text(double seconds) {
+  if (!(seconds >= 0) || seconds > 1e7) return "--";
+  const auto s = static_cast<long long>(seconds + 0.5);
+  char buf[32];
+  if (s < 60) std::snprintf(buf, sizeof buf, "%llds", s);
+  else if (s < 3600) std::snprintf(buf, sizeof buf, "%lld:%02lld", s / 60, s % 60);
+  else std::snprintf(buf, sizeof buf, "%lld:%02lld:%02lld", s / 3600, s / 60 % 60, s % 60);
+  return buf;
+}
+
+// Rates are only shown once there is a second of evidence: the first items say little.
+constexpr std::int64_t kRateAfterNs = 1'000'000'000;
+
+}  // namespace
+
+TerminalProgress::TerminalProgress(bool quiet)
+    : tty_(isatty(STDERR_FILENO) != 0), quiet_(quiet), start_ns_(now_ns()) {}
 TerminalProgress::~TerminalProgress() { finish(); }
 
 void TerminalProgress::draw(const std::string& text) {
   if (!tty_ || quiet_) return;
-  auto now = std::chrono::steady_clock::now().time_since_epoch();
-  std::int64_t ns = std::chrono::duration_cast<std::chrono::nanoseconds>(now).count();
+  const std::int64_t ns = now_ns();
   std::lock_guard lock(g_draw_mutex);
   if (ns - last_draw_ns_ < 100'000'000) return;  // 10 redraws a second is plenty
   last_draw_ns_ = ns;
@@ -57,16 +80,65 @@ void TerminalProgress::draw(const std::string& text) {
   line_shown_ = true;
 }
 
-void TerminalProgress::node_progress(const std::string& node, double fraction) {
+std::string TerminalProgress::frames_text(std::int64_t ns) const {
+  std::string rate = "-- frames/s", eta = "--";
+  const double seconds = 1e-9 * static_cast<double>(ns - frames_first_ns_);
+  if (ns - frames_first_ns_ >= kRateAfterNs && frames_done_ > frames_first_done_) {
+    const double per_second = static_cast<double>(frames_done_ - frames_first_done_) / seconds;
+    char buf[64];
+    std::snprintf(buf, sizeof buf, per_second >= 10 ? "%.0f frames/s" : "%.2g frames/s", per_second);
+    rate = buf;
+    eta = clock_text(static_cast<double>(frames_total_ - frames_done_) / per_second);
+  }
   char buf[256];
-  std::snprintf(buf, sizeof buf, "[%s] %5.1f%%", node.c_str(), 100.0 * fraction);
+  std::snprintf(buf, sizeof buf, "frames %lld/%lld  %s elapsed  %s  ETA %s", static_cast<long long>(frames_done_),
+                static_cast<long long>(frames_total_), clock_text(1e-9 * static_cast<double>(ns - start_ns_)).c_str(),
+                rate.c_str(), eta.c_str());
+  return buf;
+}
+
+void TerminalProgress::node_progress(const std::string& node, double fraction) {
+  if (!tty_ || quiet_) return;
+  const std::int64_t ns = now_ns();
+  char buf[320];
+  {
+    std::lock_guard lock(g_draw_mutex);
+    if (frames_first_ns_ >= 0) {
+      // Once frames finish, their count, rate and ETA lead; a slow frame's node says how far it is.
+      std::snprintf(buf, sizeof buf, "%s  [%s] %.0f%%", frames_text(ns).c_str(), node.c_str(), 100.0 * fraction);
+    } else {
+      // A node's rate is its fraction per second since the first report of its item (a solver's
+      // steps); a fraction going back is the node's next item (a per-frame node), timed afresh.
+      NodeClock& c = node_clocks_.try_emplace(node, NodeClock{ns, fraction, fraction}).first->second;
+      if (fraction < c.last_fraction) c = NodeClock{ns, fraction, fraction};
+      c.last_fraction = fraction;
+      const double seconds = 1e-9 * static_cast<double>(ns - c.first_ns);
+      const std::string eta = ns - c.first_ns >= kRateAfterNs && fraction > c.first_fraction
+                                  ? clock_text((1.0 - fraction) * seconds / (fraction - c.first_fraction))
+                                  : std::string("--");
+      std::snprintf(buf, sizeof buf, "[%s] %5.1f%%  %s elapsed  ETA %s", node.c_str(), 100.0 * fraction,
+                    clock_text(1e-9 * static_cast<double>(ns - start_ns_)).c_str(), eta.c_str());
+    }
+  }
   draw(buf);
 }
 
 void TerminalProgress::frames_progress(std::int64_t done, std::int64_t total) {
-  char buf[128];
-  std::snprintf(buf, sizeof buf, "frames %lld/%lld", static_cast<long long>(done), static_cast<long long>(total));
-  draw(buf);
+  if (!tty_ || quiet_) return;
+  const std::int64_t ns = now_ns();
+  std::string text;
+  {
+    std::lock_guard lock(g_draw_mutex);
+    if (frames_first_ns_ < 0) {
+      frames_first_ns_ = ns;
+      frames_first_done_ = done;
+    }
+    frames_done_ = done;
+    frames_total_ = total;
+    text = frames_text(ns);
+    if (done == total) last_draw_ns_ = 0;  // the last count always shows, whatever was drawn just before
+  }
+  draw(text);
 }
 
 void TerminalProgress::warning(const std::string& message) {
@@ -80,6 +152,10 @@ void TerminalProgress::finish() {
   std::lock_guard lock(g_draw_mutex);
   if (line_shown_) std::fprintf(stderr, "\r\033[K");
   line_shown_ = false;
+  // A sweep draws its points' runs on one line in turn: each is timed from its own start.
+  start_ns_ = now_ns();
+  frames_first_ns_ = -1;
+  node_clocks_.clear();
 }
 
 }  // namespace spillway

@@ -53,7 +53,7 @@ std::optional<std::string> spec_problem(const NodeSpec& spec) {
 }
 }  // namespace
 
-bool Registry::add_node_abi3(NodeSpec spec, NodeFactory factory) {
+bool Registry::add_node_abi4(NodeSpec spec, NodeFactory factory) {
   if (auto problem = spec_problem(spec)) {
     problems_.push_back("node type '" + spec.type + "' (" + current_origin_ + "): " + *problem);
     return true;

@@ -1,10 +1,13 @@
 #include "spillway/report.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <tuple>
 
+#include "json_text.hpp"
 #include "spillway/cache.hpp"
 
 namespace spillway {
@@ -35,6 +38,22 @@ const NodeReport* RunReport::find(const std::string& name) const {
 
 namespace {
 nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+// Sorted by path (then frame), so that a report does not depend on which thread finished first.
+nlohmann::json files_json(std::vector<WrittenFile> files) {
+  std::sort(files.begin(), files.end(), [](const WrittenFile& a, const WrittenFile& b) {
+    return std::tie(a.path, a.frame) < std::tie(b.path, b.frame);
+  });
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& f : files)
+    out.push_back({{"path", f.path},
+                   {"bytes", f.bytes},
+                   {"xxh3_64", f.checksum},
+                   {"node", f.node},
+                   {"frame", f.frame ? nlohmann::json(*f.frame) : nlohmann::json(nullptr)},
+                   {"written", f.written}});
+  return out;
+}
 }  // namespace
 
 std::string RunReport::to_json() const {
@@ -51,6 +70,12 @@ std::string RunReport::to_json() const {
   j["interrupted"] = interrupted;
   j["error"] = error.empty() ? json(nullptr) : json(error);
   j["warnings"] = warnings;
+  j["version"] = version;
+  j["start_time"] = start_time;
+  j["host"] = host;
+  j["command_line"] = command_line;
+  j["peak_memory_bytes"] = peak_memory_bytes;
+  j["files"] = files_json(files);
   json totals = {{"ran", 0}, {"disk_hits", 0}, {"memory_hits", 0}, {"elided", 0}, {"skipped_nodes", 0}};
   json ns = json::array();
   for (const auto& n : nodes) {
@@ -83,7 +108,7 @@ std::string RunReport::to_json() const {
   }
   j["totals"] = totals;
   j["nodes"] = ns;
-  return j.dump(2) + "\n";
+  return detail::dump_json(j, 2) + "\n";  // paths that are not UTF-8: \xHH
 }
 
 std::string RunReport::summary() const {

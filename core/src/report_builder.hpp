@@ -45,10 +45,13 @@ class ReportBuilder final : public RunObserver {
     ItemMetrics item_metrics;
   };
   void count(NodeReport& report, ItemOutcome outcome);
+  void record_files(const ItemEvent& event);
 
   bool planning_;
   std::vector<Slot> slots_;
   std::mutex warn_mutex_;
+  std::mutex files_mutex_;
+  std::vector<bool> writes_files_;  ///< by node: NodeSpec::writes_files
   RunReport report_;
 };
 

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "json_text.hpp"
 #include "report_builder.hpp"
 
 namespace spillway::detail {
@@ -102,6 +103,31 @@ void merge_metrics(NodeReport& n, std::size_t i, const std::vector<json>& ranks)
     for (const auto& [k, v] : metrics) n.metrics[k].add(v);
 }
 
+json files_json(const std::vector<WrittenFile>& files) {
+  json out = json::array();
+  for (const auto& f : files)
+    out.push_back({f.path, f.bytes, f.checksum, f.node, f.frame ? json(*f.frame) : json(nullptr), f.written});
+  return out;
+}
+
+// Every rank's files (their frames are disjoint; a static writer runs on one rank), and the
+// largest peak memory: each rank is a process of its own, on a machine of its own or not.
+void merge_files_and_memory(RunReport& report, const std::vector<json>& ranks) {
+  report.files.clear();
+  report.peak_memory_bytes = 0;
+  for (const auto& r : ranks) {
+    for (const auto& f : r.at("files")) {
+      const json& frame = f.at(4);
+      report.files.push_back(WrittenFile{f.at(0).get<std::string>(), f.at(1).get<std::uint64_t>(),
+                                         f.at(2).get<std::string>(), f.at(3).get<std::string>(),
+                                         frame.is_null() ? std::nullopt : std::optional(frame.get<std::int64_t>()),
+                                         f.at(5).get<bool>()});
+    }
+    report.peak_memory_bytes = std::max(report.peak_memory_bytes, r.at("peak").get<std::uint64_t>());
+  }
+  report.host = ranks.front().at("host").get<std::string>();  // rank 0's: the merged report is the same on every rank
+}
+
 }  // namespace
 
 void ReportBuilder::merge_ranks(Communicator& comm, const GraphIR& graph) {
@@ -109,11 +135,17 @@ void ReportBuilder::merge_ranks(Communicator& comm, const GraphIR& graph) {
   for (const auto& n : report_.nodes) mine.push_back(node_counts(n));
   std::vector<ItemMetrics*> items;
   for (auto& s : slots_) items.push_back(&s.item_metrics);
-  const auto all =
-      comm.allgather(json{{"nodes", mine}, {"items", item_metrics_json(items)}, {"warnings", report_.warnings}}.dump());
+  const json gathered{{"nodes", mine},
+                      {"items", item_metrics_json(items)},
+                      {"warnings", report_.warnings},
+                      {"files", files_json(report_.files)},
+                      {"peak", report_.peak_memory_bytes},
+                      {"host", report_.host}};
+  const auto all = comm.allgather(dump_json(gathered));  // paths that are not UTF-8 go as \xHH
   std::vector<json> ranks;
   for (const auto& text : all) ranks.push_back(json::parse(text));
   report_.warnings = merged_warnings(ranks);
+  merge_files_and_memory(report_, ranks);
   for (std::size_t i = 0; i < report_.nodes.size(); ++i) {
     merge_counts(report_.nodes[i], i, graph.nodes[i].per_frame, ranks);
     merge_metrics(report_.nodes[i], i, ranks);

@@ -11,6 +11,7 @@ namespace spillway::detail {
 
 const Outputs& Scheduler::obtain_static(std::size_t i) {
   NodeState& ns = st_.nodes[i];
+  if (ns.ir->spec->frames == FrameMode::Gather) return obtain_gather(i);
   std::lock_guard lock(ns.item_mutex);
   if (ns.done) return ns.outputs;
   std::optional<Outputs> out;
@@ -35,7 +36,7 @@ void Scheduler::run_static() {
   std::vector<std::size_t> to_run;
   std::vector<std::atomic<int>> pending(st_.nodes.size());
   for (std::size_t i : st_.order)
-    if (!st_.g.nodes[i].per_frame && st_.nodes[i].plan == Plan::Run) to_run.push_back(i);
+    if (!st_.g.nodes[i].per_frame && !st_.nodes[i].gathered && st_.nodes[i].plan == Plan::Run) to_run.push_back(i);
   for (std::size_t i : to_run) {
     int n = 0;
     for (const auto& e : st_.g.nodes[i].inputs) n += st_.nodes[e.source].plan == Plan::Run ? 1 : 0;
@@ -54,7 +55,7 @@ void Scheduler::run_static() {
   tg.wait();
   // Static targets are results: load (and so verify) them even when cached.
   for (std::size_t i : st_.order)
-    if (!st_.g.nodes[i].per_frame && st_.nodes[i].is_target) obtain_static(i);
+    if (!st_.g.nodes[i].per_frame && !st_.nodes[i].gathered && st_.nodes[i].is_target) obtain_static(i);
 }
 
 // The static items that some rank planned to run (every rank planned its own frames).
@@ -152,13 +153,15 @@ void Scheduler::run_frames() {
       fs.done.assign(st_.nodes.size(), false);
       fs.outputs.assign(st_.nodes.size(), {});
       for (std::size_t i : st_.order)
-        if (g.nodes[i].per_frame && st_.nodes[i].is_target && g.nodes[i].computes_frame(fs.frame)) obtain_frame(fs, i);
+        if (g.nodes[i].per_frame && (st_.nodes[i].is_target || st_.nodes[i].feeds_gather) &&
+            g.nodes[i].computes_frame(fs.frame))
+          obtain_frame(fs, i);
       for (std::size_t i : st_.order)
         if (g.nodes[i].per_frame && !fs.done[i] && g.nodes[i].computes_frame(fs.frame))
           events_.item_finished(ItemEvent{i, fs.frame, ItemOutcome::Elided});
       // A frame's values are not needed once it is done; the memory store keeps recent ones.
       fs.outputs = {};
-      fs.keys = {};
+      if (!st_.gathers) fs.keys = {};  // a gatherer reads the frames' items by their keys
       fs.preloaded = {};
       if (st_.opt.progress) st_.opt.progress->frames_progress(++frames_done, total);
     }

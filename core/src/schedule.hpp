@@ -17,8 +17,13 @@ class Scheduler {
   void run_static_distributed();
   /// The frames, in parallel; per frame, the items its targets pull.
   void run_frames();
+  /// After the frames: the Gather nodes that are needed, and what they feed (gather.cpp).
+  void run_gathers();
 
  private:
+  const Outputs& obtain_gather(std::size_t i);
+  /// Node `src`'s outputs at a frame already run, for a gatherer: from the cache, else recomputed.
+  Outputs frame_outputs(FrameState& fs, std::size_t src);
   const Outputs& obtain_static(std::size_t i);
   const Outputs& obtain_frame(FrameState& fs, std::size_t i);
   std::vector<bool> run_by_any_rank();

@@ -227,11 +227,20 @@ ValuePtr GroupDB::load(const h5::Group& group) {
                            group_name(static_cast<std::size_t>(std::max<std::int64_t>(count - 1, 0))) +
                            "' is missing (truncated, or not written by a Writer)");
   }
-  std::vector<Group> groups(static_cast<std::size_t>(count));
-  for (std::size_t k = 0; k < groups.size(); ++k) {
+  // The last name alone proves little: a 38 KB file holding just 'group_009999999' would have
+  // 1e7 groups sized before the first missing one is found. The groups must all be there.
+  std::size_t held = 0;
+  for (const std::string& child : group.children()) held += child.rfind("group_", 0) == 0 ? 1 : 0;
+  if (held != static_cast<std::uint64_t>(count)) {
+    throw_load_error("group database", group.where(), "says it holds " + std::to_string(count) + " groups, but " +
+                                                          std::to_string(held) + " are in the file (truncated, or not written by a Writer)");
+  }
+  std::vector<Group> groups;
+  groups.reserve(held);
+  for (std::size_t k = 0; k < held; ++k) {
     const std::string name = group_name(k);
     if (!group.has(name)) throw_load_error("group database", group.where(), "is missing '" + name + "' (truncated?)");
-    groups[k] = load_group(group.open_group(name), version);
+    groups.push_back(load_group(group.open_group(name), version));
   }
   std::optional<Group> layer;
   if (version >= 2 && group.has("layer")) layer = load_group(group.open_group("layer"), version);

@@ -1,56 +1,24 @@
 // Binary little-endian PLY writing (layouts in ply.hpp).
 #include "ply.hpp"
 
-#include <algorithm>
 #include <array>
-#include <bit>
-#include <cerrno>
 #include <charconv>
-#include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <fstream>
 #include <limits>
-#include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "binary_out.hpp"
 
 namespace spillway::io {
 
 namespace {
 
-/// Vertices (or faces) encoded per write call: bounded memory for any size.
-constexpr std::size_t kVerticesPerWrite = 65536;
-
-template <class T>
-void put_le(std::vector<char>& out, T value) {
-  static_assert(std::is_trivially_copyable_v<T> && (sizeof(T) == 1 || sizeof(T) == 4 || sizeof(T) == 8));
-  if constexpr (sizeof(T) == 1) {
-    out.push_back(static_cast<char>(value));
-  } else {
-    using Bits = std::conditional_t<sizeof(T) == 4, std::uint32_t, std::uint64_t>;
-    Bits bits = std::bit_cast<Bits>(value);
-    for (std::size_t b = 0; b < sizeof(T); ++b) {
-      out.push_back(static_cast<char>(bits & 0xffu));
-      bits >>= 8;
-    }
-  }
-}
-
 std::string shortest(double v) {
   char buffer[64];
   const auto result = std::to_chars(buffer, buffer + sizeof buffer, v);
   return std::string(buffer, result.ptr);
-}
-
-/// Whether any of `n` absolute points is beyond the float limit (then x y z are written as double).
-template <class PointAt>
-bool needs_double(std::size_t n, PointAt point) {
-  double largest = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    for (double c : point(i)) largest = std::max(largest, std::fabs(c));
-  }
-  return largest > kPlyFloatCoordinateLimit;
 }
 
 /// The header lines every Spillway PLY shares: magic, format and the `title` comment; then, after the
@@ -82,31 +50,6 @@ void put_xyz(std::vector<char>& body, const std::array<double, 3>& p, bool doubl
   }
 }
 
-std::ofstream open(const std::filesystem::path& file, const std::string& header) {
-  std::ofstream out(file, std::ios::binary | std::ios::trunc);
-  if (!out) throw std::runtime_error("cannot create '" + file.string() + "': " + std::strerror(errno));
-  out.write(header.data(), static_cast<std::streamsize>(header.size()));
-  return out;
-}
-
-void finish(std::ofstream& out, const std::filesystem::path& file) {
-  out.close();
-  if (!out) throw std::runtime_error("cannot write '" + file.string() + "': " + std::strerror(errno));
-}
-
-/// Encodes items [0, n) `kVerticesPerWrite` at a time with `encode(body, i)` and writes them.
-template <class Encode>
-void write_chunked(std::ofstream& out, std::size_t n, std::size_t record, Encode encode) {
-  std::vector<char> body;
-  body.reserve(record * std::min(n, kVerticesPerWrite));
-  for (std::size_t start = 0; start < n && out; start += kVerticesPerWrite) {
-    body.clear();
-    const std::size_t end = std::min(n, start + kVerticesPerWrite);
-    for (std::size_t i = start; i < end; ++i) encode(body, i);
-    out.write(body.data(), static_cast<std::streamsize>(body.size()));
-  }
-}
-
 std::string particle_header(const Particles& particles, bool double_xyz, bool wide_ids) {
   std::string header = header_start("Spillway particles, time " + shortest(particles.time()) + " s");
   header += origin_and_precision(particles.origin(), double_xyz);
@@ -127,11 +70,12 @@ void write_particles_ply(const Particles& particles, const std::filesystem::path
   const std::size_t n = particles.size();
   const std::span<const std::uint64_t> ids = particles.ids();
   // Choices that depend on the data: coordinate precision and id width.
-  const bool double_xyz = needs_double(n, [&](std::size_t i) { return particles.absolute_position(i); });
+  const bool double_xyz = any_coordinate_beyond(
+      n, [&](std::size_t i) { return particles.absolute_position(i); }, kPlyFloatCoordinateLimit);
   bool wide_ids = false;
   for (std::uint64_t id : ids) wide_ids = wide_ids || id > std::numeric_limits<std::uint32_t>::max();
 
-  std::ofstream out = open(file, particle_header(particles, double_xyz, wide_ids));
+  std::ofstream out = open_binary(file, particle_header(particles, double_xyz, wide_ids));
   const std::span<const float> velocities = particles.velocities();
   const std::span<const float> density = particles.density();
   const std::span<const float> weight = particles.weight();
@@ -149,18 +93,19 @@ void write_particles_ply(const Particles& particles, const std::filesystem::path
     if (!density.empty()) put_le(body, density[i]);
     if (!weight.empty()) put_le(body, weight[i]);
   });
-  finish(out, file);
+  finish_binary(out, file);
 }
 
 void write_mesh_ply(const Mesh& mesh, const std::filesystem::path& file) {
   const std::size_t n = mesh.vertex_count(), m = mesh.triangle_count();
-  const bool double_xyz = needs_double(n, [&](std::size_t i) { return mesh.absolute_vertex(i); });
+  const bool double_xyz = any_coordinate_beyond(
+      n, [&](std::size_t i) { return mesh.absolute_vertex(i); }, kPlyFloatCoordinateLimit);
   std::string header = header_start("Spillway mesh") + origin_and_precision(mesh.origin(), double_xyz);
   header += "element vertex " + std::to_string(n) + "\n" + xyz_properties(double_xyz);
   if (mesh.has_normals()) header += "property float nx\nproperty float ny\nproperty float nz\n";
   header += "element face " + std::to_string(m) + "\nproperty list uchar uint vertex_indices\nend_header\n";
 
-  std::ofstream out = open(file, header);
+  std::ofstream out = open_binary(file, header);
   const auto normals = mesh.normals();
   write_chunked(out, n, double_xyz ? 36 : 24, [&](std::vector<char>& body, std::size_t i) {
     put_xyz(body, mesh.absolute_vertex(i), double_xyz);
@@ -173,7 +118,7 @@ void write_mesh_ply(const Mesh& mesh, const std::filesystem::path& file) {
     put_le(body, std::uint8_t{3});
     for (int k = 0; k < 3; ++k) put_le(body, triangles[3 * t + k]);
   });
-  finish(out, file);
+  finish_binary(out, file);
 }
 
 }  // namespace spillway::io

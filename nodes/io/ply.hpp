@@ -1,6 +1,8 @@
 // Binary little-endian PLY output (Stanford polygon format), read by ParaView,
 // Blender, Houdini, MeshLab and CloudCompare: particle frames and meshes, with one
-// header and vertex encoding for both.
+// header and vertex encoding for both. ParaView's PLY reader (5.11) keeps only x y z,
+// normals, texture coordinates and colours, and numbers a series' steps 0, 1, 2…: the
+// particle attributes below reach it through .vtp (vtp.hpp) instead.
 //
 // Particle layout: one `vertex` element per particle, with properties in this order
 //   x y z        absolute positions (origin + float32 offset, summed in double);

@@ -1,7 +1,8 @@
 // The built-in Writer: saves any value to a file outside the cache, in a format it asks the
 // FormatRegistry for (spillway/format.hpp): by the `format` parameter, or by the path's extension.
-// It knows no value type but particle frames (written one file per frame): which format holds
-// what, how it is written and what it refuses are the formats' own, registered by their families.
+// It knows no value type but particle frames (written one file per frame) and the values that have
+// axes (turned Y-up on request, axes.hpp): which format holds what, how it is written and what it
+// refuses are the formats' own, registered by their families.
 // Every file is written to a temporary beside its final name and renamed over it, so an
 // interrupted run never leaves a half-written output behind.
 #include <unistd.h>
@@ -14,7 +15,10 @@
 #include <string>
 #include <system_error>
 
+#include "axes.hpp"
 #include "frame_path.hpp"
+#include "h5_stamp.hpp"
+#include "temporary_file.hpp"
 #include "spillway/format.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -63,7 +67,22 @@ struct Situation {
   std::string format;       ///< the `format` parameter
   std::string input_type;   ///< the value's type name (kAnyType when not known yet)
   bool per_frame = false;   ///< the input is per-frame
+  std::string up_axis = "z";   ///< the `up_axis` parameter
+  std::int64_t first_frame = 0;  ///< the `first_frame` parameter
 };
+
+/// The rules of the parameters that change what is written rather than where: `up_axis` needs a
+/// value with positions, `first_frame` files numbered by frame.
+std::optional<ParamProblem> broken_axes_rule(const Situation& s, bool numbered) {
+  if (s.up_axis != "z" && s.input_type != kAnyType && !has_axes(s.input_type))
+    return ParamProblem{"up_axis", "up_axis " + s.up_axis + " turns particles and meshes, and the input is a " +
+                                       s.input_type,
+                        "remove up_axis: a " + s.input_type + " has no positions to turn"};
+  if (s.first_frame != 0 && !numbered)
+    return ParamProblem{"first_frame", "first_frame offsets the frame numbers in file names, and this path has none",
+                        "remove first_frame, or write a per-frame input (or a sequence) to a path with {frame:04d}"};
+  return std::nullopt;
+}
 
 /// The Writer's rules, once: checked on the types when the graph is loaded (spec check) and on the
 /// value when it is written (compute). The first broken rule, blaming the parameter that chose it.
@@ -105,17 +124,17 @@ std::optional<ParamProblem> broken_rule(const Situation& s) {
     return ParamProblem{s.format == "auto" ? "path" : "format",
                         chosen->name + " holds only " + chosen->holds + ", and the input is a " + s.input_type,
                         "write it to " + files_holding(s.input_type) + " instead"};
-  return std::nullopt;
+  return broken_axes_rule(s, pattern);
 }
 
 std::string temporary_name(const fs::path& target) {
   // Unique per process (pid) and per call (random), so that parallel frames and
-  // concurrent runs into one folder never share a temporary.
+  // concurrent runs into one folder never share a temporary (temporary_file.hpp).
   thread_local std::mt19937_64 generator{std::random_device{}()};
   char suffix[17];
   const auto result = std::to_chars(suffix, suffix + 16, generator(), 16);
-  return "." + target.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" +
-         std::string(suffix, result.ptr);
+  return temporary_file_name(target.filename().string(), ::getpid(), std::string(suffix, result.ptr),
+                             name_max(target.parent_path()));
 }
 
 /// A temporary file that is removed unless committed over its final name.
@@ -123,6 +142,7 @@ class AtomicOutput {
  public:
   explicit AtomicOutput(fs::path target) : target_(std::move(target)) {
     if (target_.has_parent_path()) fs::create_directories(target_.parent_path());
+    reclaim_once(target_.parent_path());  // what a killed run left in this folder
     temporary_ = target_.parent_path() / temporary_name(target_);
   }
   ~AtomicOutput() {
@@ -199,21 +219,29 @@ fs::path expand(const std::string& pattern, std::optional<std::int64_t> frame) {
 class Writer final : public Node {
  public:
   explicit Writer(const Params& params)
-      : path_(params.get_string("path")), format_(params.has("format") ? params.get_string("format") : "auto") {}
+      : path_(params.get_string("path")),
+        format_(params.has("format") ? params.get_string("format") : "auto"),
+        up_axis_(params.has("up_axis") ? params.get_string("up_axis") : "z"),
+        first_frame_(params.has("first_frame") ? params.get_int("first_frame") : 0) {}
 
   // Declarative: the spec's text and parameters, and the check (the rules are broken_rule's).
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Writer";
-    s.version = "1";
+    s.version = "3";  // 2: up_axis and first_frame; 3: HDF5 files describe themselves (format, units, frame)
     s.category = "io";
     s.doc =
         "Writes its input to a file outside the cache, in a file format registered by the node families "
-        "(`spillway formats` lists them): tables as CSV or JSON, particles as binary PLY, "
+        "(`spillway formats` lists them): tables as CSV or JSON, particles as binary PLY or as VTK XML PolyData "
+        "(.vtp, with every attribute and the frame time, for ParaView), "
         "meshes as binary PLY or Wavefront OBJ, volumes (a MarchingCubes density) as OpenVDB .vdb, "
         "images (a Preview) as 8-bit RGB PNG, any value as HDF5. "
         "For a per-frame input the path must hold a frame pattern ({frame}, {frame:04d} or ####); a sequence of "
         "particle frames (an SPHSolver's output) goes to one file per frame with a pattern, or to one .h5 without. "
+        "Spillway is Z-up (gravity along -z, metres): `up_axis: y` writes particles and meshes Y-up instead, "
+        "for Houdini, Maya and OBJ importers (Blender's OBJ importer assumes Y-up; its PLY importer takes the "
+        "file as it is, so leave PLY for Blender Z-up), and `first_frame` shifts the numbers in file names "
+        "(1 for Houdini's $F, which starts at 1). "
         "Files are written to a temporary and renamed, so an interrupted run leaves no partial file.";
     s.inputs = {PortSpec{"value", kAnyType, "the value to write", false}};
     s.outputs = {PortSpec{"files", Table::type(), "the files written: path, bytes, checksum (XXH3-64)", false}};
@@ -227,9 +255,22 @@ class Writer final : public Node {
     format.type = ParamType::Enum;
     format.default_value = std::string("auto");
     format.choices_from = format_choices;
-    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vdb, .png); "
+    format.doc = "file format; auto picks it from the extension (.csv, .json, .h5, .hdf5, .ply, .obj, .vtp, .vdb, .png); "
                  "the choices are the registered formats (`spillway formats`), plugins' included";
-    s.params = {path, format};
+    ParamSpec up_axis;
+    up_axis.name = "up_axis";
+    up_axis.type = ParamType::Enum;
+    up_axis.default_value = std::string("z");
+    up_axis.choices = {"z", "y"};
+    up_axis.doc = "the written files' up axis: z as computed (Blender, ParaView), or y (Houdini, Maya, OBJ "
+                  "importers): (x, y, z) -> (x, z, -y) on positions, velocities, vertices and normals, in every format";
+    ParamSpec first_frame;
+    first_frame.name = "first_frame";
+    first_frame.type = ParamType::Int;
+    first_frame.default_value = std::int64_t{0};
+    first_frame.doc = "added to the frame number in file names: 1 numbers frame 0's file 0001 (Houdini's $F); "
+                      "a sequence's frame k is written as k + first_frame";
+    s.params = {path, format, up_axis, first_frame};
 
     s.frames = FrameMode::Inherit;
     s.disk_cache = true;
@@ -237,7 +278,10 @@ class Writer final : public Node {
     s.check = [](const NodeCheckContext& c) {
       const auto input = c.input_types.find("value");
       const Situation situation{c.params.get_string("path"), c.params.get_string("format"),
-                                input == c.input_types.end() ? std::string(kAnyType) : input->second, c.per_frame};
+                                input == c.input_types.end() ? std::string(kAnyType) : input->second, c.per_frame,
+                                // A caller's own Params may lack the defaults of the newer parameters.
+                                c.params.has("up_axis") ? c.params.get_string("up_axis") : "z",
+                                c.params.has("first_frame") ? c.params.get_int("first_frame") : 0};
       std::vector<ParamProblem> problems;
       if (auto problem = broken_rule(situation)) problems.push_back(std::move(*problem));
       return problems;
@@ -249,7 +293,7 @@ class Writer final : public Node {
     const ValuePtr value = ctx.input("value");
     if (!value) throw NodeError("input 'value' is not connected", "connect the value to write to 'value'");
     const std::optional<std::int64_t> frame = ctx.frame();
-    if (auto problem = broken_rule({path_, format_, value->type_name(), frame.has_value()}))
+    if (auto problem = broken_rule({path_, format_, value->type_name(), frame.has_value(), up_axis_, first_frame_}))
       throw NodeError(problem->message, problem->hint);
 
     if (const auto* sequence = dynamic_cast<const ParticleFrames*>(value.get());
@@ -257,20 +301,26 @@ class Writer final : public Node {
       write_sequence(ctx, *sequence);
       return;
     }
-    const fs::path target = expand(path_, frame);
-    const Written written = write_file(ctx, target, resolve_format(format_, target), *value);
+    const fs::path target = expand(path_, frame ? std::optional(*frame + first_frame_) : std::nullopt);
+    const StampScope stamp(FrameStamp{frame, std::nullopt});  // the HDF5 file's frame attribute
+    const Written written = write_file(ctx, target, resolve_format(format_, target), *axes(value));
     ctx.metric("bytes_written", static_cast<double>(written.bytes));
     ctx.set_output("files", files_table({target.string()}, {static_cast<double>(written.bytes)}, {written.checksum}));
   }
 
-  /// A sequence of particle frames to one file per frame, frame k to the pattern at k.
+  /// The value as the files hold it: turned Y-up when asked (broken_rule checked that it can be).
+  ValuePtr axes(const ValuePtr& value) const { return up_axis_ == "y" ? to_y_up(value) : value; }
+
+  /// A sequence of particle frames to one file per frame, frame k to the pattern at k + first_frame.
   void write_sequence(ComputeContext& ctx, const ParticleFrames& sequence) {
     std::vector<std::string> paths, checksums;
     std::vector<double> bytes;
     double total = 0.0;
     for (std::size_t k = 0; k < sequence.size(); ++k) {
-      const fs::path target = expand(path_, static_cast<std::int64_t>(k));
-      const Written written = write_file(ctx, target, resolve_format(format_, target), sequence.frame(k));
+      const fs::path target = expand(path_, static_cast<std::int64_t>(k) + first_frame_);
+      // Frame by frame, so that a Y-up copy of the sequence never exists whole.
+      const StampScope stamp(FrameStamp{static_cast<std::int64_t>(k), sequence.fps()});
+      const Written written = write_file(ctx, target, resolve_format(format_, target), *axes(sequence.frame_ptr(k)));
       paths.push_back(target.string());
       bytes.push_back(static_cast<double>(written.bytes));
       checksums.push_back(written.checksum);
@@ -310,6 +360,8 @@ class Writer final : public Node {
  private:
   std::string path_;
   std::string format_;
+  std::string up_axis_;
+  std::int64_t first_frame_;
 };
 
 SPILLWAY_REGISTER_NODE(Writer);

@@ -17,6 +17,8 @@
 #include <openvdb/tools/ParticlesToLevelSet.h>
 #include <openvdb/tools/RayTracer.h>
 
+#include "spillway/progress.hpp"
+
 namespace spillway::preview {
 
 namespace {
@@ -189,6 +191,14 @@ void check_view(const Vec3& forward, const Vec3& up, const std::string& what) {
     throw std::invalid_argument(what + ": the view direction is parallel to up");
 }
 
+/// Polled by OpenVDB's rasterisers, which would otherwise run a large frame to the end
+/// after an interrupt; `poll` after them then stops the render.
+struct Interrupter {
+  void start(const char* = nullptr) {}
+  void end() {}
+  bool wasInterrupted(int = -1) const { return cancellation::requested(); }
+};
+
 void poll(const std::function<void()>& check_cancelled) {
   if (check_cancelled) check_cancelled();
 }
@@ -316,12 +326,14 @@ FloatGrid::Ptr content_level_set(const Mesh* mesh, const Content& c, const Previ
     std::vector<openvdb::Vec3I> triangles(t.size() / 3);
     for (std::size_t k = 0; k < triangles.size(); ++k)
       triangles[k] = openvdb::Vec3I(t[3 * k], t[3 * k + 1], t[3 * k + 2]);
-    grid = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, c.points, triangles, kHalfWidth);
+    Interrupter interrupter;
+    grid = openvdb::tools::meshToLevelSet<FloatGrid>(interrupter, *transform, c.points, triangles, kHalfWidth);
     poll(check_cancelled);
   }
   if (!c.list.positions.empty()) {
     auto spheres = openvdb::createLevelSet<FloatGrid>(voxel, kHalfWidth);
-    openvdb::tools::ParticlesToLevelSet<FloatGrid> raster(*spheres);
+    Interrupter interrupter;
+    openvdb::tools::ParticlesToLevelSet<FloatGrid, void, Interrupter> raster(*spheres, &interrupter);
     raster.setRmin(0.5);  // voxels: small spheres still show (the default 1.5 drops them)
     raster.rasterizeSpheres(c.list, settings.particle_radius);
     raster.finalize(/*prune=*/true);

@@ -26,6 +26,7 @@
 #include <map>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 #include <utility>
 
 namespace spillway::sph {
@@ -118,10 +119,234 @@ std::string check_mesh_file(const MeshBoundaryOptions& o) {
   return ext;
 }
 
+// ---- Header counts checked against the file's size
+//
+// CGAL sizes its vectors by the counts a file declares before reading what follows:
+// a 270-byte PLY whose one face lists 5e8 indices, or a 190-byte OFF declaring 1e8
+// vertices, reserves gigabytes before the read fails. Every count is checked first
+// against the bytes left to hold it. OBJ declares no counts.
+
+/// The whole file: mesh files are small beside what CGAL builds from them.
+std::string file_bytes(const MeshBoundaryOptions& o) {
+  std::ifstream in(o.path, std::ios::binary);
+  std::ostringstream all;
+  all << in.rdbuf();
+  return all.str();
+}
+
+[[noreturn]] void fail_count(const MeshBoundaryOptions& o, const std::string& what) {
+  fail(o, what + "; the file is damaged or truncated (the 'file' of the MeshBoundary), export the mesh again");
+}
+
+struct PlyProperty {
+  int size = 0;        ///< bytes of a scalar, or of a list's items
+  int count_size = 0;  ///< bytes of a list's count; 0 for a scalar
+};
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+int ply_type_size(const std::string& t) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+  if (t == "double" || t == "float64") return 8;
+  return 0;
+}
+
+/// The elements of a PLY header; `body` is set to where the data starts. Leaves what
+/// is not understood to CGAL's own messages (returns no elements).
+std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::string& bytes, std::size_t& body,
+                                   std::string& format) {
+  std::vector<PlyElement> elements;
+  std::size_t at = 0;
+  while (at < bytes.size()) {
+    std::size_t end = bytes.find('\n', at);
+    if (end == std::string::npos) return {};
+    std::istringstream line(bytes.substr(at, end - at));
+    at = end + 1;
+    std::string word;
+    line >> word;
+    if (word == "format") line >> format;
+    if (word == "end_header") {
+      body = at;
+      return elements;
+    }
+    if (word == "element") {
+      long long count = -1;
+      PlyElement e;
+      line >> e.name >> count;
+      if (count < 0) fail_count(o, "the PLY header gives element '" + e.name + "' no valid count");
+      e.count = static_cast<std::uint64_t>(count);
+      elements.push_back(e);
+    } else if (word == "property" && !elements.empty()) {
+      std::string type, count_type, item_type;
+      line >> type;
+      PlyProperty prop;
+      if (type == "list") {
+        line >> count_type >> item_type;
+        prop.count_size = ply_type_size(count_type);
+        prop.size = ply_type_size(item_type);
+        if (prop.count_size == 0 || prop.size == 0) return {};
+      } else if ((prop.size = ply_type_size(type)) == 0) {
+        return {};
+      }
+      elements.back().properties.push_back(prop);
+    }
+  }
+  return {};
+}
+
+/// A binary list's count, of 1, 2 or 4 bytes in the file's byte order.
+long long read_count(const std::string& bytes, std::size_t at, int size, bool big_endian) {
+  std::uint32_t v = 0;
+  for (int i = 0; i < size; ++i) {
+    const auto byte = static_cast<unsigned char>(bytes[at + (big_endian ? i : size - 1 - i)]);
+    v = (v << 8) | byte;
+  }
+  // Signed count types (char, short, int) with the top bit set are negative.
+  const bool negative = size < 4 ? (v >> (8 * size - 1)) != 0 : (v >> 31) != 0;
+  return negative ? -1 : static_cast<long long>(v);
+}
+
+/// Walks the items of a binary PLY: each count against the bytes left after it.
+void check_ply_binary(const MeshBoundaryOptions& o, const std::string& bytes, std::size_t at,
+                      const std::vector<PlyElement>& elements, bool big_endian) {
+  for (const PlyElement& e : elements) {
+    bool lists = false;
+    std::uint64_t row = 0;
+    for (const PlyProperty& p : e.properties) {
+      lists = lists || p.count_size != 0;
+      row += static_cast<std::uint64_t>(p.count_size != 0 ? p.count_size : p.size);
+    }
+    const std::uint64_t left = bytes.size() - at;
+    if (row != 0 && e.count > left / row) {
+      fail_count(o, "the PLY header declares " + std::to_string(e.count) + " " + e.name + " items of at least " +
+                        std::to_string(row) + " bytes, but only " + std::to_string(left) + " bytes follow the header");
+    }
+    if (!lists) {
+      at += static_cast<std::size_t>(e.count * row);
+      continue;
+    }
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      for (const PlyProperty& p : e.properties) {
+        const std::size_t step = static_cast<std::size_t>(p.count_size != 0 ? p.count_size : p.size);
+        if (bytes.size() - at < step) fail_count(o, "the PLY data ends inside " + e.name + " " + std::to_string(i));
+        if (p.count_size == 0) {
+          at += step;
+          continue;
+        }
+        const long long n = read_count(bytes, at, p.count_size, big_endian);
+        at += step;
+        if (n < 0 || static_cast<std::uint64_t>(n) > (bytes.size() - at) / static_cast<std::uint64_t>(p.size)) {
+          fail_count(o, e.name + " " + std::to_string(i) + " of the PLY lists " + std::to_string(n) +
+                            " items, more than the " + std::to_string(bytes.size() - at) + " bytes left can hold");
+        }
+        at += static_cast<std::size_t>(n) * static_cast<std::size_t>(p.size);
+      }
+    }
+  }
+}
+
+/// Walks the items of an ASCII PLY, a number per scalar: each needs at least two bytes
+/// (a digit and a separator), so no count may exceed half the bytes left.
+void check_ply_ascii(const MeshBoundaryOptions& o, const std::string& bytes, std::size_t at,
+                     const std::vector<PlyElement>& elements) {
+  const auto next_token = [&](std::string_view& token) {
+    at = bytes.find_first_not_of(" \t\r\n", at);
+    if (at == std::string::npos) return false;
+    const std::size_t end = std::min(bytes.find_first_of(" \t\r\n", at), bytes.size());
+    token = std::string_view(bytes).substr(at, end - at);
+    at = end;
+    return true;
+  };
+  for (const PlyElement& e : elements) {
+    const std::uint64_t left = bytes.size() - at;
+    if (!e.properties.empty() && e.count > (left + 1) / (2 * e.properties.size())) {
+      fail_count(o, "the PLY header declares " + std::to_string(e.count) + " " + e.name + " items, but only " +
+                        std::to_string(left) + " bytes follow the header");
+    }
+    std::string_view token;
+    for (std::uint64_t i = 0; i < e.count; ++i) {
+      for (const PlyProperty& p : e.properties) {
+        if (!next_token(token)) fail_count(o, "the PLY data ends inside " + e.name + " " + std::to_string(i));
+        if (p.count_size == 0) continue;
+        long long n = -1;
+        std::istringstream(std::string(token)) >> n;
+        if (n < 0 || static_cast<std::uint64_t>(n) > (bytes.size() - at + 1) / 2) {
+          fail_count(o, e.name + " " + std::to_string(i) + " of the PLY lists " + std::string(token) +
+                            " items, more than the " + std::to_string(bytes.size() - at) + " bytes left can hold");
+        }
+        for (long long k = 0; k < n; ++k) {
+          if (!next_token(token)) fail_count(o, "the PLY data ends inside " + e.name + " " + std::to_string(i));
+        }
+      }
+    }
+  }
+}
+
+void check_ply_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
+  std::size_t body = 0;
+  std::string format;
+  const std::vector<PlyElement> elements = ply_header(o, bytes, body, format);
+  if (elements.empty()) return;
+  if (format == "ascii") {
+    check_ply_ascii(o, bytes, body, elements);
+  } else if (format == "binary_little_endian" || format == "binary_big_endian") {
+    check_ply_binary(o, bytes, body, elements, format == "binary_big_endian");
+  }
+}
+
+/// OFF: "OFF" (or COFF, NOFF, ...), then "vertices faces edges", then a line per vertex
+/// and per face ("n i1 ... in"). A vertex line holds at least 6 bytes ("0 0 0\n"), a
+/// face line at least 2 per number. Binary OFF is left to CGAL after the count check.
+void check_off_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
+  std::istringstream in(bytes);
+  std::string line, keyword;
+  std::vector<long long> counts;
+  while (counts.size() < 3 && std::getline(in, line)) {
+    const std::size_t hash = line.find('#');
+    std::istringstream words(line.substr(0, hash));
+    if (keyword.empty() && !(words >> keyword)) continue;
+    if (keyword.find("OFF") == std::string::npos) return;  // not an OFF header: CGAL says so
+    if (keyword.find("BINARY") != std::string::npos || line.find("BINARY") != std::string::npos) return;
+    long long v = 0;
+    while (counts.size() < 3 && words >> v) counts.push_back(v);
+  }
+  if (counts.size() < 2) return;
+  const std::uint64_t left = bytes.size() - std::min<std::size_t>(bytes.size(), static_cast<std::size_t>(in.tellg()));
+  if (counts[0] < 0 || counts[1] < 0 || static_cast<std::uint64_t>(counts[0]) > left / 6 ||
+      static_cast<std::uint64_t>(counts[1]) > (left - static_cast<std::uint64_t>(counts[0]) * 6) / 8) {
+    fail_count(o, "the OFF header declares " + std::to_string(counts[0]) + " vertices and " +
+                      std::to_string(counts[1]) + " faces, more than the " + std::to_string(left) +
+                      " bytes after it can hold");
+  }
+  // Each face's count against its own line.
+  long long vertices = counts[0], faces = counts[1];
+  for (long long f = -vertices; f < faces && std::getline(in, line);) {
+    const std::size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    if (f++ < 0) continue;
+    long long n = 0;
+    std::istringstream(line) >> n;
+    if (n < 0 || static_cast<std::uint64_t>(n) > (line.size() + 1) / 2) {
+      fail_count(o, "face " + std::to_string(f - 1) + " of the OFF lists " + std::to_string(n) +
+                        " vertices on a line of " + std::to_string(line.size()) + " bytes");
+    }
+  }
+}
+
 /// Reads the points and polygons of an .obj, .ply or .off file; a file without faces is an error.
 void read_soup(const MeshBoundaryOptions& o, const std::string& ext, Soup& s) {
   bool ok = false;
   const std::string format = ext == ".obj" ? "OBJ" : ext == ".ply" ? "PLY" : "OFF";
+  if (ext != ".obj") {
+    const std::string bytes = file_bytes(o);
+    if (ext == ".ply") check_ply_counts(o, bytes);
+    if (ext == ".off") check_off_counts(o, bytes);
+  }
   try {
     if (ext == ".obj") {
       ok = CGAL::IO::read_OBJ(o.path, s.points, s.polygons);

@@ -821,6 +821,56 @@ void Solver::step_to(double t) {
   while (time_ < t) step(t);
 }
 
+Solver::State Solver::state() const {
+  State s;
+  s.time = time_;
+  s.last_dt = last_dt_;
+  s.next_id = next_id_;
+  s.ids = ids_;
+  s.x = x_;
+  s.v = v_;
+  s.rho = rho_;
+  s.p = p_;
+  s.kappa_density = kappa_density_;
+  s.kappa_divergence = kappa_divergence_;
+  s.metrics = metrics();
+  s.predicted_error = predicted_error_;
+  s.predicted_error_sum = predicted_error_sum_;
+  s.dt_sum = dt_sum_;
+  s.density_error_sum = density_error_sum_;
+  s.density_iter_sum = density_iter_sum_;
+  s.divergence_iter_sum = divergence_iter_sum_;
+  return s;
+}
+
+void Solver::restore(State s) {
+  const std::size_t n = s.ids.size();
+  require(s.x.size() == 3 * n && s.v.size() == 3 * n && s.rho.size() == n && s.p.size() == n &&
+              s.kappa_density.size() == n && s.kappa_divergence.size() == n,
+          "restore: the state's arrays do not match its " + std::to_string(n) + " particles");
+  time_ = s.time;
+  last_dt_ = s.last_dt;
+  next_id_ = s.next_id;
+  ids_ = std::move(s.ids);
+  x_ = std::move(s.x);
+  v_ = std::move(s.v);
+  rho_ = std::move(s.rho);
+  p_ = std::move(s.p);
+  kappa_density_ = std::move(s.kappa_density);
+  kappa_divergence_ = std::move(s.kappa_divergence);
+  metrics_ = s.metrics;
+  predicted_error_ = s.predicted_error;
+  predicted_error_sum_ = s.predicted_error_sum;
+  dt_sum_ = s.dt_sum;
+  density_error_sum_ = s.density_error_sum;
+  density_iter_sum_ = s.density_iter_sum;
+  divergence_iter_sum_ = s.divergence_iter_sum;
+  pending_removed_ = pending_lost_ = 0;
+  // The next step rebuilds the lists, the densities and the DFSPH factors from the positions, as an
+  // uninterrupted run has them (its densities were computed from the same positions by the same code).
+  neighbors_valid_ = false;
+}
+
 Particles Solver::frame() const {
   ParticlesBuilder builder;
   builder.reserve(size()).time(time_);

@@ -231,6 +231,24 @@ class Solver {
   /// The current state as the engine's particle frame (float offsets from an origin).
   Particles frame() const;
 
+  /// Everything later steps depend on, between two steps: the particles, the warm-start stiffness,
+  /// time and id counter, and the running sums behind metrics(). What the neighbour lists hold is
+  /// not in it: a function of the positions, rebuilt to the same bits.
+  struct State {
+    double time = 0.0, last_dt = 0.0;
+    std::uint64_t next_id = 0;
+    std::vector<std::uint64_t> ids;
+    std::vector<double> x, v, rho, p, kappa_density, kappa_divergence;
+    SolverMetrics metrics;
+    double predicted_error = 0.0, predicted_error_sum = 0.0;
+    double dt_sum = 0.0, density_error_sum = 0.0, density_iter_sum = 0.0, divergence_iter_sum = 0.0;
+  };
+  State state() const;
+  /// Takes back a state() of a solver with the same parameters and boundaries: the steps that follow
+  /// are bit for bit those the other would have taken. Throws std::invalid_argument on arrays of
+  /// mismatched lengths.
+  void restore(State state);
+
  private:
   struct Work;
   void ensure_neighbors();

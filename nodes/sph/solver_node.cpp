@@ -17,6 +17,7 @@
 #include "scene_checks.hpp"
 #include "shapes.hpp"
 #include "solver.hpp"
+#include "solver_checkpoint.hpp"
 #include "spillway/node.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/registry.hpp"
@@ -31,6 +32,12 @@ using nodes::int_param;
 using nodes::vec3_param;
 
 Vec3 vec3(const Params& p, const std::string& name) { return nodes::vec3_value(p, name); }
+
+/// A parameter that does not change the output (it stays out of the cache key).
+ParamSpec not_in_key(ParamSpec p) {
+  p.invalidates = false;
+  return p;
+}
 
 std::string fmt(double v) {
   std::ostringstream s;
@@ -130,6 +137,11 @@ constexpr double kBytesPerBoundaryParticle = 120.0;
 constexpr double kBytesPerFrameParticle = 36.0;
 /// Emission times closer than this to the current time count as now (s).
 constexpr double kEmitSlack = 1e-7;
+/// Every recorded frame is kept until the output is made, even an empty one (~220 bytes
+/// with its bookkeeping): 1e6 frames is hours of simulated time at any frame rate anyone
+/// stores, and 220 MB before a single particle. More is refused when the graph loads.
+constexpr double kMaxFrames = 1e6;
+constexpr double kBytesPerFrame = 256.0;
 
 /// A test of points against one solid: 1 where a point (N*3 xyz) lies inside it.
 using SolidTest = std::function<std::vector<std::uint8_t>(std::span<const double>)>;
@@ -287,6 +299,12 @@ class SolverRun {
   void make_gauge();
   void advance_to_frame(std::size_t k);
   double next_step_end(double t_frame) const;
+  /// Frame 0 (emitted and recorded), or the state of the latest checkpoint; the frame to compute next.
+  std::size_t start_or_resume();
+  /// After frame k: a checkpoint when checkpoint_every simulated seconds or checkpoint_minutes have passed.
+  void checkpoint_if_due(std::size_t k);
+  RunCheckpoint snapshot(std::size_t k) const;
+  void restore(RunCheckpoint c);
 
   const Params& params_;
   const SolverParams sp_;
@@ -322,6 +340,10 @@ class SolverRun {
     std::size_t frames = 0;
   } frame_error_;
   double seconds_ = 0.0;
+  /// When the last checkpoint was taken (or the run started), simulated and by the clock.
+  double checkpoint_time_ = 0.0;
+  std::chrono::steady_clock::time_point checkpoint_clock_ = std::chrono::steady_clock::now();
+  std::uint64_t steps_before_ = 0;  ///< steps taken before this run resumed (simulation_seconds does not cover them)
 };
 
 SolverRun::SolverRun(const Params& params, const SolverParams& sp, ComputeContext& ctx)
@@ -387,7 +409,7 @@ void SolverRun::estimate_fluid() {
 void SolverRun::check_budget(double boundary_particles) const {
   const double bytes =
       fluid_estimate_ * (kBytesPerFluidParticle + kBytesPerFrameParticle * static_cast<double>(frame_count_)) +
-      boundary_particles * kBytesPerBoundaryParticle;
+      boundary_particles * kBytesPerBoundaryParticle + kBytesPerFrame * static_cast<double>(frame_count_);
   if (bytes > budget_) {
     throw NodeError("the scene needs about " + fmt(std::round(bytes / (1024.0 * 1024.0))) + " MiB (" +
                         fmt(std::round(fluid_estimate_)) + " fluid particles over " + std::to_string(frame_count_) +
@@ -716,16 +738,96 @@ void SolverRun::make_gauge() {
 }
 
 void SolverRun::simulate() {
-  frames_.reserve(frame_count_);
+  // Not reserved for frame_count_: a run that stops early (cancelled, blown up) holds
+  // only the frames it made.
   const auto started = std::chrono::steady_clock::now();
-  emit_due(0.0);
-  record_frame();
-  for (std::size_t k = 1; k < frame_count_; ++k) {
+  const std::size_t first = start_or_resume();
+  for (std::size_t k = first; k < frame_count_; ++k) {
     advance_to_frame(k);
     record_frame();
+    checkpoint_if_due(k);
     ctx_.progress(static_cast<double>(k) / static_cast<double>(frame_count_ - 1));
   }
   seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+}
+
+std::size_t SolverRun::start_or_resume() {
+  checkpoint_clock_ = std::chrono::steady_clock::now();
+  if (auto saved = ctx_.load_latest_checkpoint()) {
+    try {
+      restore(decode_checkpoint(saved->state));
+      ctx_.metric("resumed_from_time", saved->position);
+      checkpoint_time_ = solver_->time();
+      steps_before_ = solver_->metrics().steps;
+      return frames_.size();
+    } catch (const std::exception& e) {
+      ctx_.warning("its checkpoint at t = " + fmt(saved->position) + " s cannot be resumed (" + e.what() +
+                   "); simulating from t = 0 instead");
+    }
+  }
+  emit_due(0.0);
+  record_frame();
+  return 1;
+}
+
+void SolverRun::checkpoint_if_due(std::size_t k) {
+  if (k + 1 >= frame_count_) return;  // the output itself is stored next
+  const double every = params_.get_float("checkpoint_every");
+  const double minutes = params_.get_float("checkpoint_minutes");
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - checkpoint_clock_).count();
+  const bool by_time = every > 0.0 && solver_->time() - checkpoint_time_ >= every - kEmitSlack;
+  const bool by_clock = minutes > 0.0 && waited >= 60.0 * minutes;
+  if (!by_time && !by_clock) return;
+  // Taken between steps, from a copy: the run goes on exactly as without it.
+  ctx_.save_checkpoint(solver_->time(), encode_checkpoint(snapshot(k), fps_));
+  checkpoint_time_ = solver_->time();
+  checkpoint_clock_ = std::chrono::steady_clock::now();  // the minutes count computing, not writing
+}
+
+RunCheckpoint SolverRun::snapshot(std::size_t k) const {
+  RunCheckpoint c;
+  c.frame = k;
+  c.solver = solver_->state();
+  for (const Inflow& f : inflows_) {
+    c.inflow_next_time.push_back(f.next_time);
+    c.inflow_layers.push_back(f.layers);
+  }
+  c.skipped_in_solid = skipped_in_solid_;
+  c.skipped_outside_container = skipped_outside_container_;
+  c.skipped_overlapping = skipped_overlapping_;
+  c.speed_max = speed_max_;
+  c.gauge_sum = gauge_.sum;
+  c.gauge_samples = gauge_.samples;
+  c.frame_error_mean_sum = frame_error_.mean_sum;
+  c.frame_error_mean_max = frame_error_.mean_max;
+  c.frame_error_particle_max = frame_error_.particle_max;
+  c.frame_error_frames = frame_error_.frames;
+  c.frames = frames_;
+  return c;
+}
+
+// The scene (boundaries, blocks, inflows, gauge) is built again as the interrupted run built it;
+// what changed since t = 0 comes from the checkpoint.
+void SolverRun::restore(RunCheckpoint c) {
+  if (c.inflow_next_time.size() != inflows_.size() || c.inflow_layers.size() != inflows_.size() ||
+      c.frame + 1 >= frame_count_)
+    throw std::runtime_error("it was written for another scene");
+  solver_->restore(std::move(c.solver));
+  for (std::size_t i = 0; i < inflows_.size(); ++i) {
+    inflows_[i].next_time = c.inflow_next_time[i];
+    inflows_[i].layers = c.inflow_layers[i];
+  }
+  skipped_in_solid_ = c.skipped_in_solid;
+  skipped_outside_container_ = c.skipped_outside_container;
+  skipped_overlapping_ = c.skipped_overlapping;
+  speed_max_ = c.speed_max;
+  gauge_.sum = c.gauge_sum;
+  gauge_.samples = c.gauge_samples;
+  frame_error_.mean_sum = c.frame_error_mean_sum;
+  frame_error_.mean_max = c.frame_error_mean_max;
+  frame_error_.particle_max = c.frame_error_particle_max;
+  frame_error_.frames = c.frame_error_frames;
+  frames_ = std::move(c.frames);
 }
 
 /// Keeps the solver's state as the next frame, and its fastest particle.
@@ -861,10 +963,10 @@ void SolverRun::report_metrics() const {
   ctx_.metric("simulation_seconds", seconds_);
   double particle_steps = 0.0;
   for (const auto& f : frames_) particle_steps += static_cast<double>(f->size());
-  if (m.steps > 0 && particle_steps > 0.0) {
-    // Mean particles per frame times steps: the cost per particle-step.
-    ctx_.metric("us_per_particle_step",
-                1e6 * seconds_ / (static_cast<double>(m.steps) * particle_steps / frames_.size()));
+  if (m.steps > steps_before_ && particle_steps > 0.0) {
+    // Mean particles per frame times steps (this run's, if it resumed): the cost per particle-step.
+    ctx_.metric("us_per_particle_step", 1e6 * seconds_ /
+                                            (static_cast<double>(m.steps - steps_before_) * particle_steps / frames_.size()));
   }
   warn_at_iteration_cap(m);
   warn_compression(m);
@@ -940,7 +1042,12 @@ class SPHSolver final : public Node {
         "at the speed of sound, and when the fastest particle over the frames is. Metrics: steps, dt statistics, "
         "density errors, solver iterations, particles emitted, alive, removed, lost, skipped in solids, skipped "
         "outside containers, skipped overlapping; speed_max (m/s, over the frames), mach_max (WCSPH); "
-        "start_relaxation_sweeps and start_relaxation_compression (jittered blocks).";
+        "start_relaxation_sweeps and start_relaxation_compression (jittered blocks). "
+        "Checkpoints (checkpoint_every, checkpoint_minutes; neither enters the cache key): the whole state of the "
+        "run and the frames so far, kept in the cache as entries of their own (none in --cache read-only or off "
+        "mode; a failed write only warns) and removed once the frames are stored; a run interrupted or killed "
+        "resumes from the latest, says so on stderr and in the metric resumed_from_time (s), and gives the "
+        "same frames, bit for bit, as one never interrupted.";
     s.inputs = {PortSpec{"emitters", Table::type(), "the water sources (Emitter)", false},
                 PortSpec{"boundaries", Table::type(), "walls and obstacles (Boundary, MeshBoundary)", true}};
     s.outputs = {PortSpec{"frames", ParticleFrames::type(), "the particle frames", false}};
@@ -963,7 +1070,8 @@ class SPHSolver final : public Node {
         vec3_param("gravity", std::vector<double>{0, 0, -9.81}, "m/s^2", "gravity"),
         vec3_param("domain_lower", std::nullopt, "m", "lower corner of the domain: particles outside are lost"),
         vec3_param("domain_upper", std::nullopt, "m", "upper corner of the domain"),
-        float_param("duration", 1.0, "s", "simulated time", 0.0, 1e6),
+        float_param("duration", 1.0, "s", "simulated time; duration x fps + 1 frames are recorded, at most 1,000,000",
+                    0.0, 1e6),
         float_param("fps", 30.0, "1/s", "output frame rate", 1e-3, 1e4),
         float_param("cfl", 0.3, "", "CFL number of the time step (0.3: no particle over 3% compressed in the dam "
                     "break, docs/validation.md)", 1e-3, 1.0),
@@ -995,11 +1103,25 @@ class SPHSolver final : public Node {
         float_param("gauge_expected", 0.0, "Pa", "pressure gauge: the expected pressure (e.g. rho0 g H); > 0 adds "
                     "the metric gauge_error", 0.0),
         float_param("memory_limit_mb", 8192.0, "MiB", "refuse a scene whose estimated memory exceeds this", 1.0, 1e9),
+        not_in_key(float_param("checkpoint_every", 0.0, "s",
+                               "a checkpoint (resumable state) every this many simulated seconds, at a frame; "
+                               "0 = none by simulated time", 0.0, 1e6)),
+        not_in_key(float_param("checkpoint_minutes", 5.0, "min",
+                               "a checkpoint after this many minutes of computing since the last (whichever of the "
+                               "two comes first); 0 = none by the clock", 0.0, 1e6)),
     };
     s.check = [](const NodeCheckContext& c) {
       std::vector<ParamProblem> problems;
       const auto& p = c.params;
       if (auto problem = viscous_bound_problem(p)) problems.push_back(*problem);
+      if (const double frames = std::floor(p.get_float("duration") * p.get_float("fps") + 1e-9) + 1; frames > kMaxFrames) {
+        problems.push_back({"duration",
+                            "duration x fps gives " + std::to_string(static_cast<long long>(frames)) +
+                                " frames, more than the " + std::to_string(static_cast<long long>(kMaxFrames)) +
+                                " an SPHSolver records (every frame is kept in memory)",
+                            "shorten duration to at most " + fmt((kMaxFrames - 1) / p.get_float("fps")) +
+                                " s at fps " + fmt(p.get_float("fps")) + ", or lower fps"});
+      }
       if (p.get_float("dt_max") < p.get_float("dt_min")) {
         problems.push_back({"dt_max",
                             "dt_max (" + fmt(p.get_float("dt_max")) + " s) is smaller than dt_min (" +

@@ -22,6 +22,8 @@
 
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
+#include "spillway/node.hpp"
+#include "spillway/progress.hpp"
 
 namespace spillway::surface {
 
@@ -82,6 +84,20 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 
 FloatGrid::Ptr grid_of(const Volume& v) { return v.grid() ? v.grid()->grid : nullptr; }
+
+// A large frame spends minutes in the splat loop and OpenVDB's filter and level set, none
+// of which returned to the node before it was done: an interrupt went unheard until then
+// (issue 15). The splat loop checks per chunk, OpenVDB's phases poll this interrupter, and
+// each stage ends with a check.
+struct Interrupter {
+  void start(const char* = nullptr) {}
+  void end() {}
+  bool wasInterrupted(int = -1) const { return cancellation::requested(); }
+};
+
+void stop_if_interrupted() {
+  if (cancellation::requested()) throw Cancelled();
+}
 
 }  // namespace
 
@@ -262,8 +278,10 @@ std::shared_ptr<Volume> level_set_of(const Polygons& polygons, const Origin& ori
     ls = FloatGrid::create(static_cast<float>(v) * half_width);
     ls->setTransform(transform);
   } else {
-    ls = openvdb::tools::meshToLevelSet<FloatGrid>(*transform, polygons.points, polygons.triangles, polygons.quads,
-                                                   half_width);
+    Interrupter interrupter;
+    ls = openvdb::tools::meshToLevelSet<FloatGrid>(interrupter, *transform, polygons.points, polygons.triangles,
+                                                   polygons.quads, half_width);
+    stop_if_interrupted();
   }
   ls->setName("surface");
   ls->setGridClass(openvdb::GRID_LEVEL_SET);
@@ -499,10 +517,16 @@ FloatGrid::Ptr density_grid(const std::vector<std::uint64_t>& targets, const Bin
                             std::size_t& leaf_count) {
   const float hv2 = static_cast<float>(hv * hv);
   std::vector<LeafT*> leaves(targets.size(), nullptr);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, targets.size(), 16), [&](const auto& r) {
-    std::vector<float> buffer(LeafT::SIZE);
-    for (std::size_t t = r.begin(); t != r.end(); ++t) leaves[t] = splat_leaf(targets[t], bins, splats, R, hv2, buffer);
-  });
+  try {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, targets.size(), 16), [&](const auto& r) {
+      stop_if_interrupted();
+      std::vector<float> buffer(LeafT::SIZE);
+      for (std::size_t t = r.begin(); t != r.end(); ++t) leaves[t] = splat_leaf(targets[t], bins, splats, R, hv2, buffer);
+    });
+  } catch (...) {
+    for (LeafT* leaf : leaves) delete leaf;  // not yet owned by a tree
+    throw;
+  }
   FloatGrid::Ptr grid = FloatGrid::create(0.0f);
   grid->setTransform(openvdb::math::Transform::createLinearTransform(s.voxel_size));
   grid->setName("density");
@@ -515,8 +539,10 @@ FloatGrid::Ptr density_grid(const std::vector<std::uint64_t>& targets, const Bin
     }
   }
   if (s.smoothing > 0) {
-    openvdb::tools::Filter<FloatGrid> filter(*grid);
+    Interrupter interrupter;
+    openvdb::tools::Filter<FloatGrid, FloatGrid::ValueConverter<float>::Type, Interrupter> filter(*grid, &interrupter);
     filter.gaussian(1, s.smoothing);
+    stop_if_interrupted();
   }
   return grid;
 }
@@ -613,6 +639,7 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
   Polygons polygons;
   if (result.leaves > 0)
     openvdb::tools::volumeToMesh(*grid, polygons.points, polygons.triangles, polygons.quads, s.iso, 0.0);
+  stop_if_interrupted();
   result.mesh = surface_mesh(polygons, origin, s.normals);
   result.density = s.keep_density ? volume_of(grid, origin, v) : std::make_shared<Volume>(origin, v);
   result.mesh_seconds = seconds_since(t1);

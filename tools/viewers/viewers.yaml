@@ -1,5 +1,6 @@
 # The files tools/check_viewers.sh opens in Blender and ParaView: three endless river frames as
-# particle PLY, mesh PLY and OBJ, density and level-set VDB (needs the main job's database).
+# particle PLY and VTK XML PolyData (.vtp), mesh PLY and OBJ, density and level-set VDB (needs the
+# main job's database).
 spillway: 1
 frames: 0:2
 nodes:
@@ -23,6 +24,10 @@ nodes:
     type: Writer
     inputs: {value: endless.particles}
     params: {path: "out/particles.{frame:04d}.ply"}
+  particles_vtp:
+    type: Writer
+    inputs: {value: endless.particles}
+    params: {path: "out/particles.{frame:04d}.vtp"}
   mesh_ply:
     type: Writer
     inputs: {value: surface.mesh}
@@ -31,6 +36,10 @@ nodes:
     type: Writer
     inputs: {value: surface.mesh}
     params: {path: "out/surface.{frame:04d}.obj"}
+  mesh_obj_y_up:   # for Blender's OBJ importers, which take OBJ as Y-up (tools/viewers/blender_axes.py)
+    type: Writer
+    inputs: {value: surface.mesh}
+    params: {path: "out/surface_y_up.{frame:04d}.obj", up_axis: y}
   density_vdb:
     type: Writer
     inputs: {value: surface.density}
@@ -39,4 +48,4 @@ nodes:
     type: Writer
     inputs: {value: surface.level_set}
     params: {path: "out/level_set.{frame:04d}.vdb"}
-outputs: [particles_ply, mesh_ply, mesh_obj, density_vdb, level_set_vdb]
+outputs: [particles_ply, particles_vtp, mesh_ply, mesh_obj, mesh_obj_y_up, density_vdb, level_set_vdb]

@@ -96,7 +96,9 @@ class DiskCache {
   /// cache folder (the ranks of a distributed run, the points of a distributed sweep, two
   /// runs at once) take a claim before computing an item they will store. An advisory lock
   /// (flock) on one of 4096 files in `.claims/` picked by the key, released when the claim
-  /// goes out of scope or its process dies. A holder never waits for a second claim.
+  /// goes out of scope or its process dies. A holder never waits for a second claim. Having
+  /// taken it, a holder looks in the cache again before computing: another process may have
+  /// published the entry since this one planned (waiting for it or not).
   class Claim {
    public:
     Claim() = default;
@@ -117,8 +119,9 @@ class DiskCache {
     int fd_ = -1;
     bool waited_ = false;
   };
-  /// Blocks while another holder has the claim on `key`. A claim that cannot be taken (e.g. a
-  /// read-only folder) is an empty Claim: computing goes on unguarded.
+  /// Waits while another holder has the claim on `key` (as long as that holder lives; Ctrl-C
+  /// ends the wait). A claim that cannot be taken (e.g. a read-only folder), or a wait ended
+  /// by Ctrl-C, is an empty Claim: computing goes on unguarded, or stops at its first check.
   Claim claim(const std::string& key) const;
 
  private:

@@ -65,6 +65,12 @@ class Group {
   std::int64_t attr_int(const std::string& name) const;
   double attr_double(const std::string& name) const;
 
+  // Attributes on a dataset of this group (units, descriptions: what h5py shows as dataset.attrs).
+  void set_dataset_attr(const std::string& dataset, const std::string& name, const std::string& value);
+  void set_dataset_attr(const std::string& dataset, const std::string& name, double value);
+  bool has_dataset_attr(const std::string& dataset, const std::string& name) const;
+  std::string dataset_attr_string(const std::string& dataset, const std::string& name) const;
+
   /// Where this group lives, for messages ("file.h5:/a/b").
   std::string where() const;
 

@@ -10,6 +10,8 @@
 //   dataset   "triangles"  i32 [M,3], vertex indices, counter-clockwise seen from
 //                          outside (right-handed: the normal points out of the water)
 //   dataset   "normals"    f32 [N,3], unit vertex normals (only when present)
+// Each dataset also carries "unit", "unitSI" and "description" attributes, and "vertices"
+// "offset_from" = "origin", as on particle frames (particles.hpp); loading reads none of them.
 // Indices are stored as int32 (the HDF5 layer has no uint32); a mesh is limited
 // to 2^31 - 1 vertices, which is about 25 GB of vertices.
 #pragma once

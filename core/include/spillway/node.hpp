@@ -32,6 +32,10 @@ enum class FrameMode {
   Static,    ///< computed once per run
   PerFrame,  ///< computed for each frame of the requested range
   Inherit,   ///< per-frame exactly when one of its inputs is per-frame (e.g. a Writer)
+  /// Computed once per run, over the run's frame range: an input from a per-frame node is gathered,
+  /// its values handed over one frame at a time in frame order (ComputeContext::for_each_frame).
+  /// Keyed by its params and the ordered keys of the gathered items (core/src/gather.cpp).
+  Gather,
 };
 
 /// What the loader knows of a node instance before anything runs (see NodeSpec::check).
@@ -90,6 +94,12 @@ class NodeError : public std::runtime_error {
   std::string hint;
 };
 
+/// State a long computation saved part way through (see ComputeContext::save_checkpoint).
+struct Checkpoint {
+  double position = 0.0;                   ///< how far it had got (e.g. simulated seconds)
+  std::map<std::string, ValuePtr> state;   ///< what it saved, by the names it gave
+};
+
 /// What a node sees while computing. Implemented by the executor.
 class ComputeContext {
  public:
@@ -127,6 +137,32 @@ class ComputeContext {
   /// The ranks of a distributed run, for a `collective` node computed on all of them at
   /// once; null otherwise (one process, or a node that is not collective).
   virtual Communicator* communicator() const { return nullptr; }
+
+  /// Checkpoints, for a computation long enough that losing it hurts (a simulation): the node saves
+  /// state of its own at `position` (how far it has got; a later save should be further on) as a
+  /// cache entry of its own, keyed by this item's key and the position, published atomically; the
+  /// previous checkpoint of the item is then removed, and all of them once the item's entry is stored.
+  /// A rerun after an interruption (Ctrl-C, a killed process, a lost machine) asks for the latest and
+  /// continues from it. The state must let the node continue exactly as if never interrupted (the
+  /// outputs still depend only on inputs, params and frame). Returns false when nothing was saved: the
+  /// disk cache is off or read-only for this node, or the write failed (the engine has warned; go on).
+  virtual bool save_checkpoint(double /*position*/, const std::map<std::string, ValuePtr>& /*state*/) {
+    return false;
+  }
+  /// The checkpoint of this item that is furthest on and readable, left by an earlier run; none in
+  /// `--cache refresh` or `off` mode. The engine says on stderr that the node resumes from it.
+  virtual std::optional<Checkpoint> load_latest_checkpoint() { return std::nullopt; }
+
+  /// For a FrameMode::Gather node: calls `fn` once for each frame its gathered inputs are computed
+  /// for, in frame order, with that frame's values on the gathered ports (input() gives null for
+  /// them). A frame's values are released when `fn` returns, so memory stays that of one frame
+  /// however long the range. Throws Cancelled between frames once the run is interrupted.
+  virtual void for_each_frame(
+      const std::function<void(std::int64_t frame, const std::map<std::string, ValuePtr>& inputs)>& /*fn*/) {
+    throw NodeError("for_each_frame is for nodes whose frame mode is Gather");
+  }
+  /// How many frames for_each_frame hands over (0 for a node that does not gather).
+  virtual std::int64_t gathered_frames() const { return 0; }
 };
 
 class Node {

@@ -6,10 +6,13 @@
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 
 namespace spillway {
+
+class Value;
 
 /// How an item (a node at a frame, or a static node) was or would be obtained.
 enum class ItemOutcome : std::uint8_t {
@@ -30,6 +33,10 @@ struct ItemEvent {
   double compute_seconds = 0;  ///< its compute time, the recorded one for a hit
   const std::map<std::string, double>* metrics = nullptr;  ///< for Ran and the hits
   std::uint64_t bytes = 0;     ///< size of the outputs, for Ran and the hits
+  /// The item's outputs by port, for Ran and the hits (null otherwise). The run report takes the
+  /// files a writer node (NodeSpec::writes_files) wrote from them: any output that is a table
+  /// with the columns path, bytes and checksum, as the Writer's `files` is.
+  const std::map<std::string, std::shared_ptr<const Value>>* outputs = nullptr;
 };
 
 /// Receives a run's events. Called from the executor's worker threads, several at once:

@@ -29,6 +29,8 @@ const char* to_string(ParamType type);
 using ParamValue = std::variant<bool, std::int64_t, double, std::string, std::vector<double>,
                                 std::vector<std::int64_t>>;
 
+class Params;
+
 struct ParamSpec {
   std::string name;
   ParamType type = ParamType::Float;
@@ -42,6 +44,12 @@ struct ParamSpec {
   /// Enum only, instead of `choices`: choices that come from a registry filled as libraries load (the
   /// Writer's formats), asked for each time they are needed.
   std::function<std::vector<std::string>()> choices_from{};
+  /// InputFile only, for a value that names several files rather than one (a frame pattern the node
+  /// expands over its frame range): given the resolved value and the node's parameters, the files in
+  /// order. The loader then checks that each exists (naming the first missing one) instead of the
+  /// value itself, and the cache key holds the content of every one. Throws std::invalid_argument,
+  /// which the loader reports at the parameter, for a value that names no files.
+  std::function<std::vector<std::string>(const std::string& value, const Params& params)> files_from{};
 };
 
 /// An Enum's choices: `choices_from()` when set, else `choices`.

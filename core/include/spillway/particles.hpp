@@ -18,6 +18,9 @@
 //   dataset   "velocities"  f32 [N,3], metres per second
 //   dataset   "density"     f32 [N], kg/m^3   (only when present)
 //   dataset   "weight"      f32 [N], in [0,1] (only when present: the cross-fade weight)
+// Each dataset also carries string attributes "unit" ("m", "m/s", "kg/m^3", "1") and
+// "description" and a f64 "unitSI" (1: SI already), openPMD-style; "positions" carries
+// "offset_from" = "origin". Loading reads none of them (files without them load alike).
 #pragma once
 
 #include <array>

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 
 namespace spillway {
@@ -25,7 +26,9 @@ class ProgressSink {
   virtual void warning(const std::string& message) = 0;
 };
 
-/// Draws a one-line progress bar on stderr when it is a terminal; warnings always go to stderr.
+/// Draws a one-line progress bar on stderr when it is a terminal, with the time elapsed since it
+/// was made, the rate and the time left ("frames 120/300  0:42 elapsed  2.9 frames/s  ETA 1:02");
+/// warnings always go to stderr.
 class TerminalProgress final : public ProgressSink {
  public:
   explicit TerminalProgress(bool quiet = false);
@@ -44,6 +47,19 @@ class TerminalProgress final : public ProgressSink {
   bool quiet_ = false;
   bool line_shown_ = false;
   std::int64_t last_draw_ns_ = 0;
+  std::int64_t start_ns_ = 0;  ///< when the progress began (the run), for the elapsed time
+  // The first report of the frames and of each node: rates are measured from there, so that
+  // the static nodes before the frames do not count as time spent on them.
+  std::int64_t frames_first_ns_ = -1;
+  std::int64_t frames_first_done_ = 0;
+  std::int64_t frames_done_ = 0, frames_total_ = 0;  ///< the latest report
+  /// "frames 120/300  0:42 elapsed  2.9 frames/s  ETA 1:02" at `ns`; the caller holds the draw lock.
+  std::string frames_text(std::int64_t ns) const;
+  struct NodeClock {
+    std::int64_t first_ns = 0;  ///< the first report of the node's current item
+    double first_fraction = 0, last_fraction = 0;
+  };
+  std::map<std::string, NodeClock> node_clocks_;  ///< by node name
 };
 
 }  // namespace spillway

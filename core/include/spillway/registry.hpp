@@ -14,7 +14,8 @@ namespace spillway {
 
 /// Bump on any change to the layout of what plugins share with the engine (node.hpp,
 /// param.hpp, value.hpp, registry.hpp): an old plugin is then refused, not crashed into.
-inline constexpr int kPluginAbiVersion = 3;  // 2: NodeSpec::check; 3: TypedValue, FormatRegistry, Mesh in core
+inline constexpr int kPluginAbiVersion = 4;  // 2: NodeSpec::check; 3: TypedValue, FormatRegistry, Mesh in core;
+                                             // 4: ParamSpec::files_from
 
 struct RegisteredNode {
   NodeSpec spec;
@@ -31,8 +32,8 @@ class Registry {
   /// The name carries the plugin ABI version: a plugin built against other headers registers
   /// from its static initialisers while being loaded, before any version check could run, so
   /// it must fail to load ("undefined symbol") rather than hand over a NodeSpec of another layout.
-  bool add_node_abi3(NodeSpec spec, NodeFactory factory);
-  bool add(NodeSpec spec, NodeFactory factory) { return add_node_abi3(std::move(spec), std::move(factory)); }
+  bool add_node_abi4(NodeSpec spec, NodeFactory factory);
+  bool add(NodeSpec spec, NodeFactory factory) { return add_node_abi4(std::move(spec), std::move(factory)); }
   const RegisteredNode* find(const std::string& type) const;
   std::vector<std::string> names() const;
   /// Throws std::runtime_error if a registration was invalid (duplicate name, bad spec).
@@ -58,7 +59,7 @@ class Registry {
 /// Registers `Class` (with a static `NodeSpec spec()` and a constructor from `const Params&`).
 #define SPILLWAY_REGISTER_NODE(Class)                                                        \
   static const bool SPILLWAY_CONCAT(spillway_registered_, __LINE__) =                      \
-      ::spillway::Registry::instance().add_node_abi3(Class::spec(), [](const ::spillway::Params& p) { \
+      ::spillway::Registry::instance().add_node_abi4(Class::spec(), [](const ::spillway::Params& p) { \
         return std::unique_ptr<::spillway::Node>(new Class(p));                             \
       })
 

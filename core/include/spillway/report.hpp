@@ -42,6 +42,17 @@ struct NodeReport {
   std::string status() const;
 };
 
+/// A file a writer node (NodeSpec::writes_files) wrote in this run, or found on disk as it had
+/// written it (a cache hit): what a render farm checks before it moves the outputs on.
+struct WrittenFile {
+  std::string path;
+  std::uint64_t bytes = 0;
+  std::string checksum;  ///< XXH3-64 of the file's bytes, 16 hex digits (`xxhsum -H3` prints the same)
+  std::string node;      ///< the writer node
+  std::optional<std::int64_t> frame;  ///< the frame it was written for; nullopt for a static writer
+  bool written = true;   ///< false: written by an earlier run and still as recorded (a cache hit)
+};
+
 struct RunReport {
   std::string graph;
   std::string command;  ///< "run" or "plan"
@@ -55,6 +66,13 @@ struct RunReport {
   std::vector<std::string> warnings;
   bool interrupted = false;
   std::string error;  ///< empty on success
+  // For farms: who ran what, where, when, and what it left on disk.
+  std::string version;                    ///< the program's, spillway::version()
+  std::string start_time;                 ///< UTC, ISO 8601 to the second: "2026-12-18T06:05:00Z"
+  std::string host;                       ///< gethostname(); rank 0's in a distributed run
+  std::vector<std::string> command_line;  ///< the process's argv
+  std::uint64_t peak_memory_bytes = 0;    ///< getrusage's ru_maxrss, the largest over the ranks
+  std::vector<WrittenFile> files;         ///< sorted by path
 
   const NodeReport* find(const std::string& name) const;
   std::string to_json() const;

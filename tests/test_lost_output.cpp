@@ -1,0 +1,308 @@
+// Output that must not be lost or left behind (issue 15): paths that are not UTF-8, corrupt
+// manifests, report paths that are folders, temporaries of killed runs, names near NAME_MAX,
+// a read-only cache, two runs sharing one cache, and the program's library search path. Every
+// test drives the real program on real files and folders.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace spillway::testing;
+
+namespace {
+
+// A per-frame chain ending in a Writer; `path` is written into the YAML as it is (any bytes).
+std::string chain_graph(const std::string& path, const std::string& frames = "0:2") {
+  return "spillway: 1\nframes: " + frames +
+         "\nnodes:\n"
+         "  clock: {type: test.Ramp}\n"
+         "  row: {type: test.ToTable, inputs: {in: clock.out}}\n"
+         "  write: {type: Writer, inputs: {value: row.out}, params: {path: \"" + path + "\"}}\n"
+         "outputs: [write]\n";
+}
+
+json read_json(const fs::path& file) { return json::parse(read_text(file)); }
+
+std::int64_t total(const json& report, const char* field) { return report.at("totals").at(field).get<std::int64_t>(); }
+
+const json& node_of(const json& report, const std::string& name) {
+  for (const auto& n : report.at("nodes"))
+    if (n.at("name") == name) return n;
+  throw std::runtime_error("no node " + name + " in the report");
+}
+
+std::vector<fs::path> manifests(const fs::path& cache) {
+  std::vector<fs::path> out;
+  for (const auto& e : fs::recursive_directory_iterator(cache))
+    if (e.path().filename() == "manifest.json") out.push_back(e.path());
+  return out;
+}
+
+// Files whose name holds ".tmp-" anywhere under `dir`.
+std::vector<std::string> temporaries(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp-") != std::string::npos) out.push_back(e.path().string());
+  return out;
+}
+
+// ---- Paths that are not UTF-8
+
+TEST(NonUtf8, LatinOneFolderAndRawBytePathKeepTheReportAndTheCacheEntries) {
+  TempDir tmp;
+  const fs::path folder = tmp / "lat\xe9in";  // "latéin" in Latin-1: the byte 0xe9 alone is not UTF-8
+  write_text(folder / "g.yaml", chain_graph("out/row\xff.{frame:04d}.csv"));
+  for (const char* command : {"plan", "run"}) {
+    auto r = run_spillway({command, (folder / "g.yaml").string(), "--quiet", "--report", (folder / "r.json").string()},
+                          tmp.path());
+    ASSERT_EQ(r.exit_code, 0) << command << ": " << r.err;
+    const json report = read_json(folder / "r.json");  // the parser refuses text that is not UTF-8
+    EXPECT_EQ(report.at("command"), command);
+    EXPECT_NE(report.at("graph").get<std::string>().find("lat\\xe9in/g.yaml"), std::string::npos)
+        << "the byte is written as \\xe9: " << report.at("graph");
+    EXPECT_NE(report.at("cache").at("dir").get<std::string>().find("lat\\xe9in"), std::string::npos);
+  }
+  for (int f = 0; f <= 2; ++f) EXPECT_TRUE(fs::exists(folder / "out" / ("row\xff.000" + std::to_string(f) + ".csv")));
+  const auto entries = manifests(folder / ".spillway" / "cache");
+  EXPECT_EQ(entries.size(), 9u) << "three frames of clock, row and write";
+  for (const auto& m : entries) {
+    const json manifest = read_json(m);
+    if (manifest.at("node_type") == "Writer") {
+      EXPECT_NE(manifest.at("params").at("path").get<std::string>().find("row\\xff."), std::string::npos);
+    }
+  }
+  auto again = run_spillway({"run", (folder / "g.yaml").string(), "--quiet", "--report", (folder / "r.json").string()},
+                            tmp.path());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(total(read_json(folder / "r.json"), "ran"), 0) << "the second run finds every entry";
+  EXPECT_TRUE(temporaries(tmp.path()).empty());
+}
+
+TEST(NonUtf8, ManifestOfRandomBytesIsAMissWithAWarning) {
+  TempDir tmp;
+  write_text(tmp / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  ASSERT_EQ(run_spillway({"run", "g.yaml", "--quiet"}, tmp.path()).exit_code, 0);
+  // Not JSON, not UTF-8: what a crash or a bad disk leaves.
+  const std::string garbage = "\xff\xfe\x80{\"key\xc3\x28: \x01\x02\xf0\x9f";
+  for (const auto& m : manifests(tmp / ".spillway" / "cache")) write_text(m, garbage);
+  auto r = run_spillway({"run", "g.yaml", "--quiet", "--report", "r.json"}, tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json report = read_json(tmp / "r.json");
+  EXPECT_EQ(node_of(report, "write").at("ran"), 3) << "every unusable entry is recomputed";
+  bool warned = false;
+  for (const auto& w : report.at("warnings")) warned = warned || w.get<std::string>().find("manifest unreadable") != std::string::npos;
+  EXPECT_TRUE(warned) << report.at("warnings");
+  EXPECT_NE(r.err.find("manifest unreadable"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\xff'), std::string::npos) << "the message quotes the bytes escaped";
+  auto again = run_spillway({"run", "g.yaml", "--quiet", "--report", "r.json"}, tmp.path());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(total(read_json(tmp / "r.json"), "ran"), 0) << "the entries were replaced";
+}
+
+// ---- The report's path
+
+TEST(ReportPath, FolderIsRefusedBeforeRunningAndLeavesNothingBeside) {
+  TempDir tmp;
+  write_text(tmp / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  fs::create_directories(tmp / "reports");
+  for (const std::string& report : {std::string("reports"), std::string("reports/"), std::string("missing/")}) {
+    auto r = run_spillway({"run", "g.yaml", "--quiet", "--report", report}, tmp.path());
+    EXPECT_EQ(r.exit_code, 2) << report << ": " << r.err;
+    EXPECT_NE(r.err.find("--report: '" + report + "' is a folder"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("report.json"), std::string::npos) << "the hint names a file: " << r.err;
+  }
+  EXPECT_FALSE(fs::exists(tmp / "out")) << "nothing was run";
+  EXPECT_TRUE(temporaries(tmp.path()).empty());
+  EXPECT_TRUE(fs::is_empty(tmp / "reports"));
+}
+
+TEST(ReportPath, GraphFileIsRefused) {
+  TempDir tmp;
+  const std::string graph = chain_graph("out/row.{frame:04d}.csv");
+  write_text(tmp / "g.yaml", graph);
+  for (const char* command : {"run", "plan"}) {
+    auto r = run_spillway({command, "g.yaml", "--quiet", "--report", "./g.yaml"}, tmp.path());
+    EXPECT_EQ(r.exit_code, 2) << r.err;
+    EXPECT_NE(r.err.find("is the graph file itself"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(read_text(tmp / "g.yaml"), graph);
+}
+
+// ---- The Writer's temporaries
+
+// A process id that is certainly not alive: a child that has exited and been reaped.
+pid_t dead_pid() {
+  pid_t pid = fork();
+  if (pid == 0) _exit(0);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return pid;
+}
+
+TEST(WriterTemporaries, LeftoversOfAKilledRunAreReclaimedAndNothingElse) {
+  TempDir tmp;
+  write_text(tmp / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  const auto old = fs::file_time_type::clock::now() - std::chrono::minutes(5);
+  auto leftover = [&](const std::string& name, bool aged) {
+    write_text(tmp / "out" / name, "half a file");
+    if (aged) fs::last_write_time(tmp / "out" / name, old);
+    return tmp / "out" / name;
+  };
+  const std::string dead = std::to_string(dead_pid()), alive = std::to_string(getpid());
+  const fs::path stale = leftover(".row.0001.csv.tmp-" + dead + "-3f9a0c17d2e4b5a6", true);
+  const fs::path shortened = leftover(".row~0123456789abcdef.tmp-" + dead + "-ab", true);
+  const fs::path fresh = leftover(".row.0002.csv.tmp-" + dead + "-77", false);  // may be another machine's
+  const fs::path live = leftover(".row.0000.csv.tmp-" + alive + "-1234abcd", true);
+  const fs::path other = leftover(".notes.tmp-" + dead + "-xyz", true);  // not hex: not ours
+  const fs::path plain = leftover("row.tmp-" + dead + "-ab", true);      // no leading dot: not ours
+  auto r = run_spillway({"run", "g.yaml", "--quiet"}, tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_FALSE(fs::exists(shortened));
+  for (const auto& kept : {fresh, live, other, plain}) EXPECT_TRUE(fs::exists(kept)) << kept;
+  EXPECT_EQ(read_text(tmp / "out" / "row.0001.csv").find("half"), std::string::npos);
+}
+
+TEST(WriterTemporaries, NameOf250BytesIsWritten) {
+  TempDir tmp;
+  const std::string name = std::string(246, 'w') + ".csv";  // legal: NAME_MAX is 255
+  ASSERT_EQ(name.size(), 250u);
+  write_text(tmp / "g.yaml",
+             "spillway: 1\nnodes:\n  c: {type: test.Constant, params: {value: 2}}\n"
+             "  t: {type: test.ToTable, inputs: {in: c.out}}\n"
+             "  write: {type: Writer, inputs: {value: t.out}, params: {path: \"out/" + name + "\"}}\n"
+             "outputs: [write]\n");
+  auto r = run_spillway({"run", "g.yaml", "--quiet"}, tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::is_regular_file(tmp / "out" / name));
+  EXPECT_NE(read_text(tmp / "out" / name).find("2"), std::string::npos);
+  EXPECT_TRUE(temporaries(tmp.path()).empty());
+}
+
+// ---- A read-only cache
+
+// Every file and folder of `dir` with its size, modification time and content.
+std::map<std::string, std::string> snapshot(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    std::ostringstream os;
+    os << fs::last_write_time(e.path()).time_since_epoch().count();
+    if (e.is_regular_file()) os << " " << e.file_size() << " " << read_text(e.path());
+    out[fs::relative(e.path(), dir).string()] = os.str();
+  }
+  return out;
+}
+
+TEST(ReadOnlyCache, RunWritesNothingInTheCacheFolder) {
+  TempDir tmp;
+  write_text(tmp / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  ASSERT_EQ(run_spillway({"run", "g.yaml", "--quiet", "--frames", "0:1"}, tmp.path()).exit_code, 0);
+  const fs::path cache = tmp / ".spillway" / "cache";
+  const auto before = snapshot(cache);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // a rewrite would show in the times
+  // Frames 0 and 1 hit (loaded, checksums verified), frame 2 misses (computed, not stored).
+  auto r = run_spillway({"run", "g.yaml", "--quiet", "--frames", "0:2", "--cache", "read-only", "--report", "r.json"},
+                        tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json report = read_json(tmp / "r.json");
+  EXPECT_EQ(node_of(report, "write").at("disk_hits"), 2);
+  EXPECT_EQ(node_of(report, "write").at("ran"), 1);
+  const auto after = snapshot(cache);
+  EXPECT_EQ(before.size(), after.size()) << "no file or folder added or removed";
+  for (const auto& [path, state] : before) EXPECT_EQ(after.count(path) ? after.at(path) : "(gone)", state) << path;
+}
+
+// ---- Two runs sharing one cache
+
+TEST(ConcurrentRuns, SecondRunReusesWhatTheFirstComputedOrIsComputing) {
+  TempDir tmp;
+  // Twelve slow frames (0.25 s each). The second run starts just after the first and on one
+  // thread, so it falls behind: most items it planned to compute are published by the first
+  // run before it reaches them (it used to compute those again), the rest it waits for.
+  write_text(tmp / "g.yaml",
+             "spillway: 1\nframes: 0:11\nnodes:\n"
+             "  clock: {type: test.Ramp}\n"
+             "  slow: {type: test.Sleep, inputs: {in: clock.out}, params: {seconds: 0.25, marker: out/slow.started}}\n"
+             "  row: {type: test.ToTable, inputs: {in: slow.out}}\n"
+             "  write: {type: Writer, inputs: {value: row.out}, params: {path: \"out/row.{frame:04d}.csv\"}}\n"
+             "outputs: [write]\n");
+  Child first({"run", "g.yaml", "--quiet", "--threads", "2", "--report", "first.json"}, tmp.path());
+  ASSERT_TRUE(wait_for_file(tmp / "out" / "slow.started", std::chrono::seconds(60)));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  Child second({"run", "g.yaml", "--quiet", "--threads", "1", "--report", "second.json"}, tmp.path());
+  const auto a = first.wait(), b = second.wait();
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const json ra = read_json(tmp / "first.json"), rb = read_json(tmp / "second.json");
+  std::int64_t computed = 0;
+  for (const json* r : {&ra, &rb}) {
+    const json& slow = node_of(*r, "slow");
+    const auto obtained = slow.at("ran").get<std::int64_t>() + slow.at("disk_hits").get<std::int64_t>() +
+                          slow.at("memory_hits").get<std::int64_t>() + slow.at("elided").get<std::int64_t>();
+    EXPECT_EQ(obtained, 12) << "each run accounts for every frame";
+    computed += slow.at("ran").get<std::int64_t>();
+  }
+  // One run alone computes 12; two that shared nothing would compute up to 24.
+  EXPECT_GE(computed, 12);
+  EXPECT_LE(computed, 13) << "first ran " << node_of(ra, "slow").at("ran") << ", second ran "
+                          << node_of(rb, "slow").at("ran");
+  for (int f = 0; f <= 11; ++f) EXPECT_TRUE(fs::exists(tmp / "out" / ("row.00" + std::string(f < 10 ? "0" : "") +
+                                                                        std::to_string(f) + ".csv")));
+}
+
+// ---- The library search path
+
+// The RUNPATH and RPATH entries of an ELF file, as readelf -d prints them.
+std::vector<std::string> search_path(const fs::path& file) {
+  const std::string command = "readelf -d '" + file.string() + "' 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  if (!pipe) throw std::runtime_error("cannot run readelf");
+  std::string text;
+  char buf[4096];
+  while (std::size_t n = fread(buf, 1, sizeof buf, pipe)) text.append(buf, n);
+  if (pclose(pipe) != 0) throw std::runtime_error("readelf failed on " + file.string() + ": " + text);
+  std::vector<std::string> entries;
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find("(RUNPATH)") == std::string::npos && line.find("(RPATH)") == std::string::npos) continue;
+    const auto open = line.find('['), close = line.rfind(']');
+    const std::string list = line.substr(open + 1, close - open - 1);
+    std::size_t start = 0;
+    for (std::size_t colon; (colon = list.find(':', start)) != std::string::npos; start = colon + 1)
+      entries.push_back(list.substr(start, colon - start));
+    entries.push_back(list.substr(start));
+  }
+  return entries;
+}
+
+TEST(LibrarySearchPath, ProgramAndLibrariesSearchNoRelativeFolder) {
+  const fs::path program = spillway_bin();
+  std::vector<fs::path> files = {program, test_plugin()};
+  for (const auto& e : fs::directory_iterator(program.parent_path().parent_path() / "lib"))
+    if (e.path().extension() == ".so") files.push_back(e.path());
+  ASSERT_GE(files.size(), 8u) << "the program, the test plugin, core and the five families";
+  for (const auto& file : files) {
+    const auto entries = search_path(file);
+    EXPECT_FALSE(entries.empty()) << file << " has no RUNPATH: it would not find libspillway_core";
+    for (const auto& entry : entries) {
+      // An empty entry is the current directory; a relative one is resolved against it.
+      EXPECT_FALSE(entry.empty()) << file << " has an empty search path entry";
+      EXPECT_TRUE(entry.starts_with("/") || entry.starts_with("$ORIGIN")) << file << ": '" << entry << "'";
+    }
+  }
+}
+
+}  // namespace

@@ -1,0 +1,185 @@
+// The Movie node, end to end: particle frames in PLY files -> ParticleReader -> Replay -> Preview ->
+// Movie, run by the real program; the film is read back by FFmpeg's own ffprobe (the `ffmpeg`
+// package), which decodes every frame. Skipped where the Movie node was not built (no FFmpeg
+// libraries) or ffprobe is not installed.
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "spillway/registry.hpp"
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace spillway::testing;
+
+namespace {
+
+bool have_ffprobe() { return std::system("ffprobe -version > /dev/null 2>&1") == 0; }
+
+// ffprobe's view of a film: its video stream (every frame decoded and counted) and its container.
+json probe(const fs::path& film) {
+  const std::string cmd = "ffprobe -v error -count_frames -select_streams v:0 -show_entries "
+                          "stream=codec_name,width,height,pix_fmt,r_frame_rate,nb_read_frames:format=duration,"
+                          "format_name -of json '" + film.string() + "' 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  std::string text;
+  char buffer[4096];
+  while (std::size_t n = std::fread(buffer, 1, sizeof buffer, pipe)) text.append(buffer, n);
+  const int status = pclose(pipe);
+  EXPECT_EQ(status, 0) << text;
+  return json::parse(text);
+}
+
+// `frames` frames of a 5 x 5 x 3 block of particles that drifts along x, as ASCII PLY (x y z id).
+void write_frames(const fs::path& dir, int frames) {
+  fs::create_directories(dir / "in");
+  for (int f = 0; f < frames; ++f) {
+    std::string ply = "ply\nformat ascii 1.0\nelement vertex 75\nproperty float x\nproperty float y\n"
+                      "property float z\nproperty int id\nend_header\n";
+    int id = 0;
+    for (int i = 0; i < 5; ++i)
+      for (int j = 0; j < 5; ++j)
+        for (int k = 0; k < 3; ++k) {
+          char row[128];
+          std::snprintf(row, sizeof row, "%g %g %g %d\n", 0.02 * i + 0.004 * f, 0.02 * j,
+                        0.02 * k + 0.01 * std::sin(f / 4.0), id++);
+          ply += row;
+        }
+    char name[64];
+    std::snprintf(name, sizeof name, "in/p.%04d.ply", f);
+    write_text(dir / name, ply);
+  }
+}
+
+std::string graph(int frames) {
+  const std::string last = std::to_string(frames - 1);
+  return "spillway: 1\nframes: 0:" + last + "\nnodes:\n"
+         "  read:\n    type: ParticleReader\n"
+         "    params: {path: \"in/p.{frame:04d}.ply\", first: 0, last: " + last + ", fps: 24, velocity: zero}\n"
+         "  replay:\n    type: Replay\n    inputs: {frames: read.frames}\n"
+         "  look:\n    type: Preview\n    inputs: {particles: replay.particles}\n"
+         "    params: {width: 160, height: 90, particle_radius: 0.008, voxel_size: 0.004}\n"
+         "  film:\n    type: Movie\n    inputs: {image: look.image}\n"
+         "    params: {path: out/film.mp4, fps: 24}\n"
+         "outputs: [film]\n";
+}
+
+class Movie : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!spillway::Registry::instance().find("Movie")) GTEST_SKIP() << "built without FFmpeg's libraries";
+    if (!have_ffprobe()) GTEST_SKIP() << "ffprobe (Debian package ffmpeg) is not installed";
+    write_frames(dir_.path(), 24);
+    write_text(dir_ / "graph.yaml", graph(24));
+  }
+
+  json run(std::vector<std::string> extra) {
+    std::vector<std::string> args = {"run", "graph.yaml", "--report", "report.json", "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    fs::remove(dir_ / "report.json");
+    const ProcessResult r = run_spillway(args, dir_.path(), false);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return json::parse(read_text(dir_ / "report.json"));
+  }
+
+  static const json& node(const json& report, const std::string& name) {
+    for (const auto& n : report.at("nodes"))
+      if (n.at("name") == name) return n;
+    throw std::runtime_error("no node " + name + " in report");
+  }
+
+  std::vector<fs::path> temporaries() {
+    std::vector<fs::path> out;
+    for (const auto& e : fs::directory_iterator(dir_ / "out"))
+      if (e.path().filename().string().find(".tmp-") != std::string::npos) out.push_back(e.path());
+    return out;
+  }
+
+  TempDir dir_;
+};
+
+TEST_F(Movie, FilmOfThePreviewReadsBackWithEveryFrameAtItsRate) {
+  const json report = run({});
+  ASSERT_TRUE(fs::exists(dir_ / "out/film.mp4"));
+  const json p = probe(dir_ / "out/film.mp4");
+  const json& v = p.at("streams").at(0);
+  EXPECT_EQ(v.at("codec_name"), "h264");  // Debian's libavcodec has libx264
+  EXPECT_EQ(v.at("pix_fmt"), "yuv420p");
+  EXPECT_EQ(v.at("width"), 160);
+  EXPECT_EQ(v.at("height"), 90);
+  EXPECT_EQ(v.at("r_frame_rate"), "24/1");
+  EXPECT_EQ(v.at("nb_read_frames"), "24");
+  EXPECT_NEAR(std::stod(p.at("format").at("duration").get<std::string>()), 1.0, 1e-6);
+  EXPECT_NE(p.at("format").at("format_name").get<std::string>().find("mp4"), std::string::npos);
+  EXPECT_EQ(node(report, "look").at("ran"), 24);
+  EXPECT_EQ(node(report, "film").at("ran"), 1);
+  // The run report lists the film among the files written.
+  bool listed = false;
+  for (const auto& f : report.at("files"))
+    listed = listed || (f.at("node") == "film" && f.at("bytes") == fs::file_size(dir_ / "out/film.mp4"));
+  EXPECT_TRUE(listed) << report.at("files").dump();
+  EXPECT_TRUE(temporaries().empty());
+}
+
+TEST_F(Movie, OddSizesAndOtherRatesAndTheMpeg4Codec) {
+  run({"--set", "look.width=161", "--set", "film.fps=12.5", "--set", "film.codec=mpeg4"});
+  const json p = probe(dir_ / "out/film.mp4");
+  const json& v = p.at("streams").at(0);
+  EXPECT_EQ(v.at("codec_name"), "mpeg4");
+  EXPECT_EQ(v.at("width"), 162);  // 4:2:0 needs even sizes
+  EXPECT_EQ(v.at("r_frame_rate"), "25/2");
+  EXPECT_EQ(v.at("nb_read_frames"), "24");
+  EXPECT_NEAR(std::stod(p.at("format").at("duration").get<std::string>()), 24 / 12.5, 1e-3);
+}
+
+TEST_F(Movie, RerunIsACacheHitAndADeletedFilmIsMadeAgain) {
+  run({});
+  const std::string first = read_text(dir_ / "out/film.mp4");
+  const json again = run({});
+  EXPECT_EQ(node(again, "film").at("ran"), 0);
+  EXPECT_EQ(node(again, "film").at("disk_hits"), 1);
+  EXPECT_EQ(node(again, "look").at("ran"), 0);
+  fs::remove(dir_ / "out/film.mp4");
+  const json remade = run({});
+  EXPECT_EQ(node(remade, "film").at("ran"), 1);
+  EXPECT_EQ(node(remade, "look").at("ran"), 0);  // its frames come from the cache
+  EXPECT_EQ(probe(dir_ / "out/film.mp4").at("streams").at(0).at("nb_read_frames"), "24");
+  // Targeting the pictures alone leaves the film out.
+  const json pictures = run({"--target", "look", "--set", "look.height=80"});
+  EXPECT_EQ(node(pictures, "look").at("ran"), 24);
+  EXPECT_FALSE(node(pictures, "film").at("needed").get<bool>());
+  EXPECT_EQ(probe(dir_ / "out/film.mp4").at("streams").at(0).at("height"), 90);
+}
+
+TEST_F(Movie, AnInterruptedFilmLeavesTheOldOneWholeAndNoTemporary) {
+  run({});
+  const std::string before = read_text(dir_ / "out/film.mp4");
+  // The frames are cached, so this run only encodes (lossless, slower), then is interrupted mid-film.
+  Child child({"run", "graph.yaml", "--quiet", "--set", "film.crf=0", "--set", "film.fps=12"}, dir_.path(), false);
+  const auto t0 = std::chrono::steady_clock::now();
+  while (temporaries().empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  ASSERT_FALSE(temporaries().empty()) << "the film's temporary never appeared";
+  ASSERT_EQ(kill(child.pid(), SIGINT), 0);
+  const ProcessResult r = child.wait();
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("interrupted"), std::string::npos) << r.err;
+  EXPECT_EQ(read_text(dir_ / "out/film.mp4"), before);
+  EXPECT_TRUE(temporaries().empty());
+}
+
+TEST_F(Movie, APathThatIsNotMp4IsAGraphErrorNamingNodeAndParameter) {
+  write_text(dir_ / "bad.yaml", graph(24).replace(graph(24).find("out/film.mp4"), 12, "out/film.avi"));
+  const ProcessResult r = run_spillway({"validate", "bad.yaml"}, dir_.path(), false);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("bad.yaml:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("'path'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("film"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("must end in .mp4"), std::string::npos) << r.err;
+}
+
+}  // namespace
