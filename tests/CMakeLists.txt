@@ -73,6 +73,8 @@ if(SPILLWAY_HAVE_MPI)
 endif()
 # The Movie node's films, read back by ffprobe (Debian package ffmpeg); skipped without it or without the node.
 spillway_test(test_movie test_movie.cpp)
+# FileSeries' .series and .pvd indexes, opened by ParaView's pvpython where it is installed.
+spillway_test(test_file_series test_file_series.cpp)
 # A full disk (a real tmpfs where run as root, RLIMIT_FSIZE otherwise), headers that declare more than
 # their files hold, interrupts mid-node. Writes its hostile HDF5 files with the C API.
 spillway_test(test_hostile_inputs test_hostile_inputs.cpp)

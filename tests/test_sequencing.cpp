@@ -455,3 +455,18 @@ TEST(Sequencing, BlockedChainRefusesAMinGapOfHalfTheGroups) {
   EXPECT_NO_THROW(Sequence(10, random_p(10, 1), "successor", 4.0, 1, 0, 4, {}, 20));
   EXPECT_NO_THROW(Sequence(10, random_p(10, 1), "successor", 4.0, 1, 0, 5, {}, 0));  // one chain: half is fine
 }
+
+// In a graph: blocks with a min_gap of half the groups are refused with what to set; left to itself
+// (block: -1) the sequencer draws one chain instead, and says so in its `block` metric.
+TEST(Sequencing, MarkovSequencerRefusesBlocksItCannotJoin) {
+  TempDir dir;
+  write_db(dir.path() / "db.h5", random_groups(20, 20));
+  const ProcessResult bad = run_sequencing(dir, "block: 64, min_gap: 10");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.err.find("set min_gap to at most 9"), std::string::npos) << bad.err;
+  ASSERT_EQ(run_sequencing(dir, "min_gap: 10").exit_code, 0);
+  const auto seq = load<Sequence>(dir.path() / "out/sequence.h5", "sequence");
+  ASSERT_TRUE(seq);
+  EXPECT_EQ(seq->block(), 0);
+  EXPECT_EQ(seq->min_gap(), 10);
+}

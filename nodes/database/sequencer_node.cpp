@@ -134,7 +134,7 @@ class MarkovSequencer final : public Node {
                 int_param("min_gap", -1, "emissions before a group may be emitted again; -1: half the groups, under half when drawn in blocks (paper: 0)", -1),
                 float_param("variety", 0.0, "1", "weight of the uniform choice mixed into each row", 0.0, 1.0),
                 int_param("loop_frames", 0, "a closed loop of this many frames; 0: endless", 0, 100000000),
-                int_param("block", -1, "emissions per independently drawn block (random access); 0: one chain from emission 0; -1: max(64, 4 (min_gap + 1)), paper mode 0", -1, 1 << 20)};
+                int_param("block", -1, "emissions per independently drawn block (random access); 0: one chain from emission 0; -1: max(64, 4 (min_gap + 1)), or 0 in paper mode and with too few groups for a join (min_gap at least half of them)", -1, 1 << 20)};
     return s;
   }
 
@@ -199,7 +199,7 @@ class MarkovSequencer final : public Node {
     ctx.metric("interval_frames", interval);
     ctx.metric("uniform_fallback_rows", static_cast<double>(fallbacks));
     const std::int64_t gap = effective_gap(m);
-    const std::int64_t block = loop_frames_ > 0 ? 0 : effective_block(gap);  // a closed loop is its own random access
+    const std::int64_t block = loop_frames_ > 0 ? 0 : effective_block(gap, m);  // a closed loop is its own random access
     auto endless = std::make_shared<Sequence>(m, p, mode_, interval, seed_, start_group_, gap, std::vector<std::int64_t>{}, block);
     std::shared_ptr<Sequence> out = endless;
     if (loop_frames_ > 0) out = make_loop(*db, *endless, interval);
@@ -221,23 +221,25 @@ class MarkovSequencer final : public Node {
                       "set min_gap below " + std::to_string(m) + ", or -1 for half the groups");
     }
     const bool blocked = block_ != 0 && loop_frames_ == 0;
-    if (min_gap_ >= 0) {
-      if (blocked && 2 * min_gap_ >= static_cast<std::int64_t>(m)) {
-        throw NodeError("min_gap " + std::to_string(min_gap_) + " is not under half the database's " + std::to_string(m) +
-                            " groups: drawn in blocks (random access), an emission at a block's join must differ from "
-                            "min_gap emissions on either side",
-                        "set min_gap to at most " + std::to_string((static_cast<std::int64_t>(m) - 1) / 2) +
-                            ", or -1, or block: 0 for one chain from emission 0");
-      }
-      return min_gap_;
-    }
+    if (min_gap_ >= 0) return min_gap_;
     // Half the groups; drawn in blocks, just under half (a join needs a group outside both sides' min_gap).
     const std::int64_t half = blocked ? (static_cast<std::int64_t>(m) - 1) / 2 : static_cast<std::int64_t>(m) / 2;
     return std::min<std::int64_t>(static_cast<std::int64_t>(m) - 1, std::max<std::int64_t>(forbid_repeats_ ? 1 : 0, half));
   }
 
-  std::int64_t effective_block(std::int64_t gap) const {
-    if (block_ < 0) return mode_ == "paper" ? 0 : std::max<std::int64_t>(64, 4 * (gap + 1));
+  std::int64_t effective_block(std::int64_t gap, std::size_t groups) const {
+    if (block_ < 0) {
+      // Too few groups for a join (2 groups with forbid_repeats: the chain alternates): one chain.
+      if (mode_ == "paper" || 2 * gap >= static_cast<std::int64_t>(groups)) return 0;
+      return std::max<std::int64_t>(64, 4 * (gap + 1));
+    }
+    if (block_ > 0 && 2 * gap >= static_cast<std::int64_t>(groups)) {
+      throw NodeError("block " + std::to_string(block_) + " with min_gap " + std::to_string(gap) + " of " +
+                          std::to_string(groups) + " groups: an emission at a block's join must differ from min_gap "
+                          "emissions on either side, and no group is left",
+                      "set min_gap to at most " + std::to_string((static_cast<std::int64_t>(groups) - 1) / 2) +
+                          ", or block to 0 (one chain from emission 0) or -1");
+    }
     if (block_ > 0 && block_ < 4 * (gap + 1)) {
       throw NodeError("block " + std::to_string(block_) + " is too short for min_gap " + std::to_string(gap) +
                           " (a block opens with min_gap emissions and must leave room for the chain's own draws)",
