@@ -16,6 +16,8 @@
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -374,6 +376,36 @@ long peak_so_far_kb(pid_t pid) {
   return 0;
 }
 
+/// The CPU seconds the process has used so far; negative once it is gone.
+double cpu_seconds(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t paren = text.rfind(')');
+  if (paren == std::string::npos) return -1.0;
+  std::istringstream fields(text.substr(paren + 2));
+  std::string field;
+  double ticks = 0.0;
+  // After the name: state is field 3; utime and stime are fields 14 and 15.
+  for (int k = 3; k <= 15 && fields >> field; ++k) {
+    if (k == 3 && field == "Z") return -1.0;
+    if (k >= 14) ticks += std::stod(field);
+  }
+  return ticks / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+/// Waits until the process has computed for `seconds` of CPU time: then it is inside the
+/// node whatever the machine's speed or load. False if it ended or a minute passed first.
+bool wait_for_cpu(pid_t pid, double seconds) {
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    const double used = cpu_seconds(pid);
+    if (used < 0.0) return false;
+    if (used >= seconds) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return false;
+}
+
 TEST(Interrupt, SigintInsideALargeMarchingCubesFrameStopsWithinSeconds) {
   // 68,000 particles splatted on a 1 mm grid with a 3 cm kernel: about 30 s of splatting on
   // two cores, all inside one node's compute, where nothing listened for an interrupt.
@@ -406,7 +438,8 @@ outputs: [write]
   const fs::path err_file = dir / ".stderr";
   const auto t0 = std::chrono::steady_clock::now();
   const pid_t pid = start({"run", "g.yaml", "--cache-dir", "cache", "--report", "report.json"}, dir.path(), err_file);
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  // The cached particles load in well under a second of CPU; the splatting takes about 50.
+  ASSERT_TRUE(wait_for_cpu(pid, 3.0)) << "the run ended before it was interrupted";
   const long before_kb = peak_so_far_kb(pid);
   const auto interrupted_at = std::chrono::steady_clock::now();
   ASSERT_EQ(kill(pid, SIGINT), 0);
@@ -423,6 +456,44 @@ outputs: [write]
   EXPECT_TRUE(temporaries(dir.path()).empty());
   EXPECT_EQ(entries(dir / "cache", "MarchingCubes"), 0u);
   EXPECT_TRUE(contains(read_text(dir / "report.json"), "\"interrupted\": true"));
+}
+
+TEST(Interrupt, SigintWhileSamplingALargeMeshBoundaryStopsWithinSeconds) {
+  // A unit icosahedron's shell at 3 mm spacing: about 15 s of CGAL distance queries on two
+  // cores inside the solver's scene setup, before its first step checks for an interrupt.
+  TempDir dir;
+  fs::copy_file(spillway::testing::source_dir() / "tests/data/meshes/icosahedron.off", dir / "icosahedron.off");
+  write_text(dir / "g.yaml", R"(spillway: 1
+nodes:
+  water:
+    type: Emitter
+    params: {kind: block, lower: [-2, -2, -2], upper: [-1.9, -1.9, -1.9]}
+  m:
+    type: MeshBoundary
+    params: {file: icosahedron.off}
+  sim:
+    type: SPHSolver
+    inputs: {emitters: water.emitters, boundaries: m.boundaries}
+    params: {domain_lower: [-2.1, -2.1, -2.1], domain_upper: [2, 2, 2], duration: 0, particle_radius: 0.0015}
+outputs: [sim]
+)");
+  const fs::path err_file = dir / ".stderr";
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t pid = start({"run", "g.yaml", "--cache-dir", "cache"}, dir.path(), err_file);
+  // Start-up takes well under a second of CPU; the sampling about 7.
+  ASSERT_TRUE(wait_for_cpu(pid, 1.5)) << "the run ended before it was interrupted";
+  const long before_kb = peak_so_far_kb(pid);
+  const auto interrupted_at = std::chrono::steady_clock::now();
+  ASSERT_EQ(kill(pid, SIGINT), 0);
+  const Outcome r = finish(pid, err_file, t0);
+  const double stop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - interrupted_at).count();
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_TRUE(contains(r.err, "interrupted")) << r.err;
+  EXPECT_LT(stop_seconds, 3.0) << "the run went on after the interrupt: " << r.err;
+  ASSERT_GT(before_kb, 0);
+  EXPECT_LT(r.peak_kb - before_kb, 50 * 1024) << "grew after the interrupt";
+  EXPECT_EQ(entries(dir / "cache", "SPHSolver"), 0u);
+  EXPECT_TRUE(temporaries(dir.path()).empty());
 }
 
 }  // namespace

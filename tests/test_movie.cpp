@@ -107,7 +107,9 @@ TEST_F(Movie, FilmOfThePreviewReadsBackWithEveryFrameAtItsRate) {
   ASSERT_TRUE(fs::exists(dir_ / "out/film.mp4"));
   const json p = probe(dir_ / "out/film.mp4");
   const json& v = p.at("streams").at(0);
-  EXPECT_EQ(v.at("codec_name"), "h264");  // Debian's libavcodec has libx264
+  // Debian's libavcodec (the ffmpeg program's too) has libx264; another build may fall back to MPEG-4.
+  const bool x264 = std::system("ffmpeg -hide_banner -encoders 2>/dev/null | grep -q libx264") == 0;
+  EXPECT_EQ(v.at("codec_name"), x264 ? "h264" : "mpeg4");
   EXPECT_EQ(v.at("pix_fmt"), "yuv420p");
   EXPECT_EQ(v.at("width"), 160);
   EXPECT_EQ(v.at("height"), 90);
@@ -155,7 +157,7 @@ TEST_F(Movie, RerunIsACacheHitAndADeletedFilmIsMadeAgain) {
   EXPECT_EQ(probe(dir_ / "out/film.mp4").at("streams").at(0).at("height"), 90);
 }
 
-TEST_F(Movie, AnInterruptedFilmLeavesTheOldOneWholeAndNoTemporary) {
+TEST_F(Movie, AnInterruptedOrKilledRunLeavesTheOldFilmWhole) {
   run({});
   const std::string before = read_text(dir_ / "out/film.mp4");
   // The frames are cached, so this run only encodes (lossless, slower), then is interrupted mid-film.
@@ -170,6 +172,17 @@ TEST_F(Movie, AnInterruptedFilmLeavesTheOldOneWholeAndNoTemporary) {
   EXPECT_NE(r.err.find("interrupted"), std::string::npos) << r.err;
   EXPECT_EQ(read_text(dir_ / "out/film.mp4"), before);
   EXPECT_TRUE(temporaries().empty());
+
+  // Killed outright, mid-film: the film is still the old one (the temporary is all that is left).
+  Child killed({"run", "graph.yaml", "--quiet", "--set", "film.crf=0", "--set", "film.fps=10"}, dir_.path(), false);
+  const auto t1 = std::chrono::steady_clock::now();
+  while (temporaries().empty() && std::chrono::steady_clock::now() - t1 < std::chrono::seconds(60))
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  ASSERT_FALSE(temporaries().empty()) << "the film's temporary never appeared";
+  ASSERT_EQ(kill(killed.pid(), SIGKILL), 0);
+  EXPECT_EQ(killed.wait().exit_code, -SIGKILL);
+  EXPECT_EQ(read_text(dir_ / "out/film.mp4"), before);
+  EXPECT_EQ(probe(dir_ / "out/film.mp4").at("streams").at(0).at("nb_read_frames"), "24");
 }
 
 TEST_F(Movie, APathThatIsNotMp4IsAGraphErrorNamingNodeAndParameter) {

@@ -73,6 +73,7 @@ std::string index_text(const std::vector<Entry>& entries, bool pvd) {
 /// Writes `text` to a temporary beside `target` and renames it over `target`.
 void write_atomically(const fs::path& target, const std::string& text, const ComputeContext& ctx) {
   if (target.has_parent_path()) fs::create_directories(target.parent_path());
+  reclaim_once(target.parent_path());  // what a killed run left in this folder
   thread_local std::mt19937_64 generator{std::random_device{}()};
   char hex[17];
   const auto end = std::to_chars(hex, hex + 16, generator(), 16).ptr;

@@ -123,7 +123,12 @@ MovieEncoder::MovieEncoder(const std::filesystem::path& file, std::size_t width,
   m.stream->avg_frame_rate = m.codec->framerate;
   check(avcodec_parameters_from_context(m.stream->codecpar, m.codec), "cannot describe the video stream");
   check(avio_open(&m.format->pb, file.c_str(), AVIO_FLAG_WRITE), "cannot open '" + file.string() + "'");
-  check(avformat_write_header(m.format, nullptr), "cannot write the MP4 header");
+  // The index (moov) first, so that a browser plays the film while it downloads.
+  AVDictionary* muxer = nullptr;
+  av_dict_set(&muxer, "movflags", "+faststart", 0);
+  const int header = avformat_write_header(m.format, &muxer);
+  av_dict_free(&muxer);
+  check(header, "cannot write the MP4 header");
   m.frame = av_frame_alloc();
   m.packet = av_packet_alloc();
   if (!m.frame || !m.packet) throw std::runtime_error("out of memory for a frame");

@@ -2,6 +2,9 @@
 // that includes CGAL: its headers are heavy, and this keeps them in one place.
 #include "mesh_boundary.hpp"
 
+#include "spillway/node.hpp"
+#include "spillway/progress.hpp"
+
 #include <CGAL/AABB_face_graph_triangle_primitive.h>
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
@@ -53,6 +56,12 @@ std::string vec(const std::array<double, 3>& v) {
 }
 
 std::string box_text(const Aabb& b) { return vec(b.lower) + " - " + vec(b.upper); }
+
+/// Sampling a large mesh's shell takes minutes of distance queries in one call: checked
+/// per block and point, so that an interrupt stops it there.
+void stop_if_interrupted() {
+  if (cancellation::requested()) throw Cancelled();
+}
 
 /// Errors about the mesh file: "mesh '<path>': <msg>".
 [[noreturn]] void fail(const MeshBoundaryOptions& o, const std::string& msg) {
@@ -566,12 +575,14 @@ std::vector<double> sample_mesh_boundary(const MeshBoundaryOptions& options) {
     return detail::sample_lattice_filtered(
         box, lattice,
         [&](const std::array<double, 3>& p) {
+          stop_if_interrupted();
           const Point q(p[0], p[1], p[2]);
           const double d2 = CGAL::to_double(tree.squared_distance(q));
           if (!(d2 > 0.0) || std::sqrt(d2) > band) return false;
           return side(q) == solid;
         },
         [&](const std::array<double, 3>& c, double half_diagonal) {
+          stop_if_interrupted();
           const Point q(c[0], c[1], c[2]);
           const double dist = std::sqrt(CGAL::to_double(tree.squared_distance(q)));
           if (dist - half_diagonal > band + tol) return false;  // the block is farther than the band from the surface
@@ -595,6 +606,7 @@ std::vector<std::uint8_t> mesh_solid_contains(const MeshBoundaryOptions& options
   const CGAL::Bounded_side solid = solid_side(o);
   std::vector<std::uint8_t> out(points.size() / 3, 0);
   for (std::size_t i = 0; i < out.size(); ++i) {
+    if (i % 4096 == 0) stop_if_interrupted();
     const Point q(points[3 * i], points[3 * i + 1], points[3 * i + 2]);
     out[i] = side(q) == solid ? 1 : 0;
   }

@@ -431,6 +431,7 @@ void SolverRun::add_boundaries() {
   for (std::size_t k = 0; k < boundaries_.size(); ++k) {
     const BoundarySpec& b = boundaries_[k];
     const std::vector<double> xyz = sample_boundary(k, b, lattice);
+    ctx_.check_cancelled();  // before add_boundary's neighbour grid, as large again
     boundary_count += xyz.size() / 3;
     check_budget(static_cast<double>(boundary_count));
     all_boundary_.insert(all_boundary_.end(), xyz.begin(), xyz.end());
