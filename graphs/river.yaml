@@ -92,13 +92,21 @@ nodes:
     type: Writer
     inputs: {value: quality.profile}
     params: {path: out/river/profile.csv}
-  preview:   # PNG pictures of a few endless frames (their surfaces), to look without a 3D package
+  preview:   # a picture of every endless frame (its surface), to look without a 3D package
     type: Preview
     inputs: {mesh: surface.mesh}
-    frames: [0, 150, 299]
     params: {view_direction: [0.25, -1, 0.9]}   # camera auto frames the whole channel
-  write_preview:
+  write_preview:   # three of them as PNG
     type: Writer
     inputs: {value: preview.image}
+    frames: [0, 150, 299]
     params: {path: "out/river/preview.{frame:04d}.png"}
-outputs: [write_db, write_endless, write_endless_h5, write_surface, write_preview]
+  film:   # all of them as a film (H.264 MP4, real time at the simulation's 30 fps)
+    type: Movie
+    inputs: {image: preview.image}
+    params: {path: out/river/river.mp4, fps: 30}
+  surface_series:   # ParaView: open surface.ply.series for the surfaces with their times in seconds
+    type: FileSeries
+    inputs: {files: write_surface.files}
+    params: {path: out/river/surface.ply.series, fps: 30}
+outputs: [write_db, write_endless, write_endless_h5, write_surface, write_preview, film, surface_series]

@@ -18,6 +18,7 @@ PROGRAM_PACKAGES=(
   libtbb-dev
   libxxhash-dev nlohmann-json3-dev
   libpng-dev                        # the Writer's .png (Preview images)
+  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev   # the Movie node (the river's film)
 )
 # What only the test command needs on top: test and benchmark libraries, the fuzzer's compiler,
 # Open MPI (the MPI module and its tests), Python for baselines, plots and file checks, and the
@@ -31,6 +32,7 @@ TEST_PACKAGES=(
   python3 python3-numpy python3-scipy python3-matplotlib   # baselines and plots
   python3-h5py                      # tools/measure_seams.py reads the written HDF5 frames (and its test)
   blender paraview python3-paraview # viewer checks: what Blender and ParaView read of the outputs
+  ffmpeg                            # ffprobe: the Movie tests read the films back
 )
 PACKAGES=("${PROGRAM_PACKAGES[@]}")
 if [[ "${1:-}" != "--program" ]]; then PACKAGES+=("${TEST_PACKAGES[@]}"); fi
