@@ -305,4 +305,26 @@ TEST(LibrarySearchPath, ProgramAndLibrariesSearchNoRelativeFolder) {
   }
 }
 
+// Moving a project folder (graph, outputs and cache together) keeps every key: the Writer's path is
+// hashed relative to the graph's folder and its files are looked for where they moved to, so nothing
+// is computed or written again. A copy without the outputs writes them at the new place.
+TEST(MovedProject, MovingTheFolderRecomputesAndRewritesNothing) {
+  TempDir tmp;
+  const fs::path a = tmp.path() / "a", b = tmp.path() / "b", c = tmp.path() / "c";
+  fs::create_directories(a);
+  write_text(a / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  ASSERT_EQ(run_spillway({"run", "g.yaml", "--quiet"}, a).exit_code, 0);
+  const auto written = fs::last_write_time(a / "out/row.0001.csv");
+  fs::rename(a, b);
+  ASSERT_EQ(run_spillway({"run", "g.yaml", "--quiet", "--report", "r.json"}, b).exit_code, 0);
+  const json moved = read_json(b / "r.json");
+  EXPECT_EQ(total(moved, "ran"), 0) << moved.dump(2);
+  EXPECT_EQ(fs::last_write_time(b / "out/row.0001.csv"), written);
+  fs::copy(b, c, fs::copy_options::recursive);
+  fs::remove_all(c / "out");
+  ASSERT_EQ(run_spillway({"run", "g.yaml", "--quiet", "--report", "r.json"}, c).exit_code, 0);
+  for (const char* f : {"out/row.0000.csv", "out/row.0001.csv", "out/row.0002.csv"}) EXPECT_TRUE(fs::exists(c / f)) << f;
+  EXPECT_EQ(total(read_json(c / "r.json"), "ran"), 3);  // the three Writer items; the rest are cache hits
+}
+
 }  // namespace

@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <filesystem>
 
 #include "spillway/hash.hpp"
 
@@ -13,9 +14,18 @@ namespace spillway::detail {
 
 namespace {
 
+// An output path as the key holds it: relative to the graph's folder when it lies inside it, so
+// that moving the project folder (graph, outputs and all) keeps every key; absolute otherwise.
+std::string output_path_for_key(const std::string& path, const std::filesystem::path& base) {
+  if (base.empty()) return path;
+  const std::filesystem::path rel = std::filesystem::path(path).lexically_relative(base);
+  if (rel.empty() || *rel.begin() == "..") return path;
+  return "graph-folder:" + rel.generic_string();
+}
+
 // Type name, version and the canonical invalidating parameters: the part of a key
 // that does not depend on inputs or frame.
-std::string key_prefix(const NodeIR& n) {
+std::string key_prefix(const NodeIR& n, const std::filesystem::path& base) {
   Hasher h;
   h.str("spillway-node").str(n.type).str(n.spec->version);
   for (const auto& [name, entry] : n.params) {  // std::map: sorted by name, so canonical
@@ -32,6 +42,10 @@ std::string key_prefix(const NodeIR& n) {
     if (spec->type == ParamType::InputFile) {
       const std::string& file = std::get<std::string>(entry.value);
       h.str("file-content").str(file.empty() ? std::string("no file") : file_hash128(file));
+      continue;
+    }
+    if (spec->type == ParamType::OutputPath) {
+      h.str("s").str(output_path_for_key(std::get<std::string>(entry.value), base));
       continue;
     }
     std::visit(
@@ -132,7 +146,7 @@ void Planner::hash_keys() {
     NodeState& ns = st_.nodes[i];
     ns.params = ns.ir->resolved_params();
     try {
-      ns.prefix = key_prefix(*ns.ir);
+      ns.prefix = key_prefix(*ns.ir, st_.g.base_dir);
     } catch (const std::exception& e) {
       throw RunError(ns.ir->name, std::nullopt, std::string("cannot hash an input file: ") + e.what(),
                      "check that the files named by its parameters are readable");

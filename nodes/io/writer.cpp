@@ -19,6 +19,7 @@
 #include "frame_path.hpp"
 #include "h5_stamp.hpp"
 #include "temporary_file.hpp"
+#include "spillway/exit_cleanup.hpp"
 #include "spillway/format.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -144,12 +145,14 @@ class AtomicOutput {
     if (target_.has_parent_path()) fs::create_directories(target_.parent_path());
     reclaim_once(target_.parent_path());  // what a killed run left in this folder
     temporary_ = target_.parent_path() / temporary_name(target_);
+    slot_ = exit_cleanup::track(temporary_);  // a second Ctrl-C removes it too
   }
   ~AtomicOutput() {
     if (!committed_) {
       std::error_code ignored;
       fs::remove(temporary_, ignored);
     }
+    exit_cleanup::untrack(slot_);
   }
   AtomicOutput(const AtomicOutput&) = delete;
   AtomicOutput& operator=(const AtomicOutput&) = delete;
@@ -167,6 +170,7 @@ class AtomicOutput {
   fs::path target_;
   fs::path temporary_;
   bool committed_ = false;
+  int slot_ = -1;
 };
 
 struct Written {
@@ -343,7 +347,7 @@ class Writer final : public Node {
       const auto& checksums = std::get<std::vector<std::string>>(files->column("checksum"));
       for (std::size_t i = 0; i < paths.size(); ++i) {
         std::error_code ec;
-        const fs::path file(paths[i]);
+        const fs::path file = where_now(paths[i]);
         if (!fs::is_regular_file(file, ec)) return false;
         const std::uintmax_t size = fs::file_size(file, ec);
         if (ec || static_cast<double>(size) != sizes[i]) return false;
@@ -358,6 +362,17 @@ class Writer final : public Node {
   }
 
  private:
+  /// Where a file recorded by an earlier run lies now: the record holds absolute paths, and the
+  /// key holds the path relative to the graph's folder, so after the project folder moved the
+  /// entry is found and its files are looked for beside this run's path (the folder of `path`,
+  /// when no frame pattern is in it), not where they were.
+  fs::path where_now(const fs::path& recorded) const {
+    const fs::path folder = fs::path(path_).parent_path();
+    const std::string f = folder.string();
+    if (f.find('{') != std::string::npos || f.find('#') != std::string::npos) return recorded;
+    return folder / recorded.filename();
+  }
+
   std::string path_;
   std::string format_;
   std::string up_axis_;
