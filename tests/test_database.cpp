@@ -107,6 +107,26 @@ TEST(Database, ADatabaseWrittenOnceIsLoadedByAnotherGraph) {
   EXPECT_EQ(a.hex(), b.hex());
 }
 
+// The database file describes itself as the particle files do: every dataset's unit and unitSI, and
+// that the trajectories are offsets from `origin` (issue 14), read back through HDF5's own attributes.
+TEST(Database, TheDatabaseFileCarriesItsUnits) {
+  TempDir dir;
+  write_text(dir.path() / "g.yaml", pipeline(kCapture));
+  ASSERT_EQ(run_spillway({"run", "g.yaml"}, dir.path(), false).exit_code, 0);
+  const auto file = spillway::h5::File::open(dir.path() / "out/db.h5");
+  EXPECT_EQ(file.dataset_attr_string("origin", "unit"), "m");
+  EXPECT_EQ(file.dataset_attr_string("box_lower", "unit"), "m");
+  const auto group = file.open_group("group_000000");
+  EXPECT_EQ(group.dataset_attr_string("trajectory", "unit"), "m");
+  EXPECT_EQ(group.dataset_attr_string("trajectory", "offset_from"), "origin");
+  EXPECT_EQ(group.dataset_attr_string("velocity", "unit"), "m/s");
+  EXPECT_EQ(group.dataset_attr_string("velocity_at_capture", "unit"), "m/s");
+  EXPECT_EQ(group.dataset_attr_string("entry", "unit"), "frames");
+  EXPECT_FALSE(group.has_dataset_attr("entry", "unitSI"));
+  EXPECT_TRUE(group.has_dataset_attr("trajectory", "unitSI"));
+  for (const char* d : {"ids", "alive", "core"}) EXPECT_EQ(group.dataset_attr_string(d, "unit"), "1") << d;
+}
+
 TEST(Database, TooFewGroupsIsAClearError) {
   TempDir dir;
   write_text(dir.path() / "g.yaml", pipeline("box_lower: [0.4, 0.0, 0.0], box_upper: [0.5, 0.2, 0.3], n_min: 30, "

@@ -83,6 +83,16 @@ std::size_t GroupDB::group_bytes(const Group& g) {
          g.entry.size() * 4 + g.core.size() + g.velocity.size() * 4;
 }
 
+namespace {
+/// Units in the spirit of openPMD, as the particle files carry them (docs/formats.md): `unit`,
+/// `unitSI` (the factor to SI; 1 here, or none for frames) and a description.
+void describe(h5::Group& group, const std::string& dataset, const char* unit, const char* description) {
+  group.set_dataset_attr(dataset, "unit", unit);
+  if (std::string(unit) != "frames") group.set_dataset_attr(dataset, "unitSI", 1.0);
+  group.set_dataset_attr(dataset, "description", description);
+}
+}  // namespace
+
 void GroupDB::save_fields(h5::Group& group) const {
   group.set_attr("schema_version", kGroupDbSchemaVersion);
   group.set_attr("fps", fps_);
@@ -90,6 +100,9 @@ void GroupDB::save_fields(h5::Group& group) const {
   group.write("origin", std::span<const double>(origin_));
   group.write("box_lower", std::span<const double>(box_lower_));
   group.write("box_upper", std::span<const double>(box_upper_));
+  describe(group, "origin", "m", "the database's origin: trajectories are float offsets from it");
+  describe(group, "box_lower", "m", "the capture box's lower corner (absolute)");
+  describe(group, "box_upper", "m", "the capture box's upper corner (absolute)");
   group.set_attr("groups", static_cast<std::int64_t>(groups_.size()));
   group.set_attr("overlap_frames", overlap_.overlap_frames);
   group.set_attr("margin_frames", overlap_.margin_frames);
@@ -117,6 +130,14 @@ void GroupDB::save_group(h5::Group& out, const Group& g) {
     if (g.has_entry()) out.write("entry", std::span<const float>(g.entry));
     if (!g.core.empty()) out.write("core", std::span<const std::uint8_t>(g.core));
     if (g.has_velocity()) out.write("velocity", std::span<const float>(g.velocity), {frames, n, 3});
+    describe(out, "ids", "1", "the particles' ids in the source simulation");
+    describe(out, "trajectory", "m", "positions [frame, particle, xyz], offsets from the database's origin");
+    out.set_dataset_attr("trajectory", "offset_from", "origin");
+    describe(out, "alive", "1", "1 where the particle is in the scene at that frame");
+    describe(out, "velocity_at_capture", "m/s", "each particle's velocity at the group's capture");
+    if (g.has_entry()) describe(out, "entry", "frames", "when each particle entered the capture box, frames from the group's centre");
+    if (!g.core.empty()) describe(out, "core", "1", "1 for the group's own water (its interval), 0 for its margins");
+    if (g.has_velocity()) describe(out, "velocity", "m/s", "velocities [frame, particle, xyz]");
 }
 
 void GroupDB::hash_fields(Hasher& hasher) const {
