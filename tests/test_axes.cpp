@@ -167,6 +167,10 @@ TEST_F(AxesTest, UpAxisYTurnsParticlesAndSequencesAndFirstFrameShiftsTheNames) {
   ASSERT_EQ(z->size(), 3u);
   ASSERT_EQ(y->size(), 3u);
   EXPECT_EQ(y->fps(), z->fps());
+  // The HDF5 files say which way is up in them.
+  EXPECT_EQ(h5::File::open(out("y/sim.h5")).attr_string("up_axis"), "y");
+  EXPECT_EQ(h5::File::open(out("z/sim.h5")).attr_string("up_axis"), "z");
+  EXPECT_EQ(h5::File::open(out("y/frame.0001.h5")).attr_string("up_axis"), "y");
   for (std::size_t k = 0; k < 3; ++k) {
     SCOPED_TRACE("frame " + std::to_string(k));
     expect_y_up_of(y->frame(k), z->frame(k));

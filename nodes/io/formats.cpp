@@ -43,6 +43,7 @@ void describe_h5_file(h5::File& out, const Value& value, const FrameStamp& stamp
   out.set_attr("producer", std::string("spillway ") + spillway::version());
   if (stamp.frame) out.set_attr("frame", *stamp.frame);
   if (stamp.fps) out.set_attr("fps", *stamp.fps);
+  out.set_attr("up_axis", std::string(1, stamp.up_axis));  // gravity along minus this axis
   // A particle frame's own "time" attribute is the file's (Particles::save writes it on the root).
   if (out.has_attr("time")) out.set_attr("timeUnitSI", 1.0);
 }

@@ -12,6 +12,7 @@ namespace spillway::io {
 struct FrameStamp {
   std::optional<std::int64_t> frame;  ///< the engine's frame (what --frames selects)
   std::optional<double> fps;          ///< known when the frame comes from a sequence of particle frames
+  char up_axis = 'z';                 ///< the Writer's up_axis: the axis that is up in the file
 };
 
 /// Sets this thread's stamp until the end of the scope.

@@ -232,7 +232,7 @@ class Writer final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Writer";
-    s.version = "3";  // 2: up_axis and first_frame; 3: HDF5 files describe themselves (format, units, frame)
+    s.version = "4";  // 2: up_axis and first_frame; 3: HDF5 files describe themselves (format, units, frame); 4: up_axis in them
     s.category = "io";
     s.doc =
         "Writes its input to a file outside the cache, in a file format registered by the node families "
@@ -306,7 +306,7 @@ class Writer final : public Node {
       return;
     }
     const fs::path target = expand(path_, frame ? std::optional(*frame + first_frame_) : std::nullopt);
-    const StampScope stamp(FrameStamp{frame, std::nullopt});  // the HDF5 file's frame attribute
+    const StampScope stamp(FrameStamp{frame, std::nullopt, up_axis_ == "y" ? 'y' : 'z'});  // the HDF5 file's attributes
     const Written written = write_file(ctx, target, resolve_format(format_, target), *axes(value));
     ctx.metric("bytes_written", static_cast<double>(written.bytes));
     ctx.set_output("files", files_table({target.string()}, {static_cast<double>(written.bytes)}, {written.checksum}));
@@ -323,7 +323,7 @@ class Writer final : public Node {
     for (std::size_t k = 0; k < sequence.size(); ++k) {
       const fs::path target = expand(path_, static_cast<std::int64_t>(k) + first_frame_);
       // Frame by frame, so that a Y-up copy of the sequence never exists whole.
-      const StampScope stamp(FrameStamp{static_cast<std::int64_t>(k), sequence.fps()});
+      const StampScope stamp(FrameStamp{static_cast<std::int64_t>(k), sequence.fps(), up_axis_ == "y" ? 'y' : 'z'});
       const Written written = write_file(ctx, target, resolve_format(format_, target), *axes(sequence.frame_ptr(k)));
       paths.push_back(target.string());
       bytes.push_back(static_cast<double>(written.bytes));
