@@ -15,6 +15,7 @@
 #include "cli.hpp"
 #include "distributed.hpp"
 #include "options.hpp"
+#include "spillway/exit_cleanup.hpp"
 #include "spillway/registry.hpp"
 
 namespace fs = std::filesystem;
@@ -151,6 +152,7 @@ void write_file_atomic(const std::string& path, const std::string& content) {
   fs::path p = path;
   if (p.has_parent_path()) fs::create_directories(p.parent_path());
   fs::path tmp = p.parent_path() / ("." + p.filename().string() + ".tmp-" + std::to_string(getpid()));
+  const exit_cleanup::Tracked tracked(tmp);  // a second Ctrl-C removes it too
   {
     std::ofstream out(tmp, std::ios::binary);
     out << content;

@@ -77,9 +77,14 @@ spillway_test(test_movie test_movie.cpp)
 spillway_test(test_file_series test_file_series.cpp)
 # A full disk (a real tmpfs where run as root, RLIMIT_FSIZE otherwise), headers that declare more than
 # their files hold, interrupts mid-node. Writes its hostile HDF5 files with the C API.
+# A second SIGINT/SIGTERM mid-write: exits at once (128 + the signal), no temporaries left.
+spillway_test(test_interrupt test_interrupt.cpp)
 spillway_test(test_hostile_inputs test_hostile_inputs.cpp)
 target_include_directories(test_hostile_inputs PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
 target_link_libraries(test_hostile_inputs PRIVATE ${HDF5_C_LIBRARIES})
+# The hostile corpus (tests/graphs/bad, run) and generated hostile graphs: NUL bytes, invalid UTF-8,
+# 200,000 levels of nesting, folders and FIFOs where files belong; exit, location, message, peak RSS.
+spillway_test(test_hostile_messages test_hostile_messages.cpp)
 if(SPILLWAY_HAVE_MPI)
   # Real MPI processes (mpirun -n 2|3 --oversubscribe); the program loads build/lib/libspillway_mpi.so.
   spillway_test(test_mpi test_mpi.cpp)

@@ -727,3 +727,22 @@ TEST(MeshBoundary, SolidContainsTellsInsideFromOutside) {
   EXPECT_THROW(sph::mesh_solid_contains(mesh_options(mesh_path("open_cube.obj"), sph::MeshRole::obstacle, l), points),
                std::invalid_argument);
 }
+
+// Found by tests/fuzz/fuzz_mesh_reader: CGAL's PLY reader adds a property to the last element
+// without checking there is one, so a header with a property before any element (here the
+// element line is damaged) read out of bounds. The header check refuses it first.
+TEST(MeshBoundary, APlyPropertyBeforeAnyElementIsRefused) {
+  spillway::testing::TempDir tmp;
+  const auto file = tmp / "damaged.ply";
+  spillway::testing::write_text(file, std::string("ply\nformat ascii 1.0\nelement") + '\0' +
+                                          "vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                          "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                                          "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  const auto o = mesh_options(file.string(), sph::MeshRole::obstacle, lattice(0.1));
+  const std::string msg = error_of([&] { sph::inspect_mesh(o); });
+  EXPECT_EQ(msg.rfind("mesh '" + o.path + "': ", 0), 0u) << msg;
+  EXPECT_CONTAINS(msg, "the PLY header has a property before any element");
+  // The same in a header whose last line has no newline (and no end_header follows).
+  spillway::testing::write_text(file, "ply\nformat ascii 1.0\nelement\x1f vertex 4\nproperty float x");
+  EXPECT_CONTAINS(error_of([&] { sph::inspect_mesh(o); }), "the PLY header has a property before any element");
+}

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -17,8 +19,8 @@ std::string SourceLoc::str() const {
 }
 
 std::string Diagnostic::str() const {
-  std::string s = loc.str() + ": error: " + message;
-  if (!hint.empty()) s += "\n  hint: " + hint;
+  std::string s = detail::escape_for_terminal(loc.str()) + ": error: " + detail::escape_for_terminal(message);
+  if (!hint.empty()) s += "\n  hint: " + detail::escape_for_terminal(hint);
   return s;
 }
 
@@ -234,6 +236,7 @@ GraphIR Loader::load(const std::string& text, const std::vector<Override>& overr
   GraphIR g;
   g.file = src_.file.is_absolute() ? src_.file : std::filesystem::absolute(src_.file);
   g.base_dir = g.file.parent_path();
+  if (!check_text(text)) throw GraphError(diags_);
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -309,7 +312,15 @@ std::string read_graph_file(const std::filesystem::path& file) {
   };
   std::error_code ec;
   const auto status = std::filesystem::status(file, ec);
-  if (ec || !std::filesystem::exists(status)) fail("cannot open graph file", "check the path");
+  if (ec || !std::filesystem::exists(status)) {
+    // The OS's reason: "No such file or directory" and "Permission denied" ask for different fixes.
+    const std::string why = ec ? ec.message() : "No such file or directory";
+    const bool missing = !ec || ec == std::errc::no_such_file_or_directory;
+    fail("cannot open graph file: " + why,
+         missing ? "check the path; a relative path is relative to the current folder, " +
+                       std::filesystem::current_path(ec).string()
+                 : "check the path and the permissions of the folders on it");
+  }
   if (std::filesystem::is_directory(status)) fail("the graph path is a folder, not a file", "name the .yaml file in it");
   if (!std::filesystem::is_regular_file(status)) {
     fail("the graph path is not a regular file (a pipe, socket or device)", "give the path of a .yaml file on disk");
@@ -319,8 +330,12 @@ std::string read_graph_file(const std::filesystem::path& file) {
     fail("the graph file is " + std::to_string(size >> 20) + " MiB, over the 64 MiB a graph file may be",
          "check that this is a graph file; a graph of a million nodes is about 60 MiB");
   }
+  errno = 0;
   std::ifstream in(file, std::ios::binary);
-  if (!in) fail("cannot open graph file", "check the path and its permissions");
+  if (!in) {
+    fail("cannot open graph file: " + std::string(errno != 0 ? std::strerror(errno) : "unknown reason"),
+         "check the path and its permissions");
+  }
   std::string text;
   text.resize(static_cast<std::size_t>(ec ? 0 : size));
   in.read(text.data(), static_cast<std::streamsize>(text.size()));

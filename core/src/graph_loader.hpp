@@ -15,6 +15,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -47,6 +48,14 @@ std::string quoted_list(const std::vector<std::string>& names);
 /// "did you mean 'x'?", else the candidates of that `kind` ("nodes", "parameters", ...).
 std::string suggestion(const std::string& word, const std::vector<std::string>& candidates, const char* kind);
 bool valid_node_name(const std::string& name);
+/// The length (1 to 4) of the UTF-8 character at `pos`, or 0 where the bytes are none: strict, so no
+/// overlong form, surrogate half, code point above U+10FFFF or cut-off sequence.
+std::size_t utf8_length(std::string_view s, std::size_t pos);
+/// `text` as a terminal can show it: control characters other than newline and tab, and bytes that
+/// are no UTF-8, escaped (\0, \r, \xff); every message about a graph goes through it.
+std::string escape_for_terminal(std::string_view text);
+/// yaml-cpp's limit on lists and mappings inside one another (DepthGuard<500> in its parser).
+inline constexpr std::size_t kYamlDepthLimit = 500;
 
 class Loader {
  public:
@@ -63,6 +72,8 @@ class Loader {
   SourceLoc mark_loc(const YAML::Mark& m) const;
   SourceLoc loc_of(const YAML::Node& n) const { return mark_loc(n.Mark()); }
   void yaml_syntax_error(const std::string& text, const YAML::Exception& e);
+  void deep_nesting_error(const std::string& text, const YAML::Exception& e);
+  bool check_text(const std::string& text);
   SourceLoc loc_near(const YAML::Node& n, const SourceLoc& fallback) const;
   void error(SourceLoc loc, std::string message, std::string hint = {});
   std::vector<std::pair<YAML::Node, YAML::Node>> entries(const YAML::Node& map, const std::string& what,

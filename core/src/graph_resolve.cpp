@@ -10,6 +10,29 @@
 
 namespace spillway::detail {
 
+namespace {
+
+/// Why `p` is no input file a node can read ("not found", "is a folder", ...), or "" if it is one.
+/// A FIFO must be refused here: a node opening it would block until someone writes to it.
+std::string not_an_input_file(const std::filesystem::path& p) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status st = fs::status(p, ec);
+  if (fs::is_regular_file(st)) return "";
+  if (st.type() == fs::file_type::not_found || (ec && ec == std::errc::no_such_file_or_directory)) {
+    // The OS's reason where it says more than "No such file": a file named as a folder on the path.
+    return ec && ec != std::errc::no_such_file_or_directory ? "not found: " + ec.message() : "not found";
+  }
+  if (ec) return "cannot be looked at: " + ec.message();
+  if (fs::is_directory(st)) return "is a folder, not a file";
+  if (fs::is_fifo(st)) return "is a named pipe (FIFO), not a regular file";
+  if (fs::is_socket(st)) return "is a socket, not a regular file";
+  if (fs::is_block_file(st) || fs::is_character_file(st)) return "is a device, not a regular file";
+  return "is not a regular file";
+}
+
+}  // namespace
+
 void Loader::report_missing_params(const GraphIR& g) {
   for (const auto& [node, param] : pending_.missing_params) {
     const NodeIR& n = g.nodes[*g.find(node)];
@@ -94,19 +117,30 @@ void Loader::resolve_paths(GraphIR& g) {
       const std::string written = std::get<std::string>(entry.value);
       // An optional input file's "" default: no file (a written "" failed its check above).
       if (written.empty() && spec->type == ParamType::InputFile) continue;
+      if (written.find('\0') != std::string::npos) {
+        // The system would read the name only up to the NUL: another file than the one written.
+        auto at = pending_.param_value_locs.find(n.name + "." + name);
+        error(entry.overridden || at == pending_.param_value_locs.end() ? entry.loc : at->second,
+              "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): the path '" + written +
+                  "' holds a NUL character, which no file name can hold",
+              "remove the \\0 from the path");
+        continue;
+      }
       std::filesystem::path p = written;
       if (p.is_relative()) p = g.base_dir / p;
       p = p.lexically_normal();
       entry.value = p.string();
-      std::error_code ec;
       if (spec->type == ParamType::InputFile && spec->files_from) {
         naming_several.emplace(name, written);
-      } else if (spec->type == ParamType::InputFile && !std::filesystem::is_regular_file(p, ec)) {
+      } else if (const std::string why = spec->type == ParamType::InputFile ? not_an_input_file(p) : "";
+                 !why.empty()) {
         auto at = pending_.param_value_locs.find(n.name + "." + name);
         error(entry.overridden || at == pending_.param_value_locs.end() ? entry.loc : at->second,
-              "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): input file '" + written +
-                  "' not found" + (written == p.string() ? "" : " (looked for '" + p.string() + "')"),
-              "relative paths are relative to the graph file's folder, " + g.base_dir.string());
+              "parameter '" + name + "' of node '" + n.name + "' (" + n.type + "): input file '" + written + "' " +
+                  why + (written == p.string() ? "" : " (looked for '" + p.string() + "')"),
+              why == "not found" ? "relative paths are relative to the graph file's folder, " + g.base_dir.string()
+                                 : "name a file on disk that the node can read; relative paths are relative to the "
+                                   "graph file's folder, " + g.base_dir.string());
       }
     }
     for (const auto& [name, written] : naming_several) check_named_files(g, n, name, written);
@@ -130,9 +164,9 @@ void Loader::check_named_files(const GraphIR& g, const NodeIR& n, const std::str
     return;
   }
   for (std::size_t k = 0; k < files.size(); ++k) {
-    std::error_code ec;
-    if (std::filesystem::is_regular_file(files[k], ec)) continue;
-    error(loc, what + ": input file '" + files[k] + "' not found (file " + std::to_string(k + 1) + " of the " +
+    const std::string why = not_an_input_file(files[k]);
+    if (why.empty()) continue;
+    error(loc, what + ": input file '" + files[k] + "' " + why + " (file " + std::to_string(k + 1) + " of the " +
                    std::to_string(files.size()) + " that '" + written + "' names; the " + std::to_string(k) +
                    " before it exist)",
           "shorten the range to the files that exist, or write the missing ones; relative paths are relative to "

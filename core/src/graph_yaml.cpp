@@ -1,5 +1,6 @@
 // Reading YAML text into positioned nodes: the YAML 1.2 scalar resolver, how a value is
 // shown in messages, and where a syntax error most likely is (the error heuristics).
+#include <yaml-cpp/depthguard.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -135,9 +136,18 @@ struct TextPos {
   int line, col;  ///< 0-based, like yaml-cpp's marks
 };
 
-// The last '[' or '{' still open at offset `until`, skipping quoted text and comments.
-std::optional<TextPos> unclosed_flow(const std::string& text, std::size_t until) {
+/// The flow brackets ('[' and '{') of a text: those still open at some offset, and the deepest
+/// run of them (its outermost bracket and its depth).
+struct FlowScan {
   std::vector<TextPos> open;
+  std::optional<TextPos> deepest_outer;
+  std::size_t deepest = 0;
+};
+
+// The flow brackets open at offset `until`, skipping quoted text and comments.
+FlowScan scan_flow(const std::string& text, std::size_t until) {
+  FlowScan scan;
+  std::vector<TextPos>& open = scan.open;
   int line = 0, col = 0;
   char quote = 0;
   bool comment = false;
@@ -178,16 +188,145 @@ std::optional<TextPos> unclosed_flow(const std::string& text, std::size_t until)
       quote = c;
     } else if (c == '[' || c == '{') {
       open.push_back(TextPos{i, line, col - 1});
+      if (open.size() > scan.deepest) {
+        scan.deepest = open.size();
+        scan.deepest_outer = open.front();
+      }
     } else if ((c == ']' || c == '}') && !open.empty()) {
       open.pop_back();
     }
     if (c != ' ' && c != '\t') prev = c;
   }
-  if (open.empty()) return std::nullopt;
-  return open.back();
+  return scan;
+}
+
+// The last '[' or '{' still open at offset `until`.
+std::optional<TextPos> unclosed_flow(const std::string& text, std::size_t until) {
+  FlowScan scan = scan_flow(text, until);
+  if (scan.open.empty()) return std::nullopt;
+  return scan.open.back();
 }
 
 }  // namespace
+
+std::size_t utf8_length(std::string_view s, std::size_t pos) {
+  const auto byte = [&](std::size_t k) { return pos + k < s.size() ? static_cast<unsigned char>(s[pos + k]) : 0u; };
+  const auto cont = [&](std::size_t k) { return (byte(k) & 0xC0u) == 0x80u; };
+  const unsigned c = byte(0);
+  if (pos >= s.size()) return 0;
+  if (c < 0x80) return 1;
+  if (c >= 0xC2 && c <= 0xDF) return cont(1) ? 2 : 0;
+  if (c >= 0xE0 && c <= 0xEF) {
+    // E0 needs A0.. (no overlong form), ED at most 9F (no surrogate halves).
+    const unsigned b = byte(1);
+    const bool ok = cont(1) && cont(2) && !(c == 0xE0 && b < 0xA0) && !(c == 0xED && b > 0x9F);
+    return ok ? 3 : 0;
+  }
+  if (c >= 0xF0 && c <= 0xF4) {
+    const unsigned b = byte(1);  // F0 needs 90.. (no overlong form), F4 at most 8F (U+10FFFF)
+    const bool ok = cont(1) && cont(2) && cont(3) && !(c == 0xF0 && b < 0x90) && !(c == 0xF4 && b > 0x8F);
+    return ok ? 4 : 0;
+  }
+  return 0;
+}
+
+std::string escape_for_terminal(std::string_view text) {
+  static const char* const hex = "0123456789abcdef";
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    const std::size_t n = utf8_length(text, i);
+    const bool control = n == 1 && ((c < 0x20 && c != '\n' && c != '\t') || c == 0x7F);
+    if (n != 0 && !control) {
+      out.append(text.substr(i, n));
+      i += n;
+      continue;
+    }
+    if (c == 0) out += "\\0";
+    else if (c == '\r') out += "\\r";
+    else out += std::string("\\x") + hex[c >> 4] + hex[c & 15];
+    ++i;
+  }
+  return out;
+}
+
+namespace {
+
+/// A control character's name for messages.
+std::string control_name(unsigned char c) {
+  if (c == 0) return "NUL";
+  if (c == 0x7F) return "DEL";
+  if (c == 0x1B) return "ESC";
+  return "a control character";
+}
+
+}  // namespace
+
+// yaml-cpp passes any bytes through to the strings it makes, so a Latin-1 byte reached messages
+// raw and a NUL cut them short: the first byte that is no UTF-8 text is reported where it is.
+bool Loader::check_text(const std::string& text) {
+  const auto starts = [&](std::string_view bom) { return std::string_view(text).substr(0, bom.size()) == bom; };
+  // UTF-16 and UTF-32 with a byte-order mark are YAML too; yaml-cpp converts them.
+  if (starts("\xFE\xFF") || starts("\xFF\xFE") || starts(std::string_view("\0\0\xFE\xFF", 4))) return true;
+  int line = 1, col = 1;
+  std::size_t line_start = 0;
+  for (std::size_t i = 0; i < text.size();) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    const std::size_t n = utf8_length(text, i);
+    const bool control = n == 1 && ((c < 0x20 && c != '\n' && c != '\t' && c != '\r') || c == 0x7F);
+    if (n != 0 && !control) {
+      if (c == '\n') {
+        ++line, col = 0;
+        line_start = i + 1;
+      }
+      i += n, ++col;
+      continue;
+    }
+    std::size_t line_end = text.find('\n', i);
+    if (line_end == std::string::npos) line_end = text.size();
+    std::string_view shown = std::string_view(text).substr(line_start, std::min<std::size_t>(line_end - line_start, 80));
+    const std::size_t first = shown.find_first_not_of(" ");
+    shown = first == std::string_view::npos ? shown : shown.substr(first);
+    const std::string in = " (in '" + escape_for_terminal(shown) + "')";
+    const SourceLoc at{src_.display, line, col};
+    if (control) {
+      error(at, "the graph file holds " + control_name(c) + ", " + escape_for_terminal(text.substr(i, 1)) +
+                    ", which YAML does not allow in a file" + in,
+            "remove it: a graph file is UTF-8 text (a file saved as UTF-16 without a byte-order mark, or a binary "
+            "file, looks like this); inside double quotes a control character is written as an escape such as \\t");
+    } else {
+      std::size_t end = i + 1;
+      while (end < text.size() && end < i + 4 && utf8_length(text, end) == 0) ++end;
+      error(at, "the graph file is not valid UTF-8: the bytes " + escape_for_terminal(text.substr(i, end - i)) +
+                    " here are no UTF-8 character" + in,
+            "save the file as UTF-8 (in Latin-1 or another 8-bit encoding, letters such as 'é' are single bytes "
+            "like these), or replace the character");
+    }
+    return false;
+  }
+  return true;
+}
+
+// yaml-cpp gives up at 500 levels of lists and mappings inside one another (its DepthGuard, which
+// keeps its recursive parser on the stack) and says only "bad file".
+void Loader::deep_nesting_error(const std::string& text, const YAML::Exception& e) {
+  SourceLoc at = mark_loc(e.mark);
+  if (at.line == 0) at = SourceLoc{src_.display, 1, 1};
+  std::string message = "invalid YAML: lists and mappings are nested too deep here, more than the " +
+                        std::to_string(kYamlDepthLimit) + " levels the YAML reader allows";
+  // Runaway nesting is usually a run of brackets, and yaml-cpp's mark is then where its scanner had
+  // read to, past the run's end: point at the run's outermost bracket.
+  const FlowScan scan = scan_flow(text, text.size());
+  if (scan.deepest_outer && scan.deepest >= kYamlDepthLimit / 2) {
+    at = SourceLoc{src_.display, scan.deepest_outer->line + 1, scan.deepest_outer->col + 1};
+    message += " (the '" + std::string(1, text[scan.deepest_outer->pos]) + "' here opens " +
+               std::to_string(scan.deepest) + " inside one another)";
+  }
+  error(at, message,
+        "a graph needs a few levels: look for a bracket or '- ' repeated by mistake (or by a generator) and close "
+        "each '[' and '{' where its value ends");
+}
 
 SourceLoc Loader::mark_loc(const YAML::Mark& m) const {
   if (m.is_null()) return SourceLoc{src_.display, 0, 0};
@@ -197,6 +336,7 @@ SourceLoc Loader::mark_loc(const YAML::Mark& m) const {
 // A YAML syntax error, located where the mistake most likely is (yaml-cpp's mark is
 // where it noticed), with a hint for the usual causes.
 void Loader::yaml_syntax_error(const std::string& text, const YAML::Exception& e) {
+  if (dynamic_cast<const YAML::DeepRecursion*>(&e) != nullptr) return deep_nesting_error(text, e);
   // yaml-cpp's mark at the end of the input has the right offset but line and column 0.
   YAML::Mark mark = e.mark;
   if (mark.line == 0 && mark.column == 0 && mark.pos > 0 && static_cast<std::size_t>(mark.pos) <= text.size()) {

@@ -1,32 +1,81 @@
 #include "spillway/progress.hpp"
 
+#include <limits.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <mutex>
+
+#include "spillway/exit_cleanup.hpp"
 
 namespace spillway {
 
 namespace {
 std::atomic<bool> g_cancel{false};
+std::atomic<int> g_signals{0};  ///< SIGINT/SIGTERM received; apart from g_cancel, which code may set
 std::mutex g_draw_mutex;
 
-extern "C" void on_signal(int sig) {
-  if (g_cancel.load()) {
-    // Second signal: the user insists. Restore the default action and re-raise.
-    std::signal(sig, SIG_DFL);
-    std::raise(sig);
-    return;
+// The files a second signal removes. A slot is free (0), being filled (1), tracked (2), or taken
+// by the exiting handler (3): once taken nobody refills it, so the handler never reads a path
+// that is changing under it, and an untrack that loses the race waits for the _exit.
+constexpr int kSlots = 256;
+struct Slot {
+  std::atomic<int> state{0};
+  char path[PATH_MAX];
+};
+Slot g_slots[kSlots];
+
+void unlink_tracked() noexcept {
+  for (Slot& slot : g_slots) {
+    int tracked = 2;
+    if (slot.state.compare_exchange_strong(tracked, 3)) ::unlink(slot.path);
   }
-  g_cancel.store(true);
-  static const char msg[] = "\nspillway: interrupted, stopping cleanly (press Ctrl-C again to kill)\n";
-  ssize_t ignored = write(STDERR_FILENO, msg, sizeof(msg) - 1);
+}
+
+void say(const char* text) noexcept {
+  ssize_t ignored = write(STDERR_FILENO, text, std::strlen(text));
   (void)ignored;
 }
+
+extern "C" void on_signal(int sig) {
+  if (g_signals.fetch_add(1) > 0) {
+    // Second signal: the user insists. No unwinding, no report: remove the outputs being
+    // written and exit now, 128 + the signal as a shell reports it.
+    unlink_tracked();
+    say("\nspillway: interrupted again, exiting at once: no report written; outputs being written were "
+        "removed, finished files and cache entries are kept\n");
+    ::_exit(128 + sig);
+  }
+  g_cancel.store(true);
+  say("\nspillway: interrupted, stopping cleanly (press Ctrl-C again to exit at once)\n");
+}
 }  // namespace
+
+namespace exit_cleanup {
+int track(const std::filesystem::path& file) noexcept {
+  const std::string& text = file.native();
+  if (text.size() >= PATH_MAX) return -1;
+  for (int i = 0; i < kSlots; ++i) {
+    int free = 0;
+    if (!g_slots[i].state.compare_exchange_strong(free, 1)) continue;
+    std::memcpy(g_slots[i].path, text.c_str(), text.size() + 1);
+    g_slots[i].state.store(2);
+    return i;
+  }
+  return -1;
+}
+
+void untrack(int slot) noexcept {
+  if (slot < 0 || slot >= kSlots) return;
+  int tracked = 2;
+  if (g_slots[slot].state.compare_exchange_strong(tracked, 0)) return;
+  while (true) pause();  // the handler took it and is exiting the process
+}
+}  // namespace exit_cleanup
 
 namespace cancellation {
 void request() noexcept { g_cancel.store(true); }

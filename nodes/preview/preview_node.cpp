@@ -152,12 +152,15 @@ class Preview final : public Node {
                    "and above, for a flow along +x under gravity -z)"),
         vec3_param("up", std::vector<double>{0.0, 0.0, 1.0}, "", "the direction that is up in the picture"),
         float_param("fov_degrees", 40.0, "deg", "horizontal field of view", 1.0, 170.0),
+        // At least 0.1 mm: OpenVDB refuses a transform whose voxel volume is under 3e-15 m^3 (a voxel
+        // of 1.4e-5 m) with "Non-zero scale values required", which says nothing to the user; the
+        // range says it when the graph loads, naming the parameter.
         float_param("voxel_size", 0.01, "m",
-                    "voxel size of the level sets: the picture resolves details of about this size", 1e-6, 100.0),
+                    "voxel size of the level sets: the picture resolves details of about this size", 1e-4, 100.0),
         float_param("particle_radius", 0.01, "m",
                     "radius of the spheres drawn for particles (the SPHSolver's particle_radius); at least half a "
                     "voxel",
-                    1e-6, 100.0),
+                    1e-4, 100.0),
         colour_param("colour", {0.13, 0.42, 0.75}, "RGB of the water, 0 to 1 (display values)"),
         colour_param("background", {0.93, 0.94, 0.96}, "RGB of the top of the background gradient, 0 to 1"),
         float_param("memory_limit_mb", 2048.0, "MB",

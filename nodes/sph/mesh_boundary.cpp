@@ -172,8 +172,8 @@ std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::stri
   std::vector<PlyElement> elements;
   std::size_t at = 0;
   while (at < bytes.size()) {
-    std::size_t end = bytes.find('\n', at);
-    if (end == std::string::npos) return {};
+    // A last line without a newline is still a line to CGAL's reader: checked too.
+    const std::size_t end = std::min(bytes.find('\n', at), bytes.size());
     std::istringstream line(bytes.substr(at, end - at));
     at = end + 1;
     std::string word;
@@ -190,7 +190,10 @@ std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::stri
       if (count < 0) fail_count(o, "the PLY header gives element '" + e.name + "' no valid count");
       e.count = static_cast<std::uint64_t>(count);
       elements.push_back(e);
-    } else if (word == "property" && !elements.empty()) {
+    } else if (word == "property") {
+      // CGAL adds a property to its last element without looking: one before any element is
+      // an out-of-bounds read there (found by tests/fuzz/fuzz_mesh_reader).
+      if (elements.empty()) fail_count(o, "the PLY header has a property before any element");
       std::string type, count_type, item_type;
       line >> type;
       PlyProperty prop;

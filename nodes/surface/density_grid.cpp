@@ -414,6 +414,7 @@ std::vector<std::uint64_t> target_leaves(const std::vector<std::uint64_t>& cell_
     unique_size = targets.size();
   };
   for (std::uint64_t key : cell_keys) {
+    stop_if_interrupted();  // a serial pass of seconds for a wide kernel (bench/cancel_latency.sh)
     const auto c = unpack(key);
     for (int dx = -R; dx <= R; ++dx)
       for (int dy = -R; dy <= R; ++dy)
@@ -519,9 +520,13 @@ FloatGrid::Ptr density_grid(const std::vector<std::uint64_t>& targets, const Bin
   std::vector<LeafT*> leaves(targets.size(), nullptr);
   try {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, targets.size(), 16), [&](const auto& r) {
-      stop_if_interrupted();
       std::vector<float> buffer(LeafT::SIZE);
-      for (std::size_t t = r.begin(); t != r.end(); ++t) leaves[t] = splat_leaf(targets[t], bins, splats, R, hv2, buffer);
+      // Per leaf, not per chunk: with a wide kernel one chunk of 16 leaves ran past a second
+      // on a loaded machine (bench/cancel_latency.sh); the check costs an atomic load.
+      for (std::size_t t = r.begin(); t != r.end(); ++t) {
+        stop_if_interrupted();
+        leaves[t] = splat_leaf(targets[t], bins, splats, R, hv2, buffer);
+      }
     });
   } catch (...) {
     for (LeafT* leaf : leaves) delete leaf;  // not yet owned by a tree

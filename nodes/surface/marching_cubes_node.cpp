@@ -63,7 +63,9 @@ class MarchingCubes final : public Node {
                     "h, the kernel's support radius: 4 x the particle radius (2 x the spacing) of an SPHSolver with "
                     "particle_radius 0.01; larger is smoother and rounder",
                     1e-6, 100.0),
-        float_param("voxel_size", 0.01, "m", "grid spacing; the mesh resolves features of about this size", 1e-6, 100.0),
+        // At least 0.1 mm, as Preview's: OpenVDB refuses a voxel under about 1.4e-5 m ("Non-zero scale
+        // values required"); the range says so when the graph loads, naming the parameter.
+        float_param("voxel_size", 0.01, "m", "grid spacing; the mesh resolves features of about this size", 1e-4, 100.0),
         float_param("iso", 0.5, "",
                     "level of the fluid fraction to mesh: 0.5 (half the rest value of the normalised kernel sum) puts "
                     "the surface where the water ends for a flat surface; lower inflates, higher shrinks",

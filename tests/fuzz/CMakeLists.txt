@@ -49,6 +49,11 @@ foreach(family IN LISTS families)
   list(APPEND node_includes $<TARGET_PROPERTY:${family},INTERFACE_INCLUDE_DIRECTORIES>)
 endforeach()
 list(REMOVE_DUPLICATES node_libs)
+# Imported targets found in nodes/ (FFmpeg's, for Movie) are not visible here: found again.
+if("PkgConfig::LIBAV" IN_LIST node_libs)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libavutil)
+endif()
 list(REMOVE_ITEM node_libs spillway_core spillway::core spillway_warnings spillway_common)
 list(APPEND node_includes $<TARGET_PROPERTY:spillway_common,INTERFACE_INCLUDE_DIRECTORIES>)
 
@@ -61,3 +66,29 @@ target_link_libraries(fuzz_graph_loader PRIVATE spillway_fuzz_core ${node_libs})
 target_compile_options(fuzz_graph_loader PRIVATE -fsanitize=fuzzer)
 target_link_options(fuzz_graph_loader PRIVATE -fsanitize=fuzzer)
 set_target_properties(fuzz_graph_loader PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# ---- The file readers (tools/fuzz.sh runs each in turn). Each links only the sources its
+# reader needs, so that a run's coverage is the reader's and the targets build quickly.
+# A reader's bytes reach it through a temporary file, by the same call its node makes.
+function(spillway_fuzz_reader name)
+  cmake_parse_arguments(F "" "" "SOURCES;INCLUDES;LIBS" ${ARGN})
+  add_executable(${name} ${name}.cpp ${F_SOURCES})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${F_INCLUDES})
+  target_link_libraries(${name} PRIVATE spillway_fuzz_core ${F_LIBS})
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endfunction()
+set(nodes_dir ${PROJECT_SOURCE_DIR}/nodes)
+# Each family's include root (spillway/FAMILY/x.hpp), as the families' own targets declare it.
+set(family_roots $<TARGET_PROPERTY:spillway_io,INTERFACE_INCLUDE_DIRECTORIES>
+                 $<TARGET_PROPERTY:spillway_sph,INTERFACE_INCLUDE_DIRECTORIES>
+                 $<TARGET_PROPERTY:spillway_database,INTERFACE_INCLUDE_DIRECTORIES>)
+
+spillway_fuzz_reader(fuzz_group_db SOURCES ${nodes_dir}/database/group_db.cpp INCLUDES ${family_roots}
+                     ${HDF5_C_INCLUDE_DIRS} LIBS TBB::tbb)
+spillway_fuzz_reader(fuzz_mesh_reader SOURCES ${nodes_dir}/sph/mesh_boundary.cpp ${nodes_dir}/sph/shapes.cpp
+                     ${core_dir}/src/progress.cpp INCLUDES ${family_roots} LIBS TBB::tbb CGAL::CGAL Eigen3::Eigen)
+spillway_fuzz_reader(fuzz_ply_read SOURCES ${nodes_dir}/io/ply_read.cpp INCLUDES ${family_roots})
+spillway_fuzz_reader(fuzz_cache_manifest SOURCES ${core_dir}/src/cache.cpp ${core_dir}/src/progress.cpp
+                     INCLUDES ${core_dir}/src)
