@@ -84,7 +84,11 @@ for f in $offsets; do
   start_run
   sleep "$(echo "$full * $f" | bc)"
   hwm=$(field VmHWM "$pid"); rss=$(field VmRSS "$pid"); loadavg=$(cut -d' ' -f1 /proc/loadavg)
-  t=$(now); kill -INT "$pid"
+  t=$(now)
+  if ! kill -INT "$pid" 2>/dev/null; then
+    echo "SIGINT at $f: the run had already ended (it ran faster than the uninterrupted one)"
+    wait "$timer" || true; kill $(jobs -p) 2>/dev/null || true; wait 2>/dev/null || true; continue
+  fi
   set +e; wait "$timer"; code=$?; set -e
   stop=$(echo "$(now) - $t" | bc)
   peak=$(tail -1 time.txt)
@@ -94,11 +98,11 @@ for f in $offsets; do
     $(( (peak > hwm ? peak - hwm : 0) / 1024 )) "$loadavg"
 done
 
-# The second signal 20 ms after the first, in the unchecked mesh phase (at 95%), so that the
+# The second signal 20 ms after the first, in the unchecked mesh phase (at 90%), so that the
 # first has not ended the run yet.
 start_load 600
 start_run
-sleep "$(echo "$full * 0.95" | bc)"
+sleep "$(echo "$full * 0.9" | bc)"
 kill -INT "$pid"; sleep 0.02; t=$(now)
 if kill -INT "$pid" 2>/dev/null; then
   set +e; wait "$timer"; code=$?; set -e

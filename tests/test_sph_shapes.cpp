@@ -745,4 +745,11 @@ TEST(MeshBoundary, APlyPropertyBeforeAnyElementIsRefused) {
   // The same in a header whose last line has no newline (and no end_header follows).
   spillway::testing::write_text(file, "ply\nformat ascii 1.0\nelement\x1f vertex 4\nproperty float x");
   EXPECT_CONTAINS(error_of([&] { sph::inspect_mesh(o); }), "the PLY header has a property before any element");
+  // Also found by the fuzzer: end_header as the last line, without a newline, set the data's start
+  // one byte past the end of the file, and the binary check read past it.
+  spillway::testing::write_text(file, "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\n"
+                                      "property float y\nproperty float z\nelement face 2\n"
+                                      "property list uchar int vertex_indices\nend_header");
+  EXPECT_CONTAINS(error_of([&] { sph::inspect_mesh(o); }),
+                  "the PLY header declares 4 vertex items of at least 12 bytes, but only 0 bytes follow the header");
 }

@@ -180,7 +180,7 @@ std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::stri
     line >> word;
     if (word == "format") line >> format;
     if (word == "end_header") {
-      body = at;
+      body = std::min(at, bytes.size());  // past the end when end_header is the last line, without a newline
       return elements;
     }
     if (word == "element") {
