@@ -64,9 +64,13 @@ std::vector<std::string> temporaries(const fs::path& dir) {
 TEST(NonUtf8, LatinOneFolderAndRawBytePathKeepTheReportAndTheCacheEntries) {
   TempDir tmp;
   const fs::path folder = tmp / "lat\xe9in";  // "latéin" in Latin-1: the byte 0xe9 alone is not UTF-8
-  write_text(folder / "g.yaml", chain_graph("out/row\xff.{frame:04d}.csv"));
+  // A graph file is YAML, which must be UTF-8 (a raw 0xff in it is refused, naming the place): a path's raw
+  // bytes come from the folder it lies in, or from the command line (--set), as a shell gives them.
+  write_text(folder / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  const std::string raw_path = "write.path=out/row\xff.{frame:04d}.csv";
   for (const char* command : {"plan", "run"}) {
-    auto r = run_spillway({command, (folder / "g.yaml").string(), "--quiet", "--report", (folder / "r.json").string()},
+    auto r = run_spillway({command, (folder / "g.yaml").string(), "--quiet", "--set", raw_path, "--report",
+                           (folder / "r.json").string()},
                           tmp.path());
     ASSERT_EQ(r.exit_code, 0) << command << ": " << r.err;
     const json report = read_json(folder / "r.json");  // the parser refuses text that is not UTF-8
@@ -84,7 +88,8 @@ TEST(NonUtf8, LatinOneFolderAndRawBytePathKeepTheReportAndTheCacheEntries) {
       EXPECT_NE(manifest.at("params").at("path").get<std::string>().find("row\\xff."), std::string::npos);
     }
   }
-  auto again = run_spillway({"run", (folder / "g.yaml").string(), "--quiet", "--report", (folder / "r.json").string()},
+  auto again = run_spillway({"run", (folder / "g.yaml").string(), "--quiet", "--set", raw_path, "--report",
+                             (folder / "r.json").string()},
                             tmp.path());
   ASSERT_EQ(again.exit_code, 0) << again.err;
   EXPECT_EQ(total(read_json(folder / "r.json"), "ran"), 0) << "the second run finds every entry";

@@ -79,21 +79,22 @@ fuzz_one() {
   local rc
   set +e
   # The graph fuzzer resolves relative input-file parameters against its working folder: each
-  # runs in its temporary folder, so nothing it might touch is in the checkout.
+  # runs in its temporary folder, so nothing it might touch is in the checkout. TMPDIR too: the
+  # readers' input files (tests/fuzz/fuzz_file.hpp) outlive a process that crashed.
   (
     cd "$dir"
     ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:detect_stack_use_after_return=1:quarantine_size_mb=64 \
-    LSAN_OPTIONS=suppressions="$supp" \
+    LSAN_OPTIONS=suppressions="$supp" TMPDIR="$dir" \
     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
       "$fuzzer" corpus "${opts[@]}"
   ) >"$dir/fuzz.log" 2>&1
   rc=$?
   set -e
-  local reports execs cov ft
-  reports=$(grep -cE 'ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|SUMMARY: ' "$dir/fuzz.log" || true)
-  execs=$(grep -oE 'stat::number_of_executed_units: *[0-9]+' "$dir/fuzz.log" | grep -oE '[0-9]+$' || echo 0)
-  cov=$(grep -oE 'cov: [0-9]+' "$dir/fuzz.log" | tail -n 1 | grep -oE '[0-9]+' || echo 0)
-  ft=$(grep -oE 'ft: [0-9]+' "$dir/fuzz.log" | tail -n 1 | grep -oE '[0-9]+' || echo 0)
+  local reports execs cov ft  # -a: a log quotes the inputs, which may be any bytes
+  reports=$(grep -acE 'ERROR: (AddressSanitizer|LeakSanitizer|libFuzzer)|runtime error:|SUMMARY: ' "$dir/fuzz.log" || true)
+  execs=$(grep -aoE 'stat::number_of_executed_units: *[0-9]+' "$dir/fuzz.log" | grep -oE '[0-9]+$' || echo 0)
+  cov=$(grep -aoE 'cov: [0-9]+' "$dir/fuzz.log" | tail -n 1 | grep -oE '[0-9]+' || echo 0)
+  ft=$(grep -aoE 'ft: [0-9]+' "$dir/fuzz.log" | tail -n 1 | grep -oE '[0-9]+' || echo 0)
   if [[ $rc -ne 0 || $reports -ne 0 || -n $(ls -A "$dir/artifacts") ]]; then
     tail -n 40 "$dir/fuzz.log" >&2
     mkdir -p "$BUILD/fuzz-artifacts/$name"
