@@ -11,8 +11,9 @@ namespace {
 
 std::string params_json(const NodeIR& n) {
   nlohmann::json j = nlohmann::json::object();
-  for (const auto& [name, entry] : n.params) {
-    std::visit([&](const auto& v) { j[name] = v; }, entry.value);
+  for (const auto& param : n.params) {  // not a structured binding: clang 14 (the fuzz build) cannot capture one
+    const std::string& name = param.first;
+    std::visit([&](const auto& v) { j[name] = v; }, param.second.value);
   }
   return dump_json(j);  // a path parameter may hold bytes that are not UTF-8
 }

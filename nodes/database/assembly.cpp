@@ -175,7 +175,8 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
   const double interval = sequence.interval();
   const double overlap = db.overlap().overlap_frames;
   const double f = shown_frame(db, frame);
-  const auto [k_first, k_last] = emissions_at(db, sequence, frame);
+  const std::pair<std::int64_t, std::int64_t> range = emissions_at(db, sequence, frame);
+  const std::int64_t k_first = range.first, k_last = range.second;  // named (clang 14 captures no structured binding)
   std::vector<std::int64_t> active_groups;  // emissions k_first..k_last
   for (std::int64_t k = k_first; k <= k_last; ++k) active_groups.push_back(cursor.group(k));
   const auto group_of = [&](std::int64_t k) -> const Group& {
