@@ -21,7 +21,11 @@ add_library(spillway_fuzz_core STATIC
   ${core_dir}/src/mesh.cpp
   ${core_dir}/src/format.cpp
   ${core_dir}/src/hash.cpp
-  ${core_dir}/src/h5.cpp)
+  ${core_dir}/src/h5.cpp
+  ${core_dir}/src/progress.cpp   # cancellation::requested and exit_cleanup, which the nodes call
+  ${core_dir}/src/version.cpp)   # spillway::version(), which the HDF5 writer stamps
+# Source properties are per folder: the version as core/CMakeLists.txt gives it.
+set_source_files_properties(${core_dir}/src/version.cpp PROPERTIES COMPILE_DEFINITIONS SPILLWAY_VERSION="${PROJECT_VERSION}")
 target_include_directories(spillway_fuzz_core PUBLIC ${core_dir}/include
   PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(spillway_fuzz_core PRIVATE ${HDF5_C_DEFINITIONS} ${HDF5_DEFINITIONS})
