@@ -396,24 +396,62 @@ TEST(SphSolver, BoxContainerSampling) {
   EXPECT_THROW(spillway::sph::sample_box_container(Aabb{{0, 0, 0}, {0.001, 1, 1}}, 0.02), std::invalid_argument);
 }
 
-void measure(Method method, const char* name, int steps) {
+/// The profile books every second of a step to one phase: the phases sum to the steps' wall time,
+/// and each method's own phases are the ones that take time.
+void check_profile(Method method, const char* name, int steps) {
   const Tank tank = make_tank(22, 22, 20);  // 9680 particles
   Solver solver(tank_params(method, tank));
   fill_tank(solver, tank);
-  solver.step();  // first neighbour search and warm-up
   const auto start = std::chrono::steady_clock::now();
   for (int s = 0; s < steps; ++s) solver.step();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const auto& m = solver.metrics();
-  std::printf("[cost %s] %zu particles, %d steps: %.3f us per particle-step (dt mean %.3g s, density iterations "
-              "mean %.2f, divergence %.2f), threads: default\n",
-              name, solver.size(), steps, 1e6 * seconds / (static_cast<double>(steps) * solver.size()), m.dt_mean,
-              m.density_iterations_mean, m.divergence_iterations_mean);
+  const spillway::sph::SolverProfile& p = solver.profile();
+  const double sum = p.neighbors + p.density + p.forces + p.pressure + p.divergence + p.other;
+  std::printf("[profile %s] %zu particles, %d steps, %.3f s: neighbours %.3f, density %.3f, forces %.3f, pressure "
+              "solve %.3f, divergence solve %.3f, other %.3f s\n",
+              name, solver.size(), steps, seconds, p.neighbors, p.density, p.forces, p.pressure, p.divergence, p.other);
+  for (double phase : {p.neighbors, p.density, p.forces, p.pressure, p.divergence, p.other}) EXPECT_GE(phase, 0.0);
+  EXPECT_LE(sum, seconds * (1.0 + 1e-9));
+  EXPECT_GE(sum, 0.9 * seconds);  // only the loop itself lies outside step()
+  EXPECT_GT(p.neighbors, 0.0);
+  EXPECT_GT(p.density, 0.0);
+  EXPECT_GT(p.forces, 0.0);
+  if (method == Method::dfsph) {
+    EXPECT_GT(p.pressure, 0.0);
+    EXPECT_GT(p.divergence, 0.0);
+  } else {
+    EXPECT_EQ(p.pressure, 0.0);
+    EXPECT_EQ(p.divergence, 0.0);
+  }
 }
 
-TEST(SphSolver, CostPerParticleStep) {
-  measure(Method::dfsph, "DFSPH", 10);
-  measure(Method::wcsph, "WCSPH", 20);
+TEST(SphSolver, ProfileBooksEveryPhaseOfTheSteps) {
+  check_profile(Method::dfsph, "DFSPH", 10);
+  check_profile(Method::wcsph, "WCSPH", 20);
+}
+
+/// The engine's cancellation reaches into a step: the interrupt is called between its phases and
+/// between the iterations of DFSPH's solves, and what it throws ends the step there.
+TEST(SphSolver, InterruptIsCalledWithinAStepAndStopsIt) {
+  const Tank tank = make_tank(10, 10, 10);
+  SolverParams params = tank_params(Method::dfsph, tank);
+  int calls = 0;
+  params.interrupt = [&calls] { ++calls; };
+  Solver solver(params);
+  fill_tank(solver, tank);
+  solver.step();
+  const auto& m = solver.metrics();
+  // At least: the neighbour rebuild, each density and divergence iteration, the position update.
+  EXPECT_GE(calls, 2 + m.density_iterations_max + m.divergence_iterations_max) << "interrupt calls in one step";
+  struct Stop {};
+  int left = 3;
+  params.interrupt = [&left] {
+    if (--left == 0) throw Stop{};
+  };
+  Solver stopped(params);
+  fill_tank(stopped, tank);
+  EXPECT_THROW(stopped.step(), Stop);
+  EXPECT_EQ(stopped.metrics().steps, 0u);
 }
 
 }  // namespace

@@ -237,26 +237,50 @@ void Solver::ensure_neighbors() {
   if (!neighbors_valid_) update_neighbors_and_density();
 }
 
+Solver::Clock::time_point Solver::lap(double& slot, Clock::time_point since) {
+  const Clock::time_point now = Clock::now();
+  slot += std::chrono::duration<double>(now - since).count();
+  return now;
+}
+
 void Solver::update_neighbors_and_density() {
   Work& w = *work_;
   const std::size_t n = size();
   const double h = support_radius();
+  Clock::time_point t = Clock::now();
   w.fluid_grid.build(std::span<const double>(x_), h);
   w.fluid_grid.find_all(w.f_offsets, w.f_indices);
+  check_interrupt();
   w.f_grad.resize(3 * w.f_indices.size());
-  // Fluid-boundary lists: count, prefix, fill (each particle's list in grid order).
+  // Fluid-boundary lists: one query of the boundary grid per particle, gathered in fixed blocks of
+  // particles, then placed (each particle's list in the grid's order, as the query gives it).
   w.b_offsets.assign(n + 1, 0);
   const bool has_boundary = boundary_size() > 0;
   if (has_boundary) {
-    parallel_each(n, [&](std::size_t i) {
-      Index count = 0;
-      w.boundary_grid.for_each_neighbor_of_point({x_[3 * i], x_[3 * i + 1], x_[3 * i + 2]}, [&](Index) { ++count; });
-      w.b_offsets[i + 1] = count;
+    constexpr std::size_t kBlock = 1024;
+    const std::size_t blocks = (n + kBlock - 1) / kBlock;
+    std::vector<std::vector<Index>> local(blocks);
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t block = r.begin(); block != r.end(); ++block) {
+        std::vector<Index>& out = local[block];
+        for (std::size_t i = block * kBlock; i < std::min(n, (block + 1) * kBlock); ++i) {
+          const std::size_t before = out.size();
+          w.boundary_grid.for_each_neighbor_of_point({x_[3 * i], x_[3 * i + 1], x_[3 * i + 2]},
+                                                     [&](Index b) { out.push_back(b); });
+          w.b_offsets[i + 1] = static_cast<Index>(out.size() - before);
+        }
+      }
     });
     for (std::size_t i = 0; i < n; ++i) w.b_offsets[i + 1] += w.b_offsets[i];
+    w.b_indices.resize(w.b_offsets[n]);
+    parallel_each(blocks, [&](std::size_t block) {
+      std::copy(local[block].begin(), local[block].end(), w.b_indices.begin() + w.b_offsets[block * kBlock]);
+    });
+  } else {
+    w.b_indices.clear();
   }
-  w.b_indices.resize(w.b_offsets[n]);
   w.b_grad.resize(3 * w.b_indices.size());
+  t = lap(profile_.neighbors, t);
   rho_.resize(n);
   parallel_each(n, [&](std::size_t i) {
     const Eigen::Vector3d xi = load(x_, i);
@@ -267,16 +291,12 @@ void Solver::update_neighbors_and_density() {
       rho += mass_ * w.kernel.W(r);
       storef(w.f_grad, k, (mass_ * w.kernel.grad_factor(r)) * xij);
     }
-    if (has_boundary) {
-      Index k = w.b_offsets[i];
-      w.boundary_grid.for_each_neighbor_of_point({xi.x(), xi.y(), xi.z()}, [&](Index b) {
-        const Eigen::Vector3d xib = xi - load(boundary_xyz_, b);
-        const double r = xib.norm();
-        rho += boundary_psi_[b] * w.kernel.W(r);
-        w.b_indices[k] = b;
-        storef(w.b_grad, k, (boundary_psi_[b] * w.kernel.grad_factor(r)) * xib);
-        ++k;
-      });
+    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
+      const Index b = w.b_indices[k];
+      const Eigen::Vector3d xib = xi - load(boundary_xyz_, b);
+      const double r = xib.norm();
+      rho += boundary_psi_[b] * w.kernel.W(r);
+      storef(w.b_grad, k, (boundary_psi_[b] * w.kernel.grad_factor(r)) * xib);
     }
     rho_[i] = rho;
   });
@@ -306,6 +326,7 @@ void Solver::update_neighbors_and_density() {
       w.alpha[i] = denom > 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8) ? rho_[i] / denom : 0.0;
     });
   }
+  lap(profile_.density, t);
   neighbors_valid_ = true;
 }
 
@@ -462,7 +483,11 @@ int Solver::density_solve(double dt) {
     kappa_density_[i] += w.kappa[i];
   };
   const int iterations = jacobi_iterations(n, params_.max_density_iterations, 2, tolerance, error, stiffness,
-                                           [&] { apply_stiffness(w.kappa, dt); }, predicted_error_);
+                                           [&] {
+                                             check_interrupt();
+                                             apply_stiffness(w.kappa, dt);
+                                           },
+                                           predicted_error_);
   v_.swap(w.accel);
   return iterations;
 }
@@ -493,7 +518,11 @@ int Solver::divergence_solve(double dt) {
   };
   double last_error = 0.0;
   const int iterations = jacobi_iterations(n, params_.max_divergence_iterations, 1, tolerance, error, stiffness,
-                                           [&] { apply_stiffness(w.kappa, dt); }, last_error);
+                                           [&] {
+                                             check_interrupt();
+                                             apply_stiffness(w.kappa, dt);
+                                           },
+                                           last_error);
   v_.swap(w.accel);
   return iterations;
 }
@@ -502,18 +531,26 @@ double Solver::step_dfsph(double dt_cap, double t_limit) {
   Work& w = *work_;
   const std::size_t n = size();
   ensure_neighbors();
+  Clock::time_point t = Clock::now();
   compute_viscosity_and_gravity(w.accel);
+  t = lap(profile_.forces, t);
   const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
   const auto [a_sum, a_max] = parallel_sum_max(n, [&](std::size_t i) { return load(w.accel, i).norm(); });
   (void)v_sum;
   (void)a_sum;
   const double dt = choose_dt(v_max, a_max, dt_cap, t_limit);
   parallel_each(n, [&](std::size_t i) { store(v_, i, load(v_, i) + dt * load(w.accel, i)); });
+  t = lap(profile_.other, t);
   const int density_iterations = density_solve(dt);
+  t = lap(profile_.pressure, t);
   parallel_each(n, [&](std::size_t i) { store(x_, i, load(x_, i) + dt * load(v_, i)); });
   remove_leaving();  // before the rebuild the step needs anyway
+  check_interrupt();
+  lap(profile_.other, t);
   update_neighbors_and_density();
+  t = Clock::now();
   const int divergence_iterations = divergence_solve(dt);
+  lap(profile_.divergence, t);
   parallel_each(size(), [&](std::size_t i) { p_[i] = rho_[i] * (kappa_density_[i] + kappa_divergence_[i] / dt); });
   density_iter_sum_ += density_iterations;
   predicted_error_sum_ += predicted_error_;
@@ -570,6 +607,7 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
   Work& w = *work_;
   const std::size_t n = size();
   ensure_neighbors();
+  Clock::time_point t = Clock::now();
   const double rho0 = params_.rest_density;
   const double stiffness = rho0 * sound_speed_ * sound_speed_ / 7.0;
   parallel_each(n, [&](std::size_t i) {
@@ -595,6 +633,7 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
     }
     store(w.accel, i, load(w.accel, i) + a);
   });
+  t = lap(profile_.forces, t);
   const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
   const auto [a_sum, a_max] = parallel_sum_max(n, [&](std::size_t i) { return load(w.accel, i).norm(); });
   (void)v_sum;
@@ -606,6 +645,8 @@ double Solver::step_wcsph(double dt_cap, double t_limit) {
     store(x_, i, load(x_, i) + dt * v);
   });
   remove_leaving();
+  check_interrupt();
+  lap(profile_.other, t);
   update_neighbors_and_density();
   return dt;
 }
@@ -721,8 +762,33 @@ void Solver::remove_leaving() {
   neighbors_valid_ = false;
 }
 
+namespace {
+
+double phase_sum(const SolverProfile& p) { return p.neighbors + p.density + p.forces + p.pressure + p.divergence + p.other; }
+
+/// Books what a step spends outside the timed phases (the saved state for a retry, the blow-up test,
+/// the metrics) as `other`, whichever way the step ends.
+class UntimedRest {
+ public:
+  explicit UntimedRest(SolverProfile& p) : profile_(p), phases_(phase_sum(p)) {}
+  ~UntimedRest() {
+    const double all = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    profile_.other += std::max(0.0, all - (phase_sum(profile_) - phases_));
+  }
+  UntimedRest(const UntimedRest&) = delete;
+  UntimedRest& operator=(const UntimedRest&) = delete;
+
+ private:
+  SolverProfile& profile_;
+  double phases_;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+};
+
+}  // namespace
+
 double Solver::step(double t_limit) {
   if (!(t_limit > time_)) return 0.0;
+  const UntimedRest untimed(profile_);
   // A gap below rounding (a frame time reached through a sum of steps, an
   // emission time computed another way) is not a step: DFSPH would correct the
   // whole position error in it.

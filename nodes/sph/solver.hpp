@@ -52,7 +52,9 @@
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <cstddef>
+#include <functional>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -126,6 +128,11 @@ struct SolverParams {
   double settle_time = 0.0;         ///< s
   double settle_rate = 20.0;        ///< 1/s
 
+  /// Called between the phases of a step and between the iterations of DFSPH's solves (a step of a
+  /// large scene takes seconds): it may throw to stop the run there (the engine's cancellation). The
+  /// solver's state is then that of a step half taken: a caller that catches must not step on.
+  std::function<void()> interrupt;
+
   /// Particles outside this box are removed and counted as lost (through the
   /// walls or out of the domain). No box: none are removed.
   bool has_domain = false;
@@ -167,6 +174,17 @@ struct SolverMetrics {
   std::uint64_t particles_alive = 0;
   std::uint64_t particles_lost = 0;    ///< removed outside the domain (through a wall or out of the scene)
   std::uint64_t particles_removed = 0; ///< removed at the terminal boundary
+};
+
+/// Where a run's time went, wall-clock seconds summed over the steps (retried attempts included).
+/// Not part of State: timings are not results, and a resumed run's profile covers its own steps.
+struct SolverProfile {
+  double neighbors = 0.0;   ///< grid build and neighbour lists (fluid-fluid and fluid-boundary)
+  double density = 0.0;     ///< densities, kernel gradients, DFSPH factors, the walls' gradient sums
+  double forces = 0.0;      ///< viscosity and gravity; WCSPH also its pressure, walls and force
+  double pressure = 0.0;    ///< DFSPH: the constant-density solve
+  double divergence = 0.0;  ///< DFSPH: the divergence-free solve
+  double other = 0.0;       ///< time step, integration, removals, blow-up checks, metrics
 };
 
 class Solver {
@@ -220,6 +238,7 @@ class Solver {
   std::span<const double> boundary_positions() const { return boundary_xyz_; }
   std::span<const double> boundary_volumes() const { return boundary_psi_; }  ///< psi_b, kg
   const SolverMetrics& metrics() const;
+  const SolverProfile& profile() const { return profile_; }
   /// The last step's dt (0 before the first step).
   double last_dt() const { return last_dt_; }
 
@@ -278,7 +297,15 @@ class Solver {
   bool outside_domain(std::size_t i) const;
   std::string check_blow_up() const;
 
+  /// Adds the seconds since `since` to `slot` and returns now (a phase's end is the next's start).
+  using Clock = std::chrono::steady_clock;
+  Clock::time_point lap(double& slot, Clock::time_point since);
+  void check_interrupt() const {
+    if (params_.interrupt) params_.interrupt();
+  }
+
   SolverParams params_;
+  SolverProfile profile_;
   double mass_ = 0.0;
   double sound_speed_ = 0.0;
   double time_ = 0.0;

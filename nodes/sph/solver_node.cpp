@@ -364,7 +364,9 @@ void SolverRun::build_scene() {
   frame_count_ = static_cast<std::size_t>(std::floor(duration_ * fps_ + 1e-9)) + 1;
   estimate_fluid();
   check_budget(0.0);
-  solver_.emplace(sp_);
+  SolverParams params = sp_;
+  params.interrupt = [this] { ctx_.check_cancelled(); };  // within a step too: one of a large scene takes seconds
+  solver_.emplace(params);
   add_boundaries();
   // Water is never emitted inside a solid: a sample within half a spacing of a
   // boundary particle (in a wall's shell) or inside an obstacle is left out and
@@ -962,6 +964,13 @@ void SolverRun::report_metrics() const {
     ctx_.warning(w);
   }
   ctx_.metric("simulation_seconds", seconds_);
+  const SolverProfile& prof = solver.profile();
+  ctx_.metric("seconds_neighbors", prof.neighbors);
+  ctx_.metric("seconds_density", prof.density);
+  ctx_.metric("seconds_forces", prof.forces);
+  ctx_.metric("seconds_pressure_solve", prof.pressure);
+  ctx_.metric("seconds_divergence_solve", prof.divergence);
+  ctx_.metric("seconds_other", prof.other);
   double particle_steps = 0.0;
   for (const auto& f : frames_) particle_steps += static_cast<double>(f->size());
   if (m.steps > steps_before_ && particle_steps > 0.0) {
@@ -1043,7 +1052,11 @@ class SPHSolver final : public Node {
         "at the speed of sound, and when the fastest particle over the frames is. Metrics: steps, dt statistics, "
         "density errors, solver iterations, particles emitted, alive, removed, lost, skipped in solids, skipped "
         "outside containers, skipped overlapping; speed_max (m/s, over the frames), mach_max (WCSPH); "
-        "start_relaxation_sweeps and start_relaxation_compression (jittered blocks). "
+        "start_relaxation_sweeps and start_relaxation_compression (jittered blocks); where the solver's time "
+        "went, in wall-clock seconds: seconds_neighbors (grid and neighbour lists), seconds_density (densities, "
+        "kernel gradients, DFSPH factors), seconds_forces (viscosity, gravity; WCSPH's pressure force), "
+        "seconds_pressure_solve and seconds_divergence_solve (DFSPH), seconds_other (step size, integration, "
+        "blow-up checks). Ctrl-C is checked between the phases of a step and the solves' iterations. "
         "Checkpoints (checkpoint_every, checkpoint_minutes; neither enters the cache key): the whole state of the "
         "run and the frames so far, kept in the cache as entries of their own (none in --cache read-only or off "
         "mode; a failed write only warns) and removed once the frames are stored; a run interrupted or killed "
