@@ -81,14 +81,24 @@ if(PkgConfig_FOUND)
   pkg_check_modules(LIBAV QUIET IMPORTED_TARGET libavformat libavcodec libswscale libavutil)
 endif()
 if(LIBAV_FOUND)
-  list(APPEND preview_sources preview/movie.cpp preview/movie_node.cpp)
-  list(APPEND preview_libs PkgConfig::LIBAV)
+  # The encoder is a module of its own that the family opens (dlopen) when a film is written: FFmpeg's
+  # libraries bring ~110 shared libraries, which every start of the program would otherwise load.
+  list(APPEND preview_sources preview/movie_loader.cpp preview/movie_node.cpp)
+  list(APPEND preview_libs ${CMAKE_DL_LIBS})
+  add_library(spillway_movie MODULE preview/movie.cpp)
+  target_link_libraries(spillway_movie PRIVATE PkgConfig::LIBAV spillway_warnings)
+  set_target_properties(spillway_movie PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib
+    CXX_VISIBILITY_PRESET hidden)
+  install(TARGETS spillway_movie LIBRARY DESTINATION lib)
 else()
   message(WARNING "FFmpeg's libraries (libavformat, libavcodec, libswscale, libavutil) were not found: the "
                   "Movie node (MP4 films) is left out. Install them (Debian: apt-get install libavcodec-dev "
                   "libavformat-dev libswscale-dev libavutil-dev) and configure again to have it.")
 endif()
 spillway_family(preview SOURCES ${preview_sources} PRIVATE ${preview_libs})
+if(LIBAV_FOUND)
+  add_dependencies(spillway_preview spillway_movie)  # built whenever the family is
+endif()
 
 # Every family, for the program, the tests and the benchmarks. The program needs none of their symbols,
 # only their static registrations, so it links them even where the linker drops unused libraries.

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include "process_util.hpp"
 #include "spillway/registry.hpp"
 #include "test_util.hpp"
 
@@ -185,6 +186,40 @@ TEST_F(Movie, AnInterruptedOrKilledRunLeavesTheOldFilmWhole) {
   EXPECT_EQ(probe(dir_ / "out/film.mp4").at("streams").at(0).at("nb_read_frames"), "24");
 }
 
+TEST_F(Movie, ASecondSignalRemovesTheFilmsTemporaryOnItsWayOut) {
+  // The second signal exits from the handler, which removes only the temporaries registered with it
+  // (spillway/exit_cleanup.hpp): the film's was not, and stayed. The run is stopped mid-film and sent
+  // both signals while stopped, so that it gets them together on waking, before the first could stop
+  // it cleanly (which removes the temporary the ordinary way).
+  run({});
+  const std::string before = read_text(dir_ / "out/film.mp4");
+  bool caught = false;
+  for (int attempt = 0; attempt < 5 && !caught; ++attempt) {
+    // Another rate each time, so that the film is made again rather than found in the cache.
+    Child child({"run", "graph.yaml", "--quiet", "--set", "film.crf=0", "--set", "film.fps=" + std::to_string(5 + attempt)},
+                dir_.path(), false);
+    const auto t0 = std::chrono::steady_clock::now();
+    while (temporaries().empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    ASSERT_EQ(kill(child.pid(), SIGSTOP), 0);
+    while (process_state(child.pid()) != 'T' && process_state(child.pid()) != 'Z' && process_state(child.pid()) != 0)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    caught = process_state(child.pid()) == 'T' && !temporaries().empty();
+    if (caught) {
+      ASSERT_EQ(kill(child.pid(), SIGINT), 0);
+      ASSERT_EQ(kill(child.pid(), SIGTERM), 0);
+    }
+    ASSERT_EQ(kill(child.pid(), SIGCONT), 0);
+    const ProcessResult r = child.wait();
+    if (!caught) continue;  // the film was done before the stop: again
+    EXPECT_TRUE(r.exit_code == 128 + SIGINT || r.exit_code == 128 + SIGTERM) << r.exit_code << ": " << r.err;
+    EXPECT_NE(r.err.find("interrupted again, exiting at once"), std::string::npos) << r.err;
+    EXPECT_TRUE(temporaries().empty()) << temporaries().front();
+    EXPECT_EQ(read_text(dir_ / "out/film.mp4"), before);
+  }
+  ASSERT_TRUE(caught) << "no run was caught with the film's temporary open";
+}
+
 TEST_F(Movie, APathThatIsNotMp4IsAGraphErrorNamingNodeAndParameter) {
   write_text(dir_ / "bad.yaml", graph(24).replace(graph(24).find("out/film.mp4"), 12, "out/film.avi"));
   const ProcessResult r = run_spillway({"validate", "bad.yaml"}, dir_.path(), false);
@@ -196,3 +231,35 @@ TEST_F(Movie, APathThatIsNotMp4IsAGraphErrorNamingNodeAndParameter) {
 }
 
 }  // namespace
+
+namespace {
+
+std::string command_output(const std::string& command) {
+  FILE* pipe = popen(command.c_str(), "r");
+  if (!pipe) throw std::runtime_error("cannot run " + command);
+  std::string text;
+  char buffer[4096];
+  while (std::size_t n = std::fread(buffer, 1, sizeof buffer, pipe)) text.append(buffer, n);
+  pclose(pipe);
+  return text;
+}
+
+}  // namespace
+
+// FFmpeg's libraries (some hundred shared libraries with their dependencies) are the encoder
+// module's alone: neither the program nor the preview family needs them, so a start that writes no
+// film does not load them; the film tests above show that the module is found when one is written.
+TEST(MovieModule, FfmpegIsLoadedOnlyByTheEncoderModule) {
+  const fs::path lib = fs::path(spillway_bin()).parent_path().parent_path() / "lib";
+  ASSERT_TRUE(fs::exists(lib / "libspillway_movie.so")) << lib;
+  const auto needed = [](const fs::path& file) {
+    return command_output("readelf -d '" + file.string() + "' 2>&1 | grep NEEDED");
+  };
+  EXPECT_EQ(needed(spillway_bin()).find("libav"), std::string::npos) << needed(spillway_bin());
+  EXPECT_EQ(needed(lib / "libspillway_preview.so").find("libav"), std::string::npos);
+  EXPECT_NE(needed(lib / "libspillway_movie.so").find("libavcodec"), std::string::npos);
+  // What the dynamic loader actually opens at a start (every family registers its nodes).
+  const std::string loaded = command_output("LD_DEBUG=libs '" + spillway_bin() + "' nodes 2>&1 >/dev/null");
+  EXPECT_NE(loaded.find("libspillway_preview.so"), std::string::npos) << "LD_DEBUG shows no loading at all";
+  EXPECT_EQ(loaded.find("libavcodec"), std::string::npos);
+}

@@ -1,4 +1,7 @@
-#include "movie.hpp"
+// The FFmpeg side of the Movie node, built as a module of its own (libspillway_movie.so) that the
+// preview family opens only when a film is written: FFmpeg's libraries bring some hundred shared
+// libraries with them, which every start of the program would otherwise load and relocate.
+#include "movie_ffmpeg.hpp"
 
 extern "C" {
 #include <libavcodec/avcodec.h>
@@ -44,9 +47,7 @@ const AVCodec* choose_codec(const std::string& name) {
 
 }  // namespace
 
-bool have_h264() { return avcodec_find_encoder_by_name("libx264") != nullptr; }
-
-struct MovieEncoder::Impl {
+struct FfmpegMovie::Impl {
   AVFormatContext* format = nullptr;
   AVCodecContext* codec = nullptr;
   AVStream* stream = nullptr;
@@ -106,8 +107,8 @@ struct MovieEncoder::Impl {
   }
 };
 
-MovieEncoder::MovieEncoder(const std::filesystem::path& file, std::size_t width, std::size_t height,
-                           const MovieSettings& s)
+FfmpegMovie::FfmpegMovie(const std::filesystem::path& file, std::size_t width, std::size_t height,
+                         const MovieSettings& s)
     : impl_(std::make_unique<Impl>()) {
   quiet_libav();
   if (width == 0 || height == 0) throw std::runtime_error("an empty image cannot be a frame of a film");
@@ -141,23 +142,23 @@ MovieEncoder::MovieEncoder(const std::filesystem::path& file, std::size_t width,
   if (!m.scale) throw std::runtime_error("cannot set up the RGB to YUV conversion");
 }
 
-MovieEncoder::~MovieEncoder() = default;
+FfmpegMovie::~FfmpegMovie() = default;
 
-void MovieEncoder::add(const Image& image) {
+void FfmpegMovie::add(const std::uint8_t* rgb, std::size_t width, std::size_t height) {
   Impl& m = *impl_;
-  if (image.width() != m.width || image.height() != m.height)
-    throw std::runtime_error("the frame is " + std::to_string(image.width()) + " x " + std::to_string(image.height()) +
+  if (width != m.width || height != m.height)
+    throw std::runtime_error("the frame is " + std::to_string(width) + " x " + std::to_string(height) +
                              " pixels, the film's first was " + std::to_string(m.width) + " x " +
                              std::to_string(m.height));
   check(av_frame_make_writable(m.frame), "cannot reuse a frame");
-  const std::uint8_t* source[1] = {image.rgb().data()};
+  const std::uint8_t* source[1] = {rgb};
   const int stride[1] = {static_cast<int>(3 * m.width)};
   sws_scale(m.scale, source, stride, 0, static_cast<int>(m.height), m.frame->data, m.frame->linesize);
   m.frame->pts = m.next_pts++;
   m.encode(m.frame);
 }
 
-void MovieEncoder::finish() {
+void FfmpegMovie::finish() {
   Impl& m = *impl_;
   if (m.finished) return;
   m.encode(nullptr);
@@ -166,6 +167,74 @@ void MovieEncoder::finish() {
   m.finished = true;
 }
 
-std::string MovieEncoder::codec_name() const { return impl_->codec->codec->name; }
+std::string FfmpegMovie::codec_name() const { return impl_->codec->codec->name; }
 
 }  // namespace spillway::preview
+
+// The module's C interface (movie_ffmpeg.hpp): exceptions stop here, their text kept per thread.
+namespace {
+
+thread_local std::string last_error;
+
+template <class F>
+int guarded(const F& f) {
+  try {
+    f();
+    return 0;
+  } catch (const std::exception& e) {
+    last_error = e.what();
+  } catch (...) {
+    last_error = "unknown error in the film encoder";
+  }
+  return -1;
+}
+
+using spillway::preview::FfmpegMovie;
+
+}  // namespace
+
+extern "C" {
+
+SPILLWAY_MOVIE_API int spillway_movie_abi(void) { return SPILLWAY_MOVIE_ABI; }
+
+SPILLWAY_MOVIE_API int spillway_movie_have_h264(void) {
+  return avcodec_find_encoder_by_name("libx264") != nullptr ? 1 : 0;
+}
+
+SPILLWAY_MOVIE_API void* spillway_movie_open(const char* path, size_t width, size_t height, double fps,
+                                             const char* codec, int crf) {
+  FfmpegMovie* movie = nullptr;
+  guarded([&] {
+    spillway::preview::MovieSettings s;
+    s.fps = fps;
+    s.codec = codec;
+    s.crf = crf;
+    movie = new FfmpegMovie(path, width, height, s);
+  });
+  return movie;
+}
+
+SPILLWAY_MOVIE_API int spillway_movie_add(void* movie, const unsigned char* rgb, size_t width, size_t height) {
+  return guarded([&] { static_cast<FfmpegMovie*>(movie)->add(rgb, width, height); });
+}
+
+SPILLWAY_MOVIE_API int spillway_movie_finish(void* movie) {
+  return guarded([&] { static_cast<FfmpegMovie*>(movie)->finish(); });
+}
+
+SPILLWAY_MOVIE_API int spillway_movie_codec(void* movie, char* name, size_t size) {
+  return guarded([&] {
+    const std::string codec = static_cast<FfmpegMovie*>(movie)->codec_name();
+    if (size > 0) {
+      const std::size_t n = std::min(size - 1, codec.size());
+      std::copy_n(codec.data(), n, name);
+      name[n] = '\0';
+    }
+  });
+}
+
+SPILLWAY_MOVIE_API void spillway_movie_close(void* movie) { delete static_cast<FfmpegMovie*>(movie); }
+
+SPILLWAY_MOVIE_API const char* spillway_movie_error(void) { return last_error.c_str(); }
+
+}  // extern "C"

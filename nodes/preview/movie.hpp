@@ -1,7 +1,9 @@
 // A film from a sequence of images: MP4 through FFmpeg's libraries (libavformat muxes, libavcodec
 // encodes, libswscale turns RGB into the encoder's YUV 4:2:0). H.264 (libx264) where this libavcodec
 // has it (Debian's does), else MPEG-4 part 2, which every libavcodec has. Only movie.cpp includes the
-// FFmpeg headers; the preview family links them only when CMake found them (nodes/CMakeLists.txt).
+// FFmpeg headers, and it is a module of its own (libspillway_movie.so, built only when CMake found
+// FFmpeg, nodes/CMakeLists.txt) that movie_loader.cpp opens on first use: the program does not load
+// FFmpeg's libraries at every start.
 #pragma once
 
 #include <cstddef>
@@ -10,16 +12,11 @@
 #include <string>
 
 #include "image.hpp"
+#include "movie_settings.hpp"
 
 namespace spillway::preview {
 
-struct MovieSettings {
-  double fps = 30.0;          ///< frames per second of the film
-  std::string codec = "auto"; ///< "auto" (h264 where available, else mpeg4), "h264" or "mpeg4"
-  int crf = 20;               ///< quality, 0 (best) ... 51 (worst): x264's CRF; mapped to qscale for MPEG-4
-};
-
-/// Whether this libavcodec can encode H.264 (has libx264).
+/// Whether this libavcodec can encode H.264 (has libx264). Loads the encoder module (throws if it cannot).
 bool have_h264();
 
 /// Writes frames into an MP4 file as they come (the encoder holds a few, not the film). Odd image
