@@ -4,7 +4,7 @@
 # declares it PUBLIC, so a target sees a family's headers exactly when it links the family. The build,
 # not a convention, keeps the families apart (docs/architecture.md draws who may use whom):
 #
-#   core  <-  common (header-only: parameter builders, text helpers)
+#   core  <-  common (header-only: parameter builders, text helpers, output temporaries, files tables)
 #   core  <-  io        the Writer, ParticleReader, Replay, FileSeries; csv, json, h5, ply, obj, vtp
 #   core  <-  sph       Emitter, Boundary, MeshBoundary, SPHSolver, SurgeFront    (Eigen, TBB, CGAL)
 #   core  <-  database  CaptureBox, GroupDB, Similarity, MarkovSequencer, FrameAssembly, Blend, SequenceQuality (TBB)
@@ -112,3 +112,24 @@ set(link_order ${families})
 list(REVERSE link_order)
 target_link_libraries(spillway_families INTERFACE "-Wl,--push-state,--no-as-needed" ${link_order} "-Wl,--pop-state"
                       spillway_common)
+
+# The program links only the light families; those that bring OpenVDB (whose relocations were most of a
+# start's cost) it loads when a graph first needs one of their nodes, types or formats
+# (spillway/lazy_libraries.hpp), from the lib/ folder beside its bin/. In the order above.
+set(lazy_families surface preview)
+set(eager_order)
+set(lazy_files)
+foreach(family ${families})
+  if(family MATCHES "^spillway_(.*)$" AND CMAKE_MATCH_1 IN_LIST lazy_families)
+    list(APPEND lazy_files "lib${family}.so")
+  else()
+    list(APPEND eager_order ${family})
+  endif()
+endforeach()
+list(REVERSE eager_order)
+add_library(spillway_program_families INTERFACE)
+target_link_libraries(spillway_program_families INTERFACE "-Wl,--push-state,--no-as-needed" ${eager_order}
+                      "-Wl,--pop-state" spillway_common)
+list(JOIN lazy_files ":" lazy_files)
+set_property(GLOBAL PROPERTY SPILLWAY_LAZY_FAMILY_FILES "${lazy_files}")
+set_property(GLOBAL PROPERTY SPILLWAY_LAZY_FAMILY_TARGETS "${lazy_families}")

@@ -1,6 +1,13 @@
 add_executable(spillway main.cpp commands.cpp sweep.cpp distributed.cpp formats_cmd.cpp)
-target_link_libraries(spillway PRIVATE spillway_core spillway_families spillway_warnings nlohmann_json::nlohmann_json
-                      ${CMAKE_DL_LIBS})
+target_link_libraries(spillway PRIVATE spillway_core spillway_program_families spillway_warnings
+                      nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+# The heavy families are loaded on demand (nodes/CMakeLists.txt), but built with the program.
+get_property(lazy_files GLOBAL PROPERTY SPILLWAY_LAZY_FAMILY_FILES)
+get_property(lazy_targets GLOBAL PROPERTY SPILLWAY_LAZY_FAMILY_TARGETS)
+foreach(family ${lazy_targets})
+  add_dependencies(spillway spillway_${family})
+endforeach()
+target_compile_definitions(spillway PRIVATE SPILLWAY_LAZY_FAMILIES="${lazy_files}")
 # The version is written once, in the top-level project(), and compiled into core (spillway/version.hpp).
 set_target_properties(spillway PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

@@ -1,12 +1,16 @@
 // spillway: runs Spillway graph files headless.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "cli.hpp"
 #include "distributed.hpp"
+#include "spillway/lazy_libraries.hpp"
 #include "spillway/registry.hpp"
 #include "spillway/version.hpp"
 
@@ -33,6 +37,21 @@ graph, 1 failure while running.
 
 int dispatch(const std::string& command, spillway::cli::Args& args);
 
+/// The node families loaded on demand (nodes/CMakeLists.txt), from the lib/ folder beside the
+/// program's bin/ (the build tree and an installation alike).
+void add_lazy_families() {
+  std::error_code ec;
+  const std::filesystem::path program = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return;  // then nothing is lazy: every lookup that misses stays a miss, with its message
+  const std::filesystem::path lib = program.parent_path().parent_path() / "lib";
+  const std::string files = SPILLWAY_LAZY_FAMILIES;
+  for (std::size_t start = 0; start < files.size();) {
+    const std::size_t end = std::min(files.find(':', start), files.size());
+    if (end > start) spillway::add_lazy_library(lib / files.substr(start, end - start));
+    start = end + 1;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -52,7 +71,12 @@ int main(int argc, char** argv) {
   }
   try {
     Registry::instance().check();
-    if (const char* path = std::getenv("SPILLWAY_PLUGIN_PATH")) Registry::instance().load_plugin_path(path);
+    add_lazy_families();
+    // Built-in nodes, types and formats come before a plugin's (the first registration of a format
+    // or type wins): with plugins, the families are loaded first.
+    const char* plugin_path = std::getenv("SPILLWAY_PLUGIN_PATH");
+    if (!plugins.empty() || (plugin_path && *plugin_path)) spillway::load_lazy_libraries();
+    if (plugin_path) Registry::instance().load_plugin_path(plugin_path);
     for (const auto& p : plugins) Registry::instance().load_plugin(p);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "spillway: error: %s\n", e.what());

@@ -73,6 +73,7 @@ if(SPILLWAY_HAVE_MPI)
 endif()
 # The Movie node's films, read back by ffprobe (Debian package ffmpeg); skipped without it or without the node.
 spillway_test(test_movie test_movie.cpp)
+spillway_test(test_lazy_families test_lazy_families.cpp)
 # FileSeries' .series and .pvd indexes, opened by ParaView's pvpython where it is installed.
 spillway_test(test_file_series test_file_series.cpp)
 # A full disk (a real tmpfs where run as root, RLIMIT_FSIZE otherwise), headers that declare more than

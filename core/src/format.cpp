@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cctype>
 
+#include "spillway/lazy_libraries.hpp"
+
 namespace spillway {
 
 namespace {
@@ -24,28 +26,45 @@ FormatRegistry& FormatRegistry::instance() {
 }
 
 bool FormatRegistry::add(FileFormat format) {
-  if (format.name.empty() || !format.write || find(format.name) != nullptr) return true;
+  if (format.name.empty() || !format.write || find_loaded(format.name) != nullptr) return true;
   for (auto& extension : format.extensions) extension = lower(extension);
   for (const auto& extension : format.extensions)
-    if (for_extension(extension) != nullptr) return true;
+    if (for_extension_loaded(extension) != nullptr) return true;
   formats_.push_back(std::move(format));
   return true;
 }
 
-const FileFormat* FormatRegistry::find(const std::string& name) const {
+const FileFormat* FormatRegistry::find_loaded(const std::string& name) const {
   for (const auto& f : formats_)
     if (f.name == name) return &f;
   return nullptr;
 }
 
-const FileFormat* FormatRegistry::for_extension(const std::string& extension) const {
+const FileFormat* FormatRegistry::for_extension_loaded(const std::string& extension) const {
   const std::string wanted = lower(extension);
   for (const auto& f : formats_)
     if (std::find(f.extensions.begin(), f.extensions.end(), wanted) != f.extensions.end()) return &f;
   return nullptr;
 }
 
+// A format not found may be one of a library not loaded yet (spillway/lazy_libraries.hpp).
+const FileFormat* FormatRegistry::find(const std::string& name) const {
+  const FileFormat* f = find_loaded(name);
+  return f || !load_lazy_libraries() ? f : find_loaded(name);
+}
+
+const FileFormat* FormatRegistry::for_extension(const std::string& extension) const {
+  const FileFormat* f = for_extension_loaded(extension);
+  return f || !load_lazy_libraries() ? f : for_extension_loaded(extension);
+}
+
+const std::vector<FileFormat>& FormatRegistry::formats() const {
+  load_lazy_libraries();
+  return formats_;
+}
+
 std::vector<const FileFormat*> FormatRegistry::holding(const std::string& type) const {
+  load_lazy_libraries();
   std::vector<const FileFormat*> out;
   for (const auto& f : formats_)
     if (!f.holds_any() && f.holds_type(type)) out.push_back(&f);

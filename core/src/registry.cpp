@@ -1,5 +1,7 @@
 #include "spillway/registry.hpp"
 
+#include "spillway/lazy_libraries.hpp"
+
 #include <dlfcn.h>
 
 #include <algorithm>
@@ -71,10 +73,12 @@ bool Registry::add_node_abi4(NodeSpec spec, NodeFactory factory) {
 
 const RegisteredNode* Registry::find(const std::string& type) const {
   auto it = nodes_.find(type);
+  if (it == nodes_.end() && load_lazy_libraries()) it = nodes_.find(type);
   return it == nodes_.end() ? nullptr : &it->second;
 }
 
 std::vector<std::string> Registry::names() const {
+  load_lazy_libraries();
   std::vector<std::string> out;
   for (const auto& [name, node] : nodes_) out.push_back(name);
   return out;

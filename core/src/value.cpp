@@ -9,6 +9,7 @@
 //            "kinds" ("f64" or "string" per column); group "data" with one
 //            dataset per column, named after the column (escaped, see below)
 #include "spillway/value.hpp"
+#include "spillway/lazy_libraries.hpp"
 
 #include <algorithm>
 #include <bit>
@@ -109,11 +110,13 @@ bool TypeRegistry::add(TypeInfo info) {
 }
 
 const TypeInfo* TypeRegistry::find(const std::string& name) const {
-  const auto it = types_.find(name);
+  auto it = types_.find(name);
+  if (it == types_.end() && load_lazy_libraries()) it = types_.find(name);  // spillway/lazy_libraries.hpp
   return it == types_.end() ? nullptr : &it->second;
 }
 
 std::vector<std::string> TypeRegistry::names() const {
+  load_lazy_libraries();
   std::vector<std::string> out;
   out.reserve(types_.size());
   for (const auto& [name, info] : types_) out.push_back(name);

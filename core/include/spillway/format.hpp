@@ -51,12 +51,14 @@ class FormatRegistry {
   const FileFormat* find(const std::string& name) const;
   /// The format whose extensions include `extension` (any case, with the dot); null when none does.
   const FileFormat* for_extension(const std::string& extension) const;
-  /// In registration order.
-  const std::vector<FileFormat>& formats() const { return formats_; }
+  /// In registration order (every library loaded first, spillway/lazy_libraries.hpp).
+  const std::vector<FileFormat>& formats() const;
   /// The formats that hold values of `type`: those made for it first, then those that hold any value.
   std::vector<const FileFormat*> holding(const std::string& type) const;
 
  private:
+  const FileFormat* find_loaded(const std::string& name) const;
+  const FileFormat* for_extension_loaded(const std::string& extension) const;
   std::vector<FileFormat> formats_;
 };
 
