@@ -34,11 +34,13 @@ median() { sort -n | awk '{a[NR]=$1} END {printf "%.1f", a[int((NR+1)/2)]/1000}'
 printf '%-40s' "figure"
 for d in "${dirs[@]}"; do printf '%14s' "$(basename "$d")"; done
 echo
-printf '%-40s' "shared libraries loaded (nodes)"
-for d in "${dirs[@]}"; do
-  printf '%14s' "$(LD_DEBUG=libs LD_LIBRARY_PATH="$d/lib" "$d/bin/spillway" nodes 2>&1 >/dev/null | grep -c 'calling init')"
+for what in --version nodes; do  # nodes loads every family
+  printf '%-40s' "shared libraries loaded ($what)"
+  for d in "${dirs[@]}"; do
+    printf '%14s' "$(LD_DEBUG=libs LD_LIBRARY_PATH="$d/lib" "$d/bin/spillway" $what 2>&1 >/dev/null | grep -c 'calling init')"
+  done
+  echo
 done
-echo
 for f in "${figures[@]}"; do
   read -r -a args <<< "$f"
   declare -A times=()
