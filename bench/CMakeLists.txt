@@ -57,10 +57,11 @@ target_link_libraries(bench_blend PRIVATE spillway_families spillway_core spillw
 set_target_properties(bench_blend PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")
 
-# bench_surface: MarchingCubes' splat + mesher against OpenVDB's ParticlesToLevelSet +
-# volumeToMesh on the same 20k and 200k particles, voxel = r (docs/formats.md, issue 5).
-# Run: build/bin/bench_surface [threads=2] [repeats=7]
-add_executable(bench_surface bench_surface.cpp)
+# bench_surface: MarchingCubes' splat + mesher against the frozen plain baseline
+# (plain_surface.cpp: a TBB poly6 splat + volumeToMesh) or OpenVDB's ParticlesToLevelSet +
+# volumeToMesh, on 20k/200k/1M-particle slabs, voxel = r (docs/performance.md, issue 16).
+# Run: bench/run_surface_bench.sh
+add_executable(bench_surface bench_surface.cpp plain_surface.cpp)
 target_link_libraries(bench_surface PRIVATE spillway_families spillway_core spillway_warnings OpenVDB::openvdb TBB::tbb)
 set_target_properties(bench_surface PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin
   BUILD_RPATH "${CMAKE_BINARY_DIR}/lib")

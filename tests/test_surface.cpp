@@ -255,6 +255,73 @@ TEST(Surface, OneAndTwoThreadsGiveTheSameMesh) {
   EXPECT_EQ(a.hex(), c.hex());
 }
 
+// The default path (dense blocks of leaves, the mesher on a narrow band, its output written
+// straight into the mesh) against the simple one (SurfaceSettings::simple: each leaf gathered
+// alone, volumeToMesh over the whole grid, its output copied): the same bits, in every setting
+// that takes a different branch: weights with dead particles, a kernel reaching two leaves
+// (R = 2) and a narrow one (1.25 voxels), smoothing, the field and the level set kept, a far origin.
+TEST(Surface, TheFastPathGivesTheSimplePathsMeshFieldAndLevelSet) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> jitter(-0.3 * kSpacing, 0.3 * kSpacing);
+  std::uniform_real_distribution<float> w(-0.3f, 1.6f);  // about 1 in 6 dead (weight <= 0)
+  ParticlesBuilder b;
+  b.origin({1e5, -2e5, 3e3});
+  std::uint64_t id = 0;
+  // A slab with a hole through it and a drop above: inside, outside and both kinds of border.
+  for (int i = 0; i < 28; ++i)
+    for (int j = 0; j < 24; ++j)
+      for (int k = 0; k < 16; ++k) {
+        if ((i - 14) * (i - 14) + (j - 12) * (j - 12) < 20) continue;
+        b.add(id++,
+              {1e5 + i * kSpacing + jitter(rng), -2e5 + j * kSpacing + jitter(rng), 3e3 + k * kSpacing + jitter(rng)},
+              {0, 0, 0}, std::nullopt, std::max(0.0f, w(rng)));
+      }
+  for (int i = 0; i < 5; ++i)
+    b.add(id++, {1e5 + 0.25 + i * kSpacing, -2e5 + 0.25, 3e3 + 0.45}, {0, 0, 0}, std::nullopt, 0.7f);
+  const auto particles = std::make_shared<Particles>(std::move(b).build());
+
+  struct Case {
+    double kernel, voxel;
+    int smoothing;
+  };
+  for (const Case c : {Case{kKernel, kVoxel, 0}, Case{kKernel, kVoxel, 2}, Case{0.09, 0.01, 0}, Case{0.025, 0.02, 0}}) {
+    SCOPED_TRACE("kernel " + std::to_string(c.kernel) + ", voxel " + std::to_string(c.voxel) + ", smoothing " +
+                 std::to_string(c.smoothing));
+    surface::SurfaceSettings s;
+    s.kernel_radius = c.kernel;
+    s.voxel_size = c.voxel;
+    s.particle_spacing = kSpacing;
+    s.smoothing = c.smoothing;
+    s.normals = true;
+    s.keep_density = true;
+    s.keep_level_set = c.smoothing == 0 && c.kernel == kKernel;  // the slow part: once is enough
+    surface::SurfaceSettings simple = s;
+    simple.simple = true;
+    const auto fast = surface::mesh_particles(*particles, s);
+    const auto slow = surface::mesh_particles(*particles, simple);
+    ASSERT_GT(slow.mesh->triangle_count(), 1000u);
+    EXPECT_EQ(fast.mesh->vertex_count(), slow.mesh->vertex_count());
+    EXPECT_EQ(mesh_hash(*fast.mesh), mesh_hash(*slow.mesh));
+    EXPECT_EQ(fast.leaves, slow.leaves);
+    EXPECT_EQ(fast.active_voxels, slow.active_voxels);
+    EXPECT_EQ(slow.band_leaves, slow.leaves);
+    EXPECT_LE(fast.band_leaves, slow.leaves);
+    if (c.voxel == kVoxel) {
+      EXPECT_LT(fast.band_leaves, slow.leaves);  // 4+ leaves thick: the band left some out
+    }
+    for (const auto& [a, z] : {std::pair{fast.density, slow.density}, std::pair{fast.level_set, slow.level_set}}) {
+      Hasher ha, hz;
+      a->hash(ha);
+      z->hash(hz);
+      EXPECT_EQ(ha.hex(), hz.hex());
+    }
+    // Without the field kept, the mesher takes the grid itself (made a band in place).
+    s.keep_density = false;
+    s.keep_level_set = false;
+    EXPECT_EQ(mesh_hash(*surface::mesh_particles(*particles, s).mesh), mesh_hash(*slow.mesh));
+  }
+}
+
 TEST(Surface, AFrameFarFromTheOriginGivesTheSameMesh) {
   const std::array<double, 3> far{1e5, -2e5, 1e5};
   const auto near_particles = lattice(in_sphere, 10, {}, std::array<double, 3>{0, 0, 0});

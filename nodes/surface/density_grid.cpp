@@ -17,6 +17,7 @@
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/VolumeToMesh.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
@@ -72,11 +73,17 @@ inline int iceil(float x) {
   return i + (x > static_cast<float>(i) ? 1 : 0);
 }
 
-/// A particle in index space, in binned order: its centre, its kernel's factor and the
-/// voxels its support covers.
+/// A particle in index space, in binned order: its centre and its kernel's factor. 16 bytes:
+/// the voxels its support covers are worked out where they are needed (box()), not stored;
+/// at 40 bytes a million particles' splats were over glibc's 32 MB limit for reusing freed
+/// memory, and each call touched (page-faulted) them afresh.
 struct Splat {
   float x, y, z, c;
-  int lo[3], hi[3];
+  /// The voxels [lo, hi] of the support (radius `hv` voxels) along each axis.
+  void box(float hv, int lo[3], int hi[3]) const {
+    const float q[3] = {x, y, z};
+    for (int a = 0; a < 3; ++a) lo[a] = iceil(q[a] - hv), hi[a] = ifloor(q[a] + hv);
+  }
 };
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -425,14 +432,13 @@ std::vector<std::uint64_t> target_leaves(const std::vector<std::uint64_t>& cell_
   return targets;
 }
 
-/// The binned particles in index space, with their kernels' factors and the voxels they cover.
-std::vector<Splat> make_splats(const Particles& particles, const Bins& bins, const SurfaceSettings& s, double hv) {
+/// The binned particles in index space, with their kernels' factors.
+std::vector<Splat> make_splats(const Particles& particles, const Bins& bins, const SurfaceSettings& s) {
   const double v = s.voxel_size, h = s.kernel_radius;
   const auto positions = particles.positions();
   const auto weight = particles.weight();
   const double coefficient = std::pow(s.particle_spacing, 3) * 315.0 / (64.0 * std::numbers::pi * std::pow(h, 9)) *
                              std::pow(v, 6);  // phi in voxel units: V W = coefficient * (hv^2 - r^2)^3
-  const float hvf = static_cast<float>(hv);
   std::vector<Splat> splats(bins.binned.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bins.binned.size(), 4096), [&](const auto& r) {
     for (std::size_t k = r.begin(); k != r.end(); ++k) {
@@ -442,24 +448,19 @@ std::vector<Splat> make_splats(const Particles& particles, const Bins& bins, con
       p.y = static_cast<float>(positions[3 * i + 1] / v);
       p.z = static_cast<float>(positions[3 * i + 2] / v);
       p.c = static_cast<float>(coefficient) * (weight.empty() ? 1.0f : weight[i]);
-      const float q[3] = {p.x, p.y, p.z};
-      for (int a = 0; a < 3; ++a) {
-        p.lo[a] = iceil(q[a] - hvf);
-        p.hi[a] = ifloor(q[a] + hvf);
-      }
     }
   });
   return splats;
 }
 
-/// Adds one splat's kernel to the dense 8^3 `buffer` of the leaf at voxel (ox, oy, oz);
-/// returns whether it reached a voxel of the leaf.
-bool add_splat(const Splat& p, int ox, int oy, int oz, float hv2, float* buffer) {
-  const int x0 = std::max(ox, p.lo[0]), x1 = std::min(ox + kLeafDim - 1, p.hi[0]);
-  const int y0 = std::max(oy, p.lo[1]), y1 = std::min(oy + kLeafDim - 1, p.hi[1]);
-  const int z0 = std::max(oz, p.lo[2]), z1 = std::min(oz + kLeafDim - 1, p.hi[2]);
-  if (x0 > x1 || y0 > y1 || z0 > z1) return false;
-  bool any = false;
+/// Adds one splat's kernel to the dense 8^3 `buffer` of the leaf at voxel (ox, oy, oz).
+void add_splat(const Splat& p, int ox, int oy, int oz, float hv, float hv2, float* buffer) {
+  int plo[3], phi[3];
+  p.box(hv, plo, phi);
+  const int x0 = std::max(ox, plo[0]), x1 = std::min(ox + kLeafDim - 1, phi[0]);
+  const int y0 = std::max(oy, plo[1]), y1 = std::min(oy + kLeafDim - 1, phi[1]);
+  const int z0 = std::max(oz, plo[2]), z1 = std::min(oz + kLeafDim - 1, phi[2]);
+  if (x0 > x1 || y0 > y1 || z0 > z1) return;
   // Locals, so that the stores into the buffer cannot alias them: the z loop vectorises.
   const float px = p.x, py = p.y, pz = p.z, pc = p.c;
   float ez2[kLeafDim];
@@ -475,21 +476,44 @@ bool add_splat(const Splat& p, int ox, int oy, int oz, float hv2, float* buffer)
         const float q = std::max(0.0f, rest - ez2[z]);
         row[z] += pc * q * q * q;
       }
-      any = true;
     }
   }
-  return any;
 }
 
-/// One target leaf: gathers the particles of the cells around it, in their fixed order,
-/// into `buffer` (no sharing between threads, no atomics). Null when no kernel reaches it.
-LeafT* splat_leaf(std::uint64_t target, const Bins& bins, const std::vector<Splat>& splats, int R, float hv2,
+/// A leaf holding `values` (x-major rows of 8, `stride` floats apart in y and `stride` x
+/// `stride` in x), its voxels above 0 active; null when none is (a leaf the kernels reach
+/// only where they are 0 adds nothing to the field).
+LeafT* leaf_of(const float* values, std::size_t stride, const Coord& origin) {
+  bool any = false;
+  for (int x = 0; x < kLeafDim; ++x)
+    for (int y = 0; y < kLeafDim; ++y) {
+      const float* row = values + (static_cast<std::size_t>(x) * stride + static_cast<std::size_t>(y)) * stride;
+      for (int z = 0; z < kLeafDim; ++z) any = any || row[z] > 0.0f;
+    }
+  if (!any) return nullptr;
+  auto* leaf = new LeafT(origin, 0.0f, false);
+  float* out = leaf->buffer().data();
+  for (int x = 0; x < kLeafDim; ++x)
+    for (int y = 0; y < kLeafDim; ++y) {
+      const float* row = values + (static_cast<std::size_t>(x) * stride + static_cast<std::size_t>(y)) * stride;
+      const openvdb::Index n0 = static_cast<openvdb::Index>((x << 6) + (y << 3));
+      for (int z = 0; z < kLeafDim; ++z) {
+        out[n0 + z] = row[z];
+        if (row[z] > 0.0f) leaf->setValueOn(n0 + z);
+      }
+    }
+  return leaf;
+}
+
+/// One target leaf (the simple path): gathers the particles of the cells around it, in their
+/// fixed order, into `buffer` (no sharing between threads, no atomics). Null when no voxel
+/// holds a value above 0.
+LeafT* splat_leaf(std::uint64_t target, const Bins& bins, const std::vector<Splat>& splats, int R, float hv, float hv2,
                   std::vector<float>& buffer) {
   std::fill(buffer.begin(), buffer.end(), 0.0f);
   const auto lc = unpack(target);
   const int ox = static_cast<int>(lc[0]) * kLeafDim, oy = static_cast<int>(lc[1]) * kLeafDim,
             oz = static_cast<int>(lc[2]) * kLeafDim;
-  bool any = false;
   for (int dx = -R; dx <= R; ++dx)
     for (int dy = -R; dy <= R; ++dy)
       for (int dz = -R; dz <= R; ++dz) {
@@ -497,25 +521,44 @@ LeafT* splat_leaf(std::uint64_t target, const Bins& bins, const std::vector<Spla
         const auto it = std::lower_bound(bins.cell_keys.begin(), bins.cell_keys.end(), key);
         if (it == bins.cell_keys.end() || *it != key) continue;
         const std::size_t cell = static_cast<std::size_t>(it - bins.cell_keys.begin());
-        for (std::uint32_t k = bins.cell_start[cell]; k < bins.cell_start[cell + 1]; ++k) {
-          if (add_splat(splats[k], ox, oy, oz, hv2, buffer.data())) any = true;
-        }
+        for (std::uint32_t k = bins.cell_start[cell]; k < bins.cell_start[cell + 1]; ++k)
+          add_splat(splats[k], ox, oy, oz, hv, hv2, buffer.data());
       }
-  if (!any) return nullptr;
-  auto* leaf = new LeafT(Coord(ox, oy, oz), 0.0f, false);
-  float* values = leaf->buffer().data();
-  for (openvdb::Index n = 0; n < LeafT::SIZE; ++n) {
-    values[n] = buffer[n];
-    if (buffer[n] > 0.0f) leaf->setValueOn(n);
-  }
-  return leaf;
+  return leaf_of(buffer.data(), kLeafDim, Coord(ox, oy, oz));
 }
 
-/// The density grid of the splats over the target leaves (`leaves`: how many hold a value),
-/// smoothed when asked.
-FloatGrid::Ptr density_grid(const std::vector<std::uint64_t>& targets, const Bins& bins,
-                            const std::vector<Splat>& splats, int R, double hv, const SurfaceSettings& s,
-                            std::size_t& leaf_count) {
+/// An empty density grid on the frame's transform.
+FloatGrid::Ptr new_density_grid(const SurfaceSettings& s) {
+  FloatGrid::Ptr grid = FloatGrid::create(0.0f);
+  grid->setTransform(openvdb::math::Transform::createLinearTransform(s.voxel_size));
+  grid->setName("density");
+  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+  return grid;
+}
+
+/// Adds `leaves` (nulls skipped; the grid owns them after) and smooths when asked.
+void fill_density_grid(FloatGrid& grid, const std::vector<LeafT*>& leaves, const SurfaceSettings& s,
+                       std::size_t& leaf_count) {
+  auto& tree = grid.tree();
+  for (LeafT* leaf : leaves) {
+    if (leaf != nullptr) {
+      tree.addLeaf(leaf);
+      ++leaf_count;
+    }
+  }
+  if (s.smoothing > 0) {
+    Interrupter interrupter;
+    openvdb::tools::Filter<FloatGrid, FloatGrid::ValueConverter<float>::Type, Interrupter> filter(grid, &interrupter);
+    filter.gaussian(1, s.smoothing);
+    stop_if_interrupted();
+  }
+}
+
+/// The density grid of the splats over the target leaves, each leaf gathered on its own (the
+/// simple path; `leaf_count`: how many hold a value), smoothed when asked.
+FloatGrid::Ptr density_grid_simple(const std::vector<std::uint64_t>& targets, const Bins& bins,
+                                   const std::vector<Splat>& splats, int R, double hv, const SurfaceSettings& s,
+                                   std::size_t& leaf_count) {
   const float hv2 = static_cast<float>(hv * hv);
   std::vector<LeafT*> leaves(targets.size(), nullptr);
   try {
@@ -525,30 +568,159 @@ FloatGrid::Ptr density_grid(const std::vector<std::uint64_t>& targets, const Bin
       // on a loaded machine (bench/cancel_latency.sh); the check costs an atomic load.
       for (std::size_t t = r.begin(); t != r.end(); ++t) {
         stop_if_interrupted();
-        leaves[t] = splat_leaf(targets[t], bins, splats, R, hv2, buffer);
+        leaves[t] = splat_leaf(targets[t], bins, splats, R, static_cast<float>(hv), hv2, buffer);
       }
     });
   } catch (...) {
     for (LeafT* leaf : leaves) delete leaf;  // not yet owned by a tree
     throw;
   }
-  FloatGrid::Ptr grid = FloatGrid::create(0.0f);
-  grid->setTransform(openvdb::math::Transform::createLinearTransform(s.voxel_size));
-  grid->setName("density");
-  grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-  auto& tree = grid->tree();
-  for (LeafT* leaf : leaves) {
-    if (leaf != nullptr) {
-      tree.addLeaf(leaf);
-      ++leaf_count;
+  FloatGrid::Ptr grid = new_density_grid(s);
+  fill_density_grid(*grid, leaves, s, leaf_count);
+  return grid;
+}
+
+// ---- The fast path: blocks of leaves splatted densely -------------------------------------------
+//
+// Gathering leaf by leaf clips every particle to 8^3 voxels: with h = 4 voxels a particle is
+// visited by about 8 leaves, each time for a few short rows. A block of 4^3 leaves takes the
+// particles of the cells around it once, with rows clipped to 32 voxels, into a dense buffer
+// that it then cuts into leaves: no grid merge, each leaf written by one thread. Each voxel
+// gets the same terms in the same order as splat_leaf adds them (the cells in key order, each
+// cell's particles in binned order, the very float operations), so its sum is the same to the
+// bit and the simple path's result is the fast path's.
+
+constexpr int kBlockLog2 = 2;  // 4^3 leaves a block
+constexpr int kBlockLeaves = 1 << kBlockLog2;
+constexpr int kBlockDim = kBlockLeaves * kLeafDim;  // 32 voxels
+constexpr std::size_t kBlockVoxels = std::size_t{kBlockDim} * kBlockDim * kBlockDim;
+
+/// The blocks the kernels can reach: every block holding a leaf within R leaves of a cell, in
+/// key order (deduplicated as target_leaves does, but the list is (2R+1)^3 / 4^3 shorter).
+std::vector<std::uint64_t> target_blocks(const std::vector<std::uint64_t>& cell_keys, int R) {
+  std::vector<std::uint64_t> blocks;
+  std::size_t unique_size = 0;
+  auto dedupe = [&] {
+    tbb::parallel_sort(blocks.begin(), blocks.end());
+    blocks.erase(std::unique(blocks.begin(), blocks.end()), blocks.end());
+    unique_size = blocks.size();
+  };
+  for (std::size_t n = 0; n < cell_keys.size(); ++n) {
+    if (n % 4096 == 0) stop_if_interrupted();
+    const auto c = unpack(cell_keys[n]);
+    std::int64_t lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) lo[a] = (c[a] - R) >> kBlockLog2, hi[a] = (c[a] + R) >> kBlockLog2;
+    for (std::int64_t x = lo[0]; x <= hi[0]; ++x)
+      for (std::int64_t y = lo[1]; y <= hi[1]; ++y)
+        for (std::int64_t z = lo[2]; z <= hi[2]; ++z) blocks.push_back(pack(x, y, z));
+    if (blocks.size() > 2 * unique_size + (std::size_t{1} << 20)) dedupe();
+  }
+  dedupe();
+  return blocks;
+}
+
+/// Adds one splat's kernel to the block `buffer` (kBlockDim^3, x-major) over the voxels
+/// [lo, hi] (the block, cut to the leaves its cell reaches), as add_splat does it. Cloned for
+/// AVX2 (chosen at load time where the CPU has it): a row of 9 is one 8-wide step, not two
+/// 4-wide ones; AVX2 brings no fused multiply-add, so each value is rounded as on SSE.
+__attribute__((target_clones("avx2", "default"))) void add_splat_to_block(const Splat& p, const int o[3],
+                                                                          const int lo[3], const int hi[3], float hv,
+                                                                          float hv2, float* buffer) {
+  int plo[3], phi[3];
+  p.box(hv, plo, phi);
+  const int x0 = std::max(lo[0], plo[0]), x1 = std::min(hi[0], phi[0]);
+  const int y0 = std::max(lo[1], plo[1]), y1 = std::min(hi[1], phi[1]);
+  const int z0 = std::max(lo[2], plo[2]), z1 = std::min(hi[2], phi[2]);
+  if (x0 > x1 || y0 > y1 || z0 > z1) return;
+  const float px = p.x, py = p.y, pz = p.z, pc = p.c;
+  float ez2[kBlockDim];
+  for (int z = z0; z <= z1; ++z) ez2[z - z0] = (static_cast<float>(z) - pz) * (static_cast<float>(z) - pz);
+  const int nz = z1 - z0 + 1;
+  for (int x = x0; x <= x1; ++x) {
+    const float ex = static_cast<float>(x) - px, ex2 = ex * ex;
+    for (int y = y0; y <= y1; ++y) {
+      const float ey = static_cast<float>(y) - py, rest = hv2 - (ex2 + ey * ey);
+      if (rest <= 0.0f) continue;
+      float* __restrict row =
+          &buffer[(static_cast<std::size_t>(x - o[0]) * kBlockDim + static_cast<std::size_t>(y - o[1])) * kBlockDim +
+                  static_cast<std::size_t>(z0 - o[2])];
+      for (int z = 0; z < nz; ++z) {
+        const float q = std::max(0.0f, rest - ez2[z]);
+        row[z] += pc * q * q * q;
+      }
     }
   }
-  if (s.smoothing > 0) {
-    Interrupter interrupter;
-    openvdb::tools::Filter<FloatGrid, FloatGrid::ValueConverter<float>::Type, Interrupter> filter(*grid, &interrupter);
-    filter.gaussian(1, s.smoothing);
-    stop_if_interrupted();
+}
+
+/// The particles of one cell into the block at voxel `o`: each clipped to the block and to
+/// the leaves within R of its cell (those splat_leaf would let it reach).
+void add_cell_to_block(std::uint64_t cell_key, std::size_t cell, const Bins& bins, const std::vector<Splat>& splats,
+                       int R, float hv, float hv2, const int o[3], float* buffer) {
+  const auto c = unpack(cell_key);
+  int lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = std::max(o[a], static_cast<int>(c[a] - R) * kLeafDim);
+    hi[a] = std::min(o[a] + kBlockDim - 1, static_cast<int>(c[a] + R + 1) * kLeafDim - 1);
   }
+  for (std::uint32_t k = bins.cell_start[cell]; k < bins.cell_start[cell + 1]; ++k)
+    add_splat_to_block(splats[k], o, lo, hi, hv, hv2, buffer);
+}
+
+/// One block: the cells within R leaves of it, in key order, summed into `buffer` (zero on
+/// entry), then cut into the leaves holding a value (appended to `out`).
+void splat_block(std::uint64_t block, const Bins& bins, const std::vector<Splat>& splats, int R, float hv, float hv2,
+                 std::vector<float>& buffer, std::vector<LeafT*>& out) {
+  std::fill(buffer.begin(), buffer.end(), 0.0f);
+  const auto b = unpack(block);
+  const int o[3] = {static_cast<int>(b[0]) * kBlockDim, static_cast<int>(b[1]) * kBlockDim,
+                    static_cast<int>(b[2]) * kBlockDim};
+  std::int64_t lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) lo[a] = b[a] * kBlockLeaves - R, hi[a] = b[a] * kBlockLeaves + kBlockLeaves - 1 + R;
+  const auto& keys = bins.cell_keys;
+  for (std::int64_t x = lo[0]; x <= hi[0]; ++x)
+    for (std::int64_t y = lo[1]; y <= hi[1]; ++y) {
+      stop_if_interrupted();
+      // The cells of one (x, y) column are consecutive in key order.
+      const std::uint64_t last = pack(x, y, hi[2]);
+      for (auto it = std::lower_bound(keys.begin(), keys.end(), pack(x, y, lo[2])); it != keys.end() && *it <= last;
+           ++it)
+        add_cell_to_block(*it, static_cast<std::size_t>(it - keys.begin()), bins, splats, R, hv, hv2, o, buffer.data());
+    }
+  for (int lx = 0; lx < kBlockLeaves; ++lx)
+    for (int ly = 0; ly < kBlockLeaves; ++ly)
+      for (int lz = 0; lz < kBlockLeaves; ++lz) {
+        const std::size_t at =
+            (static_cast<std::size_t>(lx * kLeafDim) * kBlockDim + static_cast<std::size_t>(ly * kLeafDim)) *
+                kBlockDim +
+            static_cast<std::size_t>(lz * kLeafDim);
+        LeafT* leaf =
+            leaf_of(&buffer[at], kBlockDim, Coord(o[0] + lx * kLeafDim, o[1] + ly * kLeafDim, o[2] + lz * kLeafDim));
+        if (leaf != nullptr) out.push_back(leaf);
+      }
+}
+
+/// The density grid of the splats, block by block (the fast path; see above).
+FloatGrid::Ptr density_grid_fast(const std::vector<std::uint64_t>& blocks, const Bins& bins,
+                                 const std::vector<Splat>& splats, int R, double hv, const SurfaceSettings& s,
+                                 std::size_t& leaf_count) {
+  const float hv2 = static_cast<float>(hv * hv);
+  std::vector<std::vector<LeafT*>> leaves(blocks.size());
+  tbb::enumerable_thread_specific<std::vector<float>> buffers([] { return std::vector<float>(kBlockVoxels); });
+  try {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks.size(), 1), [&](const auto& r) {
+      auto& buffer = buffers.local();
+      for (std::size_t t = r.begin(); t != r.end(); ++t)
+        splat_block(blocks[t], bins, splats, R, static_cast<float>(hv), hv2, buffer, leaves[t]);
+    });
+  } catch (...) {
+    for (const auto& list : leaves)
+      for (LeafT* leaf : list) delete leaf;  // not yet owned by a tree
+    throw;
+  }
+  std::vector<LeafT*> all;
+  for (const auto& list : leaves) all.insert(all.end(), list.begin(), list.end());
+  FloatGrid::Ptr grid = new_density_grid(s);
+  fill_density_grid(*grid, all, s, leaf_count);
   return grid;
 }
 
@@ -571,6 +743,180 @@ std::shared_ptr<const Mesh> surface_mesh(const Polygons& polygons, const Origin&
   std::vector<float> vertex_normal;
   if (normals) vertex_normal = vertex_normals(vertices, indices);
   return std::make_shared<Mesh>(origin, std::move(vertices), std::move(indices), std::move(vertex_normal));
+}
+
+/// The mesher's output written straight into the Mesh's arrays, in parallel, in the layout
+/// surface_mesh gives the simple path's copies: the vertices in point order, then the quads'
+/// triangles pool by pool, then the triangles pool by pool, each reversed to face outwards.
+std::shared_ptr<const Mesh> mesh_of(openvdb::tools::VolumeToMesh& mesher, const Origin& origin, bool normals) {
+  const std::size_t point_count = mesher.pointListSize();
+  const auto& points = mesher.pointList();
+  std::vector<float> vertices(3 * point_count);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, point_count, 8192), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i)
+      for (int a = 0; a < 3; ++a) vertices[3 * i + a] = points[i][a];
+  });
+  auto& pools = mesher.polygonPoolList();
+  const std::size_t pool_count = mesher.polygonPoolListSize();
+  std::vector<std::size_t> quads_before(pool_count + 1, 0), triangles_before(pool_count + 1, 0);
+  for (std::size_t n = 0; n < pool_count; ++n) {
+    quads_before[n + 1] = quads_before[n] + pools[n].numQuads();
+    triangles_before[n + 1] = triangles_before[n] + pools[n].numTriangles();
+  }
+  const std::size_t quad_indices = 6 * quads_before[pool_count];
+  std::vector<std::uint32_t> indices(quad_indices + 3 * triangles_before[pool_count]);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pool_count, 16), [&](const auto& r) {
+    for (std::size_t n = r.begin(); n != r.end(); ++n) {
+      const auto& pool = pools[n];
+      std::uint32_t* out = &indices[6 * quads_before[n]];
+      for (std::size_t i = 0; i < pool.numQuads(); ++i, out += 6) {
+        const auto& q = pool.quad(i);
+        out[0] = q[0], out[1] = q[2], out[2] = q[1], out[3] = q[0], out[4] = q[3], out[5] = q[2];
+      }
+      out = indices.data() + quad_indices + 3 * triangles_before[n];
+      for (std::size_t i = 0; i < pool.numTriangles(); ++i, out += 3) {
+        const auto& t = pool.triangle(i);
+        out[0] = t[0], out[1] = t[2], out[2] = t[1];
+      }
+    }
+  });
+  std::vector<float> vertex_normal;
+  if (normals) vertex_normal = vertex_normals(vertices, indices);
+  return std::make_shared<Mesh>(origin, std::move(vertices), std::move(indices), std::move(vertex_normal));
+}
+
+/// The mesher's output as volumeToMesh returns it (for meshToLevelSet, when a level set is kept).
+Polygons polygons_of(openvdb::tools::VolumeToMesh& mesher) {
+  Polygons polygons;
+  const auto& points = mesher.pointList();
+  polygons.points.assign(points.get(), points.get() + mesher.pointListSize());
+  auto& pools = mesher.polygonPoolList();
+  for (std::size_t n = 0; n < mesher.polygonPoolListSize(); ++n) {
+    for (std::size_t i = 0; i < pools[n].numQuads(); ++i) polygons.quads.push_back(pools[n].quad(i));
+    for (std::size_t i = 0; i < pools[n].numTriangles(); ++i) polygons.triangles.push_back(pools[n].triangle(i));
+  }
+  return polygons;
+}
+
+// ---- The narrow band the mesher visits ----------------------------------------------------------
+//
+// volumeToMesh looks at every leaf of its grid for edges the iso level crosses, but only the
+// leaves around the surface have any: on a large frame the others were most of its seconds,
+// which run without a cancellation check (it takes no interrupter). A leaf wholly on one side
+// of the iso level whose 26 neighbours are too (a missing one counts as the background) is
+// given to the mesher as an inactive tile of that side: every cell (2^3 voxels) touching it
+// lies in it and its neighbours, so has no sign change, and the cells that do have one keep
+// all their corners in leaves that stay. The flags, the points and the polygons are the same.
+
+/// Where a leaf lies against the iso level, as volumeToMesh sees it (inside: value < iso).
+enum class Side : std::uint8_t { Both, Below, Above };
+
+Side side_of(const LeafT& leaf, float iso) {
+  const float* v = leaf.buffer().data();
+  openvdb::Index below = 0;  // a count, not a branch: the loop vectorises
+  for (openvdb::Index n = 0; n < LeafT::SIZE; ++n) below += v[n] < iso ? 1 : 0;
+  return below == 0 ? Side::Above : below == LeafT::SIZE ? Side::Below : Side::Both;
+}
+
+std::uint64_t leaf_key(const Coord& origin) {
+  return pack(origin.x() >> kLeafLog2, origin.y() >> kLeafLog2, origin.z() >> kLeafLog2);
+}
+
+/// Which leaves of a tree the mesher need not visit (see above), and the tile each becomes.
+struct Band {
+  std::vector<LeafT*> leaves;
+  std::vector<char> outside;  ///< per leaf: 1 where it is not in the band
+  std::vector<float> tile;    ///< per leaf outside the band: its tile's value (0, the background, or a value above)
+};
+
+Band narrow_band(openvdb::FloatTree& tree, float iso) {
+  Band band;
+  tree.getNodes(band.leaves);
+  const auto& leaves = band.leaves;
+  std::vector<std::pair<std::uint64_t, Side>> sides(leaves.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 256), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i)
+      sides[i] = {leaf_key(leaves[i]->origin()), side_of(*leaves[i], iso)};
+  });
+  std::vector<std::pair<std::uint64_t, Side>> sorted = sides;
+  tbb::parallel_sort(sorted.begin(), sorted.end());
+  const Side background = 0.0f < iso ? Side::Below : Side::Above;
+  band.outside.assign(leaves.size(), 0);
+  band.tile.assign(leaves.size(), 0.0f);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size(), 256), [&](const auto& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Side side = sides[i].second;
+      if (side == Side::Both) continue;
+      const auto c = unpack(sides[i].first);
+      bool same = true;
+      for (int dx = -1; dx <= 1 && same; ++dx)
+        for (int dy = -1; dy <= 1 && same; ++dy) {
+          // The three neighbours in one (x, y) column are consecutive in key order.
+          auto it = std::lower_bound(sorted.begin(), sorted.end(),
+                                     std::make_pair(pack(c[0] + dx, c[1] + dy, c[2] - 1), Side::Both));
+          for (int dz = -1; dz <= 1 && same; ++dz) {
+            const std::uint64_t key = pack(c[0] + dx, c[1] + dy, c[2] + dz);
+            while (it != sorted.end() && it->first < key) ++it;
+            same = (it != sorted.end() && it->first == key ? it->second : background) == side;
+          }
+        }
+      band.outside[i] = same ? 1 : 0;
+      band.tile[i] = side == background ? 0.0f : leaves[i]->buffer().data()[0];
+    }
+  });
+  return band;
+}
+
+/// The grid the mesher is given: `grid` itself with the leaves outside the band made tiles,
+/// or, when the density is kept (`grid` is shared), a new grid of the band's leaves copied.
+FloatGrid::Ptr band_grid(FloatGrid::Ptr grid, bool shared, float iso) {
+  Band band = narrow_band(grid->tree(), iso);
+  if (!shared) {
+    for (std::size_t i = 0; i < band.leaves.size(); ++i) {
+      if (i % 4096 == 0) stop_if_interrupted();  // serial: about a second per million leaves
+      if (band.outside[i] != 0) grid->tree().addTile(1, band.leaves[i]->origin(), band.tile[i], false);  // frees it
+    }
+    return grid;
+  }
+  FloatGrid::Ptr copy = FloatGrid::create(0.0f);
+  copy->setTransform(grid->transform().copy());
+  for (std::size_t i = 0; i < band.leaves.size(); ++i) {
+    if (i % 4096 == 0) stop_if_interrupted();
+    if (band.outside[i] == 0) {
+      copy->tree().addLeaf(new LeafT(*band.leaves[i]));
+    } else if (band.tile[i] != 0.0f) {
+      copy->tree().addTile(1, band.leaves[i]->origin(), band.tile[i], false);
+    }
+  }
+  return copy;
+}
+
+/// The iso surface of `grid` (the simple path: volumeToMesh over the whole grid, its output
+/// copied into the mesh; the fast path: the mesher over the narrow band, written straight into
+/// the mesh). The grid is given over to the mesher unless the density is kept.
+std::shared_ptr<const Mesh> iso_surface(FloatGrid::Ptr grid, const Origin& origin, const SurfaceSettings& s,
+                                        Polygons* polygons, std::size_t& band_leaves, double& mesher_seconds) {
+  if (s.simple) {
+    band_leaves = grid->tree().leafCount();
+    Polygons p;
+    const auto t0 = std::chrono::steady_clock::now();
+    openvdb::tools::volumeToMesh(*grid, p.points, p.triangles, p.quads, s.iso, 0.0);
+    mesher_seconds = seconds_since(t0);
+    stop_if_interrupted();
+    auto mesh = surface_mesh(p, origin, s.normals);
+    if (polygons != nullptr) *polygons = std::move(p);
+    return mesh;
+  }
+  grid = band_grid(std::move(grid), s.keep_density, static_cast<float>(s.iso));
+  band_leaves = grid->tree().leafCount();
+  stop_if_interrupted();
+  openvdb::tools::VolumeToMesh mesher(s.iso, 0.0);
+  const auto t0 = std::chrono::steady_clock::now();
+  mesher(*grid);
+  mesher_seconds = seconds_since(t0);
+  stop_if_interrupted();
+  if (polygons != nullptr) *polygons = polygons_of(mesher);
+  return mesh_of(mesher, origin, s.normals);
 }
 
 /// The mesh's area in m^2 (the vertices are offsets in metres).
@@ -632,21 +978,21 @@ SurfaceResult mesh_particles(const Particles& particles, const SurfaceSettings& 
   const int R = static_cast<int>(std::ceil(hv / kLeafDim));  // the kernel's reach in leaves
   result.estimated_bytes = guard_grid_memory(bins.cell_keys, live.size(), R, hv, s);
 
-  // 3. The target leaves; 4. each gathers the splats around it.
-  const std::vector<std::uint64_t> targets = target_leaves(bins.cell_keys, R);
-  const std::vector<Splat> splats = make_splats(particles, bins, s, hv);
-  FloatGrid::Ptr grid = density_grid(targets, bins, splats, R, hv, s, result.leaves);
+  // 3. The target leaves (or blocks of them); 4. each gathers the splats around it.
+  const std::vector<Splat> splats = make_splats(particles, bins, s);
+  FloatGrid::Ptr grid =
+      s.simple ? density_grid_simple(target_leaves(bins.cell_keys, R), bins, splats, R, hv, s, result.leaves)
+               : density_grid_fast(target_blocks(bins.cell_keys, R), bins, splats, R, hv, s, result.leaves);
   result.active_voxels = static_cast<std::size_t>(grid->activeVoxelCount());
+  result.density = s.keep_density ? volume_of(grid, origin, v) : std::make_shared<Volume>(origin, v);
   result.splat_seconds = seconds_since(t0);
 
   // 5. The isosurface.
   const auto t1 = std::chrono::steady_clock::now();
   Polygons polygons;
-  if (result.leaves > 0)
-    openvdb::tools::volumeToMesh(*grid, polygons.points, polygons.triangles, polygons.quads, s.iso, 0.0);
-  stop_if_interrupted();
-  result.mesh = surface_mesh(polygons, origin, s.normals);
-  result.density = s.keep_density ? volume_of(grid, origin, v) : std::make_shared<Volume>(origin, v);
+  result.mesh = result.leaves > 0 ? iso_surface(std::move(grid), origin, s, s.keep_level_set ? &polygons : nullptr,
+                                                result.band_leaves, result.mesher_seconds)
+                                  : std::make_shared<Mesh>(origin);
   result.mesh_seconds = seconds_since(t1);
 
   // 6. The level set, only when asked for, after its guard.

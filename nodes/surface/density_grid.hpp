@@ -123,6 +123,10 @@ struct SurfaceSettings {
   bool keep_density = false;          ///< return the field as a Volume
   bool keep_level_set = false;        ///< return the surface's signed distance as a Volume
   double level_set_half_width = 3.0;  ///< narrow band half width, voxels (OpenVDB's default)
+  /// The straightforward path: each leaf gathered on its own, volumeToMesh over the whole
+  /// grid, its output copied. The same mesh and field as the default, only slower: what the
+  /// tests check the default (dense blocks of leaves, the mesher on a narrow band) against.
+  bool simple = false;
 };
 
 struct SurfaceResult {
@@ -131,9 +135,11 @@ struct SurfaceResult {
   std::shared_ptr<const Volume> level_set;  ///< empty Volume unless keep_level_set
   std::size_t active_voxels = 0;
   std::size_t leaves = 0;
+  std::size_t band_leaves = 0;       ///< the leaves the mesher visited (all of them on the simple path)
   std::size_t level_set_voxels = 0;  ///< active voxels of the level set's band (0 unless kept)
   double estimated_bytes = 0.0;      ///< the memory guard's estimate (the band's included when kept)
   double splat_seconds = 0.0, mesh_seconds = 0.0, level_set_seconds = 0.0;
+  double mesher_seconds = 0.0;  ///< volumeToMesh alone (part of mesh_seconds): it takes no interrupter
 };
 
 /// A frame whose grid would exceed SurfaceSettings::memory_limit_mb, refused before

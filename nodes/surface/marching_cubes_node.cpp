@@ -35,7 +35,9 @@ class MarchingCubes final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "MarchingCubes";
-    s.version = "1";
+    // 2: a leaf the kernels reach only where they are 0 is no longer kept (the density's
+    // leaves and the `leaves` count can change; the mesh does not).
+    s.version = "2";
     s.category = "surface";
     s.frames = FrameMode::Inherit;
     s.doc =
@@ -118,11 +120,13 @@ class MarchingCubes final : public Node {
     }
     ctx.metric("particles", static_cast<double>(particles->size()));
     ctx.metric("active_voxels", static_cast<double>(r.active_voxels));
+    ctx.metric("band_leaves", static_cast<double>(r.band_leaves));
     ctx.metric("estimated_mb", r.estimated_bytes / (1024.0 * 1024.0));
     ctx.metric("vertices", static_cast<double>(r.mesh->vertex_count()));
     ctx.metric("triangles", static_cast<double>(r.mesh->triangle_count()));
     ctx.metric("splat_seconds", r.splat_seconds);
     ctx.metric("mesh_seconds", r.mesh_seconds);
+    ctx.metric("mesher_seconds", r.mesher_seconds);
     if (settings_.keep_level_set) {
       ctx.metric("level_set_voxels", static_cast<double>(r.level_set_voxels));
       ctx.metric("level_set_seconds", r.level_set_seconds);
