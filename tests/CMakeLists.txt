@@ -31,6 +31,8 @@ endfunction()
 spillway_test(test_values test_values.cpp)
 spillway_test(test_writer test_writer.cpp)
 spillway_test(test_engine test_engine.cpp)
+# Plans and runs of long frame ranges, per-frame values let go with their frame (issues 15, 16).
+spillway_test(test_frame_plans test_frame_plans.cpp)
 spillway_test(test_graph_errors test_graph_errors.cpp)
 spillway_test(test_plugin_example test_plugin_example.cpp)
 spillway_test(test_particles test_particles.cpp)

@@ -287,21 +287,23 @@ TEST(GraphErrors, AGraphPathThatIsNoRegularFileIsRefusedBeforeReading) {
 
 namespace {
 
-// `--frames 0:1000000000000` sized the per-frame plans of the whole range up front (std::bad_alloc);
-// a range whose plans would not fit is refused before anything is allocated or walked, naming the
-// range that fits.
-TEST(GraphErrors, AFrameRangeTooLargeToPlanIsRefusedWithTheRangeThatFits) {
+// `--frames 0:1000000000000` sized the per-frame plans of the whole range up front (std::bad_alloc),
+// then was refused; a plan now reads what the cache holds, not every frame of the range, so the
+// range plans at once in bounded memory (tests/test_frame_plans.cpp has the rest), writing nothing.
+TEST(GraphErrors, AHugeFrameRangeIsPlannedWithoutSizingTheRange) {
   TempDir dir;
   const std::string river = (source_dir() / "graphs" / "river.yaml").string();
-  for (const char* cmd : {"plan", "run"}) {
-    const ProcessResult r = run_spillway({cmd, river, "--frames", "0:1000000000000", "--cache-dir", "cache"},
-                                         dir.path(), false);
-    EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.err;
-    EXPECT_NE(r.err.find("error: the frame range 0:1000000000000 holds 1000000000001 frames"), std::string::npos)
-        << r.err;
-    EXPECT_NE(r.err.find("hint: run at most "), std::string::npos) << r.err;
-    EXPECT_FALSE(fs::exists(dir.path() / "cache" / "entries")) << "nothing may be written";
-  }
+  const ProcessResult r = run_spillway(
+      {"plan", river, "--frames", "0:1000000000000", "--cache-dir", "cache", "--report", "report.json"}, dir.path(),
+      false);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(std::regex_search(r.out, std::regex(R"(\nendless +FrameAssembly +1000000000001 +1000000000001 run\n)")))
+      << r.out;
+  std::smatch peak;
+  const std::string report = read_text(dir.path() / "report.json");
+  ASSERT_TRUE(std::regex_search(report, peak, std::regex(R"("peak_memory_bytes": *([0-9]+))"))) << report;
+  EXPECT_LT(std::stod(peak[1]), 1024.0 * 1024 * 1024);
+  EXPECT_FALSE(fs::exists(dir.path() / "cache")) << "a plan writes nothing";
 }
 
 }  // namespace

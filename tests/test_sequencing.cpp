@@ -361,6 +361,35 @@ TEST(Sequencing, StandingWaterLayerIsInEveryFrameWithFullWeight) {
   }
 }
 
+// The seam lists FrameAssembly works out once per run (the particles of non-zero cross-fade weight)
+// give every frame bit for bit as the weights worked out per particle of every emission do.
+TEST(Sequencing, SeamListsGiveTheSameFramesAsWeightsPerParticle) {
+  std::vector<Group> groups = random_groups(4, 40);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> entry(-6.0f, 6.0f);
+  for (Group& g : groups) {  // schema 2: entry times around the group's centre
+    g.duration = 3.0;
+    for (std::size_t i = 0; i < g.size(); ++i) g.entry.push_back(entry(rng));
+  }
+  const GroupDB db({1.5, 0.2, 0.1}, {1.4, 0.0, 0.0}, {1.6, 0.4, 0.2}, 30.0, "test", groups, {2.0, 4.0, 0, -1});
+  const Sequence seq(4, std::vector<double>(16, 0.25), "similar", 3.0, 1, 0);
+  const auto seams = spillway::database::seam_lists(db, seq);
+  std::size_t listed = 0;
+  for (const auto& s : seams) listed += s.index.size();
+  EXPECT_GT(listed, 0u);
+  EXPECT_LT(listed, 4u * 40u) << "the lists leave out the particles of no weight";
+  spillway::database::SequenceCursor plain(seq), fast(seq);
+  for (std::int64_t f = 0; f < 120; ++f) {
+    const auto p = spillway::database::assemble_frame(db, seq, f, 3.0, plain);
+    const auto q = spillway::database::assemble_frame(db, seq, f, 3.0, fast, nullptr, &seams);
+    ASSERT_GT(p.ids.size(), 0u) << "frame " << f;
+    EXPECT_EQ(p.ids, q.ids) << "frame " << f;
+    EXPECT_EQ(p.positions, q.positions) << "frame " << f;
+    EXPECT_EQ(p.velocities, q.velocities) << "frame " << f;
+    EXPECT_EQ(*p.weight, *q.weight) << "frame " << f;
+  }
+}
+
 // SequenceQuality's `along: path` coordinate on a bend: the arc length of the nearest point of the path.
 TEST(Sequencing, PathCoordinateIsTheArcLengthAlongABend) {
   std::vector<std::array<double, 3>> arc;

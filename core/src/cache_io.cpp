@@ -103,7 +103,7 @@ std::optional<Outputs> CacheIO::load(std::size_t i, const std::string& key, std:
     }
   }
   if (!usable(ns, *outputs)) return std::nullopt;
-  memory_.put(key, Recorded{*outputs, manifest.metrics, manifest.compute_seconds});
+  if (st_.keeps_in_memory(i)) memory_.put(key, Recorded{*outputs, manifest.metrics, manifest.compute_seconds});
   for (const auto& w : manifest.warnings)
     events_.warning(item_name(*ns.ir, frame) + ": " + w + " (recorded when it was computed)");
   events_.item_finished(ItemEvent{i, frame, ItemOutcome::DiskHit, seconds_since(t0), manifest.compute_seconds,

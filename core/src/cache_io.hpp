@@ -38,8 +38,11 @@ class CacheIO {
   /// Reports the recorded metrics of an entry that was not loaded (an elided static item).
   void add_recorded_metrics(std::size_t i, const std::string& key);
 
-  /// Outputs just computed: into the memory store.
-  void remember(const std::string& key, const Recorded& recorded) { memory_.put(key, recorded); }
+  /// Outputs of node i just computed: into the memory store, if anything may read them again
+  /// (RunState::keeps_in_memory; a per-frame value nobody rereads would only crowd the store).
+  void remember(std::size_t i, const std::string& key, const Recorded& recorded) {
+    if (st_.keeps_in_memory(i)) memory_.put(key, recorded);
+  }
   /// Outputs just computed: into the disk cache, with their manifest (a warning if that fails).
   void store(std::size_t i, const std::string& key, std::optional<std::int64_t> frame,
              const std::map<std::string, std::string>& input_keys, const Recorded& recorded,

@@ -169,7 +169,7 @@ Outputs NodeRunner::compute(std::size_t i, const std::string& key, std::optional
   check_outputs(ns, frame, ctx.outputs_);
   if (cancellation::requested()) throw Interrupted();
   Recorded recorded{ctx.outputs_, ctx.metrics_, compute_s};
-  cache_.remember(key, recorded);
+  cache_.remember(i, key, recorded);
   if (!counted) {
     events_.item_finished(ItemEvent{i, frame, ItemOutcome::Collective, seconds_since(t0)});
     return std::move(ctx.outputs_);

@@ -3,9 +3,11 @@
 // executor that holds them together (executor.cpp). Private to the core library.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -13,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "report_builder.hpp"
 #include "spillway/cache.hpp"
 #include "spillway/executor.hpp"
 #include "spillway/observer.hpp"
@@ -38,6 +41,9 @@ struct NodeState {
   bool is_target = false;
   std::string prefix;      // key prefix
   std::string static_key;  // for static nodes
+  // Per-frame nodes: the key with the frame left out, which fixes the item's key at every frame
+  // (how a gatherer's key names the items it gathers without listing them, gather.cpp).
+  std::string frame_pattern;
   Params params;
   std::once_flag construct_once;
   std::unique_ptr<Node> instance;
@@ -65,22 +71,29 @@ struct FrameState {
   std::vector<bool> done;
   std::vector<Outputs> outputs;
   std::vector<std::optional<LoadedEntry>> preloaded;
+  // While running: how many of the frame's items may still read each item's outputs (from the
+  // plan); at 0 its outputs are let go, -1 once they were (schedule.cpp).
+  std::vector<int> uses;
 };
 
 /// The observers of a run: the report builder, the caller's observer, and (for warnings)
 /// the progress sink.
 class Events {
  public:
-  Events(RunObserver& report, RunObserver* extra, ProgressSink* progress)
+  Events(ReportBuilder& report, RunObserver* extra, ProgressSink* progress)
       : report_(report), extra_(extra), progress_(progress) {}
   void item_planned(std::size_t node, std::optional<std::int64_t> frame, Plan plan);
+  /// `count` per-frame items of node `node` planned alike, counted at once; the caller's observer,
+  /// if there is one, still hears of each (`each_frame` lists their frames).
+  void items_planned(std::size_t node, std::int64_t count, Plan plan,
+                     const std::function<void(const std::function<void(std::int64_t)>&)>& each_frame);
   void node_key(std::size_t node, const std::string& key);
   void item_finished(const ItemEvent& event);
   void item_recorded(std::size_t node, const std::map<std::string, double>& metrics, double compute_seconds);
   void warning(const std::string& message);
 
  private:
-  RunObserver& report_;
+  ReportBuilder& report_;
   RunObserver* extra_;
   ProgressSink* progress_;
 };
@@ -100,8 +113,29 @@ struct RunState {
   std::vector<std::size_t> order;          ///< the needed nodes, in topological order
   std::optional<FrameRange> frames;        ///< this rank's frames (all of them in one process)
   std::optional<FrameRange> full_frames;   ///< the run's whole range
+  /// The frames planned one by one, in frame order: every frame of the range when
+  /// `plans_every_frame()`, else those whose items the disk cache may hold. Any other frame of the
+  /// range has no cached item, so its plan follows from the graph alone (Planner::plan_uncached).
   std::vector<FrameState> frame_states;
   bool gathers = false;                    ///< a needed node gathers frames (frame keys are kept)
+  /// A caller's memory store (a sweep's) may hold any frame's items: then every frame is planned
+  /// one by one, up front.
+  bool plans_every_frame() const { return opt.memory != nullptr; }
+  /// The frame's state if it was planned one by one, else null.
+  const FrameState* planned_frame(std::int64_t frame) const {
+    auto it = std::lower_bound(frame_states.begin(), frame_states.end(), frame,
+                               [](const FrameState& fs, std::int64_t f) { return fs.frame < f; });
+    return it != frame_states.end() && it->frame == frame ? &*it : nullptr;
+  }
+  FrameState* planned_frame(std::int64_t frame) {
+    return const_cast<FrameState*>(static_cast<const RunState*>(this)->planned_frame(frame));
+  }
+  /// Whether the memory store keeps node i's items: static ones always; per-frame ones only when
+  /// something may read them again (a gatherer that runs, or the caller's next run), else they go
+  /// with their frame.
+  bool keeps_in_memory(std::size_t i) const {
+    return !g.nodes[i].per_frame || opt.memory != nullptr || nodes[i].feeds_gather;
+  }
 };
 
 using Clock = std::chrono::steady_clock;

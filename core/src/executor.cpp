@@ -49,6 +49,14 @@ void Events::item_planned(std::size_t node, std::optional<std::int64_t> frame, P
   if (extra_) extra_->item_planned(node, frame, *outcome);
 }
 
+void Events::items_planned(std::size_t node, std::int64_t count, Plan plan,
+                           const std::function<void(const std::function<void(std::int64_t)>&)>& each_frame) {
+  const auto outcome = outcome_of(plan);
+  if (!outcome || count == 0) return;
+  report_.items_planned(node, count, *outcome);
+  if (extra_) each_frame([&](std::int64_t frame) { extra_->item_planned(node, frame, *outcome); });
+}
+
 void Events::node_key(std::size_t node, const std::string& key) {
   report_.node_key(node, key);
   if (extra_) extra_->node_key(node, key);
@@ -81,7 +89,7 @@ class Executor {
         cache_(st_, events_),
         runner_(st_, cache_, events_),
         planner_(st_, cache_, runner_, events_),
-        scheduler_(st_, cache_, runner_, events_) {
+        scheduler_(st_, cache_, runner_, events_, [this](FrameState& fs) { planner_.plan_uncached(fs); }) {
     RunReport& r = builder_.report();
     r.cache_dir = cache_.disk().dir().string();
     r.cache_mode = to_string(options.cache_mode);

@@ -3,16 +3,17 @@
 // them; what a node makes of the frames (a film, an index of the files written) is its own affair.
 //
 // Keys and plans: a gatherer's key is its key prefix (type, version, params), its static inputs' keys
-// and, per gathered port, the ordered keys of the items it gathers; so one changed frame recomputes it,
-// and it is cached and published whole like any item. It needs every frame's keys first, and a gatherer
-// that must run demands its per-frame inputs in every frame, so it is planned between the frames' keys
-// and their plans (Planner::plan_frames). What it feeds is static (the loader refuses a per-frame
-// consumer) and is keyed and planned with it. A --target of its inputs alone never reaches it: the
+// and, per gathered port, what fixes the keys of the items it gathers (the range, the selections and
+// the source's frame pattern: gathered_key); so one changed frame recomputes it, and it is cached and
+// published whole like any item. A gatherer that must run demands its per-frame inputs in every
+// frame, so it is planned before the frames' plans (Planner::plan_frames). What it feeds is static
+// (the loader refuses a per-frame consumer) and is keyed and planned with it. A --target of its inputs alone never reaches it: the
 // needed set is what is upstream of the targets.
 //
-// Running: the frames run first, in parallel, as always (their items stored in the caches); then the
-// gatherer reads each frame's items back from the memory store or the disk cache, one frame at a time,
-// so memory holds one frame of them however long the range. An item neither holds any more (a
+// Running: the frames run first, in parallel, as always (their items stored in the caches, the
+// gathered ones in the memory store too); then the gatherer reads each frame's items back from the
+// memory store or the disk cache, one frame at a time (a frame not planned one by one is keyed
+// again), so memory holds one frame of them however long the range. An item neither holds any more (a
 // memory-only node whose items the memory budget evicted) is pulled again: loaded or recomputed.
 //
 // A distributed run is refused (mark_gathered): each rank plans only its block of the frames, so no
@@ -37,18 +38,17 @@ bool gathers_frame(const GraphIR& g, const NodeIR& n, std::int64_t frame) {
   return true;
 }
 
-// What stands for a gathered input in the gatherer's key and manifest: the gathered frames, in
-// order, with the key of the source's item at each.
+// What stands for a gathered input in the gatherer's key and manifest: the gathered frames (the
+// run's range and the `frames:` selections that pick from it) and the source's frame pattern,
+// which fixes the source's key at each of them. As specific as the list of the items' keys, and
+// it costs nothing per frame, so that a plan of a long range need not key every frame.
 std::string gathered_key(const RunState& st, const NodeIR& n, const InputEdge& e) {
   Hasher h;
-  h.str("gathered");
-  std::uint64_t count = 0;
-  for (const FrameState& fs : st.frame_states) {
-    if (!gathers_frame(st.g, n, fs.frame)) continue;
-    h.i64(fs.frame).str(fs.keys[e.source]);
-    ++count;
-  }
-  h.str("frames").u64(count);
+  h.str("gathered-2").i64(st.frames->first).i64(st.frames->last);
+  for (const auto& in : n.inputs)
+    if (st.g.nodes[in.source].per_frame)
+      for (const auto& f : st.g.nodes[in.source].frame_filters) h.str(f.str());
+  h.str("pattern").str(st.nodes[e.source].frame_pattern);
   return h.hex();
 }
 
@@ -144,17 +144,23 @@ const Outputs& Scheduler::obtain_gather(std::size_t i) {
       inputs[e.port] = obtain_static(e.source).at(e.source_port);
       keys[e.port] = st_.nodes[e.source].static_key;
     }
-    std::vector<FrameState*> frames;
-    for (FrameState& fs : st_.frame_states)
-      if (gathers_frame(st_.g, *ns.ir, fs.frame)) frames.push_back(&fs);
+    const FrameRange range = *st_.frames;
     FrameFeed feed;
-    feed.frames = static_cast<std::int64_t>(frames.size());
+    for (std::int64_t f = range.first; f <= range.last; ++f) feed.frames += gathers_frame(st_.g, *ns.ir, f) ? 1 : 0;
     feed.each = [&](const FrameFeed::Each& fn) {
-      for (FrameState* fs : frames) {
+      for (std::int64_t f = range.first; f <= range.last; ++f) {
+        if (!gathers_frame(st_.g, *ns.ir, f)) continue;
         if (cancellation::requested()) throw Cancelled();
+        FrameState* fs = st_.planned_frame(f);
+        FrameState uncached;  // a frame not planned one by one: its keys again
+        if (!fs) {
+          uncached.frame = f;
+          plan_uncached_(uncached);
+          fs = &uncached;
+        }
         std::map<std::string, ValuePtr> values;
         for (const InputEdge* e : gathered) values[e->port] = frame_outputs(*fs, e->source).at(e->source_port);
-        fn(fs->frame, values);
+        fn(f, values);
       }
     };
     out = runner_.compute(i, ns.static_key, std::nullopt, inputs, keys, &feed);
@@ -171,6 +177,7 @@ Outputs Scheduler::frame_outputs(FrameState& fs, std::size_t src) {
   const std::size_t n = st_.nodes.size();
   fs.done.assign(n, false);
   fs.outputs.assign(n, {});
+  fs.uses.assign(n, 0);
   fs.preloaded.assign(n, std::nullopt);
   for (Plan& p : fs.plans)
     if (p == Plan::Run) p = Plan::MemoryHit;

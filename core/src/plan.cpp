@@ -7,7 +7,10 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <map>
+#include <set>
 
+#include "frame_classes.hpp"
 #include "spillway/hash.hpp"
 
 namespace spillway::detail {
@@ -71,11 +74,7 @@ std::string key_prefix(const NodeIR& n, const std::filesystem::path& base) {
 }  // namespace
 
 std::int64_t RunState::selected_frames(const NodeIR& n) const {
-  if (!full_frames) return 0;
-  if (n.frame_filters.empty()) return full_frames->count();
-  std::int64_t c = 0;
-  for (std::int64_t f = full_frames->first; f <= full_frames->last; ++f) c += n.computes_frame(f) ? 1 : 0;
-  return c;
+  return full_frames ? selected_frame_count(n, *full_frames) : 0;
 }
 
 void Planner::select() {
@@ -126,7 +125,7 @@ void Planner::choose_frames() {
                                  "pass --frames FIRST:LAST (e.g. --frames 0:99) or add 'frames: 0:99' to the graph"}});
   }
   st_.full_frames = st_.frames;
-  check_frame_state_size();  // before anything walks the range frame by frame
+  if (st_.plans_every_frame()) check_frame_state_size();  // before anything walks the range frame by frame
   for (std::size_t i : st_.order)
     if (g.nodes[i].per_frame && st_.nodes[i].is_target && st_.selected_frames(g.nodes[i]) == 0) {
       std::string sel;
@@ -151,6 +150,7 @@ void Planner::hash_keys() {
       throw RunError(ns.ir->name, std::nullopt, std::string("cannot hash an input file: ") + e.what(),
                      "check that the files named by its parameters are readable");
     }
+    if (ns.ir->per_frame) ns.frame_pattern = frame_pattern(i);
     if (!ns.ir->per_frame && !ns.gathered) {  // a gathered node's key waits for the frames' (plan_gathers)
       ns.static_key = item_key(i, std::nullopt, nullptr);
       events_.node_key(i, ns.static_key);
@@ -177,6 +177,21 @@ std::string Planner::item_key(std::size_t i, std::optional<std::int64_t> frame,
   return h.hex();
 }
 
+// As item_key, but with the frame left out and the per-frame inputs' patterns for their keys.
+std::string Planner::frame_pattern(std::size_t i) const {
+  const NodeState& ns = st_.nodes[i];
+  Hasher h;
+  h.str("spillway-frame-pattern-1").str(ns.prefix);
+  std::vector<const InputEdge*> edges;
+  for (const auto& e : ns.ir->inputs) edges.push_back(&e);
+  std::sort(edges.begin(), edges.end(), [](auto* a, auto* b) { return a->port < b->port; });
+  for (const InputEdge* e : edges) {
+    const NodeState& src = st_.nodes[e->source];
+    h.str(e->port).str(src.ir->per_frame ? src.frame_pattern : src.static_key).str(e->source_port);
+  }
+  return h.hex();
+}
+
 // One frame's keys and plans: backwards from the per-frame targets, a hit stops the walk and a
 // miss demands its inputs (a static input is marked for plan_static). `first`: report its keys.
 void Planner::frame_keys(FrameState& fs) {
@@ -185,31 +200,39 @@ void Planner::frame_keys(FrameState& fs) {
     if (st_.g.nodes[i].per_frame) fs.keys[i] = item_key(i, fs.frame, &fs.keys);
 }
 
-void Planner::plan_frame(FrameState& fs, bool first) {
+void Planner::walk_frame(std::int64_t frame, std::vector<Plan>& plans,
+                         const std::function<Plan(std::size_t)>& verdict) {
   const GraphIR& g = st_.g;
   const std::size_t n = st_.nodes.size();
-  fs.plans.assign(n, Plan::None);
-  fs.preloaded.assign(n, std::nullopt);
+  plans.assign(n, Plan::None);
   std::vector<bool> demanded(n, false);
   for (std::size_t i : st_.order)
     if (g.nodes[i].per_frame && (st_.nodes[i].is_target || st_.nodes[i].feeds_gather) &&
-        g.nodes[i].computes_frame(fs.frame))
+        g.nodes[i].computes_frame(frame))
       demanded[i] = true;
   for (auto it = st_.order.rbegin(); it != st_.order.rend(); ++it) {
     std::size_t i = *it;
     if (!g.nodes[i].per_frame) continue;
-    if (!g.nodes[i].computes_frame(fs.frame)) continue;  // not selected: no item at all (Plan::None)
+    if (!g.nodes[i].computes_frame(frame)) continue;  // not selected: no item at all (Plan::None)
     if (!demanded[i]) {
-      fs.plans[i] = Plan::Elided;
+      plans[i] = Plan::Elided;
       continue;
     }
-    fs.plans[i] = cache_.probe(i, fs.keys[i], fs.frame, [&] { return runner_.construct(i); }, &fs.preloaded[i]);
-    if (fs.plans[i] != Plan::Run) continue;
+    plans[i] = verdict(i);
+    if (plans[i] != Plan::Run) continue;
     for (const auto& e : g.nodes[i].inputs) {
       if (g.nodes[e.source].per_frame) demanded[e.source] = true;
-      else st_.nodes[e.source].demanded = true;
+      else if (!st_.nodes[e.source].demanded.load(std::memory_order_relaxed)) st_.nodes[e.source].demanded = true;
     }
   }
+}
+
+void Planner::plan_frame(FrameState& fs, bool first) {
+  const GraphIR& g = st_.g;
+  fs.preloaded.assign(st_.nodes.size(), std::nullopt);
+  walk_frame(fs.frame, fs.plans, [&](std::size_t i) {
+    return cache_.probe(i, fs.keys[i], fs.frame, [&] { return runner_.construct(i); }, &fs.preloaded[i]);
+  });
   for (std::size_t i : st_.order)
     if (g.nodes[i].per_frame) events_.item_planned(i, fs.frame, fs.plans[i]);
   if (first)
@@ -217,8 +240,91 @@ void Planner::plan_frame(FrameState& fs, bool first) {
       if (g.nodes[i].per_frame) events_.node_key(i, fs.keys[i]);
 }
 
-/// Every frame of the run's range gets its plan up front (keys, plans, outputs of each per-frame
-/// node: measured 11 KB a frame for the river's 7 per-frame nodes, 10.7 GB for 10^6 frames): a range
+void Planner::plan_uncached(FrameState& fs) {
+  frame_keys(fs);
+  fs.preloaded.assign(st_.nodes.size(), std::nullopt);
+  walk_frame(fs.frame, fs.plans, [](std::size_t) { return Plan::Run; });
+}
+
+// The frames the disk cache may hold items of: those its entries of the needed per-frame node
+// types record, read from their manifests, unless there are no fewer entries than frames (then
+// probing every frame's items reads less). Every frame where plans_every_frame(); none where the
+// disk cache is not read.
+std::vector<std::int64_t> Planner::frames_to_plan() const {
+  const FrameRange r = *st_.frames;
+  std::vector<std::int64_t> frames;
+  const auto every = [&] {
+    frames.resize(static_cast<std::size_t>(r.count()));
+    for (std::size_t k = 0; k < frames.size(); ++k) frames[k] = r.first + static_cast<std::int64_t>(k);
+    return frames;
+  };
+  if (st_.plans_every_frame()) return every();
+  if (st_.opt.cache_mode == CacheMode::Refresh || !cache_.disk().reads()) return frames;
+  std::set<std::string> types;
+  for (std::size_t i : st_.order)
+    if (st_.g.nodes[i].per_frame && cache_.disk_enabled(st_.nodes[i])) types.insert(st_.g.nodes[i].type);
+  std::vector<std::pair<std::string, std::string>> entries;  // node type, key
+  for (const auto& type : types) {
+    std::error_code ec;
+    for (std::filesystem::directory_iterator it(cache_.disk().dir() / type, ec), end; !ec && it != end;
+         it.increment(ec))
+      if (it->path().filename().string().front() != '.') entries.emplace_back(type, it->path().filename().string());
+    if (static_cast<std::int64_t>(entries.size()) >= r.count()) return every();
+  }
+  std::vector<std::int64_t> found(entries.size(), r.first - 1);  // r.first - 1: none
+  tbb::parallel_for(std::size_t{0}, entries.size(), [&](std::size_t k) {
+    const auto m = cache_.disk().probe(entries[k].first, entries[k].second, nullptr);
+    if (m && m->frame && *m->frame >= r.first && *m->frame <= r.last) found[k] = *m->frame;
+  });
+  for (std::int64_t f : found)
+    if (f >= r.first) frames.push_back(f);
+  std::sort(frames.begin(), frames.end());
+  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+  return frames;
+}
+
+// The frames not planned one by one are alike but for the nodes' `frames:` selections: one plan
+// for each set of selecting nodes (for_each_selection_class), counted, not stored.
+void Planner::count_uncached() {
+  const FrameRange r = *st_.frames;
+  const auto& planned = st_.frame_states;
+  if (planned.empty() || planned.front().frame != r.first) {  // the first frame's keys stand for the nodes
+    FrameState fs;
+    fs.frame = r.first;
+    frame_keys(fs);
+    for (std::size_t i : st_.order)
+      if (st_.g.nodes[i].per_frame) events_.node_key(i, fs.keys[i]);
+  }
+  if (r.count() == static_cast<std::int64_t>(planned.size())) return;
+  std::vector<const NodeIR*> selecting;  // per-frame nodes with `frames:` selections
+  for (std::size_t i : st_.order)
+    if (st_.g.nodes[i].per_frame && !st_.g.nodes[i].frame_filters.empty()) selecting.push_back(&st_.g.nodes[i]);
+  const auto selection = [&](std::int64_t f) {
+    Selection sel;
+    for (const NodeIR* n : selecting) sel.push_back(n->computes_frame(f));
+    return sel;
+  };
+  std::map<Selection, std::pair<std::int64_t, std::int64_t>> classes;  // -> (a frame, how many)
+  for_each_selection_class(selecting, r, [&](const Selection& sel, std::int64_t f, std::int64_t n) {
+    classes.try_emplace(sel, f, 0).first->second.second += n;
+  });
+  for (const FrameState& fs : planned) --classes[selection(fs.frame)].second;
+  for (const auto& entry : classes) {  // not a structured binding: clang 14 (the fuzz build) cannot capture one
+    const Selection& sel = entry.first;
+    std::vector<Plan> plans;
+    walk_frame(entry.second.first, plans, [](std::size_t) { return Plan::Run; });
+    const auto each = [&](const std::function<void(std::int64_t)>& fn) {  // for a caller's observer
+      for (std::int64_t f = r.first; f <= r.last; ++f)
+        if (!st_.planned_frame(f) && selection(f) == sel) fn(f);
+    };
+    for (std::size_t i : st_.order)
+      if (st_.g.nodes[i].per_frame) events_.items_planned(i, entry.second.second, plans[i], each);
+  }
+}
+
+/// Where every frame of the run's range gets its plan up front (RunState::plans_every_frame: keys,
+/// plans, outputs of each per-frame node, measured 11 KB a frame for the river's 7 per-frame nodes,
+/// 10.7 GB for 10^6 frames), a range
 /// whose state would pass half the machine's memory (at most 16 GiB) is refused with the range that
 /// fits, instead of failing in new[] or being killed.
 void Planner::check_frame_state_size() const {
@@ -248,22 +354,24 @@ void Planner::plan_frames() {
   bool any = false;
   for (std::size_t i : st_.order) any |= st_.g.nodes[i].per_frame;
   if (!any) return;
-  st_.frame_states.resize(static_cast<std::size_t>(st_.frames->count()));
-  tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, st_.frames->count()), [&](const auto& r) {
-    for (std::int64_t k = r.begin(); k != r.end(); ++k) {
+  const std::vector<std::int64_t> frames = frames_to_plan();
+  st_.frame_states.resize(frames.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, frames.size()), [&](const auto& r) {
+    for (std::size_t k = r.begin(); k != r.end(); ++k) {
       if (cancellation::requested()) throw Interrupted();
-      FrameState& fs = st_.frame_states[static_cast<std::size_t>(k)];
-      fs.frame = st_.frames->first + k;
+      FrameState& fs = st_.frame_states[k];
+      fs.frame = frames[k];
       frame_keys(fs);
     }
   });
   plan_gathers();
-  tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, st_.frames->count()), [&](const auto& r) {
-    for (std::int64_t k = r.begin(); k != r.end(); ++k) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, frames.size()), [&](const auto& r) {
+    for (std::size_t k = r.begin(); k != r.end(); ++k) {
       if (cancellation::requested()) throw Interrupted();
-      plan_frame(st_.frame_states[static_cast<std::size_t>(k)], k == 0);
+      plan_frame(st_.frame_states[k], frames[k] == st_.frames->first);
     }
   });
+  count_uncached();
 }
 
 void Planner::plan_static() {

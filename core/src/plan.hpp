@@ -18,8 +18,14 @@ class Planner {
   void choose_frames();
   /// Parameters, key prefixes and static keys of the needed nodes.
   void hash_keys();
-  /// Plans every frame's items (in parallel), then the static items they and the targets need.
+  /// Plans the frames' items: one by one (in parallel) the frames whose items the disk cache may
+  /// hold, or every frame where RunState::plans_every_frame; the other frames' items, which no
+  /// entry holds, are counted at once, so a plan costs what the cache holds, not what the range
+  /// spans. Then plan_static: the static items they and the targets need.
   void plan_frames();
+  /// A frame no cache entry holds an item of (see RunState::frame_states): its keys, and every
+  /// item its targets pull runs. A run plans such a frame when it comes to it.
+  void plan_uncached(FrameState& fs);
   void check_frame_state_size() const;
   void plan_static();
 
@@ -32,9 +38,17 @@ class Planner {
   std::string gather_key(std::size_t i) const;
   void frame_keys(FrameState& fs);
   void plan_frame(FrameState& fs, bool first);
+  // Backwards from the frame's per-frame targets: `verdict` gives a demanded item's plan, a hit
+  // stops the walk and an item that runs demands its inputs (a static one is marked for plan_static).
+  void walk_frame(std::int64_t frame, std::vector<Plan>& plans, const std::function<Plan(std::size_t)>& verdict);
+  // The frames of this rank's range to plan one by one, in order.
+  std::vector<std::int64_t> frames_to_plan() const;
+  // The report's counts (and first keys) for the frames not planned one by one.
+  void count_uncached();
   // Key of node i at `frame` (nullopt for static nodes); `frame_keys` holds this frame's keys of
   // upstream per-frame nodes.
   std::string item_key(std::size_t i, std::optional<std::int64_t> frame, const std::vector<std::string>* frame_keys);
+  std::string frame_pattern(std::size_t i) const;
 
   RunState& st_;
   CacheIO& cache_;

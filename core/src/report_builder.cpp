@@ -93,23 +93,27 @@ void ReportBuilder::record_files(const ItemEvent& e) {
   report_.files.insert(report_.files.end(), found.begin(), found.end());
 }
 
-void ReportBuilder::count(NodeReport& report, ItemOutcome outcome) {
+void ReportBuilder::count(NodeReport& report, ItemOutcome outcome, std::int64_t n) {
   switch (outcome) {
-    case ItemOutcome::Ran: ++report.ran; break;
-    case ItemOutcome::DiskHit: ++report.disk_hits; break;
-    case ItemOutcome::MemoryHit: ++report.memory_hits; break;
-    case ItemOutcome::Elided: ++report.elided; break;
-    case ItemOutcome::SharedLoad: ++report.shared_loads; break;
+    case ItemOutcome::Ran: report.ran += n; break;
+    case ItemOutcome::DiskHit: report.disk_hits += n; break;
+    case ItemOutcome::MemoryHit: report.memory_hits += n; break;
+    case ItemOutcome::Elided: report.elided += n; break;
+    case ItemOutcome::SharedLoad: report.shared_loads += n; break;
     case ItemOutcome::Collective: break;  // rank 0 counts it
   }
 }
 
 void ReportBuilder::item_planned(std::size_t node, std::optional<std::int64_t> /*frame*/, ItemOutcome planned) {
+  items_planned(node, 1, planned);
+}
+
+void ReportBuilder::items_planned(std::size_t node, std::int64_t n, ItemOutcome planned) {
   // A run counts what it did, not what it planned; a plan has nothing else to count.
   if (!planning_ || planned == ItemOutcome::SharedLoad || planned == ItemOutcome::Collective) return;
   Slot& s = slots_[node];
   std::lock_guard lock(s.mutex);
-  count(s.report, planned);
+  count(s.report, planned, n);
 }
 
 void ReportBuilder::node_key(std::size_t node, const std::string& key) {
@@ -127,7 +131,7 @@ void ReportBuilder::item_finished(const ItemEvent& e) {
   // A shared load or a collective peer's share only took time: the value is counted where it was computed.
   if (e.outcome == ItemOutcome::SharedLoad || e.outcome == ItemOutcome::Collective) return;
   s.report.compute_seconds += e.compute_seconds;
-  if (e.metrics) s.item_metrics[e.frame.value_or(-1)] = *e.metrics;
+  if (e.metrics && !e.metrics->empty()) s.item_metrics[e.frame.value_or(-1)] = *e.metrics;  // none: nothing to fold
   s.report.bytes += e.bytes;
   record_files(e);
 }

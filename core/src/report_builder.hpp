@@ -24,6 +24,8 @@ class ReportBuilder final : public RunObserver {
   RunReport& report() { return report_; }
 
   void item_planned(std::size_t node, std::optional<std::int64_t> frame, ItemOutcome planned) override;
+  /// `count` items of a node planned alike (a plan's frames that no cache entry distinguishes).
+  void items_planned(std::size_t node, std::int64_t count, ItemOutcome planned);
   void node_key(std::size_t node, const std::string& key) override;
   void item_finished(const ItemEvent& event) override;
   void item_recorded(std::size_t node, const std::map<std::string, double>& metrics, double compute_seconds) override;
@@ -44,7 +46,7 @@ class ReportBuilder final : public RunObserver {
     // depend on which thread finished first.
     ItemMetrics item_metrics;
   };
-  void count(NodeReport& report, ItemOutcome outcome);
+  void count(NodeReport& report, ItemOutcome outcome, std::int64_t n = 1);
   void record_files(const ItemEvent& event);
 
   bool planning_;

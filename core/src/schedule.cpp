@@ -119,7 +119,7 @@ void Scheduler::run_static_distributed() {
 }
 
 const Outputs& Scheduler::obtain_frame(FrameState& fs, std::size_t i) {
-  if (fs.done[i]) return fs.outputs[i];
+  if (fs.done[i] && fs.uses[i] >= 0) return fs.outputs[i];
   std::optional<Outputs> out;
   if (fs.plans[i] != Plan::Run) out = cache_.load(i, fs.keys[i], fs.frame, &fs.preloaded[i]);
   if (!out) {
@@ -135,35 +135,71 @@ const Outputs& Scheduler::obtain_frame(FrameState& fs, std::size_t i) {
       }
     }
     out = runner_.compute(i, fs.keys[i], fs.frame, inputs, keys);
+    // Inputs that no other item of the frame reads go now, not with the frame.
+    for (const auto& e : st_.g.nodes[i].inputs)
+      if (st_.g.nodes[e.source].per_frame && fs.uses[e.source] > 0 && --fs.uses[e.source] == 0) {
+        fs.outputs[e.source] = {};
+        fs.uses[e.source] = -1;
+      }
   }
   fs.outputs[i] = std::move(*out);
   fs.done[i] = true;
+  fs.uses[i] = std::max(fs.uses[i], 0);
   return fs.outputs[i];
 }
 
-void Scheduler::run_frames() {
-  if (st_.frame_states.empty()) return;
-  std::atomic<std::int64_t> frames_done{0};
-  const std::int64_t total = static_cast<std::int64_t>(st_.frame_states.size());
+void Scheduler::run_frame(FrameState& fs) {
   const GraphIR& g = st_.g;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, st_.frame_states.size(), 1), [&](const auto& r) {
-    for (std::size_t k = r.begin(); k != r.end(); ++k) {
+  const std::size_t n = st_.nodes.size();
+  fs.done.assign(n, false);
+  fs.outputs.assign(n, {});
+  // Every item that may read an input counts: one planned to run, and a planned hit, which
+  // computes (and reads its inputs) only if its entry turns out unusable; so a value a hit might
+  // still need stays with the frame.
+  fs.uses.assign(n, 0);
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame && fs.plans[i] != Plan::None && fs.plans[i] != Plan::Elided)
+      for (const auto& e : g.nodes[i].inputs)
+        if (g.nodes[e.source].per_frame) ++fs.uses[e.source];
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame && (st_.nodes[i].is_target || st_.nodes[i].feeds_gather) &&
+        g.nodes[i].computes_frame(fs.frame))
+      obtain_frame(fs, i);
+  for (std::size_t i : st_.order)
+    if (g.nodes[i].per_frame && !fs.done[i] && g.nodes[i].computes_frame(fs.frame))
+      events_.item_finished(ItemEvent{i, fs.frame, ItemOutcome::Elided});
+  // A frame's values are not needed once it is done (the memory store keeps them where something
+  // may read them again: RunState::keeps_in_memory).
+  fs.outputs = {};
+  fs.uses = {};
+  if (!st_.gathers) fs.keys = {};  // a gatherer reads the frames' items by their keys
+  fs.preloaded = {};
+}
+
+void Scheduler::run_frames() {
+  if (!st_.frames) return;
+  bool any = false;
+  for (std::size_t i : st_.order) any |= st_.g.nodes[i].per_frame;
+  if (!any) return;
+  std::atomic<std::int64_t> frames_done{0};
+  const FrameRange range = *st_.frames;
+  // By frame number, not by state: a frame not planned one by one gets its state when it runs,
+  // so memory holds the frames being run, not the range.
+  tbb::parallel_for(tbb::blocked_range<std::int64_t>(range.first, range.last + 1, 1), [&](const auto& r) {
+    for (std::int64_t f = r.begin(); f != r.end(); ++f) {
       if (cancellation::requested()) throw Interrupted();
-      FrameState& fs = st_.frame_states[k];
-      fs.done.assign(st_.nodes.size(), false);
-      fs.outputs.assign(st_.nodes.size(), {});
+      bool computed = false;  // by the nodes' `frames:` selections, perhaps nothing at all
       for (std::size_t i : st_.order)
-        if (g.nodes[i].per_frame && (st_.nodes[i].is_target || st_.nodes[i].feeds_gather) &&
-            g.nodes[i].computes_frame(fs.frame))
-          obtain_frame(fs, i);
-      for (std::size_t i : st_.order)
-        if (g.nodes[i].per_frame && !fs.done[i] && g.nodes[i].computes_frame(fs.frame))
-          events_.item_finished(ItemEvent{i, fs.frame, ItemOutcome::Elided});
-      // A frame's values are not needed once it is done; the memory store keeps recent ones.
-      fs.outputs = {};
-      if (!st_.gathers) fs.keys = {};  // a gatherer reads the frames' items by their keys
-      fs.preloaded = {};
-      if (st_.opt.progress) st_.opt.progress->frames_progress(++frames_done, total);
+        computed = computed || (st_.g.nodes[i].per_frame && st_.g.nodes[i].computes_frame(f));
+      FrameState* fs = computed ? st_.planned_frame(f) : nullptr;
+      FrameState uncached;
+      if (computed && !fs) {
+        uncached.frame = f;
+        plan_uncached_(uncached);
+        fs = &uncached;
+      }
+      if (computed) run_frame(*fs);
+      if (st_.opt.progress) st_.opt.progress->frames_progress(++frames_done, range.count());
     }
   });
 }

@@ -60,23 +60,25 @@ void check_overlap(const GroupDB& db, const Sequence& sequence) {
 
 namespace {
 
+// The frame's columns, appended to: reserved for every particle of the active emissions, of which
+// only a fraction has weight (the seams), so nothing is written (or zeroed) beyond what is kept.
 struct Out {
-  std::uint64_t* ids;
-  float *pos, *vel, *wgt;
-  std::size_t count = 0;
+  ParticleFields& f;
 };
 
 /// Appends emission `emission` (group g, source frame `s`, fractional) to `out`.
-void emit(const Group& g, double s, std::uint64_t id_base, double interval, double overlap, float fade, float fps,
-          float scale, std::int64_t source_last, Out& out) {
+void emit(const Group& g, const SeamList* seam, double s, std::uint64_t id_base, double interval, double overlap,
+          float fade, float fps, float scale, std::int64_t source_last, Out& out) {
   const double row = s - static_cast<double>(g.first_frame);
   const auto r0 = static_cast<std::int64_t>(std::floor(row));
   const float a = static_cast<float>(row - static_cast<double>(r0));
   const std::int64_t rows = static_cast<std::int64_t>(g.frames());
   const bool whole = a < 1e-6f;
-  const std::size_t n = g.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    const double w_seam = g.has_entry() ? seam_weight(g.entry[i], interval, overlap) : 1.0;
+  const bool listed = seam && seam->computed;
+  const std::size_t n = listed ? seam->index.size() : g.size();
+  for (std::size_t j = 0; j < n; ++j) {
+    const std::size_t i = listed ? seam->index[j] : j;
+    const double w_seam = listed ? seam->weight[j] : g.has_entry() ? seam_weight(g.entry[i], interval, overlap) : 1.0;
     if (w_seam <= 1e-6) continue;
     // The rows to read: r0 (and r0 + 1 between frames); at a particle's birth or removal, the nearer alive one.
     std::int64_t ra = r0, rb = whole ? r0 : r0 + 1;
@@ -89,23 +91,6 @@ void emit(const Group& g, double s, std::uint64_t id_base, double interval, doub
       else continue;
       t = 0.0f;
     }
-    const auto ua = static_cast<std::size_t>(ra), ub = static_cast<std::size_t>(rb);
-    const float* xa = g.position(ua, i);
-    const float* xb = g.position(ub, i);
-    const std::size_t c = out.count;
-    for (int k = 0; k < 3; ++k) out.pos[3 * c + k] = xa[k] + t * (xb[k] - xa[k]);
-    if (g.has_velocity()) {
-      const float* va = g.velocity_at(ua, i);
-      const float* vb = g.velocity_at(ub, i);
-      for (int k = 0; k < 3; ++k) out.vel[3 * c + k] = va[k] + t * (vb[k] - va[k]);
-    } else {  // schema 1: central differences of the recorded positions
-      const std::uint32_t born = g.born[i], dies = g.dies[i];
-      const auto r = static_cast<std::uint32_t>(ra);
-      const std::uint32_t rm = r > born ? r - 1 : r, rp = r < dies ? r + 1 : r;
-      const float inv_span = rp > rm ? fps / static_cast<float>(rp - rm) : 0.0f;
-      const float *xm = g.position(rm, i), *xp = g.position(rp, i);
-      for (int k = 0; k < 3; ++k) out.vel[3 * c + k] = (xp[k] - xm[k]) * inv_span;
-    }
     // The fade: at a recording's ends, except where the source's particle itself appeared (emission) or
     // vanished (removal) there; with the source's last frame unknown, at both ends.
     const float local = static_cast<float>(ra) + t;
@@ -117,9 +102,24 @@ void emit(const Group& g, double s, std::uint64_t id_base, double interval, doub
     if (fade > 0.0f && fade_out) w_fade = std::min(w_fade, smoothstep((static_cast<float>(g.dies[i]) - local + 1.0f) / fade));
     const float w = scale * w_fade * static_cast<float>(w_seam);
     if (w <= 1e-6f) continue;
-    out.ids[c] = id_base + i;
-    out.wgt[c] = w;
-    ++out.count;
+    const auto ua = static_cast<std::size_t>(ra), ub = static_cast<std::size_t>(rb);
+    const float* xa = g.position(ua, i);
+    const float* xb = g.position(ub, i);
+    for (int k = 0; k < 3; ++k) out.f.positions.push_back(xa[k] + t * (xb[k] - xa[k]));
+    if (g.has_velocity()) {
+      const float* va = g.velocity_at(ua, i);
+      const float* vb = g.velocity_at(ub, i);
+      for (int k = 0; k < 3; ++k) out.f.velocities.push_back(va[k] + t * (vb[k] - va[k]));
+    } else {  // schema 1: central differences of the recorded positions
+      const std::uint32_t born = g.born[i], dies = g.dies[i];
+      const auto r = static_cast<std::uint32_t>(ra);
+      const std::uint32_t rm = r > born ? r - 1 : r, rp = r < dies ? r + 1 : r;
+      const float inv_span = rp > rm ? fps / static_cast<float>(rp - rm) : 0.0f;
+      const float *xm = g.position(rm, i), *xp = g.position(rp, i);
+      for (int k = 0; k < 3; ++k) out.f.velocities.push_back((xp[k] - xm[k]) * inv_span);
+    }
+    out.f.ids.push_back(id_base + i);
+    out.f.weight->push_back(w);
   }
 }
 
@@ -169,8 +169,24 @@ std::pair<std::int64_t, std::int64_t> emissions_at(const GroupDB& db, const Sequ
           static_cast<std::int64_t>(std::ceil((f + span.before) / interval)) + 1};
 }
 
+std::vector<SeamList> seam_lists(const GroupDB& db, const Sequence& sequence) {
+  std::vector<SeamList> out(db.groups().size());
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    const Group& g = db.groups()[k];
+    if (!g.has_entry()) continue;
+    out[k].computed = true;
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      const double w = seam_weight(g.entry[i], sequence.interval(), db.overlap().overlap_frames);
+      if (w <= 1e-6) continue;
+      out[k].index.push_back(static_cast<std::uint32_t>(i));
+      out[k].weight.push_back(w);
+    }
+  }
+  return out;
+}
+
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
-                              SequenceCursor& cursor, AssemblyStats* stats) {
+                              SequenceCursor& cursor, AssemblyStats* stats, const std::vector<SeamList>* seams) {
   const auto& groups = db.groups();
   const double interval = sequence.interval();
   const double overlap = db.overlap().overlap_frames;
@@ -182,19 +198,26 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
   const auto group_of = [&](std::int64_t k) -> const Group& {
     return groups[static_cast<std::size_t>(active_groups[static_cast<std::size_t>(k - k_first)])];
   };
+  const auto seam_of = [&](std::int64_t k) -> const SeamList* {
+    return seams ? &(*seams)[static_cast<std::size_t>(active_groups[static_cast<std::size_t>(k - k_first)])] : nullptr;
+  };
   ParticleFields out;
   out.origin = db.origin();
   out.time = static_cast<double>(frame) / db.fps();
   out.weight.emplace();
   std::size_t reserve = 0;
-  for (std::int64_t k = k_first; k <= k_last; ++k) reserve += group_of(k).size();
+  for (std::int64_t k = k_first; k <= k_last; ++k) {
+    const SeamList* seam = seam_of(k);
+    reserve += seam && seam->computed ? seam->index.size() : group_of(k).size();
+  }
   if (db.layer()) reserve += 2 * db.layer()->size();
-  // Sized for every particle of the active emissions, written by index, cut to the count.
-  out.ids.resize(reserve);
-  out.positions.resize(3 * reserve);
-  out.velocities.resize(3 * reserve);
-  out.weight->resize(reserve);
-  Out o{out.ids.data(), out.positions.data(), out.velocities.data(), out.weight->data()};
+  // Room for every particle of the active emissions that may have weight (with seam lists, about the
+  // frame's count, so that the allocator reuses the last frame's blocks): nothing is zeroed first.
+  out.ids.reserve(reserve);
+  out.positions.reserve(3 * reserve);
+  out.velocities.reserve(3 * reserve);
+  out.weight->reserve(reserve);
+  Out o{out};
   const auto loop = static_cast<std::int64_t>(sequence.cycle().size());
   std::size_t active = 0;
   for (std::int64_t k = k_first; k <= k_last; ++k) {
@@ -203,18 +226,15 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
     if (s < static_cast<double>(g.first_frame) - 1.0 || s > static_cast<double>(g.last_frame()) + 1.0) continue;
     ++active;
     const std::uint64_t id_base = static_cast<std::uint64_t>(loop > 0 ? k % loop : k) << 24;
-    emit(g, s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()), 1.0f, db.overlap().source_last_frame, o);
+    emit(g, seam_of(k), s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()),
+         1.0f, db.overlap().source_last_frame, o);
   }
   if (const Group* layer = db.layer()) {
     for (const LayerCopy& c : layer_copies(*layer, sequence, frame)) {
-      emit(*layer, static_cast<double>(layer->first_frame) + c.row, kLayerIds | (c.tag << 40), interval, overlap, 0.0f,
-           static_cast<float>(db.fps()), c.weight, db.overlap().source_last_frame, o);
+      emit(*layer, nullptr, static_cast<double>(layer->first_frame) + c.row, kLayerIds | (c.tag << 40), interval,
+           overlap, 0.0f, static_cast<float>(db.fps()), c.weight, db.overlap().source_last_frame, o);
     }
   }
-  out.ids.resize(o.count);
-  out.positions.resize(3 * o.count);
-  out.velocities.resize(3 * o.count);
-  out.weight->resize(o.count);
   if (stats) stats->emissions_active = active;
   return out;
 }

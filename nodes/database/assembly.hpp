@@ -40,6 +40,18 @@ struct LayerCopy {
 inline constexpr std::uint64_t kLayerIds = std::uint64_t{1} << 63;
 std::vector<LayerCopy> layer_copies(const Group& layer, const Sequence& sequence, std::int64_t frame);
 
+/// A group's particles of non-zero cross-fade weight (seam_weight of their entry times), in index
+/// order, with that weight: the same in every emission of the group, and most of a group's particles
+/// have none (they belong to its margins, shown by the neighbouring emissions), so a run works
+/// them out once (FrameAssembly keeps them) instead of for every particle of every emission.
+struct SeamList {
+  bool computed = false;  ///< false for a group without entry times (every particle counts, weight 1)
+  std::vector<std::uint32_t> index;
+  std::vector<double> weight;
+};
+/// One per group of `db`, for `sequence`'s interval.
+std::vector<SeamList> seam_lists(const GroupDB& db, const Sequence& sequence);
+
 /// Throws std::invalid_argument when the database's overlap margins are too narrow for the sequence's
 /// interval and the database's cross-fade (an emission would show water its group does not hold).
 void check_overlap(const GroupDB& db, const Sequence& sequence);
@@ -61,7 +73,9 @@ std::pair<std::int64_t, std::int64_t> emissions_at(const GroupDB& db, const Sequ
 /// schedule (it may be reused across frames). O(particles in the frame) plus, for
 /// a blocked schedule, O(block) per block entered (any frame alike), or, for a
 /// sequential one, O(new chain steps).
+/// `seams`, from seam_lists of the same database and schedule, spares working the weights out again.
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
-                              SequenceCursor& cursor, AssemblyStats* stats = nullptr);
+                              SequenceCursor& cursor, AssemblyStats* stats = nullptr,
+                              const std::vector<SeamList>* seams = nullptr);
 
 }  // namespace spillway::database

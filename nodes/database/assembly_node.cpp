@@ -3,6 +3,8 @@
 // computed on its own (frame 1,000,000 without the frames before it).
 #include <algorithm>
 #include <cmath>
+#include <memory>
+#include <mutex>
 
 #include "spillway/common/param_builders.hpp"
 #include "assembly.hpp"
@@ -63,14 +65,32 @@ class FrameAssembly final : public Node {
     }
     SequenceCursor cursor(*seq);
     AssemblyStats stats;
-    auto particles = std::make_shared<Particles>(assemble_frame(*db, *seq, *ctx.frame(), fade_, cursor, &stats));
+    const auto seams = seams_for(db, seq);
+    auto particles =
+        std::make_shared<Particles>(assemble_frame(*db, *seq, *ctx.frame(), fade_, cursor, &stats, seams.get()));
     ctx.metric("emissions_active", static_cast<double>(stats.emissions_active));
     ctx.metric("particles", static_cast<double>(particles->size()));
     ctx.set_output("particles", std::move(particles));
   }
 
  private:
+  // The seam lists of the database and schedule of the last frame (every frame of a run has the same).
+  std::shared_ptr<const std::vector<SeamList>> seams_for(const std::shared_ptr<const GroupDB>& db,
+                                                         const std::shared_ptr<const Sequence>& seq) {
+    std::lock_guard lock(seams_mutex_);
+    if (db != seams_db_ || seq != seams_seq_) {
+      seams_ = std::make_shared<const std::vector<SeamList>>(seam_lists(*db, *seq));
+      seams_db_ = db;
+      seams_seq_ = seq;
+    }
+    return seams_;
+  }
+
   double fade_;
+  std::mutex seams_mutex_;
+  std::shared_ptr<const GroupDB> seams_db_;
+  std::shared_ptr<const Sequence> seams_seq_;
+  std::shared_ptr<const std::vector<SeamList>> seams_;
 };
 
 SPILLWAY_REGISTER_NODE(FrameAssembly);
