@@ -7,6 +7,7 @@
 #include "cli.hpp"
 #include "distributed.hpp"
 #include "options.hpp"
+#include "spillway/json_text.hpp"
 
 namespace spillway::cli {
 
@@ -247,7 +248,8 @@ void SweepTable::gather(Communicator& comm, int& code) {
   nlohmann::json mine = nlohmann::json::array();
   for (std::size_t k = 0; k < rows_.size(); ++k)
     mine.push_back({{"json", rows_[k]}, {"csv", csv_rows_[k]}, {"columns", row_columns_[k]}});
-  const auto all = comm.allgather(nlohmann::json{{"rows", mine}, {"code", code}}.dump());
+  // Values, paths and messages may hold bytes that are not UTF-8 (--set, --vary): they go as \xHH.
+  const auto all = comm.allgather(detail::dump_json(nlohmann::json{{"rows", mine}, {"code", code}}));
   std::map<std::int64_t, nlohmann::json> by_point;
   for (const auto& text : all) {
     const auto j = nlohmann::json::parse(text);
@@ -290,7 +292,8 @@ void write_table(const SweepArgs& s, const SweepTable& table) {
   nlohmann::json doc = {{"spillway_sweep", 1}, {"graph", s.g.graph}, {"rows", table.rows()}};
   for (const auto& a : s.axes) doc["vary"][a.target] = a.values;
   write_file_atomic(s.out_prefix + ".csv", table.csv());
-  write_file_atomic(s.out_prefix + ".json", doc.dump(2) + "\n");
+  // A varied value, the graph's path or an error message may hold bytes that are not UTF-8: \xHH, as in reports.
+  write_file_atomic(s.out_prefix + ".json", detail::dump_json(doc, 2) + "\n");
   if (!s.g.quiet)
     std::fprintf(stderr, "spillway: wrote %s.csv and %s.json (%zu points)\n", s.out_prefix.c_str(),
                  s.out_prefix.c_str(), table.size());

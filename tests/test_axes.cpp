@@ -16,6 +16,7 @@
 #include "spillway/mesh.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/value.hpp"
+#include "test_graphs.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -28,27 +29,7 @@ using spillway::testing::write_text;
 namespace {
 
 // A block of water settling in a tank, 3 frames; every output written Z-up (out/z) and Y-up (out/y).
-const char* kGraph = R"(spillway: 1
-frames: 0:2
-nodes:
-  water:
-    type: Emitter
-    params: {kind: block, lower: [0, 0, 0], upper: [0.4, 0.2, 0.1]}
-  tank:
-    type: Boundary
-    params: {shape: box_container, a: [0, 0, 0], b: [0.4, 0.2, 0.3]}
-  sim:
-    type: SPHSolver
-    inputs: {emitters: water.emitters, boundaries: tank.boundaries}
-    params: {particle_radius: 0.01, domain_lower: [-0.1, -0.1, -0.1], domain_upper: [0.5, 0.3, 0.4],
-             duration: 0.1, fps: 20}
-  frame:
-    type: Replay
-    inputs: {frames: sim.frames}
-  surface:
-    type: MarchingCubes
-    inputs: {particles: frame.particles}
-    params: {normals: true}
+const std::string kGraph = spillway::testing::settling_block_graph({.surface_params = "{normals: true}"}) + R"(
   seq_z: {type: Writer, inputs: {value: sim.frames}, params: {path: out/z/sim.h5}}
   seq_y: {type: Writer, inputs: {value: sim.frames}, params: {path: out/y/sim.h5, up_axis: y}}
   ply_y:

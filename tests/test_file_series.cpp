@@ -137,4 +137,16 @@ TEST_F(FileSeries, APathThatIsNoIndexIsAGraphError) {
       << r.err;
 }
 
+TEST_F(FileSeries, AFileNameThatIsNotUtf8IsRefusedNamingTheFile) {
+  // The Writer writes any bytes a path holds (here a raw 0xff from --set); an index cannot list them.
+  const ProcessResult r =
+      run_spillway({"run", "graph.yaml", "--quiet", "--set", "vtp.path=out/p\xff.{frame:04d}.vtp"}, dir_.path(), false);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("node 'series'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("the file name 'p\\xff.0000.vtp' is not UTF-8 text"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("type_error"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "out/p.vtp.series"));
+  EXPECT_FALSE(fs::exists(dir_ / "out/p.pvd"));
+}
+
 }  // namespace

@@ -22,13 +22,18 @@
 #include <thread>
 #include <vector>
 
+#include "process_util.hpp"
 #include "spillway/h5.hpp"
 #include "test_util.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
+using spillway::testing::contains;
+using spillway::testing::cpu_seconds;
+using spillway::testing::peak_so_far_kb;
 using spillway::testing::read_text;
+using spillway::testing::temporaries;
 using spillway::testing::TempDir;
 using spillway::testing::write_text;
 
@@ -86,18 +91,6 @@ Outcome run(const std::vector<std::string>& args, const fs::path& dir, Limits li
   const fs::path err_file = dir / ".stderr";
   const auto t0 = std::chrono::steady_clock::now();
   return finish(start(args, dir, err_file, limits), err_file, t0);
-}
-
-bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
-
-/// Files under `root` whose name marks a temporary (".tmp-").
-std::vector<std::string> temporaries(const fs::path& root) {
-  std::vector<std::string> found;
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(root, ec); !ec && it != fs::recursive_directory_iterator(); ++it) {
-    if (contains(it->path().filename().string(), ".tmp-")) found.push_back(it->path().string());
-  }
-  return found;
 }
 
 /// Cache entries (folders with a manifest) of one node type.
@@ -365,33 +358,6 @@ TEST(HostileFrames, EmptyFramesUnderTheBoundRunInBoundedMemory) {
 }
 
 // ---- An interrupt in the middle of an OpenVDB-heavy node
-
-/// The process's peak resident memory so far (VmHWM), in KB; 0 if unreadable.
-long peak_so_far_kb(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
-  }
-  return 0;
-}
-
-/// The CPU seconds the process has used so far; negative once it is gone.
-double cpu_seconds(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::size_t paren = text.rfind(')');
-  if (paren == std::string::npos) return -1.0;
-  std::istringstream fields(text.substr(paren + 2));
-  std::string field;
-  double ticks = 0.0;
-  // After the name: state is field 3; utime and stime are fields 14 and 15.
-  for (int k = 3; k <= 15 && fields >> field; ++k) {
-    if (k == 3 && field == "Z") return -1.0;
-    if (k >= 14) ticks += std::stod(field);
-  }
-  return ticks / static_cast<double>(sysconf(_SC_CLK_TCK));
-}
 
 /// Waits until the process has computed for `seconds` of CPU time: then it is inside the
 /// node whatever the machine's speed or load. False if it ended or a minute passed first.

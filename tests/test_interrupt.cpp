@@ -14,28 +14,20 @@
 #include <thread>
 #include <vector>
 
+#include "process_util.hpp"
 #include "test_util.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 using spillway::testing::Child;
+using spillway::testing::contains;
+using spillway::testing::ended;
 using spillway::testing::run_spillway;
 using spillway::testing::TempDir;
+using spillway::testing::temporaries;
 using spillway::testing::write_text;
 using Clock = std::chrono::steady_clock;
-
-bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
-
-/// The files under `root` whose names have a temporary's ".tmp-" in them.
-std::vector<std::string> temporaries(const fs::path& root) {
-  std::vector<std::string> found;
-  std::error_code ec;
-  for (auto it = fs::recursive_directory_iterator(root, ec); !ec && it != fs::recursive_directory_iterator(); ++it) {
-    if (contains(it->path().filename().string(), ".tmp-")) found.push_back(it->path().string());
-  }
-  return found;
-}
 
 /// The last `n` bytes of `file`.
 std::string tail(const fs::path& file, std::size_t n) {
@@ -44,14 +36,6 @@ std::string tail(const fs::path& file, std::size_t n) {
   std::string text(n, '\0');
   in.read(text.data(), static_cast<std::streamsize>(n));
   return in ? text : std::string();
-}
-
-/// Whether process `pid` has ended (a zombie, not yet waited for) or is gone.
-bool ended(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const std::size_t paren = text.rfind(')');
-  return paren == std::string::npos || text.substr(paren + 2, 1) == "Z";
 }
 
 /// Waits until a temporary appears in `dir`: then a Writer of process `pid` is in the middle

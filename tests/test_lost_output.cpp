@@ -16,6 +16,7 @@
 #include <thread>
 #include <vector>
 
+#include "process_util.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -48,14 +49,6 @@ std::vector<fs::path> manifests(const fs::path& cache) {
   std::vector<fs::path> out;
   for (const auto& e : fs::recursive_directory_iterator(cache))
     if (e.path().filename() == "manifest.json") out.push_back(e.path());
-  return out;
-}
-
-// Files whose name holds ".tmp-" anywhere under `dir`.
-std::vector<std::string> temporaries(const fs::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.path().filename().string().find(".tmp-") != std::string::npos) out.push_back(e.path().string());
   return out;
 }
 
@@ -93,6 +86,42 @@ TEST(NonUtf8, LatinOneFolderAndRawBytePathKeepTheReportAndTheCacheEntries) {
                             tmp.path());
   ASSERT_EQ(again.exit_code, 0) << again.err;
   EXPECT_EQ(total(read_json(folder / "r.json"), "ran"), 0) << "the second run finds every entry";
+  EXPECT_TRUE(temporaries(tmp.path()).empty());
+}
+
+TEST(NonUtf8, SweepWritesItsTableWhateverBytesThePathsAndValuesHold) {
+  // The table's JSON holds the graph's path, the varied values and each point's error: a Latin-1
+  // folder, a --vary value and a --set path with a raw byte (the message that names the path holds
+  // it) each ended the sweep with nlohmann's type_error 316 before its table was written.
+  TempDir tmp;
+  const fs::path folder = tmp / "lat\xe9in";
+  write_text(folder / "g.yaml", chain_graph("out/row.{frame:04d}.csv", "0:1"));
+  write_text(folder / "blocker", "a file where the Writer needs a folder\n");
+  auto failing = run_spillway({"sweep", (folder / "g.yaml").string(), "--quiet", "--vary", "clock.step=1,2", "--set",
+                               "write.path=blocker/row\xff.{frame:04d}.csv", "--out", (folder / "failing").string()},
+                              tmp.path());
+  EXPECT_EQ(failing.exit_code, 1) << failing.err;
+  EXPECT_EQ(failing.err.find("type_error"), std::string::npos) << failing.err;
+  const json failed = read_json(folder / "failing.json");  // the parser refuses text that is not UTF-8
+  EXPECT_NE(failed.at("graph").get<std::string>().find("lat\\xe9in/g.yaml"), std::string::npos) << failed.at("graph");
+  ASSERT_EQ(failed.at("rows").size(), 2u);
+  for (const auto& row : failed.at("rows")) {
+    EXPECT_EQ(row.at("status"), "failed");
+    EXPECT_NE(row.at("error").get<std::string>().find("blocker/row\\xff.000"), std::string::npos) << row.at("error");
+  }
+  EXPECT_TRUE(fs::exists(folder / "failing.csv"));
+
+  auto varied = run_spillway({"sweep", (folder / "g.yaml").string(), "--quiet", "--vary",
+                              "write.path=out/a\xff.{frame:04d}.csv,out/b.{frame:04d}.csv", "--out",
+                              (folder / "varied").string()},
+                             tmp.path());
+  ASSERT_EQ(varied.exit_code, 0) << varied.err;
+  const json table = read_json(folder / "varied.json");
+  EXPECT_EQ(table.at("vary").at("write.path").at(0), "out/a\\xff.{frame:04d}.csv");
+  EXPECT_NE(table.at("rows").at(0).at("params").at("write.path").get<std::string>().find("out/a\\xff."),
+            std::string::npos);
+  EXPECT_TRUE(fs::exists(folder / "out" / "a\xff.0001.csv"));
+  EXPECT_TRUE(fs::exists(folder / "out" / "b.0001.csv"));
   EXPECT_TRUE(temporaries(tmp.path()).empty());
 }
 
@@ -179,6 +208,47 @@ TEST(WriterTemporaries, LeftoversOfAKilledRunAreReclaimedAndNothingElse) {
   EXPECT_FALSE(fs::exists(shortened));
   for (const auto& kept : {fresh, live, other, plain}) EXPECT_TRUE(fs::exists(kept)) << kept;
   EXPECT_EQ(read_text(tmp / "out" / "row.0001.csv").find("half"), std::string::npos);
+}
+
+// ---- Cache entries in flight when a run was killed
+
+TEST(CacheInFlight, FoldersOfAKilledRunAreReclaimedByTheNextRunThatStoresThere) {
+  // A cache entry is written in <cache>/<Type>/.tmp-KEY-PID-SALT-N and renamed into place, and a
+  // removed one renamed to .trash-... first: a kill -9 between leaves the folder, which only
+  // `spillway cache gc` removed. The next run that stores an entry of the type takes back those whose
+  // process is dead and which nothing changed for a minute, by the rule of the Writer's temporaries.
+  TempDir tmp;
+  write_text(tmp / "g.yaml", chain_graph("out/row.{frame:04d}.csv"));
+  const fs::path type_dir = tmp / ".spillway" / "cache" / "test.Ramp";
+  const auto old = fs::file_time_type::clock::now() - std::chrono::minutes(5);
+  const std::string key = "0123456789abcdef0123456789abcdef";
+  auto leftover = [&](const std::string& name, bool data_aged, bool folder_aged) {
+    const fs::path dir = type_dir / name;
+    write_text(dir / "data.h5", "half an entry");
+    if (data_aged) fs::last_write_time(dir / "data.h5", old);
+    if (folder_aged) fs::last_write_time(dir, old);
+    return dir;
+  };
+  const std::string dead = std::to_string(dead_pid()), alive = std::to_string(getpid());
+  const fs::path stale = leftover(".tmp-" + key + "-" + dead + "-4711-0", true, true);
+  const fs::path trash = leftover(".trash-" + key + "-" + dead + "-4711-3", true, true);
+  const fs::path writing = leftover(".tmp-" + key + "-" + dead + "-4711-1", false, true);  // its data file is fresh
+  const fs::path live = leftover(".tmp-" + key + "-" + alive + "-4711-2", true, true);
+  const fs::path other = leftover(".tmp-notes", true, true);  // not of the cache's form: not ours
+
+  // A read-only cache is never written to: it reclaims nothing.
+  auto read_only = run_spillway({"run", "g.yaml", "--quiet", "--cache", "read-only"}, tmp.path());
+  ASSERT_EQ(read_only.exit_code, 0) << read_only.err;
+  EXPECT_TRUE(fs::exists(stale));
+
+  auto r = run_spillway({"run", "g.yaml", "--quiet"}, tmp.path());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_FALSE(fs::exists(trash));
+  for (const auto& kept : {writing, live, other}) EXPECT_TRUE(fs::exists(kept)) << kept;
+  std::size_t ramp_entries = 0;
+  for (const auto& m : manifests(tmp / ".spillway" / "cache")) ramp_entries += m.parent_path().parent_path() == type_dir;
+  EXPECT_EQ(ramp_entries, 3u) << "the run's own entries are stored beside";
 }
 
 TEST(WriterTemporaries, NameOf250BytesIsWritten) {

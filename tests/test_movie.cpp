@@ -196,8 +196,8 @@ TEST_F(Movie, ASecondSignalRemovesTheFilmsTemporaryOnItsWayOut) {
   bool caught = false;
   for (int attempt = 0; attempt < 5 && !caught; ++attempt) {
     // Another rate each time, so that the film is made again rather than found in the cache.
-    Child child({"run", "graph.yaml", "--quiet", "--set", "film.crf=0", "--set", "film.fps=" + std::to_string(5 + attempt)},
-                dir_.path(), false);
+    const std::string fps = "film.fps=" + std::to_string(5 + attempt);
+    Child child({"run", "graph.yaml", "--quiet", "--set", "film.crf=0", "--set", fps}, dir_.path(), false);
     const auto t0 = std::chrono::steady_clock::now();
     while (temporaries().empty() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60))
       std::this_thread::sleep_for(std::chrono::microseconds(200));

@@ -9,6 +9,7 @@
 #include "spillway/mesh.hpp"
 #include "spillway/particles.hpp"
 #include "spillway/value.hpp"
+#include "test_graphs.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -21,26 +22,7 @@ namespace {
 
 // A block of water settling in a tank: 3 frames (0, 0.05 and 0.1 s), written whole to sim.h5 and,
 // through Replay, frame by frame as particles and as MarchingCubes surfaces, and frame 1 as a Preview.
-const char* kGraph = R"(spillway: 1
-frames: 0:2
-nodes:
-  water:
-    type: Emitter
-    params: {kind: block, lower: [0, 0, 0], upper: [0.4, 0.2, 0.1]}
-  tank:
-    type: Boundary
-    params: {shape: box_container, a: [0, 0, 0], b: [0.4, 0.2, 0.3]}
-  sim:
-    type: SPHSolver
-    inputs: {emitters: water.emitters, boundaries: tank.boundaries}
-    params: {particle_radius: 0.01, domain_lower: [-0.1, -0.1, -0.1], domain_upper: [0.5, 0.3, 0.4],
-             duration: 0.1, fps: 20}
-  frame:
-    type: Replay
-    inputs: {frames: sim.frames}
-  surface:
-    type: MarchingCubes
-    inputs: {particles: frame.particles}
+const std::string kGraph = spillway::testing::settling_block_graph() + R"(
   whole:
     type: Writer
     inputs: {value: sim.frames}

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "test_graphs.hpp"
 #include "test_util.hpp"
 
 namespace fs = std::filesystem;
@@ -25,23 +26,9 @@ namespace {
 
 // Frame 0 of a block of water 0.4 m along x, 0.2 m along y and 0.1 m deep, resting on z = 0, as a
 // surface (OBJ and PLY, Z-up and Y-up) and as particles (PLY).
-const char* kGraph = R"(spillway: 1
-frames: 0
-nodes:
-  water:
-    type: Emitter
-    params: {kind: block, lower: [0, 0, 0], upper: [0.4, 0.2, 0.1]}
-  sim:
-    type: SPHSolver
-    inputs: {emitters: water.emitters}
-    params: {particle_radius: 0.01, domain_lower: [-0.1, -0.1, -0.1], domain_upper: [0.5, 0.3, 0.3],
-             duration: 0.05, fps: 20}
-  frame:
-    type: Replay
-    inputs: {frames: sim.frames}
-  surface:
-    type: MarchingCubes
-    inputs: {particles: frame.particles}
+const std::string kGraph =
+    spillway::testing::settling_block_graph(
+        {.frames = "0", .tank = false, .domain_top = "0.3", .duration = "0.05", .surface_params = ""}) + R"(
   obj_y: {type: Writer, inputs: {value: surface.mesh}, params: {path: "out/obj_y.{frame:04d}.obj", up_axis: y}}
   obj_z: {type: Writer, inputs: {value: surface.mesh}, params: {path: "out/obj_z.{frame:04d}.obj"}}
   ply_z: {type: Writer, inputs: {value: surface.mesh}, params: {path: "out/ply_z.{frame:04d}.ply"}}

@@ -1,6 +1,7 @@
 #include "spillway/cache.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/file.h>
 #include <unistd.h>
 
@@ -17,7 +18,9 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <mutex>
 #include <regex>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -136,6 +139,67 @@ void remove_entry_dir(const fs::path& dir) {
   if (!ec) fs::remove_all(trash, ec);
 }
 
+/// The process that made folder `name`, if it is an entry in flight (".tmp-KEY-" + unique_suffix())
+/// or one being removed (".trash-KEY-" + unique_suffix()); else nullopt.
+std::optional<pid_t> folder_owner(const std::string& name) {
+  if (!name.starts_with(".tmp-") && !name.starts_with(".trash-")) return std::nullopt;
+  // From the end: -PID-SALT-COUNTER, three runs of digits.
+  std::size_t end = name.size();
+  std::string pid;
+  for (int field = 0; field < 3; ++field) {
+    const std::size_t dash = name.rfind('-', end - 1);
+    if (dash == std::string::npos || dash + 1 == end || end - dash > 21) return std::nullopt;
+    const std::string digits = name.substr(dash + 1, end - dash - 1);
+    if (!std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) return std::nullopt;
+    if (field == 2) pid = digits;
+    end = dash;
+  }
+  if (pid.size() > 9) return std::nullopt;
+  return static_cast<pid_t>(std::stol(pid));
+}
+
+/// The newest modification time of `dir` and the files in it: writing an entry's data file
+/// changes the file's time, not the folder's.
+fs::file_time_type newest_change(const fs::path& dir, std::error_code& ec) {
+  fs::file_time_type newest = fs::last_write_time(dir, ec);
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code ignored;
+    newest = std::max(newest, fs::last_write_time(it->path(), ignored));
+  }
+  return newest;
+}
+
+/// Removes the entries in flight (and the half-removed ones) in a node type's folder that a killed
+/// run left, by the rule of the output temporaries (nodes/common/temporary_file.hpp): the process
+/// that made the folder is not alive on this machine, and nothing in it changed for a minute (a
+/// process of another machine writing into a shared cache keeps its folder fresh). Before this,
+/// only `spillway cache gc` removed them.
+void reclaim_stale_in_flight(const fs::path& type_dir) {
+  constexpr auto kMinAge = std::chrono::seconds(60);
+  std::error_code ec;
+  const auto now = fs::file_time_type::clock::now();
+  for (fs::directory_iterator it(type_dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const auto owner = folder_owner(it->path().filename().string());
+    std::error_code entry_ec;
+    if (!owner || *owner == ::getpid() || !it->is_directory(entry_ec) || it->is_symlink(entry_ec)) continue;
+    if (::kill(*owner, 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to tell
+    const auto changed = newest_change(it->path(), entry_ec);
+    if (!entry_ec && now - changed >= kMinAge) fs::remove_all(it->path(), entry_ec);
+  }
+}
+
+/// reclaim_stale_in_flight, once per folder and process: the first entry stored for a node type
+/// pays for one listing of its folder, later ones nothing.
+void reclaim_once(const fs::path& type_dir) {
+  static std::mutex mutex;
+  static std::set<fs::path> done;
+  {
+    std::lock_guard lock(mutex);
+    if (!done.insert(type_dir).second) return;
+  }
+  reclaim_stale_in_flight(type_dir);
+}
+
 }  // namespace
 
 DiskCache::DiskCache(fs::path dir, CacheMode mode) : dir_(std::move(dir)), mode_(mode) {}
@@ -216,6 +280,7 @@ bool DiskCache::verified(const std::string& node_type, const std::string& key) c
 void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
   fs::path final_dir = entry_dir(manifest.node_type, manifest.key);
   fs::create_directories(final_dir.parent_path());
+  reclaim_once(final_dir.parent_path());  // what a killed run left in this type's folder
   fs::path tmp = final_dir.parent_path() / (".tmp-" + manifest.key + "-" + unique_suffix());
   fs::create_directory(tmp);
   try {

@@ -237,13 +237,7 @@ GraphIR Loader::load(const std::string& text, const std::vector<Override>& overr
   g.file = src_.file.is_absolute() ? src_.file : std::filesystem::absolute(src_.file);
   g.base_dir = g.file.parent_path();
   if (!check_text(text)) throw GraphError(diags_);
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    yaml_syntax_error(text, e);
-    throw GraphError(diags_);
-  }
+  const YAML::Node root = parse_yaml(text);
   if (!root.IsMap()) {
     // An empty file (or one of only comments) has no mark: point at its start.
     error(root.IsNull() ? SourceLoc{src_.display, 1, 1} : loc_near(root, SourceLoc{src_.display, 1, 1}),

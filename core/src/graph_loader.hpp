@@ -74,6 +74,9 @@ class Loader {
   void yaml_syntax_error(const std::string& text, const YAML::Exception& e);
   void deep_nesting_error(const std::string& text, const YAML::Exception& e);
   bool check_text(const std::string& text);
+  YAML::Node parse_yaml(const std::string& text);
+  void check_one_document(const std::string& text);
+  void check_quotes_closed(const std::string& text, const YAML::Node& root);
   SourceLoc loc_near(const YAML::Node& n, const SourceLoc& fallback) const;
   void error(SourceLoc loc, std::string message, std::string hint = {});
   std::vector<std::pair<YAML::Node, YAML::Node>> entries(const YAML::Node& map, const std::string& what,

@@ -1,6 +1,7 @@
 // Reading YAML text into positioned nodes: the YAML 1.2 scalar resolver, how a value is
 // shown in messages, and where a syntax error most likely is (the error heuristics).
 #include <yaml-cpp/depthguard.h>
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
+#include <sstream>
 #include <string_view>
 
 #include "graph_loader.hpp"
@@ -137,11 +139,12 @@ struct TextPos {
 };
 
 /// The flow brackets ('[' and '{') of a text: those still open at some offset, and the deepest
-/// run of them (its outermost bracket and its depth).
+/// run of them (its outermost bracket and its depth); and the quote still open there, if any.
 struct FlowScan {
   std::vector<TextPos> open;
   std::optional<TextPos> deepest_outer;
   std::size_t deepest = 0;
+  std::optional<TextPos> open_quote;
 };
 
 // The flow brackets open at offset `until`, skipping quoted text and comments.
@@ -150,6 +153,7 @@ FlowScan scan_flow(const std::string& text, std::size_t until) {
   std::vector<TextPos>& open = scan.open;
   int line = 0, col = 0;
   char quote = 0;
+  TextPos quote_start{0, 0, 0};
   bool comment = false;
   char prev = '\n';  // last character that was not a blank
   for (std::size_t i = 0; i < text.size(); ++i) {
@@ -184,8 +188,13 @@ FlowScan scan_flow(const std::string& text, std::size_t until) {
       comment = true;
       continue;
     }
-    if ((c == '"' || c == '\'') && std::string_view(":[{,-\n?").find(prev) != std::string_view::npos) {
+    // A quote opens quoted text only where a value may start: after ':', '[', '{', ',' or at a
+    // line's start, and after a '- ' or '? ' (in a-'b' it is a plain letter).
+    const bool value_start = std::string_view(":[{,\n").find(prev) != std::string_view::npos ||
+                             ((prev == '-' || prev == '?') && blank_before);
+    if ((c == '"' || c == '\'') && value_start) {
       quote = c;
+      quote_start = TextPos{i, line, col - 1};
     } else if (c == '[' || c == '{') {
       open.push_back(TextPos{i, line, col - 1});
       if (open.size() > scan.deepest) {
@@ -197,6 +206,7 @@ FlowScan scan_flow(const std::string& text, std::size_t until) {
     }
     if (c != ' ' && c != '\t') prev = c;
   }
+  if (quote != 0) scan.open_quote = quote_start;
   return scan;
 }
 
@@ -207,7 +217,96 @@ std::optional<TextPos> unclosed_flow(const std::string& text, std::size_t until)
   return scan.open.back();
 }
 
+/// Records where a document starts and nothing else: enough to tell whether a file holds a second one.
+class DocumentStart final : public YAML::EventHandler {
+ public:
+  std::optional<YAML::Mark> mark;
+  void OnDocumentStart(const YAML::Mark& m) override { mark = m; }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
+/// Whether `root` holds a quoted scalar (a value or a key) that starts at offset `pos`. Iterative:
+/// the depth is bounded by the YAML reader's, but a graph's nodes are many.
+bool quoted_scalar_at(const YAML::Node& root, std::size_t pos) {
+  std::vector<YAML::Node> todo{root};
+  while (!todo.empty()) {
+    const YAML::Node n = todo.back();
+    todo.pop_back();
+    if (n.IsScalar()) {
+      if (n.Tag() == "!" && !n.Mark().is_null() && static_cast<std::size_t>(n.Mark().pos) == pos) return true;
+    } else if (n.IsSequence()) {
+      for (const auto& item : n) todo.push_back(item);
+    } else if (n.IsMap()) {
+      for (auto it = n.begin(); it != n.end(); ++it) {
+        todo.push_back(it->first);
+        todo.push_back(it->second);
+      }
+    }
+  }
+  return false;
+}
+
+const char* const kUnterminatedQuoteHint =
+    "close the quoted text with a matching quote where it ends: quoted text may run on over several lines, so "
+    "a missing closing quote takes in all that follows (inside '...' a quote is written '', inside \"...\" as \\\")";
+
 }  // namespace
+
+// yaml-cpp reads the first document only; the rest of a file after '---' (a second graph pasted
+// below the first, two files joined) would be ignored without a word.
+void Loader::check_one_document(const std::string& text) {
+  std::istringstream in(text);
+  YAML::Parser parser(in);
+  DocumentStart first, second;
+  try {
+    parser.HandleNextDocument(first);
+    if (!parser.HandleNextDocument(second) && !second.mark) return;
+  } catch (const YAML::Exception&) {
+    if (!second.mark) return;  // the first document parsed once already; a broken second is still a second
+  }
+  SourceLoc at = mark_loc(*second.mark);
+  if (at.line == 0) at = SourceLoc{src_.display, 1, 1};
+  const bool dashes = second.mark->pos >= 0 && text.compare(static_cast<std::size_t>(second.mark->pos), 3, "---") == 0;
+  error(at,
+        std::string("the graph file holds a second YAML document, starting here") + (dashes ? " with '---'" : "") +
+            ": a graph file is one document, and all from here on would be ignored",
+        "remove the '---' and what follows it, or put the second graph in a file of its own (a '---' before the "
+        "graph, on its first line, is allowed)");
+}
+
+// yaml-cpp reads a quoted scalar whose closing quote is missing on to the end of the file and
+// takes it as one long text: the message was then about that text ("unknown node type 'test.Constant
+// params: ...'"), far from the quote.
+void Loader::check_quotes_closed(const std::string& text, const YAML::Node& root) {
+  const FlowScan scan = scan_flow(text, text.size());
+  if (!scan.open_quote || !quoted_scalar_at(root, scan.open_quote->pos)) return;
+  const char quote = text[scan.open_quote->pos];
+  error(SourceLoc{src_.display, scan.open_quote->line + 1, scan.open_quote->col + 1},
+        std::string("unterminated quote: the opening ") + quote + " here is never closed, so the rest of the file "
+            "was read as its text",
+        kUnterminatedQuoteHint);
+}
+
+YAML::Node Loader::parse_yaml(const std::string& text) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    yaml_syntax_error(text, e);
+    throw GraphError(diags_);
+  }
+  check_quotes_closed(text, root);
+  if (diags_.empty()) check_one_document(text);
+  if (!diags_.empty()) throw GraphError(diags_);
+  return root;
+}
 
 std::size_t utf8_length(std::string_view s, std::size_t pos) {
   const auto byte = [&](std::size_t k) { return pos + k < s.size() ? static_cast<unsigned char>(s[pos + k]) : 0u; };
@@ -349,6 +448,16 @@ void Loader::yaml_syntax_error(const std::string& text, const YAML::Exception& e
   std::string message = "invalid YAML: " + e.msg;
   std::string hint = "check indentation, colons, quotes and brackets near this point";
   const std::string noticed = " (noticed at " + std::to_string(at.line) + ":" + std::to_string(at.col) + ")";
+  if (const FlowScan scan = scan_flow(text, text.size()); scan.open_quote) {
+    // A quote left open takes in the brackets, colons and document markers after it: yaml-cpp
+    // notices only where they stop making sense (or at the end of the file).
+    const char quote = text[scan.open_quote->pos];
+    error(SourceLoc{src_.display, scan.open_quote->line + 1, scan.open_quote->col + 1},
+          std::string("invalid YAML: unterminated quote: the opening ") + quote + " here is never closed (noticed at " +
+              std::to_string(at.line) + ":" + std::to_string(at.col) + ": " + e.msg + ")",
+          kUnterminatedQuoteHint);
+    return;
+  }
   std::vector<std::string_view> lines;  // the file's lines, to look around the mark
   for (std::size_t start = 0; start <= text.size();) {
     std::size_t end = text.find('\n', start);

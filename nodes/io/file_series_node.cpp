@@ -2,21 +2,18 @@
 // once per run from the files a per-frame Writer wrote (FrameMode::Gather): a `.series` JSON file
 // (ParaView's file-series format, for any reader that takes a series) or a `.pvd` collection (VTK XML
 // files). Without it ParaView numbers a sequence 0, 1, 2 ... instead of giving it seconds.
-#include <unistd.h>
-
-#include <charconv>
 #include <filesystem>
 #include <fstream>
-#include <random>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "spillway/common/files_table.hpp"
 #include "spillway/common/param_builders.hpp"
-#include "spillway/hash.hpp"
+#include "spillway/common/temporary_file.hpp"
+#include "spillway/json_text.hpp"
 #include "spillway/node.hpp"
 #include "spillway/registry.hpp"
-#include "temporary_file.hpp"
 
 namespace fs = std::filesystem;
 
@@ -72,25 +69,12 @@ std::string index_text(const std::vector<Entry>& entries, bool pvd) {
 
 /// Writes `text` to a temporary beside `target` and renames it over `target`.
 void write_atomically(const fs::path& target, const std::string& text, const ComputeContext& ctx) {
-  if (target.has_parent_path()) fs::create_directories(target.parent_path());
-  reclaim_once(target.parent_path());  // what a killed run left in this folder
-  thread_local std::mt19937_64 generator{std::random_device{}()};
-  char hex[17];
-  const auto end = std::to_chars(hex, hex + 16, generator(), 16).ptr;
-  const fs::path temporary = target.parent_path() / temporary_file_name(target.filename().string(), ::getpid(),
-                                                                         std::string(hex, end), name_max(target.parent_path()));
-  try {
-    std::ofstream out(temporary, std::ios::binary);
-    out << text;
-    out.close();
-    if (!out) throw std::runtime_error("write failed");
-    ctx.check_cancelled();
-    fs::rename(temporary, target);
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove(temporary, ignored);
-    throw;
-  }
+  nodes::AtomicOutput output(target);
+  std::ofstream out(output.temporary(), std::ios::binary);
+  out << text;
+  out.close();
+  if (!out) throw std::runtime_error("write failed");
+  output.commit(ctx);
 }
 
 }  // namespace
@@ -141,6 +125,15 @@ class FileSeries final : public Node {
                          static_cast<double>(frame) / fps_});
     });
     if (entries.empty()) throw NodeError("no frames to index", "give a frame range that the Writer writes");
+    // JSON and XML hold UTF-8 text only: a name with other bytes made nlohmann throw type_error 316,
+    // reported as a write failure with a hint about the disk.
+    for (const auto& e : entries) {
+      if (const std::string shown = detail::escape_non_utf8(e.name); shown != e.name)
+        throw NodeError("the file name '" + shown + "' is not UTF-8 text, which the index (.series is JSON, .pvd "
+                            "XML) cannot hold",
+                        "give the Writer a path of UTF-8 text (a Latin-1 folder or a --set value with such bytes "
+                        "gives names like this)");
+    }
     try {
       write_atomically(target, index_text(entries, target.extension() == ".pvd"), ctx);
     } catch (const Cancelled&) {
@@ -149,26 +142,12 @@ class FileSeries final : public Node {
       throw NodeError("cannot write '" + target.string() + "': " + e.what(),
                       "check that the folder is writable and the disk is not full");
     }
-    auto out = std::make_shared<Table>();
-    out->add("path", std::vector<std::string>{target.string()});
-    out->add("bytes", std::vector<double>{static_cast<double>(fs::file_size(target))});
-    out->add("checksum", std::vector<std::string>{file_checksum64(target)});
     ctx.metric("frames", static_cast<double>(entries.size()));
-    ctx.set_output("files", out);
+    ctx.set_output("files", nodes::file_table(target));
   }
 
   bool cached_outputs_valid(const std::map<std::string, ValuePtr>& outputs) const override {
-    try {
-      const auto& files = dynamic_cast<const Table&>(*outputs.at("files"));
-      const fs::path file(std::get<std::vector<std::string>>(files.column("path")).at(0));
-      std::error_code ec;
-      if (!fs::is_regular_file(file, ec)) return false;
-      if (static_cast<double>(fs::file_size(file, ec)) != std::get<std::vector<double>>(files.column("bytes")).at(0))
-        return false;
-      return file_checksum64(file) == std::get<std::vector<std::string>>(files.column("checksum")).at(0);
-    } catch (const std::exception&) {
-      return false;  // a malformed record or an unreadable file: write it again
-    }
+    return nodes::recorded_file_intact(outputs);  // rewritten if it was deleted or changed
   }
 
  private:

@@ -5,21 +5,17 @@
 // refuses are the formats' own, registered by their families.
 // Every file is written to a temporary beside its final name and renamed over it, so an
 // interrupted run never leaves a half-written output behind.
-#include <unistd.h>
-
 #include <algorithm>
 #include <cctype>
-#include <charconv>
 #include <filesystem>
-#include <random>
 #include <string>
 #include <system_error>
 
 #include "axes.hpp"
 #include "frame_path.hpp"
 #include "h5_stamp.hpp"
-#include "temporary_file.hpp"
-#include "spillway/exit_cleanup.hpp"
+#include "spillway/common/files_table.hpp"
+#include "spillway/common/temporary_file.hpp"
 #include "spillway/format.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/node.hpp"
@@ -32,6 +28,10 @@ namespace spillway::io {
 namespace {
 
 namespace fs = std::filesystem;
+using nodes::AtomicOutput;
+using nodes::files_table;
+using nodes::recorded_files;
+using nodes::recorded_files_intact;
 
 std::vector<std::string> format_names() {
   std::vector<std::string> names;
@@ -128,51 +128,6 @@ std::optional<ParamProblem> broken_rule(const Situation& s) {
   return broken_axes_rule(s, pattern);
 }
 
-std::string temporary_name(const fs::path& target) {
-  // Unique per process (pid) and per call (random), so that parallel frames and
-  // concurrent runs into one folder never share a temporary (temporary_file.hpp).
-  thread_local std::mt19937_64 generator{std::random_device{}()};
-  char suffix[17];
-  const auto result = std::to_chars(suffix, suffix + 16, generator(), 16);
-  return temporary_file_name(target.filename().string(), ::getpid(), std::string(suffix, result.ptr),
-                             name_max(target.parent_path()));
-}
-
-/// A temporary file that is removed unless committed over its final name.
-class AtomicOutput {
- public:
-  explicit AtomicOutput(fs::path target) : target_(std::move(target)) {
-    if (target_.has_parent_path()) fs::create_directories(target_.parent_path());
-    reclaim_once(target_.parent_path());  // what a killed run left in this folder
-    temporary_ = target_.parent_path() / temporary_name(target_);
-    slot_ = exit_cleanup::track(temporary_);  // a second Ctrl-C removes it too
-  }
-  ~AtomicOutput() {
-    if (!committed_) {
-      std::error_code ignored;
-      fs::remove(temporary_, ignored);
-    }
-    exit_cleanup::untrack(slot_);
-  }
-  AtomicOutput(const AtomicOutput&) = delete;
-  AtomicOutput& operator=(const AtomicOutput&) = delete;
-
-  const fs::path& temporary() const { return temporary_; }
-
-  /// Renames the temporary over the target; the last chance to honour Ctrl-C.
-  void commit(const ComputeContext& ctx) {
-    ctx.check_cancelled();
-    fs::rename(temporary_, target_);
-    committed_ = true;
-  }
-
- private:
-  fs::path target_;
-  fs::path temporary_;
-  bool committed_ = false;
-  int slot_ = -1;
-};
-
 struct Written {
   std::uintmax_t bytes = 0;
   std::string checksum;
@@ -197,15 +152,6 @@ Written write_file(const ComputeContext& ctx, const fs::path& target, const File
     throw NodeError("cannot write '" + target.string() + "': " + e.what(),
                     "check that the folder is writable and the disk is not full");
   }
-}
-
-std::shared_ptr<Table> files_table(std::vector<std::string> paths, std::vector<double> bytes,
-                                   std::vector<std::string> checksums) {
-  auto files = std::make_shared<Table>();
-  files->add("path", std::move(paths));
-  files->add("bytes", std::move(bytes));
-  files->add("checksum", std::move(checksums));
-  return files;
 }
 
 fs::path expand(const std::string& pattern, std::optional<std::int64_t> frame) {
@@ -337,28 +283,8 @@ class Writer final : public Node {
   }
 
   bool cached_outputs_valid(const std::map<std::string, ValuePtr>& outputs) const override {
-    const auto it = outputs.find("files");
-    if (it == outputs.end()) return false;
-    const auto* files = dynamic_cast<const Table*>(it->second.get());
-    if (files == nullptr) return false;
-    try {
-      const auto& paths = std::get<std::vector<std::string>>(files->column("path"));
-      const auto& sizes = std::get<std::vector<double>>(files->column("bytes"));
-      const auto& checksums = std::get<std::vector<std::string>>(files->column("checksum"));
-      for (std::size_t i = 0; i < paths.size(); ++i) {
-        std::error_code ec;
-        const fs::path file = where_now(paths[i]);
-        if (!fs::is_regular_file(file, ec)) return false;
-        const std::uintmax_t size = fs::file_size(file, ec);
-        if (ec || static_cast<double>(size) != sizes[i]) return false;
-        // The size check is cheap and catches most edits; the checksum catches the rest.
-        if (file_checksum64(file) != checksums[i]) return false;
-      }
-      return true;
-    } catch (const std::exception&) {
-      // A malformed record or an unreadable file: rewrite rather than trust it.
-      return false;
-    }
+    const Table* files = recorded_files(outputs);
+    return files != nullptr && recorded_files_intact(*files, [this](const std::string& p) { return where_now(p); });
   }
 
  private:

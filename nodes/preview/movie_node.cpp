@@ -1,17 +1,14 @@
 // The Movie node: an MP4 film of a per-frame image (e.g. a Preview of every frame), made once per run
 // over the frame range (FrameMode::Gather). The encoder is movie.hpp; this file is the node.
-#include <unistd.h>
-
-#include <charconv>
 #include <filesystem>
 #include <optional>
-#include <random>
 #include <utility>
 
+#include "spillway/common/files_table.hpp"
 #include "spillway/common/param_builders.hpp"
+#include "spillway/common/temporary_file.hpp"
 #include "image.hpp"
 #include "movie.hpp"
-#include "spillway/hash.hpp"
 #include "spillway/node.hpp"
 #include "spillway/registry.hpp"
 
@@ -35,35 +32,6 @@ std::vector<ParamProblem> check_movie(const NodeCheckContext& c) {
                         "use codec: auto (MPEG-4 part 2 where H.264 is missing) or mpeg4"});
   return problems;
 }
-
-/// The film's temporary, beside it (so the rename is atomic) and named as the Writer names its own
-/// (.NAME.tmp-PID-HEX); removed unless committed.
-class Temporary {
- public:
-  explicit Temporary(const fs::path& target) : target_(target) {
-    if (target.has_parent_path()) fs::create_directories(target.parent_path());
-    thread_local std::mt19937_64 generator{std::random_device{}()};
-    char hex[17];
-    const auto end = std::to_chars(hex, hex + 16, generator(), 16).ptr;
-    path_ = target.parent_path() /
-            ("." + target.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::string(hex, end));
-  }
-  ~Temporary() {
-    std::error_code ignored;
-    if (!committed_) fs::remove(path_, ignored);
-  }
-  Temporary(const Temporary&) = delete;
-  Temporary& operator=(const Temporary&) = delete;
-  const fs::path& path() const { return path_; }
-  void commit() {
-    fs::rename(path_, target_);
-    committed_ = true;
-  }
-
- private:
-  fs::path target_, path_;
-  bool committed_ = false;
-};
 
 }  // namespace
 
@@ -115,7 +83,7 @@ class Movie final : public Node {
     std::int64_t frames = 0;
     std::string codec;
     try {
-      Temporary temporary(target);
+      nodes::AtomicOutput film(target);  // a second Ctrl-C removes its temporary too
       std::optional<MovieEncoder> encoder;
       std::pair<std::size_t, std::size_t> size;
       ctx.for_each_frame([&](std::int64_t frame, const std::map<std::string, ValuePtr>& inputs) {
@@ -124,7 +92,7 @@ class Movie final : public Node {
           throw NodeError("the image of frame " + std::to_string(frame) + " is empty",
                           "feed the film images of at least 1 x 1 pixels (a Preview's image)");
         if (!encoder) {
-          encoder.emplace(temporary.path(), image->width(), image->height(), settings_);
+          encoder.emplace(film.temporary(), image->width(), image->height(), settings_);
           size = {image->width(), image->height()};
         } else if (size != std::pair{image->width(), image->height()}) {
           throw NodeError("the image of frame " + std::to_string(frame) + " is " + std::to_string(image->width()) +
@@ -139,8 +107,7 @@ class Movie final : public Node {
       if (!encoder) throw NodeError("no frames to make a film of", "give a frame range that the image's node computes");
       encoder->finish();
       codec = encoder->codec_name();
-      ctx.check_cancelled();  // the last chance to honour Ctrl-C before the film appears
-      temporary.commit();
+      film.commit(ctx);  // the last chance to honour Ctrl-C before the film appears
     } catch (const NodeError&) {
       throw;
     } catch (const Cancelled&) {
@@ -155,26 +122,11 @@ class Movie final : public Node {
     ctx.metric("seconds_of_film", static_cast<double>(frames) / settings_.fps);
     if (codec != "libx264" && settings_.codec == "auto")
       ctx.warning("H.264 is missing from this libavcodec: the film is MPEG-4 part 2 (" + codec + ")");
-    auto files = std::make_shared<Table>();
-    files->add("path", std::vector<std::string>{target.string()});
-    files->add("bytes", std::vector<double>{bytes});
-    files->add("checksum", std::vector<std::string>{file_checksum64(target)});
-    ctx.set_output("files", files);
+    ctx.set_output("files", nodes::file_table(target));
   }
 
   bool cached_outputs_valid(const std::map<std::string, ValuePtr>& outputs) const override {
-    try {
-      const auto* files = dynamic_cast<const Table*>(outputs.at("files").get());
-      if (!files || files->rows() != 1) return false;
-      const fs::path file(std::get<std::vector<std::string>>(files->column("path")).at(0));
-      std::error_code ec;
-      if (!fs::is_regular_file(file, ec)) return false;
-      if (static_cast<double>(fs::file_size(file, ec)) != std::get<std::vector<double>>(files->column("bytes")).at(0))
-        return false;
-      return file_checksum64(file) == std::get<std::vector<std::string>>(files->column("checksum")).at(0);
-    } catch (const std::exception&) {
-      return false;  // a malformed record or an unreadable file: write it again rather than trust it
-    }
+    return nodes::recorded_file_intact(outputs);  // rewritten if it was deleted or changed
   }
 
  private:

@@ -1,5 +1,7 @@
-// The Writer's temporary files: named beside their target so that the rename over it is atomic,
-// short enough for any legal target name, and reclaimed when a killed run left them behind.
+// The temporaries of the nodes that write files outside the cache (the Writer, FileSeries, Movie):
+// named beside their target so that the rename over it is atomic, short enough for any legal target
+// name, removed by a second Ctrl-C (spillway/exit_cleanup.hpp), and reclaimed when a killed run left
+// them behind. One class for all, so that none of them forgets a step.
 //
 //   .NAME.tmp-PID-HEX            NAME the target's file name, PID the writing process, HEX random
 //   .PREFIX~HASH.tmp-PID-HEX     when that would be longer than a file name may be (NAME_MAX):
@@ -10,17 +12,21 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
 #include <optional>
+#include <random>
 #include <set>
 #include <string>
 #include <string_view>
 
+#include "spillway/exit_cleanup.hpp"
 #include "spillway/hash.hpp"
+#include "spillway/node.hpp"
 
-namespace spillway::io {
+namespace spillway::nodes {
 
 /// The longest file name in `dir` (255 bytes on the usual Linux file systems).
 inline std::size_t name_max(const std::filesystem::path& dir) {
@@ -86,4 +92,50 @@ inline void reclaim_once(const std::filesystem::path& dir) {
   reclaim_stale_temporaries(dir);
 }
 
-}  // namespace spillway::io
+/// The temporary's name for `target`: unique per process (pid) and per call (random), so that
+/// parallel frames and concurrent runs into one folder never share one.
+inline std::filesystem::path temporary_beside(const std::filesystem::path& target) {
+  thread_local std::mt19937_64 generator{std::random_device{}()};
+  char hex[17];
+  const auto end = std::to_chars(hex, hex + 16, generator(), 16).ptr;
+  return target.parent_path() / temporary_file_name(target.filename().string(), ::getpid(), std::string(hex, end),
+                                                    name_max(target.parent_path()));
+}
+
+/// A file written to a temporary beside `target` and renamed over it: removed unless committed,
+/// also by a second Ctrl-C, and what a killed run left in the folder is reclaimed first.
+class AtomicOutput {
+ public:
+  explicit AtomicOutput(std::filesystem::path target) : target_(std::move(target)) {
+    if (target_.has_parent_path()) std::filesystem::create_directories(target_.parent_path());
+    reclaim_once(target_.parent_path());
+    temporary_ = temporary_beside(target_);
+    slot_ = exit_cleanup::track(temporary_);
+  }
+  ~AtomicOutput() {
+    if (!committed_) {
+      std::error_code ignored;
+      std::filesystem::remove(temporary_, ignored);
+    }
+    exit_cleanup::untrack(slot_);
+  }
+  AtomicOutput(const AtomicOutput&) = delete;
+  AtomicOutput& operator=(const AtomicOutput&) = delete;
+
+  const std::filesystem::path& temporary() const { return temporary_; }
+
+  /// Renames the temporary over the target; the last chance to honour Ctrl-C.
+  void commit(const ComputeContext& ctx) {
+    ctx.check_cancelled();
+    std::filesystem::rename(temporary_, target_);
+    committed_ = true;
+  }
+
+ private:
+  std::filesystem::path target_;
+  std::filesystem::path temporary_;
+  bool committed_ = false;
+  int slot_ = -1;
+};
+
+}  // namespace spillway::nodes
