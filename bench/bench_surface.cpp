@@ -176,6 +176,92 @@ int wide(bool simple) {
   return 0;
 }
 
+/// `check`: our mesh against the plain baseline's (counts, farthest vertex, enclosed volume).
+int check(long n, const Particles& particles, const surface::SurfaceSettings& s) {
+  const auto ours = surface::mesh_particles(particles, s);
+  const auto theirs =
+      plain_surface::mesh(particles.positions(), s.kernel_radius, s.voxel_size, s.particle_spacing, s.iso);
+  const Soup a = soup_of(*ours.mesh), b = soup_of(theirs);
+  const double va = enclosed_volume(a), vb = enclosed_volume(b);
+  std::printf(
+      "check %ld vertices %zu/%zu triangles %zu/%zu farthest_vertex_voxels %.3g volume_m3 %.6f/%.6f "
+      "volume_rel_diff %.3g\n",
+      n, a.points.size(), b.points.size(), a.triangles.size(), b.triangles.size(),
+      std::max(farthest_vertex(a, b), farthest_vertex(b, a)), va, vb, std::fabs(va - vb) / vb);
+  return 0;
+}
+
+/// One call of a mode's pipeline, returning its triangle count; ours also sets its phase times (ms).
+std::function<std::size_t()> pipeline(const std::string& mode, const Particles& particles,
+                                      const surface::SurfaceSettings& s, double& splat_ms, double& mesh_ms) {
+  if (mode == "spillway" || mode == "simple") {
+    return [&, simple = mode == "simple"] {
+      auto s2 = s;
+      s2.simple = simple;
+      const auto r = surface::mesh_particles(particles, s2);
+      splat_ms = r.splat_seconds * 1e3;
+      mesh_ms = r.mesh_seconds * 1e3;
+      return r.mesh->triangle_count();
+    };
+  }
+  if (mode == "plain") {
+    return [&] {
+      const auto r =
+          plain_surface::mesh(particles.positions(), s.kernel_radius, s.voxel_size, s.particle_spacing, s.iso);
+      return r.triangles.size() + 2 * r.quads.size();
+    };
+  }
+  if (mode == "ptls") {
+    return [&] {
+      openvdb::initialize();
+      auto grid = openvdb::createLevelSet<openvdb::FloatGrid>(kR, 3.0);
+      openvdb::tools::ParticlesToLevelSet<openvdb::FloatGrid> raster(*grid);
+      ParticleList list{&particles, 2 * kR};
+      raster.rasterizeSpheres(list);
+      raster.finalize(true);
+      std::vector<openvdb::Vec3s> points;
+      std::vector<openvdb::Vec3I> tris;
+      std::vector<openvdb::Vec4I> quads;
+      openvdb::tools::volumeToMesh(*grid, points, tris, quads, 0.0, 0.0);
+      return tris.size() + 2 * quads.size();
+    };
+  }
+  return {};
+}
+
+/// Times the first call and the median of `repeats` later ones, with the page faults of each.
+int time_calls(const std::string& mode, long n, const Particles& particles,
+               const surface::SurfaceSettings& s, int repeats) {
+  double splat_ms = 0, mesh_ms = 0;
+  const std::function<std::size_t()> run = pipeline(mode, particles, s, splat_ms, mesh_ms);
+  if (!run) {
+    std::fprintf(stderr, "bench_surface: unknown mode '%s'\n", mode.c_str());
+    return 2;
+  }
+  long f0 = faults();
+  auto t0 = std::chrono::steady_clock::now();
+  std::size_t triangles = run();
+  const double first = ms_since(t0);
+  const long first_faults = faults() - f0;
+  long later_faults = 0;
+  const double first_splat = splat_ms, first_mesh = mesh_ms;
+  std::vector<double> ms;
+  for (int k = 0; k < repeats; ++k) {
+    f0 = faults();
+    t0 = std::chrono::steady_clock::now();
+    triangles = run();
+    ms.push_back(ms_since(t0));
+    later_faults = faults() - f0;
+  }
+  std::sort(ms.begin(), ms.end());
+  const double median = ms.empty() ? first : ms[ms.size() / 2];
+  std::printf("%s %ld %.2f %.2f %zu %ld %ld", mode.c_str(), n, first, median, triangles, first_faults, later_faults);
+  if (mode == "spillway" || mode == "simple")
+    std::printf(" %.2f %.2f %.2f %.2f", first_splat, first_mesh, splat_ms, mesh_ms);
+  std::printf("\n");
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -205,76 +291,5 @@ int main(int argc, char** argv) {
   }
   const auto particles = slab(dims[0], dims[1], dims[2]);
   const auto s = settings();
-
-  if (mode == "check") {
-    const auto ours = surface::mesh_particles(*particles, s);
-    const auto theirs =
-        plain_surface::mesh(particles->positions(), s.kernel_radius, s.voxel_size, s.particle_spacing, s.iso);
-    const Soup a = soup_of(*ours.mesh), b = soup_of(theirs);
-    const double va = enclosed_volume(a), vb = enclosed_volume(b);
-    std::printf(
-        "check %ld vertices %zu/%zu triangles %zu/%zu farthest_vertex_voxels %.3g volume_m3 %.6f/%.6f "
-        "volume_rel_diff %.3g\n",
-        n, a.points.size(), b.points.size(), a.triangles.size(), b.triangles.size(),
-        std::max(farthest_vertex(a, b), farthest_vertex(b, a)), va, vb, std::fabs(va - vb) / vb);
-    return 0;
-  }
-
-  double splat_ms = 0, mesh_ms = 0;
-  std::function<std::size_t()> run;
-  if (mode == "spillway" || mode == "simple") {
-    run = [&] {
-      auto s2 = s;
-      s2.simple = mode == "simple";
-      const auto r = surface::mesh_particles(*particles, s2);
-      splat_ms = r.splat_seconds * 1e3;
-      mesh_ms = r.mesh_seconds * 1e3;
-      return r.mesh->triangle_count();
-    };
-  } else if (mode == "plain") {
-    run = [&] {
-      const auto r =
-          plain_surface::mesh(particles->positions(), s.kernel_radius, s.voxel_size, s.particle_spacing, s.iso);
-      return r.triangles.size() + 2 * r.quads.size();
-    };
-  } else if (mode == "ptls") {
-    run = [&] {
-      openvdb::initialize();
-      auto grid = openvdb::createLevelSet<openvdb::FloatGrid>(kR, 3.0);
-      openvdb::tools::ParticlesToLevelSet<openvdb::FloatGrid> raster(*grid);
-      ParticleList list{particles.get(), 2 * kR};
-      raster.rasterizeSpheres(list);
-      raster.finalize(true);
-      std::vector<openvdb::Vec3s> points;
-      std::vector<openvdb::Vec3I> tris;
-      std::vector<openvdb::Vec4I> quads;
-      openvdb::tools::volumeToMesh(*grid, points, tris, quads, 0.0, 0.0);
-      return tris.size() + 2 * quads.size();
-    };
-  } else {
-    std::fprintf(stderr, "bench_surface: unknown mode '%s'\n", mode.c_str());
-    return 2;
-  }
-  long f0 = faults();
-  auto t0 = std::chrono::steady_clock::now();
-  std::size_t triangles = run();
-  const double first = ms_since(t0);
-  const long first_faults = faults() - f0;
-  long later_faults = 0;
-  const double first_splat = splat_ms, first_mesh = mesh_ms;
-  std::vector<double> ms;
-  for (int k = 0; k < repeats; ++k) {
-    f0 = faults();
-    t0 = std::chrono::steady_clock::now();
-    triangles = run();
-    ms.push_back(ms_since(t0));
-    later_faults = faults() - f0;
-  }
-  std::sort(ms.begin(), ms.end());
-  const double median = ms.empty() ? first : ms[ms.size() / 2];
-  std::printf("%s %ld %.2f %.2f %zu %ld %ld", mode.c_str(), n, first, median, triangles, first_faults, later_faults);
-  if (mode == "spillway" || mode == "simple")
-    std::printf(" %.2f %.2f %.2f %.2f", first_splat, first_mesh, splat_ms, mesh_ms);
-  std::printf("\n");
-  return 0;
+  return mode == "check" ? check(n, *particles, s) : time_calls(mode, n, *particles, s, repeats);
 }
