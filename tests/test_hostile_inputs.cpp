@@ -298,6 +298,14 @@ TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) 
   expect_refused_mesh(dir, "vertices.off", "the OFF header declares 100000000 vertices and 1 faces");
   write_text(dir / "face.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n500000000 0 1 2\n");
   expect_refused_mesh(dir, "face.off", "face 0 of the OFF lists 500000000 vertices");
+  // An index past the integers (CGAL's scanner would convert it through a double: undefined
+  // behaviour, found by the mesh reader's fuzzer), a negative one, and one past the vertices.
+  write_text(dir / "huge_index.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 " + std::string(50, '7') + " 2\n");
+  expect_refused_mesh(dir, "huge_index.off", "face 0 of the OFF refers to vertex '7777777777");
+  write_text(dir / "negative_index.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n");
+  expect_refused_mesh(dir, "negative_index.off", "refers to vertex '-1', which is no vertex of the file: it has 3");
+  write_text(dir / "past_index.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+  expect_refused_mesh(dir, "past_index.off", "refers to vertex '3', which is no vertex of the file");
 }
 
 TEST(HostileMesh, WholeMeshesStillLoad) {

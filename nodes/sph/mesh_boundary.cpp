@@ -21,6 +21,7 @@
 #include <CGAL/boost/graph/helpers.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cmath>
 #include <filesystem>
@@ -311,6 +312,23 @@ void check_ply_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
   }
 }
 
+/// A face's vertex indices, before CGAL reads them: CGAL's OFF scanner converts an index through a
+/// floating-point number, which is undefined behaviour for one past the integers (the file reader's
+/// fuzzer found a 50-digit index). Each must be decimal digits naming one of the file's vertices.
+void check_off_face_indices(const MeshBoundaryOptions& o, std::istringstream& face, long long n, long long f,
+                            long long vertices) {
+  std::string token;
+  for (long long k = 0; k < n && face >> token; ++k) {
+    std::uint64_t index = 0;
+    const auto [end, error] = std::from_chars(token.data(), token.data() + token.size(), index);
+    if (error != std::errc() || end != token.data() + token.size() || index >= static_cast<std::uint64_t>(vertices)) {
+      fail_count(o, "face " + std::to_string(f) + " of the OFF refers to vertex '" + token.substr(0, 40) +
+                  (token.size() > 40 ? "...'" : "'") + ", which is no vertex of the file: it has " +
+                  std::to_string(vertices) + " vertices (indices from 0)");
+    }
+  }
+}
+
 /// OFF: "OFF" (or COFF, NOFF, ...), then "vertices faces edges", then a line per vertex
 /// and per face ("n i1 ... in"). A vertex line holds at least 6 bytes ("0 0 0\n"), a
 /// face line at least 2 per number. Binary OFF is left to CGAL after the count check.
@@ -342,11 +360,13 @@ void check_off_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
     if (first == std::string::npos || line[first] == '#') continue;
     if (f++ < 0) continue;
     long long n = 0;
-    std::istringstream(line) >> n;
+    std::istringstream face(line);
+    face >> n;
     if (n < 0 || static_cast<std::uint64_t>(n) > (line.size() + 1) / 2) {
       fail_count(o, "face " + std::to_string(f - 1) + " of the OFF lists " + std::to_string(n) +
                         " vertices on a line of " + std::to_string(line.size()) + " bytes");
     }
+    check_off_face_indices(o, face, n, f - 1, vertices);
   }
 }
 
