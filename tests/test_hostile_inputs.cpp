@@ -306,6 +306,8 @@ TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) 
   expect_refused_mesh(dir, "negative_index.off", "refers to vertex '-1', which is no vertex of the file: it has 3");
   write_text(dir / "past_index.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
   expect_refused_mesh(dir, "past_index.off", "refers to vertex '3', which is no vertex of the file");
+  write_text(dir / "exponent_count.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n1e30 0 1 2\n");
+  expect_refused_mesh(dir, "exponent_count.off", "face 0 of the OFF begins with '1e30', not a whole number");
 }
 
 TEST(HostileMesh, WholeMeshesStillLoad) {

@@ -359,9 +359,16 @@ void check_off_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
     const std::size_t first = line.find_first_not_of(" \t\r");
     if (first == std::string::npos || line[first] == '#') continue;
     if (f++ < 0) continue;
-    long long n = 0;
+    // The count as CGAL will read it: through a double, so "1e30" must not pass as 1.
     std::istringstream face(line);
-    face >> n;
+    std::string count;
+    face >> count;
+    long long n = 0;
+    const auto [end, error] = std::from_chars(count.data(), count.data() + count.size(), n);
+    if (error != std::errc() || end != count.data() + count.size()) {
+      fail_count(o, "face " + std::to_string(f - 1) + " of the OFF begins with '" + count.substr(0, 40) +
+                        "', not a whole number of vertices");
+    }
     if (n < 0 || static_cast<std::uint64_t>(n) > (line.size() + 1) / 2) {
       fail_count(o, "face " + std::to_string(f - 1) + " of the OFF lists " + std::to_string(n) +
                         " vertices on a line of " + std::to_string(line.size()) + " bytes");
