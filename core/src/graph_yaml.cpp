@@ -235,18 +235,18 @@ class DocumentStart final : public YAML::EventHandler {
 /// Whether `root` holds a quoted scalar (a value or a key) that starts at offset `pos`. Iterative:
 /// the depth is bounded by the YAML reader's, but a graph's nodes are many.
 bool quoted_scalar_at(const YAML::Node& root, std::size_t pos) {
-  std::vector<YAML::Node> todo{root};
-  while (!todo.empty()) {
-    const YAML::Node n = todo.back();
-    todo.pop_back();
+  std::vector<YAML::Node> unvisited{root};
+  while (!unvisited.empty()) {
+    const YAML::Node n = unvisited.back();
+    unvisited.pop_back();
     if (n.IsScalar()) {
       if (n.Tag() == "!" && !n.Mark().is_null() && static_cast<std::size_t>(n.Mark().pos) == pos) return true;
     } else if (n.IsSequence()) {
-      for (const auto& item : n) todo.push_back(item);
+      for (const auto& item : n) unvisited.push_back(item);
     } else if (n.IsMap()) {
       for (auto it = n.begin(); it != n.end(); ++it) {
-        todo.push_back(it->first);
-        todo.push_back(it->second);
+        unvisited.push_back(it->first);
+        unvisited.push_back(it->second);
       }
     }
   }
