@@ -9,7 +9,7 @@
 #   core  <-  sph       Emitter, Boundary, MeshBoundary, SPHSolver, SurgeFront    (Eigen, TBB, CGAL)
 #   core  <-  database  CaptureBox, GroupDB, Similarity, MarkovSequencer, FrameAssembly, Blend, SequenceQuality (TBB)
 #   core  <-  surface   MarchingCubes; the volume type and .vdb                   (OpenVDB, TBB)
-#   core  <-  preview   Preview, Movie; the image type and .png       (OpenVDB, libpng; FFmpeg for Movie)
+#   core  <-  preview   Preview, Movie; the image type and .png       (TBB, libpng; FFmpeg for Movie)
 #
 # Shared mesh and particle types are core's (spillway/mesh.hpp, spillway/particles.hpp), so surface and
 # preview never include each other. Every family registers its value types, formats and nodes from static
@@ -75,7 +75,7 @@ spillway_family(surface
 # The Movie node (an MP4 film of the preview) needs FFmpeg's libraries; without them the family is built
 # without it and the program says so nowhere else, so say it here.
 set(preview_sources preview/image.cpp preview/png.cpp preview/render.cpp preview/preview_node.cpp preview/formats.cpp)
-set(preview_libs OpenVDB::openvdb PNG::PNG)
+set(preview_libs TBB::tbb PNG::PNG)
 find_package(PkgConfig QUIET)
 if(PkgConfig_FOUND)
   pkg_check_modules(LIBAV QUIET IMPORTED_TARGET libavformat libavcodec libswscale libavutil)

@@ -63,7 +63,7 @@ std::string graph(int frames) {
          "    params: {path: \"in/p.{frame:04d}.ply\", first: 0, last: " + last + ", fps: 24, velocity: zero}\n"
          "  replay:\n    type: Replay\n    inputs: {frames: read.frames}\n"
          "  look:\n    type: Preview\n    inputs: {particles: replay.particles}\n"
-         "    params: {width: 160, height: 90, particle_radius: 0.008, voxel_size: 0.004}\n"
+         "    params: {width: 160, height: 90, particle_radius: 0.008}\n"
          "  film:\n    type: Movie\n    inputs: {image: look.image}\n"
          "    params: {path: out/film.mp4, fps: 24}\n"
          "outputs: [film]\n";

@@ -198,13 +198,13 @@ TEST(Preview, ASphereIsLitWaterInTheMiddleAndBackgroundAtTheCorners) {
   const Render empty = render_node(std::make_shared<Mesh>(), nullptr);
   EXPECT_EQ(corners(*r.image), corners(*empty.image));
   // The auto camera frames the sphere: it fills the height less the 5% margins (0.9 x 360
-  // pixels across), up to the perspective and the level set's voxel (a pixel or two).
+  // pixels across), up to the perspective and the mesh's facets (a pixel or two).
   const double covered = r.metrics.at("covered_pixels");
   const double disc = std::numbers::pi * std::pow(0.5 * 0.9 * 360, 2);
   EXPECT_GT(covered, 0.9 * disc);
   EXPECT_LT(covered, 1.05 * disc);
   EXPECT_EQ(r.metrics.at("covered_fraction"), covered / (640.0 * 360.0));
-  EXPECT_GT(r.metrics.at("active_voxels"), 0.0);
+  EXPECT_GT(r.metrics.at("triangles_rendered"), 0.0);
   EXPECT_GE(r.metrics.at("render_seconds"), 0.0);
 }
 
@@ -269,7 +269,8 @@ TEST(Preview, OneAndTwoThreadsGiveTheSameBytes) {
   tbb::task_arena(2).execute([&] { two = render_node(mesh, block); });
   ASSERT_GT(one.metrics.at("covered_pixels"), 1000.0);
   EXPECT_EQ(hash_of(*one.image), hash_of(*two.image));
-  EXPECT_EQ(one.metrics.at("active_voxels"), two.metrics.at("active_voxels"));
+  EXPECT_EQ(one.metrics.at("triangles_rendered"), two.metrics.at("triangles_rendered"));
+  EXPECT_EQ(one.metrics.at("particles_rendered"), two.metrics.at("particles_rendered"));
 }
 
 TEST(Preview, ContentFarFromTheOriginRendersAsAtTheOrigin) {
@@ -302,14 +303,39 @@ TEST(Preview, AnExplicitCameraLooksWhereItIsTold) {
   EXPECT_LT(farther.metrics.at("covered_pixels"), 0.5 * eye_only.metrics.at("covered_pixels"));
 }
 
+TEST(Preview, AGroundReachingBehindTheEyeIsClippedAtTheNearPlane) {
+  // Two triangles of a 200 m ground square, the eye 1 m above it looking 10 m ahead: the
+  // triangles pass behind the eye, and only their part in front of it may be drawn (projected
+  // unclipped, the corners behind the eye would fold across the sky).
+  const auto ground = std::make_shared<Mesh>(std::array<double, 3>{0.0, 0.0, 0.0},
+                                             std::vector<float>{-100, -100, 0, 100, -100, 0, 100, 100, 0, -100, 100, 0},
+                                             std::vector<std::uint32_t>{0, 1, 2, 0, 2, 3});
+  const Render r = render_node(ground, nullptr, {{"camera", std::string("explicit")},
+                                                 {"eye", std::vector<double>{0, 0, 1}},
+                                                 {"target", std::vector<double>{0, 10, 0}}});
+  const Render sky = render_node(std::make_shared<Mesh>(), nullptr);
+  // The ground's far edge (100 m ahead, a horizontal line on the picture) is atan(0.1) - atan(0.01)
+  // above the view axis; the rows below it are ground.
+  const double focal = 320.0 / std::tan(20.0 * std::numbers::pi / 180.0);
+  const double edge_row = 180.0 - focal * std::tan(std::atan(0.1) - std::atan(0.01));
+  EXPECT_NEAR(r.metrics.at("covered_pixels") / 640.0, 360.0 - edge_row, 1.0) << "the ground ends at its far edge";
+  for (std::size_t x : {0u, 320u, 639u}) {
+    EXPECT_EQ(r.image->pixel(x, 0), sky.image->pixel(x, 0)) << "sky at the top, column " << x;
+    EXPECT_NE(r.image->pixel(x, 359), sky.image->pixel(x, 359)) << "ground at the bottom, column " << x;
+  }
+  // Clipped: (-100,-100)-(100,-100)-(100,100) has one corner in front (a triangle remains), the
+  // other two in front (a quadrilateral: two triangles).
+  EXPECT_EQ(r.metrics.at("triangles_rendered"), 3.0);
+}
+
 TEST(Preview, TheMemoryGuardRefusesWithTheEstimate) {
   const auto mesh = sphere_mesh(0.5, {0, 0, 0}, {0, 0, 0});
   try {
-    render_node(mesh, nullptr, {{"voxel_size", 1e-4}, {"memory_limit_mb", 64.0}});
-    FAIL() << "a level set of ~1e9 voxels was not refused";
+    render_node(mesh, nullptr, {{"width", std::int64_t{16384}}, {"height", std::int64_t{16384}}, {"memory_limit_mb", 64.0}});
+    FAIL() << "a 16384 x 16384 picture (~4.9 GB of buffers) was not refused at 64 MB";
   } catch (const NodeError& e) {
     EXPECT_NE(std::string(e.what()).find("would need about"), std::string::npos) << e.what();
-    EXPECT_NE(e.hint.find("raise voxel_size to about"), std::string::npos) << e.hint;
+    EXPECT_NE(e.hint.find("lower width and height to about"), std::string::npos) << e.hint;
   }
 }
 
@@ -325,13 +351,12 @@ TEST(PreviewChecks, NoInputConnectedIsAProblemAtLoadTime) {
   EXPECT_NE(none[0].message.find("neither 'mesh' nor 'particles' is connected"), std::string::npos);
   EXPECT_NE(none[0].hint.find("connect 'mesh'"), std::string::npos);
   EXPECT_TRUE(spec.check(NodeCheckContext{p, false, {{"mesh", "mesh"}}}).empty());
-  // camera explicit needs eye and target; particles need a radius of half a voxel or more.
+  // camera explicit needs eye and target; a small particle radius is no problem (spheres are drawn
+  // exactly, not resampled on voxels).
   const Params explicit_camera = preview_params({{"camera", std::string("explicit")}});
   EXPECT_EQ(spec.check(NodeCheckContext{explicit_camera, false, {{"mesh", "mesh"}}}).size(), 2u);
   const Params small = preview_params({{"particle_radius", 0.001}});
-  const auto problems = spec.check(NodeCheckContext{small, false, {{"particles", "particles"}}});
-  ASSERT_EQ(problems.size(), 1u);
-  EXPECT_EQ(problems[0].param, "particle_radius");
+  EXPECT_TRUE(spec.check(NodeCheckContext{small, false, {{"particles", "particles"}}}).empty());
   const Params looking_down = preview_params({{"view_direction", std::vector<double>{0, 0, 2}}});
   EXPECT_EQ(spec.check(NodeCheckContext{looking_down, false, {{"mesh", "mesh"}}}).at(0).param, "view_direction");
 
@@ -447,7 +472,7 @@ TEST(PreviewGraph, APngOfAFrameMatchesTheCachedImage) {
       "  frames:\n    type: FrameAssembly\n    inputs: {db: db.db, sequence: sequence.sequence}\n"
       "  surface:\n    type: MarchingCubes\n    inputs: {particles: frames.particles}\n"
       "  look:\n    type: Preview\n    inputs: {mesh: surface.mesh, particles: frames.particles}\n"
-      "    params: {width: 200, height: 120, particle_radius: 0.006, voxel_size: 0.005}\n"
+      "    params: {width: 200, height: 120, particle_radius: 0.006}\n"
       "  png:\n    type: Writer\n    inputs: {value: look.image}\n    params: {path: \"out/look.{frame:04d}.png\"}\n"
       "outputs: [png]\n");
   const auto r =

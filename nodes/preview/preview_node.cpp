@@ -89,11 +89,6 @@ std::vector<ParamProblem> check_preview(const NodeCheckContext& c) {
       problems.push_back({"view_direction", "is parallel to up: the camera's roll is undefined",
                           "tilt view_direction away from up, e.g. [0.55, -1, 0.7]"});
   }
-  if (particles && c.params.get_float("particle_radius") < 0.5 * c.params.get_float("voxel_size"))
-    problems.push_back({"particle_radius",
-                        "is under half a voxel (voxel_size " + format_param(c.params.get_float("voxel_size")) +
-                            " m): the spheres would not show",
-                        "use a voxel_size of at most twice particle_radius (half of it or less looks round)"});
   return problems;
 }
 
@@ -109,7 +104,6 @@ class Preview final : public Node {
     settings_.view_direction = vec3_value(p, "view_direction");
     settings_.up = vec3_value(p, "up");
     settings_.fov_degrees = p.get_float("fov_degrees");
-    settings_.voxel_size = p.get_float("voxel_size");
     settings_.particle_radius = p.get_float("particle_radius");
     settings_.colour = vec3_value(p, "colour");
     settings_.background = vec3_value(p, "background");
@@ -119,22 +113,22 @@ class Preview final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Preview";
-    s.version = "1";
+    s.version = "2";  // 2: rasterised (was OpenVDB level sets and its ray tracer)
     s.category = "preview";
     s.frames = FrameMode::Inherit;
     s.doc =
         "A picture of a mesh and/or particles, to look at a frame without a 3D package (write it with a Writer to "
-        "a .png). OpenVDB renders it: the mesh becomes a narrow-band level set (meshToLevelSet), the particles "
-        "spheres of particle_radius (ParticlesToLevelSet; particles of weight 0 are left out), both together their "
-        "union, and its ray tracer finds the first surface along each pixel's ray through a pinhole camera. "
+        "a .png). It rasterises the geometry itself through a pinhole camera: the mesh's triangles with "
+        "perspective-correct vertex normals (the mesh's own, else area-weighted face normals) and the particles as "
+        "exact spheres of particle_radius (particles of weight 0 are left out), nearest surface first. "
         "Shading: one light fixed to the camera (above, left, behind it), Lambert diffuse + ambient + a small "
-        "highlight in linear light, `colour` decoded and the result encoded with gamma 2.2, clamped to 8 bits; "
-        "the background is a vertical gradient from `background` (top) to 0.8 x `background` (bottom). "
+        "highlight in linear light, two-sided, `colour` decoded and the result encoded with gamma 2.2, clamped to "
+        "8 bits; the background is a vertical gradient from `background` (top) to 0.8 x `background` (bottom). "
         "camera auto (the default) frames the content's bounding box seen from view_direction, so a graph needs "
-        "no tuning; an eye or target that is given is used as given. The level set and the camera are local to "
+        "no tuning; an eye or target that is given is used as given. The geometry and the camera are local to "
         "the content's origin, so far coordinates keep their precision. No content (an empty mesh, no particles) "
-        "gives the background alone. The image does not depend on the number of threads. Content whose level "
-        "set would need more than memory_limit_mb is refused with the estimate, before anything is allocated.";
+        "gives the background alone. The image does not depend on the number of threads. A picture whose buffers "
+        "would need more than memory_limit_mb is refused with the estimate, before they are allocated.";
     s.inputs = {
         PortSpec{"mesh", Mesh::type(), "a surface to show (e.g. a MarchingCubes mesh)", true},
         PortSpec{"particles", Particles::type(), "particles to show as spheres (e.g. a FrameAssembly frame)", true}};
@@ -152,19 +146,13 @@ class Preview final : public Node {
                    "and above, for a flow along +x under gravity -z)"),
         vec3_param("up", std::vector<double>{0.0, 0.0, 1.0}, "", "the direction that is up in the picture"),
         float_param("fov_degrees", 40.0, "deg", "horizontal field of view", 1.0, 170.0),
-        // At least 0.1 mm: OpenVDB refuses a transform whose voxel volume is under 3e-15 m^3 (a voxel
-        // of 1.4e-5 m) with "Non-zero scale values required", which says nothing to the user; the
-        // range says it when the graph loads, naming the parameter.
-        float_param("voxel_size", 0.01, "m",
-                    "voxel size of the level sets: the picture resolves details of about this size", 1e-4, 100.0),
         float_param("particle_radius", 0.01, "m",
-                    "radius of the spheres drawn for particles (the SPHSolver's particle_radius); at least half a "
-                    "voxel",
+                    "radius of the spheres drawn for particles (the SPHSolver's particle_radius)",
                     1e-4, 100.0),
         colour_param("colour", {0.13, 0.42, 0.75}, "RGB of the water, 0 to 1 (display values)"),
         colour_param("background", {0.93, 0.94, 0.96}, "RGB of the top of the background gradient, 0 to 1"),
         float_param("memory_limit_mb", 2048.0, "MB",
-                    "refuse content whose level set would need more than this (the estimate is an upper bound)", 1.0,
+                    "refuse a picture whose depth buffer, image and copies of the content would need more than this", 1.0,
                     1e9),
     };
     s.check = check_preview;
@@ -190,10 +178,10 @@ class Preview final : public Node {
     ctx.metric("covered_fraction",
                static_cast<double>(r.covered_pixels) / static_cast<double>(settings_.width * settings_.height));
     ctx.metric("particles_rendered", static_cast<double>(r.particles_rendered));
-    ctx.metric("active_voxels", static_cast<double>(r.active_voxels));
+    ctx.metric("triangles_rendered", static_cast<double>(r.triangles_rendered));
     ctx.metric("estimated_mb", r.estimated_bytes / (1024.0 * 1024.0));
-    ctx.metric("level_set_seconds", r.level_set_seconds);
-    ctx.metric("trace_seconds", r.trace_seconds);
+    ctx.metric("raster_seconds", r.raster_seconds);
+    ctx.metric("shade_seconds", r.shade_seconds);
     ctx.metric("render_seconds", seconds);
     ctx.set_output("image", r.image);
   }

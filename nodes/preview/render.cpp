@@ -1,5 +1,5 @@
-// Preview renders with OpenVDB's level-set tools and ray tracer (see render.hpp). The only
-// file of nodes/preview that includes OpenVDB.
+// Preview renders by rasterising (see render.hpp): triangles with a depth buffer, particles as
+// exact ray-traced spheres in the same buffer, then one shading pass.
 #include "render.hpp"
 #include "spillway/common/text.hpp"
 
@@ -8,14 +8,10 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
-#include <sstream>
 #include <vector>
 
-#include <openvdb/openvdb.h>
-#include <openvdb/tools/Composite.h>
-#include <openvdb/tools/MeshToVolume.h>
-#include <openvdb/tools/ParticlesToLevelSet.h>
-#include <openvdb/tools/RayTracer.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "spillway/progress.hpp"
 
@@ -23,26 +19,15 @@ namespace spillway::preview {
 
 namespace {
 
-using openvdb::FloatGrid;
-using openvdb::Vec3R;
-using openvdb::tools::Film;
 using Vec3 = std::array<double, 3>;
 
-constexpr float kHalfWidth = 3.0f;     // narrow band, voxels each side (OpenVDB's default)
-constexpr double kAperture = 41.2136;  // mm, PerspectiveCamera's default; only the ratio matters
 constexpr double kGamma = 2.2;
 constexpr double kAmbient = 0.25, kSpecular = 0.35, kShininess = 48.0;
 constexpr double kGradientBottom = 0.8;  // the bottom row of the background, relative to the top
 constexpr double kFrameFill = 0.9;       // the auto camera leaves 5% of the frame free at each side
 constexpr std::size_t kMaxSide = 16384;
-
-void initialise_openvdb() {
-  static const bool done = [] {
-    openvdb::initialize();
-    return true;
-  }();
-  (void)done;
-}
+constexpr std::size_t kBandRows = 8;  // rows per rasterising task: a band is one task's, whole
+constexpr float kNoDepth = std::numeric_limits<float>::infinity();
 
 Vec3 sub(const Vec3& a, const Vec3& b) {
   return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
@@ -65,8 +50,8 @@ double norm(const Vec3& a) {
 Vec3 unit(const Vec3& a) {
   return scale(a, 1.0 / norm(a));
 }
-Vec3R vdb(const Vec3& a) {
-  return Vec3R(a[0], a[1], a[2]);
+Vec3 lerp3(const Vec3& a, const Vec3& b, double t) {
+  return add(a, scale(sub(b, a), t));
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -94,58 +79,7 @@ struct Box {
     grow(b.lo);
     grow(b.hi);
   }
-  /// Voxels of the box padded by `pad` voxels each side.
-  double voxels(double voxel, double pad) const {
-    if (empty()) return 0.0;
-    double n = 1.0;
-    for (int k = 0; k < 3; ++k) n *= std::floor((hi[k] - lo[k]) / voxel) + 1.0 + 2.0 * pad;
-    return n;
-  }
   Vec3 centre() const { return scale(add(lo, hi), 0.5); }
-};
-
-/// The particles to render, as offsets from the frame origin, for ParticlesToLevelSet.
-struct ParticleList {
-  using PosType = Vec3R;  // PointPartitioner needs it
-  std::vector<Vec3R> positions;
-  double radius = 0.0;
-  std::size_t size() const { return positions.size(); }
-  void getPos(std::size_t n, Vec3R& xyz) const { xyz = positions[n]; }
-  void getPosRad(std::size_t n, Vec3R& xyz, openvdb::Real& r) const {
-    xyz = positions[n];
-    r = radius;
-  }
-  void getPosRadVel(std::size_t n, Vec3R& xyz, openvdb::Real& r, Vec3R& v) const {
-    xyz = positions[n];
-    r = radius;
-    v = Vec3R(0.0);
-  }
-};
-
-/// Lambert diffuse + ambient + a Blinn-Phong highlight, one directional light, linear light.
-class WaterShader final : public openvdb::tools::BaseShader {
- public:
-  WaterShader(const Vec3& colour_linear, const Vec3& light) : colour_(vdb(colour_linear)), light_(vdb(light)) {}
-  Film::RGBA operator()(const Vec3R& /*xyz*/, const Vec3R& normal, const Vec3R& ray_dir) const override {
-    Vec3R n = normal;
-    const double length = n.length();
-    if (!(length > 0.0))
-      n = -ray_dir;
-    else
-      n /= length;
-    const Vec3R to_eye = -ray_dir;
-    if (n.dot(to_eye) < 0.0) n = -n;  // two-sided: the side the ray sees
-    const double diffuse = std::max(0.0, n.dot(light_));
-    Vec3R half = light_ + to_eye;
-    half.normalize();
-    const double highlight = kSpecular * std::pow(std::max(0.0, n.dot(half)), kShininess);
-    const Vec3R c = colour_ * (kAmbient + (1.0 - kAmbient) * diffuse) + Vec3R(highlight);
-    return Film::RGBA(c[0], c[1], c[2]);
-  }
-  openvdb::tools::BaseShader* copy() const override { return new WaterShader(*this); }
-
- private:
-  Vec3R colour_, light_;
 };
 
 double to_linear(double display) {
@@ -175,8 +109,8 @@ void check_settings(const PreviewSettings& s) {
   if (s.width == 0 || s.height == 0 || s.width > kMaxSide || s.height > kMaxSide)
     throw std::invalid_argument("the image must be 1 to " + std::to_string(kMaxSide) + " pixels a side, got " +
                                 std::to_string(s.width) + " x " + std::to_string(s.height));
-  if (!(s.voxel_size > 0.0) || !std::isfinite(s.voxel_size))
-    throw std::invalid_argument("voxel_size must be positive, got " + num(s.voxel_size));
+  if (!(s.particle_radius > 0.0) || !std::isfinite(s.particle_radius))
+    throw std::invalid_argument("particle_radius must be positive, got " + num(s.particle_radius));
   if (!(s.fov_degrees > 0.0 && s.fov_degrees < 180.0))
     throw std::invalid_argument("fov_degrees must be in (0, 180), got " + num(s.fov_degrees));
   if (!(norm(s.up) > 0.0)) throw std::invalid_argument("up is the zero vector");
@@ -191,94 +125,79 @@ void check_view(const Vec3& forward, const Vec3& up, const std::string& what) {
     throw std::invalid_argument(what + ": the view direction is parallel to up");
 }
 
-/// Polled by OpenVDB's rasterisers, which would otherwise run a large frame to the end
-/// after an interrupt; `poll` after them then stops the render.
-struct Interrupter {
-  void start(const char* = nullptr) {}
-  void end() {}
-  bool wasInterrupted(int = -1) const { return cancellation::requested(); }
-};
-
 void poll(const std::function<void()>& check_cancelled) {
   if (check_cancelled) check_cancelled();
 }
 
-/// The particles drawn: those of weight 0 are faded out of a cross-fade.
-std::vector<std::size_t> drawn_particles(const Particles* particles) {
-  std::vector<std::size_t> drawn;
-  if (particles != nullptr) {
-    const auto weights = particles->weight();
-    for (std::size_t i = 0; i < particles->size(); ++i)
-      if (weights.empty() || weights[i] > 0.0f) drawn.push_back(i);
-  }
-  return drawn;
-}
-
-/// What is drawn, in the local frame (offsets from `origin`, in double), with its bounds.
+/// What is drawn, in the local frame (offsets from the render's origin, in double).
 struct Content {
-  std::vector<openvdb::Vec3s> points;  ///< the mesh's vertices
-  ParticleList list;                   ///< the drawn particles
+  std::vector<Vec3> points;    ///< the mesh's vertices
+  std::vector<Vec3> normals;   ///< unit vertex normals (the mesh's own, else area-weighted face normals)
+  std::vector<Vec3> centres;   ///< the drawn particles
   Box mesh_box, particle_box;
-  double area = 0.0;  ///< the mesh's surface area
 };
 
 void add_mesh(const Mesh& mesh, const Vec3& origin, Content& c) {
   const Vec3 shift = sub(mesh.origin(), origin);
   const auto v = mesh.vertices();
   c.points.resize(mesh.vertex_count());
-  for (std::size_t i = 0; i < c.points.size(); ++i) {
-    const Vec3 p{shift[0] + v[3 * i], shift[1] + v[3 * i + 1], shift[2] + v[3 * i + 2]};
-    c.points[i] = openvdb::Vec3s(static_cast<float>(p[0]), static_cast<float>(p[1]), static_cast<float>(p[2]));
-  }
+  for (std::size_t i = 0; i < c.points.size(); ++i)
+    c.points[i] = {shift[0] + v[3 * i], shift[1] + v[3 * i + 1], shift[2] + v[3 * i + 2]};
   const auto t = mesh.triangles();
+  c.normals.assign(c.points.size(), Vec3{0.0, 0.0, 0.0});
   for (std::size_t k = 0; k < t.size(); k += 3) {
-    Vec3 a, b, d;
-    for (int j = 0; j < 3; ++j) {
-      a[j] = c.points[t[k]][j];
-      b[j] = c.points[t[k + 1]][j];
-      d[j] = c.points[t[k + 2]][j];
-    }
+    const Vec3 &a = c.points[t[k]], &b = c.points[t[k + 1]], &d = c.points[t[k + 2]];
     c.mesh_box.grow(a);
     c.mesh_box.grow(b);
     c.mesh_box.grow(d);
-    c.area += 0.5 * norm(cross(sub(b, a), sub(d, a)));
+    const Vec3 n = cross(sub(b, a), sub(d, a));  // twice the area, along the face normal
+    for (int j = 0; j < 3; ++j) c.normals[t[k + j]] = add(c.normals[t[k + j]], n);
+  }
+  const auto given = mesh.normals();
+  for (std::size_t i = 0; i < c.normals.size(); ++i) {
+    if (!given.empty()) c.normals[i] = {given[3 * i], given[3 * i + 1], given[3 * i + 2]};
+    const double n = norm(c.normals[i]);
+    c.normals[i] = n > 0.0 ? scale(c.normals[i], 1.0 / n) : Vec3{0.0, 0.0, 0.0};
   }
 }
 
-void add_particles(const Particles& particles, const std::vector<std::size_t>& drawn, const Vec3& origin,
-                   Content& c) {
+void add_particles(const Particles& particles, const Vec3& origin, double radius, Content& c) {
   const Vec3 shift = sub(particles.origin(), origin);
   const auto x = particles.positions();
-  c.list.positions.reserve(drawn.size());
-  for (std::size_t i : drawn) {
+  const auto weights = particles.weight();
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    if (!weights.empty() && !(weights[i] > 0.0f)) continue;  // faded out of a cross-fade
     const Vec3 p{shift[0] + x[3 * i], shift[1] + x[3 * i + 1], shift[2] + x[3 * i + 2]};
-    c.list.positions.push_back(vdb(p));
-    c.particle_box.grow(p, c.list.radius);
+    c.centres.push_back(p);
+    c.particle_box.grow(p, radius);
   }
 }
 
-/// The memory guard, before anything is allocated: returns the estimate in bytes, throws
+/// Bytes per pixel of the depth and normal buffers and the image, and per vertex, triangle and
+/// particle of the local copies and their projections.
+constexpr double kBytesPerPixel = 4.0 + 12.0 + 3.0, kBytesPerVertex = 2 * 24.0 + 32.0;
+constexpr double kBytesPerTriangle = 24.0, kBytesPerParticle = 24.0 + 8.0;
+
+/// The memory guard, before the buffers are allocated: returns the estimate in bytes, throws
 /// PreviewTooLarge when it is over memory_limit_mb.
-double guard_memory(const Content& c, bool has_mesh, bool has_particles, const PreviewSettings& settings) {
-  const double voxel = settings.voxel_size;
-  const double band_pad = kHalfWidth + 1.0;
-  const double mesh_voxels =
-      has_mesh ? std::min(c.mesh_box.voxels(voxel, band_pad), 1.5 * c.area / (voxel * voxel) * (2.0 * band_pad)) : 0.0;
-  const double sphere_side = 2.0 * (settings.particle_radius / voxel + band_pad) + 1.0;
-  const double particle_voxels =
-      has_particles ? std::min(c.particle_box.voxels(voxel, band_pad),
-                               static_cast<double>(c.list.size()) * sphere_side * sphere_side * sphere_side)
-                    : 0.0;
+double guard_memory(const Mesh* mesh, const Particles* particles, const PreviewSettings& settings) {
   const double pixels = static_cast<double>(settings.width) * static_cast<double>(settings.height);
-  const double estimated_bytes =
-      (mesh_voxels + particle_voxels) * kPreviewBytesPerVoxel + pixels * (sizeof(Film::RGBA) + 3.0);
+  const double vertices = mesh ? static_cast<double>(mesh->vertex_count()) : 0.0;
+  const double triangles = mesh ? static_cast<double>(mesh->triangles().size() / 3) : 0.0;
+  const double spheres = particles ? static_cast<double>(particles->size()) : 0.0;
+  const double content = vertices * kBytesPerVertex + triangles * kBytesPerTriangle + spheres * kBytesPerParticle;
+  const double estimated_bytes = pixels * kBytesPerPixel + content;
   const double limit = settings.memory_limit_mb * 1024.0 * 1024.0;
   if (estimated_bytes > limit) {
-    // Voxel counts scale as voxel^-2 (a band around a surface) to voxel^-3: the cube root is safe.
-    const double fit = voxel * std::cbrt(estimated_bytes / limit) * 1.05;
-    throw PreviewTooLarge("the preview's level set would need about " + mb(estimated_bytes) +
-                              " (memory_limit_mb is " + num(settings.memory_limit_mb) + ")",
-                          "raise voxel_size to about " + num(fit) + " m, or raise memory_limit_mb", estimated_bytes);
+    std::string hint = "raise memory_limit_mb";
+    if (content < limit) {  // a smaller picture fits
+      const double side = std::sqrt((limit - content) / (kBytesPerPixel * pixels));
+      hint = "lower width and height to about " + num(std::floor(side * static_cast<double>(settings.width))) +
+             " x " + num(std::floor(side * static_cast<double>(settings.height))) + ", or " + hint;
+    }
+    throw PreviewTooLarge("the preview would need about " + mb(estimated_bytes) + " (memory_limit_mb is " +
+                              num(settings.memory_limit_mb) + ")",
+                          hint, estimated_bytes);
   }
   return estimated_bytes;
 }
@@ -304,80 +223,247 @@ Vec3 auto_eye(const Content& c, const Box& bounds, const Mesh* mesh, const Vec3&
       distance = std::max({distance, x / (kFrameFill * tan_h) - z, y / (kFrameFill * tan_v) - z});
       nearest = std::max(nearest, -z);
     };
-    if (mesh != nullptr) {
-      for (const std::uint32_t i : mesh->triangles()) fit({c.points[i][0], c.points[i][1], c.points[i][2]}, 0.0);
-    }
-    for (const Vec3R& p : c.list.positions) fit({p[0], p[1], p[2]}, settings.particle_radius);
+    if (mesh != nullptr)
+      for (const std::uint32_t i : mesh->triangles()) fit(c.points[i], 0.0);
+    for (const Vec3& p : c.centres) fit(p, settings.particle_radius);
     const double size = norm(sub(bounds.hi, bounds.lo));
-    distance = std::max(distance, nearest + 0.05 * size + settings.voxel_size);
+    distance = std::max(distance, nearest + 0.05 * size);
   }
   return add(target_local, scale(back, distance));
 }
 
-/// The narrow-band level set of the mesh (if any) united with the particles' spheres (if
-/// any); counts the particles the rasteriser drew.
-FloatGrid::Ptr content_level_set(const Mesh* mesh, const Content& c, const PreviewSettings& settings,
-                                 const std::function<void()>& check_cancelled, PreviewResult& result) {
-  const double voxel = settings.voxel_size;
-  FloatGrid::Ptr grid;
-  if (mesh != nullptr) {
-    const auto transform = openvdb::math::Transform::createLinearTransform(voxel);
-    const auto t = mesh->triangles();
-    std::vector<openvdb::Vec3I> triangles(t.size() / 3);
-    for (std::size_t k = 0; k < triangles.size(); ++k)
-      triangles[k] = openvdb::Vec3I(t[3 * k], t[3 * k + 1], t[3 * k + 2]);
-    Interrupter interrupter;
-    grid = openvdb::tools::meshToLevelSet<FloatGrid>(interrupter, *transform, c.points, triangles, kHalfWidth);
-    poll(check_cancelled);
+/// A pinhole camera: pixel (i, j)'s centre is at (i + 0.5, j + 0.5); depth is the distance
+/// along the view direction.
+struct Camera {
+  Vec3 eye, forward, right, up;
+  double focal = 1.0;  ///< pixels
+  double cx = 0.0, cy = 0.0;
+  double near = 0.0;  ///< triangles are clipped here
+
+  Camera(const Vec3& eye_local, const Vec3& target_local, const Box& bounds, const PreviewSettings& s)
+      : eye(eye_local) {
+    forward = unit(sub(target_local, eye_local));
+    right = unit(cross(forward, s.up));
+    up = cross(right, forward);
+    focal = 0.5 * static_cast<double>(s.width) / std::tan(s.fov_degrees * std::numbers::pi / 360.0);
+    cx = 0.5 * static_cast<double>(s.width);
+    cy = 0.5 * static_cast<double>(s.height);
+    near = 1e-6 * (norm(sub(bounds.hi, bounds.lo)) + norm(sub(target_local, eye_local)));
   }
-  if (!c.list.positions.empty()) {
-    auto spheres = openvdb::createLevelSet<FloatGrid>(voxel, kHalfWidth);
-    Interrupter interrupter;
-    openvdb::tools::ParticlesToLevelSet<FloatGrid, void, Interrupter> raster(*spheres, &interrupter);
-    raster.setRmin(0.5);  // voxels: small spheres still show (the default 1.5 drops them)
-    raster.rasterizeSpheres(c.list, settings.particle_radius);
-    raster.finalize(/*prune=*/true);
-    result.particles_rendered = c.list.size() - raster.getMinCount() - raster.getMaxCount();
-    if (grid) {
-      openvdb::tools::csgUnion(*grid, *spheres);
-    } else {
-      grid = spheres;
+  Vec3 view(const Vec3& p) const { return rotate(sub(p, eye)); }  // camera coordinates: right, up, depth
+  Vec3 rotate(const Vec3& v) const { return {dot(v, right), dot(v, up), dot(v, forward)}; }
+  /// The unit ray through a pixel's centre, in the local frame.
+  Vec3 ray(double i, double j) const {
+    const double x = (i + 0.5 - cx) / focal, y = (cy - (j + 0.5)) / focal;
+    return unit(add(forward, add(scale(right, x), scale(up, y))));
+  }
+};
+
+/// The depth buffer: the nearest depth per pixel and the unit normal there (0: background).
+struct Buffers {
+  std::size_t width, height;
+  std::vector<float> depth;
+  std::vector<std::array<float, 3>> normal;
+  Buffers(std::size_t w, std::size_t h) : width(w), height(h), depth(w * h, kNoDepth), normal(w * h) {}
+  void put(std::size_t i, std::size_t j, double z, const Vec3& n) {
+    const std::size_t k = j * width + i;
+    if (!(z < depth[k])) return;  // strictly nearer: a tie keeps the first, in drawing order
+    depth[k] = static_cast<float>(z);
+    normal[k] = {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])};
+  }
+};
+
+/// A vertex in camera space: position (right, up, depth) and normal.
+struct ViewVertex {
+  Vec3 p, n;
+};
+
+/// The part of a triangle in front of the near plane (0, 3 or 4 vertices: Sutherland–Hodgman).
+std::vector<ViewVertex> clip_near(const std::array<ViewVertex, 3>& tri, double near) {
+  std::vector<ViewVertex> out;
+  for (int k = 0; k < 3; ++k) {
+    const ViewVertex &a = tri[k], &b = tri[(k + 1) % 3];
+    const bool in_a = a.p[2] >= near, in_b = b.p[2] >= near;
+    if (in_a) out.push_back(a);
+    if (in_a != in_b) {
+      const double t = (near - a.p[2]) / (b.p[2] - a.p[2]);
+      out.push_back({lerp3(a.p, b.p, t), lerp3(a.n, b.n, t)});
     }
-    poll(check_cancelled);
   }
-  return grid;
+  return out;
 }
 
-/// Traces `grid` from the eye into `rgb`. Unhit pixels keep the film's fill, a negative
-/// value no shader returns, and so the background.
-void trace(const FloatGrid& grid, const Box& bounds, const Vec3& eye_local, const Vec3& target_local,
-           const PreviewSettings& settings, const std::function<void()>& check_cancelled,
-           std::vector<std::uint8_t>& rgb, PreviewResult& result) {
-  const Vec3 forward = sub(target_local, eye_local);
-  Film film(settings.width, settings.height, Film::RGBA(-1.0f));
-  const double focal = openvdb::tools::PerspectiveCamera::fieldOfViewToFocalLength(settings.fov_degrees, kAperture);
-  const double extent = norm(sub(bounds.hi, bounds.lo)) + norm(forward);
-  openvdb::tools::PerspectiveCamera camera(film, Vec3R(0.0), vdb(eye_local), focal, kAperture, 1e-6 * extent,
-                                           std::numeric_limits<double>::max());
-  camera.lookAt(vdb(target_local), vdb(settings.up));
-  const Vec3 back = unit(scale(forward, -1.0));
-  const Vec3 right = unit(cross(forward, settings.up));
-  const Vec3 upc = cross(back, right);
-  // The key light: above, to the left and behind the camera.
-  const Vec3 light = unit(add(add(scale(upc, 0.8), scale(back, 0.5)), scale(right, -0.35)));
-  const WaterShader shader(
-      {to_linear(settings.colour[0]), to_linear(settings.colour[1]), to_linear(settings.colour[2])}, light);
-  openvdb::tools::rayTrace(grid, shader, camera, /*pixelSamples=*/1, /*seed=*/0, /*threaded=*/true);
-  poll(check_cancelled);
-  for (std::size_t j = 0; j < settings.height; ++j)
-    for (std::size_t i = 0; i < settings.width; ++i) {
-      const Film::RGBA& c = film.pixel(i, j);
-      if (c.r < 0.0f) continue;
+/// Draws one triangle (in front of the near plane) into the rows [row0, row1) of `buf`, with
+/// perspective-correct normals.
+void draw_triangle(const Camera& cam, const ViewVertex& a, const ViewVertex& b, const ViewVertex& c,
+                   std::size_t row0, std::size_t row1, Buffers& buf) {
+  const ViewVertex* v[3] = {&a, &b, &c};
+  double sx[3], sy[3], iz[3];
+  for (int k = 0; k < 3; ++k) {
+    iz[k] = 1.0 / v[k]->p[2];
+    sx[k] = cam.cx + cam.focal * v[k]->p[0] * iz[k];
+    sy[k] = cam.cy - cam.focal * v[k]->p[1] * iz[k];
+  }
+  const double area = (sx[1] - sx[0]) * (sy[2] - sy[0]) - (sx[2] - sx[0]) * (sy[1] - sy[0]);
+  if (!(std::abs(area) > 0.0)) return;  // seen edge-on
+  const double lo_x = std::min({sx[0], sx[1], sx[2]}), hi_x = std::max({sx[0], sx[1], sx[2]});
+  const double lo_y = std::min({sy[0], sy[1], sy[2]}), hi_y = std::max({sy[0], sy[1], sy[2]});
+  const auto first = [](double lo, std::size_t floor_at) {
+    return std::max<double>(static_cast<double>(floor_at), std::ceil(lo - 0.5));
+  };
+  const double i0 = first(lo_x, 0), j0 = first(lo_y, row0);
+  const double i1 = std::min(static_cast<double>(buf.width) - 1.0, std::floor(hi_x - 0.5));
+  const double j1 = std::min(static_cast<double>(row1) - 1.0, std::floor(hi_y - 0.5));
+  for (double j = j0; j <= j1; ++j) {
+    const double py = j + 0.5;
+    for (double i = i0; i <= i1; ++i) {
+      const double px = i + 0.5;
+      double w[3];
+      for (int k = 0; k < 3; ++k) {  // w[k]: the sub-triangle opposite vertex k, over the whole
+        const int p = (k + 1) % 3, q = (k + 2) % 3;
+        w[k] = ((sx[q] - sx[p]) * (py - sy[p]) - (px - sx[p]) * (sy[q] - sy[p])) / area;
+      }
+      if (w[0] < 0.0 || w[1] < 0.0 || w[2] < 0.0) continue;  // inclusive: shared edges have no cracks
+      const double inv = w[0] * iz[0] + w[1] * iz[1] + w[2] * iz[2];
+      Vec3 n{0.0, 0.0, 0.0};
+      for (int k = 0; k < 3; ++k) n = add(n, scale(v[k]->n, w[k] * iz[k] / inv));
+      buf.put(static_cast<std::size_t>(i), static_cast<std::size_t>(j), 1.0 / inv, n);
+    }
+  }
+}
+
+/// A particle's sphere seen from the camera: its centre in camera space and the pixels its
+/// silhouette can cover.
+struct ViewSphere {
+  Vec3 centre;             ///< local frame
+  double i0, i1, j0, j1;   ///< bounding pixels, inclusive (i0 > i1: not in the picture)
+};
+
+/// The screen interval [lo, hi] (pixels from the centre, along one axis) of a sphere at
+/// lateral offset `x` and depth `z`: the two planes through the eye, parallel to the other
+/// screen axis, that touch it. Infinite where a plane turns past the side of the view.
+std::array<double, 2> silhouette(double x, double z, double radius, double focal) {
+  const double d = std::sqrt(x * x + z * z), centre = std::atan2(x, z), half = std::asin(radius / d);
+  const double quarter = 0.5 * std::numbers::pi;
+  const double lo = centre - half <= -quarter ? -std::numeric_limits<double>::infinity() : focal * std::tan(centre - half);
+  const double hi = centre + half >= quarter ? std::numeric_limits<double>::infinity() : focal * std::tan(centre + half);
+  return {lo, hi};
+}
+
+ViewSphere view_sphere(const Camera& cam, const Vec3& centre, double radius, const Buffers& buf) {
+  ViewSphere s{centre, 1.0, 0.0, 1.0, 0.0};
+  const Vec3 q = cam.view(centre);
+  if (q[2] - radius <= cam.near) return s;  // behind the eye, or around it
+  const auto x = silhouette(q[0], q[2], radius, cam.focal), y = silhouette(q[1], q[2], radius, cam.focal);
+  s.i0 = std::max(0.0, std::floor(cam.cx + x[0] - 0.5));
+  s.i1 = std::min(static_cast<double>(buf.width) - 1.0, std::ceil(cam.cx + x[1]));
+  s.j0 = std::max(0.0, std::floor(cam.cy - y[1] - 0.5));
+  s.j1 = std::min(static_cast<double>(buf.height) - 1.0, std::ceil(cam.cy - y[0]));
+  return s;
+}
+
+/// Draws one sphere into the rows [row0, row1): the exact ray-sphere hit per pixel of its
+/// bounding pixels, the normal in camera space.
+void draw_sphere(const Camera& cam, const ViewSphere& s, double radius, std::size_t row0, std::size_t row1,
+                 Buffers& buf) {
+  const double j0 = std::max(s.j0, static_cast<double>(row0)), j1 = std::min(s.j1, static_cast<double>(row1) - 1.0);
+  const Vec3 to_centre = sub(s.centre, cam.eye);
+  const double c2 = dot(to_centre, to_centre) - radius * radius;
+  for (double j = j0; j <= j1; ++j)
+    for (double i = s.i0; i <= s.i1; ++i) {
+      const Vec3 d = cam.ray(i, j);
+      const double b = dot(d, to_centre), disc = b * b - c2;
+      if (disc < 0.0) continue;
+      const double t = b - std::sqrt(disc);
+      const Vec3 n = scale(sub(scale(d, t), to_centre), 1.0 / radius);
+      buf.put(static_cast<std::size_t>(i), static_cast<std::size_t>(j), t * dot(d, cam.forward), cam.rotate(n));
+    }
+}
+
+/// The mesh's triangles in camera space, clipped at the near plane, with their rows.
+struct ViewTriangles {
+  std::vector<ViewVertex> corners;           ///< three per triangle
+  std::vector<std::array<float, 2>> rows;    ///< first and last screen row each covers
+};
+
+ViewTriangles view_triangles(const Mesh& mesh, const Content& c, const Camera& cam) {
+  std::vector<ViewVertex> vertices(c.points.size());
+  tbb::parallel_for(std::size_t{0}, vertices.size(), [&](std::size_t i) {
+    vertices[i] = {cam.view(c.points[i]), cam.rotate(c.normals[i])};
+  });
+  ViewTriangles out;
+  const auto t = mesh.triangles();
+  const auto push = [&](const ViewVertex& a, const ViewVertex& b, const ViewVertex& d) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const ViewVertex* v : {&a, &b, &d}) {
+      const double y = cam.cy - cam.focal * v->p[1] / v->p[2];
+      lo = std::min(lo, y);
+      hi = std::max(hi, y);
+    }
+    out.corners.insert(out.corners.end(), {a, b, d});
+    out.rows.push_back({static_cast<float>(std::max(lo, -1.0)), static_cast<float>(std::min(hi, 1e9))});
+  };
+  for (std::size_t k = 0; k < t.size(); k += 3) {
+    const std::array<ViewVertex, 3> tri{vertices[t[k]], vertices[t[k + 1]], vertices[t[k + 2]]};
+    if (tri[0].p[2] >= cam.near && tri[1].p[2] >= cam.near && tri[2].p[2] >= cam.near) {
+      push(tri[0], tri[1], tri[2]);
+      continue;
+    }
+    const auto poly = clip_near(tri, cam.near);
+    for (std::size_t m = 2; m < poly.size(); ++m) push(poly[0], poly[m - 1], poly[m]);
+  }
+  return out;
+}
+
+/// Rasterises the triangles, then the spheres, band by band (one task a band, each drawing in
+/// the same order, so the picture does not depend on the number of threads). Counts the
+/// particles whose sphere is in the picture.
+void rasterise(const ViewTriangles& tris, const Content& c, const Camera& cam, const PreviewSettings& settings,
+               Buffers& buf, PreviewResult& result) {
+  std::vector<ViewSphere> spheres(c.centres.size());
+  tbb::parallel_for(std::size_t{0}, spheres.size(), [&](std::size_t k) {
+    spheres[k] = view_sphere(cam, c.centres[k], settings.particle_radius, buf);
+  });
+  const std::size_t bands = (settings.height + kBandRows - 1) / kBandRows;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, bands, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t band = r.begin(); band != r.end(); ++band) {
+      if (cancellation::requested()) return;
+      const std::size_t row0 = band * kBandRows, row1 = std::min(settings.height, row0 + kBandRows);
+      const float top = static_cast<float>(row0), bottom = static_cast<float>(row1);
+      for (std::size_t k = 0; k < tris.rows.size(); ++k)
+        if (tris.rows[k][1] >= top && tris.rows[k][0] <= bottom)
+          draw_triangle(cam, tris.corners[3 * k], tris.corners[3 * k + 1], tris.corners[3 * k + 2], row0, row1,
+                        buf);
+      for (const ViewSphere& s : spheres)
+        if (s.i0 <= s.i1 && s.j1 >= top && s.j0 < bottom) draw_sphere(cam, s, settings.particle_radius, row0, row1, buf);
+    }
+  });
+  result.particles_rendered = static_cast<std::size_t>(
+      std::count_if(spheres.begin(), spheres.end(), [](const ViewSphere& s) { return s.i0 <= s.i1 && s.j0 <= s.j1; }));
+  result.triangles_rendered = tris.rows.size();
+}
+
+/// Lambert diffuse + ambient + a Blinn-Phong highlight, one directional light fixed to the
+/// camera (above, to the left and behind it), in linear light; two-sided.
+void shade(const Buffers& buf, const Camera& cam, const PreviewSettings& settings, std::vector<std::uint8_t>& rgb,
+           PreviewResult& result) {
+  const Vec3 light = unit(Vec3{-0.35, 0.8, -0.5});  // camera space: right, up, depth
+  const Vec3 colour{to_linear(settings.colour[0]), to_linear(settings.colour[1]), to_linear(settings.colour[2])};
+  for (std::size_t j = 0; j < buf.height; ++j)
+    for (std::size_t i = 0; i < buf.width; ++i) {
+      const std::size_t k = j * buf.width + i;
+      if (buf.depth[k] == kNoDepth) continue;
       ++result.covered_pixels;
-      std::uint8_t* out = &rgb[3 * (j * settings.width + i)];
-      out[0] = encode(c.r);
-      out[1] = encode(c.g);
-      out[2] = encode(c.b);
+      const double x = (i + 0.5 - cam.cx) / cam.focal, y = (cam.cy - (j + 0.5)) / cam.focal;
+      const Vec3 to_eye = scale(unit(Vec3{x, y, 1.0}), -1.0);
+      Vec3 n{buf.normal[k][0], buf.normal[k][1], buf.normal[k][2]};
+      const double length = norm(n);
+      n = length > 0.0 ? scale(n, 1.0 / length) : to_eye;
+      if (dot(n, to_eye) < 0.0) n = scale(n, -1.0);  // the side the eye sees
+      const double diffuse = std::max(0.0, dot(n, light));
+      const double highlight = kSpecular * std::pow(std::max(0.0, dot(n, unit(add(light, to_eye)))), kShininess);
+      std::uint8_t* out = &rgb[3 * k];
+      for (int m = 0; m < 3; ++m) out[m] = encode(colour[m] * (kAmbient + (1.0 - kAmbient) * diffuse) + highlight);
     }
 }
 
@@ -386,27 +472,18 @@ void trace(const FloatGrid& grid, const Box& bounds, const Vec3& eye_local, cons
 PreviewResult render_preview(const Mesh* mesh, const Particles* particles, const PreviewSettings& settings,
                              const std::function<void()>& check_cancelled) {
   check_settings(settings);
-  const double voxel = settings.voxel_size;
   const bool has_mesh = mesh != nullptr && !mesh->empty();
-  const std::vector<std::size_t> drawn = drawn_particles(particles);
-  const bool has_particles = !drawn.empty();
-  if (has_particles && settings.particle_radius < 0.5 * voxel)
-    throw std::invalid_argument("particle_radius " + num(settings.particle_radius) +
-                                " m is under half a voxel (voxel_size " + num(voxel) +
-                                " m): the spheres would not show");
-
-  // The local frame: offsets from the mesh's origin (else the particles'), in double.
-  const Vec3 origin = has_mesh ? mesh->origin() : has_particles ? particles->origin() : Vec3{0.0, 0.0, 0.0};
-
-  // Bounds, surface area, and the memory guard, before anything is allocated.
-  Content content;
-  content.list.radius = settings.particle_radius;
-  if (has_mesh) add_mesh(*mesh, origin, content);
-  if (has_particles) add_particles(*particles, drawn, origin, content);
   PreviewResult result;
-  result.estimated_bytes = guard_memory(content, has_mesh, has_particles, settings);
+  result.estimated_bytes = guard_memory(has_mesh ? mesh : nullptr, particles, settings);
 
-  // The camera, in the local frame.
+  // The local frame: offsets from the mesh's origin (else the particles'), in double, so that
+  // content far from the world's origin keeps its precision.
+  const bool has_particles = particles != nullptr && particles->size() > 0;
+  const Vec3 origin = has_mesh ? mesh->origin() : has_particles ? particles->origin() : Vec3{0.0, 0.0, 0.0};
+  Content content;
+  if (has_mesh) add_mesh(*mesh, origin, content);
+  if (has_particles) add_particles(*particles, origin, settings.particle_radius, content);
+
   Box bounds = content.mesh_box;
   bounds.grow(content.particle_box);
   const bool has_content = !bounds.empty();
@@ -421,16 +498,16 @@ PreviewResult render_preview(const Mesh* mesh, const Particles* particles, const
 
   std::vector<std::uint8_t> rgb = background_pixels(settings);
   if (has_content) {
-    initialise_openvdb();
+    const Camera camera(eye_local, target_local, bounds, settings);
     const auto t0 = std::chrono::steady_clock::now();
-    const FloatGrid::Ptr grid = content_level_set(has_mesh ? mesh : nullptr, content, settings, check_cancelled, result);
-    result.active_voxels = static_cast<std::size_t>(grid->activeVoxelCount());
-    result.level_set_seconds = seconds_since(t0);
-    if (result.active_voxels > 0) {  // else degenerate triangles only: nothing to see
-      const auto t1 = std::chrono::steady_clock::now();
-      trace(*grid, bounds, eye_local, target_local, settings, check_cancelled, rgb, result);
-      result.trace_seconds = seconds_since(t1);
-    }
+    Buffers buffers(settings.width, settings.height);
+    const ViewTriangles tris = has_mesh ? view_triangles(*mesh, content, camera) : ViewTriangles{};
+    rasterise(tris, content, camera, settings, buffers, result);
+    poll(check_cancelled);
+    result.raster_seconds = seconds_since(t0);
+    const auto t1 = std::chrono::steady_clock::now();
+    shade(buffers, camera, settings, rgb, result);
+    result.shade_seconds = seconds_since(t1);
   }
   result.image = std::make_shared<Image>(settings.width, settings.height, std::move(rgb));
   return result;

@@ -1,4 +1,4 @@
-# expect 15:24 parameter 'particle_radius' of node 'look' (Preview): value must be >= 1e-04, got 2e-05
+# expect 14:24 parameter 'particle_radius' of node 'look' (Preview): value must be >= 1e-04, got 2e-05
 spillway: 1
 nodes:
   read:
@@ -11,6 +11,5 @@ nodes:
     type: Preview
     inputs: {particles: play.particles}
     params:
-      voxel_size: 0.01
       particle_radius: 0.00002
 outputs: [look]

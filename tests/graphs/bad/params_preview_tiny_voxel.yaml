@@ -1,6 +1,4 @@
-# expect 15:26 parameter 'voxel_size' of node 'look' (Preview): value must be >= 1e-04, got 1e-06
-# and give a float in [1e-04, 100], in m
-# and parameter 'particle_radius' of node 'look' (Preview): value must be >= 1e-04
+# expect 15:14 parameter 'voxel_size' of node 'look' (Preview)
 spillway: 1
 nodes:
   read:
@@ -12,5 +10,7 @@ nodes:
   look:
     type: Preview
     inputs: {particles: play.particles}
-    params: {voxel_size: 1e-6, particle_radius: 1e-6}
+    # Preview 2 rasterises: voxel_size (of the level sets it used to render) is gone, and a graph
+    # that still sets it is told so rather than having it silently ignored.
+    params: {voxel_size: 1e-6, particle_radius: 0.01}
 outputs: [look]
