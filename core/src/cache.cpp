@@ -3,13 +3,14 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
 
 #include <algorithm>
 #include <atomic>
-#include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -200,9 +201,137 @@ void reclaim_once(const fs::path& type_dir) {
   reclaim_stale_in_flight(type_dir);
 }
 
+constexpr const char* kFrameIndex = ".frames";
+// Longer than any line of the index (a key is 32 hex digits, a checkpoint's some 20 more): such a
+// line is garbage, skipped without being held.
+constexpr std::size_t kMaxIndexLine = 256;
+
+std::string index_check(std::string_view body) {
+  return checksum64(std::as_bytes(std::span<const char>(body.data(), body.size())));
+}
+
+// "KEY FRAME CHECK": FRAME is "-" for an entry of no frame, CHECK the XXH3-64 of "KEY FRAME", so
+// that a line torn by a crash or a full disk, glued to the next, or edited is no line rather
+// than a wrong frame (which would plan a cached frame as uncached).
+std::string index_line(std::string_view key, std::optional<std::int64_t> frame) {
+  std::string body = std::string(key) + " " + (frame ? std::to_string(*frame) : std::string("-"));
+  std::string check = index_check(body);
+  return body + " " + check + "\n";
+}
+
+bool parse_index_line(std::string_view line, std::string_view& key, std::optional<std::int64_t>& frame) {
+  const std::size_t last = line.rfind(' ');
+  if (last == std::string_view::npos) return false;
+  const std::string_view body = line.substr(0, last);
+  if (line.substr(last + 1) != index_check(body)) return false;
+  const std::size_t space = body.find(' ');
+  if (space == 0 || space == std::string_view::npos || space != body.rfind(' ')) return false;
+  key = body.substr(0, space);
+  const std::string_view f = body.substr(space + 1);
+  if (f == "-") {
+    frame.reset();
+    return true;
+  }
+  std::int64_t value = 0;
+  const auto [end, ec] = std::from_chars(f.data(), f.data() + f.size(), value);
+  if (ec != std::errc() || end != f.data() + f.size()) return false;
+  frame = value;
+  return true;
+}
+
+// A regular file opened without blocking on it (a FIFO put in its place is no index), or -1.
+int open_regular(const fs::path& file, int flags) {
+  const int fd = ::open(file.c_str(), flags | O_CLOEXEC | O_NONBLOCK, 0644);
+  struct stat st {};
+  if (fd >= 0 && (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode))) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// Writes `text` (whole lines) in writes of whole lines of at most 4 KiB each, so that appends of
+// concurrent processes interleave lines; false on a failed or short write.
+bool write_lines(int fd, std::string_view text) {
+  while (!text.empty()) {
+    std::size_t end = text.rfind('\n', std::min<std::size_t>(4096, text.size()) - 1);
+    if (end == std::string_view::npos) end = text.find('\n');  // a line past 4 KiB: none of ours
+    const std::size_t size = end == std::string_view::npos ? text.size() : end + 1;
+    if (::write(fd, text.data(), size) != static_cast<ssize_t>(size)) return false;
+    text.remove_prefix(size);
+  }
+  return true;
+}
+
+// Rewrites the frame index of each node type folder under `dir` from `entries`, those that remain
+// after gc or clear: written beside it and renamed over it, so that a reader sees one index or
+// the other. A line that a concurrent run appends in between is lost, which costs readers that
+// entry's manifest (until the next gc); an index with no entries left is removed.
+void rewrite_frame_indexes(const fs::path& dir, const std::vector<const CacheEntryInfo*>& entries) {
+  std::map<fs::path, std::string> lines;  // type folder -> its index
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code type_ec;
+    if (it->is_directory(type_ec) && it->path().filename().string().front() != '.') lines[it->path()];
+  }
+  for (const CacheEntryInfo* e : entries)
+    lines[e->dir.parent_path()] += index_line(e->dir.filename().string(), e->manifest.frame);
+  for (const auto& [type_dir, text] : lines) {
+    std::error_code file_ec;
+    if (text.empty()) {
+      fs::remove(type_dir / kFrameIndex, file_ec);
+      continue;
+    }
+    const fs::path tmp = type_dir / (".tmp-frames-" + unique_suffix());
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (fd < 0) continue;
+    const bool written = write_lines(fd, text);
+    if (::close(fd) == 0 && written) fs::rename(tmp, type_dir / kFrameIndex, file_ec);
+    else file_ec = std::make_error_code(std::errc::io_error);
+    if (file_ec) fs::remove(tmp, file_ec);
+  }
+}
+
 }  // namespace
 
 DiskCache::DiskCache(fs::path dir, CacheMode mode) : dir_(std::move(dir)), mode_(mode) {}
+
+void DiskCache::read_frame_index(
+    const std::string& node_type,
+    const std::function<void(std::string_view key, std::optional<std::int64_t> frame)>& fn) const {
+  const int fd = open_regular(dir_ / node_type / kFrameIndex, O_RDONLY);
+  if (fd < 0) return;
+  std::string line;
+  bool overlong = false;  // the line read so far passed kMaxIndexLine: skipped to its end
+  const auto finish_line = [&] {
+    std::string_view key;
+    std::optional<std::int64_t> frame;
+    if (!overlong && parse_index_line(line, key, frame)) fn(key, frame);
+    line.clear();
+    overlong = false;
+  };
+  char buf[1 << 16];
+  for (ssize_t n; (n = ::read(fd, buf, sizeof buf)) > 0 || (n < 0 && errno == EINTR);) {
+    for (ssize_t k = 0; k < n; ++k) {
+      if (buf[k] == '\n') finish_line();
+      else if (line.size() < kMaxIndexLine) line.push_back(buf[k]);
+      else overlong = true;
+    }
+  }
+  ::close(fd);
+  if (!line.empty()) finish_line();  // a last line without its newline: torn, unless it checks out
+}
+
+void DiskCache::append_frame_index(
+    const std::string& node_type, const std::vector<std::pair<std::string, std::optional<std::int64_t>>>& entries) const {
+  if (!writes() || entries.empty()) return;
+  std::string text;
+  for (const auto& [key, frame] : entries) text += index_line(key, frame);
+  const int fd = open_regular(dir_ / node_type / kFrameIndex, O_WRONLY | O_APPEND | O_CREAT);
+  if (fd < 0) return;
+  write_lines(fd, text);
+  ::close(fd);
+}
 
 fs::path DiskCache::entry_dir(const std::string& node_type, const std::string& key) const {
   return dir_ / node_type / key;
@@ -306,7 +435,8 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
     std::error_code ec;
     fs::rename(tmp, final_dir, ec);
     if (ec) {
-      // Someone else published this key first (same key, same content), or an unusable entry sits there.
+      // Someone else published this key first (same key, same content; it appends the line), or
+      // an unusable entry sits there.
       if (verified(manifest.node_type, manifest.key)) {
         fs::remove_all(tmp, ec);
         return;
@@ -317,8 +447,12 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
         fs::remove_all(tmp, ec);
         if (!verified(manifest.node_type, manifest.key))
           throw std::runtime_error("cannot publish cache entry " + final_dir.string() + ": " + ec.message());
+        return;
       }
     }
+    // After the publication: a crash in between leaves an entry without a line, which a reader
+    // handles (it reads that manifest); a line before it could name a frame nobody stored.
+    append_frame_index(manifest.node_type, {{manifest.key, manifest.frame}});
   } catch (...) {
     std::error_code ec;
     fs::remove_all(tmp, ec);
@@ -356,12 +490,17 @@ std::uint64_t DiskCache::gc(std::uint64_t max_bytes) const {
   std::uint64_t total = 0;
   for (const auto& e : entries) total += e.disk_bytes;
   std::uint64_t freed = 0;
+  std::vector<const CacheEntryInfo*> kept;
   for (const auto& e : entries) {
-    if (total <= max_bytes) break;
+    if (total <= max_bytes) {
+      kept.push_back(&e);
+      continue;
+    }
     remove_entry_dir(e.dir);
     total -= e.disk_bytes;
     freed += e.disk_bytes;
   }
+  rewrite_frame_indexes(dir_, kept);
   remove_stale_temporaries(std::chrono::hours(1));
   return freed;
 }
@@ -369,6 +508,7 @@ std::uint64_t DiskCache::gc(std::uint64_t max_bytes) const {
 std::size_t DiskCache::clear() const {
   auto entries = list();
   for (const auto& e : entries) remove_entry_dir(e.dir);
+  rewrite_frame_indexes(dir_, {});
   remove_stale_temporaries(std::chrono::seconds(0));
   return entries.size();
 }

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <map>
 #include <set>
+#include <unordered_map>
 
 #include "frame_classes.hpp"
 #include "spillway/hash.hpp"
@@ -69,6 +70,47 @@ std::string key_prefix(const NodeIR& n, const std::filesystem::path& base) {
         entry.value);
   }
   return h.hex();
+}
+
+// The keys of the entries in a node type's folder (its dot-names are in-flight entries and the index).
+std::vector<std::string> entry_keys(const DiskCache& disk, const std::string& type) {
+  std::vector<std::string> keys;
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(disk.dir() / type, ec), end; !ec && it != end; it.increment(ec)) {
+    std::string name = it->path().filename().string();
+    if (name.front() != '.') keys.push_back(std::move(name));
+  }
+  return keys;
+}
+
+// The frame each of `keys`, entries of `type`, holds (nullopt: none, or an unusable entry): from
+// the type's frame index, so that a plan reads no manifest of an indexed entry, else from the
+// entry's manifest, whose line is then appended to the index where `heal` (a cache written by an
+// older version, or a crash between an entry and its line, costs one run's reads).
+std::vector<std::optional<std::int64_t>> entry_frames(const DiskCache& disk, const std::string& type,
+                                                      const std::vector<std::string>& keys, bool heal) {
+  std::unordered_map<std::string_view, std::size_t> position;
+  for (std::size_t k = 0; k < keys.size(); ++k) position.emplace(keys[k], k);
+  std::vector<std::optional<std::int64_t>> frames(keys.size());
+  std::vector<char> indexed(keys.size(), 0);  // a line names it: its manifest is not read
+  disk.read_frame_index(type, [&](std::string_view key, std::optional<std::int64_t> frame) {
+    const auto it = position.find(key);  // a stale line (an entry since removed) finds none
+    if (it == position.end()) return;
+    frames[it->second] = frame;
+    indexed[it->second] = 1;
+  });
+  std::vector<char> usable(keys.size(), 0);
+  tbb::parallel_for(std::size_t{0}, keys.size(), [&](std::size_t k) {
+    if (indexed[k]) return;
+    const auto m = disk.probe(type, keys[k], nullptr);
+    if (m) frames[k] = m->frame;
+    usable[k] = m.has_value();
+  });
+  std::vector<std::pair<std::string, std::optional<std::int64_t>>> lines;
+  for (std::size_t k = 0; k < keys.size(); ++k)
+    if (usable[k]) lines.emplace_back(keys[k], frames[k]);
+  if (heal) disk.append_frame_index(type, lines);
+  return frames;
 }
 
 }  // namespace
@@ -247,9 +289,10 @@ void Planner::plan_uncached(FrameState& fs) {
 }
 
 // The frames the disk cache may hold items of: those its entries of the needed per-frame node
-// types record, read from their manifests, unless there are no fewer entries than frames (then
-// probing every frame's items reads less). Every frame where plans_every_frame(); none where the
-// disk cache is not read.
+// types hold, as their types' frame indexes (or, for an entry without a line, its manifest) say,
+// unless there are no fewer entries than frames (then probing every frame's items reads less).
+// Every frame where plans_every_frame(); none where the disk cache is not read. A run that writes
+// the cache appends the lines the indexes lack; `plan` and `--cache read-only` write nothing.
 std::vector<std::int64_t> Planner::frames_to_plan() const {
   const FrameRange r = *st_.frames;
   std::vector<std::int64_t> frames;
@@ -263,21 +306,20 @@ std::vector<std::int64_t> Planner::frames_to_plan() const {
   std::set<std::string> types;
   for (std::size_t i : st_.order)
     if (st_.g.nodes[i].per_frame && cache_.disk_enabled(st_.nodes[i])) types.insert(st_.g.nodes[i].type);
-  std::vector<std::pair<std::string, std::string>> entries;  // node type, key
+  std::vector<std::pair<std::string, std::vector<std::string>>> entries;  // node type, keys
+  std::int64_t count = 0;
   for (const auto& type : types) {
-    std::error_code ec;
-    for (std::filesystem::directory_iterator it(cache_.disk().dir() / type, ec), end; !ec && it != end;
-         it.increment(ec))
-      if (it->path().filename().string().front() != '.') entries.emplace_back(type, it->path().filename().string());
-    if (static_cast<std::int64_t>(entries.size()) >= r.count()) return every();
+    entries.emplace_back(type, entry_keys(cache_.disk(), type));
+    count += static_cast<std::int64_t>(entries.back().second.size());
   }
-  std::vector<std::int64_t> found(entries.size(), r.first - 1);  // r.first - 1: none
-  tbb::parallel_for(std::size_t{0}, entries.size(), [&](std::size_t k) {
-    const auto m = cache_.disk().probe(entries[k].first, entries[k].second, nullptr);
-    if (m && m->frame && *m->frame >= r.first && *m->frame <= r.last) found[k] = *m->frame;
-  });
-  for (std::int64_t f : found)
-    if (f >= r.first) frames.push_back(f);
+  // A run heals the indexes whatever its range (a cache is mostly run over short ranges, and a
+  // later plan of a long one reads them), once per entry; one process of a distributed run does.
+  const bool heal = !st_.planning && cache_.disk().writes() && (!st_.distributed() || st_.rank() == 0);
+  if (count >= r.count() && !heal) return every();
+  for (const auto& [type, keys] : entries)
+    for (const auto& frame : entry_frames(cache_.disk(), type, keys, heal))
+      if (frame && *frame >= r.first && *frame <= r.last) frames.push_back(*frame);
+  if (count >= r.count()) return every();
   std::sort(frames.begin(), frames.end());
   frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
   return frames;

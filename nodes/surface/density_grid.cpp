@@ -95,11 +95,13 @@ FloatGrid::Ptr grid_of(const Volume& v) { return v.grid() ? v.grid()->grid : nul
 // A large frame spends minutes in the splat loop and OpenVDB's filter and level set, none
 // of which returned to the node before it was done: an interrupt went unheard until then
 // (issue 15). The splat loop checks per chunk, OpenVDB's phases poll this interrupter, and
-// each stage ends with a check.
-struct Interrupter {
-  void start(const char* = nullptr) {}
-  void end() {}
-  bool wasInterrupted(int = -1) const { return cancellation::requested(); }
+// each stage ends with a check. It is an openvdb::util::NullInterrupter (whose methods are
+// virtual) and is passed as one, so that the calls below are the instantiations libopenvdb
+// already holds (OPENVDB_USE_EXPLICIT_INSTANTIATION): compiling MeshToVolume and Filter again
+// for an interrupter type of our own was most of this file's build time.
+struct Interrupter final : openvdb::util::NullInterrupter {
+  bool wasInterrupted(int = -1) override { return cancellation::requested(); }
+  openvdb::util::NullInterrupter& base() { return *this; }
 };
 
 void stop_if_interrupted() {
@@ -286,7 +288,7 @@ std::shared_ptr<Volume> level_set_of(const Polygons& polygons, const Origin& ori
     ls->setTransform(transform);
   } else {
     Interrupter interrupter;
-    ls = openvdb::tools::meshToLevelSet<FloatGrid>(interrupter, *transform, polygons.points, polygons.triangles,
+    ls = openvdb::tools::meshToLevelSet<FloatGrid>(interrupter.base(), *transform, polygons.points, polygons.triangles,
                                                    polygons.quads, half_width);
     stop_if_interrupted();
   }
@@ -548,7 +550,7 @@ void fill_density_grid(FloatGrid& grid, const std::vector<LeafT*>& leaves, const
   }
   if (s.smoothing > 0) {
     Interrupter interrupter;
-    openvdb::tools::Filter<FloatGrid, FloatGrid::ValueConverter<float>::Type, Interrupter> filter(grid, &interrupter);
+    openvdb::tools::Filter<FloatGrid, FloatGrid, openvdb::util::NullInterrupter> filter(grid, &interrupter.base());
     filter.gaussian(1, s.smoothing);
     stop_if_interrupted();
   }

@@ -1,16 +1,19 @@
 // The content-addressed cache: on disk (one folder per entry, HDF5 data plus a
 // JSON manifest, published by an atomic rename) and in memory (a byte-budgeted LRU).
 //
-// Layout: <cache_dir>/<NodeType>/<key>/{data.h5, manifest.json}
+// Layout: <cache_dir>/<NodeType>/<key>/{data.h5, manifest.json}, and per node type a frame
+// index <cache_dir>/<NodeType>/.frames (docs/formats.md).
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <list>
 #include <map>
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -81,9 +84,26 @@ class DiskCache {
   /// an unusable entry already there is moved aside and replaced.
   void store(EntryManifest manifest, const Outputs& outputs) const;
 
+  /// What frame each entry of `node_type` holds, as its type's frame index (`.frames`) records
+  /// it: calls `fn(key, frame)` for every line that checks out (frame nullopt: an entry of no
+  /// frame), in file order; a line that does not (torn by a crash or a full disk, edited) is
+  /// skipped. The index is a shortcut past the manifests, not the truth: a line may name an entry
+  /// since removed, and an entry may have no line (stored by an older version, or a crash between
+  /// its publication and its line), so a reader looks at the folder and reads the manifests of
+  /// the entries without a line. No index, or an unreadable one, is no line.
+  void read_frame_index(const std::string& node_type,
+                        const std::function<void(std::string_view key, std::optional<std::int64_t> frame)>& fn) const;
+  /// Appends the lines of `entries` (key, frame) to the frame index of `node_type`, each line
+  /// within one O_APPEND write, so that concurrent runs interleave whole lines. Nothing where the
+  /// mode does not write (`--cache read-only`); failures are ignored (an entry without a line
+  /// costs a reader its manifest).
+  void append_frame_index(const std::string& node_type,
+                          const std::vector<std::pair<std::string, std::optional<std::int64_t>>>& entries) const;
+
   /// Every valid-looking entry, oldest use first.
   std::vector<CacheEntryInfo> list() const;
   /// Removes least recently used entries until the total is at most `max_bytes`; returns bytes freed.
+  /// gc and clear rewrite each node type's frame index from the entries that remain.
   std::uint64_t gc(std::uint64_t max_bytes) const;
   /// Removes every entry; returns their count.
   std::size_t clear() const;
