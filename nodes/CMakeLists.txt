@@ -49,6 +49,14 @@ set_target_properties(spillway_common PROPERTIES EXPORT_NAME common)
 install(TARGETS spillway_common EXPORT SpillwayTargets)
 install(DIRECTORY common/ DESTINATION include/spillway/common FILES_MATCHING PATTERN "*.hpp")
 
+# OpenVDB is PRIVATE and only density_grid.cpp includes it (its headers are heavy); density_grid.hpp
+# forward-declares the grid. Defined first: Ninja starts the steps that are ready in the order of its
+# build file, and density_grid.cpp (OpenVDB's mesher) is the longest compile of the program, which
+# otherwise started last and ran alone on one core at the end of a fresh build (the registration order
+# is set below).
+spillway_family(surface
+  SOURCES surface/density_grid.cpp surface/marching_cubes_node.cpp surface/formats.cpp
+  PRIVATE TBB::tbb OpenVDB::openvdb)
 spillway_family(io
   SOURCES io/writer.cpp io/formats.cpp io/ply.cpp io/obj.cpp io/table_text.cpp io/replay_node.cpp io/axes.cpp
           io/vtp.cpp io/particle_reader_node.cpp io/ply_read.cpp io/file_series_node.cpp
@@ -67,11 +75,6 @@ spillway_family(database
           database/quality_node.cpp database/seam_measures.cpp database/assignment.cpp
           database/blend.cpp database/blend_node.cpp
   PRIVATE TBB::tbb)
-# OpenVDB is PRIVATE and only density_grid.cpp includes it (its headers are heavy); density_grid.hpp
-# forward-declares the grid.
-spillway_family(surface
-  SOURCES surface/density_grid.cpp surface/marching_cubes_node.cpp surface/formats.cpp
-  PRIVATE TBB::tbb OpenVDB::openvdb)
 # The Movie node (an MP4 film of the preview) needs FFmpeg's libraries; without them the family is built
 # without it and the program says so nowhere else, so say it here.
 set(preview_sources preview/image.cpp preview/png.cpp preview/render.cpp preview/preview_node.cpp preview/formats.cpp)
@@ -99,6 +102,18 @@ spillway_family(preview SOURCES ${preview_sources} PRIVATE ${preview_libs})
 if(LIBAV_FOUND)
   add_dependencies(spillway_preview spillway_movie)  # built whenever the family is
 endif()
+
+# The order the families register in (io first), whatever the order they are defined in above.
+set(registration_order spillway_io spillway_sph spillway_database spillway_surface spillway_preview)
+get_property(defined GLOBAL PROPERTY SPILLWAY_FAMILIES)
+list(SORT defined)
+set(sorted_order ${registration_order})
+list(SORT sorted_order)
+if(NOT defined STREQUAL sorted_order)
+  message(FATAL_ERROR "nodes/CMakeLists.txt: registration_order (${registration_order}) must name every family "
+                      "defined (${defined})")
+endif()
+set_property(GLOBAL PROPERTY SPILLWAY_FAMILIES ${registration_order})
 
 # Every family, for the program, the tests and the benchmarks. The program needs none of their symbols,
 # only their static registrations, so it links them even where the linker drops unused libraries.
