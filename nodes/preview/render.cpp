@@ -173,10 +173,11 @@ void add_particles(const Particles& particles, const Vec3& origin, double radius
   }
 }
 
-/// Bytes per pixel of the depth and normal buffers and the image, and per vertex, triangle and
-/// particle of the local copies and their projections.
-constexpr double kBytesPerPixel = 4.0 + 12.0 + 3.0, kBytesPerVertex = 2 * 24.0 + 32.0;
-constexpr double kBytesPerTriangle = 24.0, kBytesPerParticle = 24.0 + 8.0;
+/// Bytes per pixel of the depth and normal buffers and the image, and per vertex (position and
+/// normal in the local frame and in camera space), triangle (its three corners in camera space
+/// and its rows) and particle (its centre and its silhouette) of the copies the render makes.
+constexpr double kBytesPerPixel = 4.0 + 12.0 + 3.0, kBytesPerVertex = 24.0 + 24.0 + 48.0;
+constexpr double kBytesPerTriangle = 3 * 48.0 + 8.0, kBytesPerParticle = 24.0 + 56.0;
 
 /// The memory guard, before the buffers are allocated: returns the estimate in bytes, throws
 /// PreviewTooLarge when it is over memory_limit_mb.
