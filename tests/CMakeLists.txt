@@ -46,6 +46,8 @@ spillway_test(test_sph_nodes test_sph_nodes.cpp)
 spillway_test(test_sph_resume test_sph_resume.cpp)
 spillway_test(test_database test_database.cpp)
 spillway_test(test_sequencing test_sequencing.cpp)
+# A database read lazily (issue 16): the eager frames, hash and size; threads; a damaged group.
+spillway_test(test_lazy_group_db test_lazy_group_db.cpp)
 spillway_test(test_surface test_surface.cpp)
 target_link_libraries(test_surface PRIVATE OpenVDB::openvdb TBB::tbb)  # reads the .vdb files back
 spillway_test(test_blend test_blend.cpp)

@@ -508,6 +508,7 @@ std::vector<std::size_t> Group::shape(const std::string& name) const {
   require_open(id_, where_);
   const std::string target = join_where(where_, name);
   OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
   const int rank = H5Sget_simple_extent_ndims(d.space.get());
   if (rank < 0) fail("cannot read the dataspace of " + target);
   std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
@@ -551,9 +552,55 @@ void Group::read_into(const std::string& name, std::span<T> out) const {
   }
 }
 
+template <class T>
+void Group::read_rows(const std::string& name, std::size_t first, std::size_t count, std::span<T> out) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
+  const int rank = H5Sget_simple_extent_ndims(d.space.get());
+  if (rank < 1) throw Error(target + ": has no rows to read (a scalar dataset)");
+  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
+  if (H5Sget_simple_extent_dims(d.space.get(), dims.data(), nullptr) < 0) fail("cannot read the dataspace of " + target);
+  if (first > dims[0] || count > dims[0] - first) {
+    throw Error(target + ": rows " + std::to_string(first) + ".." + std::to_string(first + count) +
+                " asked of a dataset of " + std::to_string(dims[0]) + " rows");
+  }
+  const std::size_t per_row = dims[0] == 0 ? 0 : d.count / static_cast<std::size_t>(dims[0]);
+  if (out.size() != count * per_row) {
+    throw Error(target + ": " + std::to_string(count) + " rows hold " + std::to_string(count * per_row) +
+                " elements, the buffer " + std::to_string(out.size()));
+  }
+  if (out.empty()) return;
+  // The whole dataset's declared size, as read() checks it: a caller may read one row first to have
+  // a damaged file's declaration refused before it sizes a buffer by it (group_db.cpp does).
+  check_declared_size(d, target);
+  std::vector<hsize_t> start(dims.size(), 0), extent = dims;
+  start[0] = first;
+  extent[0] = count;
+  if (H5Sselect_hyperslab(d.space.get(), H5S_SELECT_SET, start.data(), nullptr, extent.data(), nullptr) < 0) {
+    fail("cannot select rows of " + target);
+  }
+  // The memory space of the selection's own shape: HDF5 then copies the rows in one piece.
+  Handle memory = checked(H5Screate_simple(rank, extent.data(), nullptr), H5Sclose, "cannot create dataspace for " + target);
+  if (H5Dread(d.dataset.get(), Types<T>::memory(), memory.get(), d.space.get(), H5P_DEFAULT, out.data()) < 0) {
+    fail("cannot read rows of dataset " + target);
+  }
+}
+
+Group Group::reopen() const {
+  Lock lock;
+  require_open(id_, where_);
+  const hid_t again = H5Gopen2(id_, ".", H5P_DEFAULT);
+  if (again < 0) fail("cannot open group " + where_ + " again");
+  return Group(again, where_);
+}
+
 #define SPILLWAY_H5_INSTANTIATE(T)                                  \
   template std::vector<T> Group::read<T>(const std::string&) const; \
-  template void Group::read_into<T>(const std::string&, std::span<T>) const;
+  template void Group::read_into<T>(const std::string&, std::span<T>) const; \
+  template void Group::read_rows<T>(const std::string&, std::size_t, std::size_t, std::span<T>) const;
 SPILLWAY_H5_INSTANTIATE(float)
 SPILLWAY_H5_INSTANTIATE(double)
 SPILLWAY_H5_INSTANTIATE(std::int32_t)

@@ -38,7 +38,7 @@ struct LayerCopy {
   std::uint64_t tag = 0;
 };
 inline constexpr std::uint64_t kLayerIds = std::uint64_t{1} << 63;
-std::vector<LayerCopy> layer_copies(const Group& layer, const Sequence& sequence, std::int64_t frame);
+std::vector<LayerCopy> layer_copies(const GroupInfo& layer, const Sequence& sequence, std::int64_t frame);
 
 /// A group's particles of non-zero cross-fade weight (seam_weight of their entry times), in index
 /// order, with that weight: the same in every emission of the group, and most of a group's particles

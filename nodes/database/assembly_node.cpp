@@ -52,9 +52,9 @@ class FrameAssembly final : public Node {
   void compute(ComputeContext& ctx) override {
     const auto db = ctx.input_as<GroupDB>("db");
     const auto seq = ctx.input_as<Sequence>("sequence");
-    if (seq->groups() != db->groups().size()) {
+    if (seq->groups() != db->group_count()) {  // group_count(), not groups(): that would read them all
       throw NodeError("the sequence is over " + std::to_string(seq->groups()) + " groups, the database has " +
-                          std::to_string(db->groups().size()),
+                          std::to_string(db->group_count()),
                       "connect the MarkovSequencer built from this database");
     }
     try {

@@ -4,8 +4,14 @@
 #include <cmath>
 #include <cstdio>
 #include <algorithm>
+#include <cstdlib>
+#include <mutex>
+#include <new>
 #include <numeric>
+#include <span>
 #include <stdexcept>
+
+#include <sys/mman.h>
 
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
@@ -43,7 +49,129 @@ std::array<double, 3> read3(const h5::Group& group, const char* name) {
   return {v[0], v[1], v[2]};
 }
 
+/// Each of n particles' first and last row alive in `alive` [rows, n] (Group::born, dies).
+void derive_lifetimes(const std::uint8_t* alive, std::size_t n, std::size_t rows, Group& g) {
+  g.born.assign(n, static_cast<std::uint32_t>(rows));
+  g.dies.assign(n, 0);
+  for (std::size_t r = 0; r < rows; ++r) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!alive[r * n + i]) continue;
+      g.born[i] = std::min(g.born[i], static_cast<std::uint32_t>(r));
+      g.dies[i] = static_cast<std::uint32_t>(r);
+    }
+  }
+}
+
+GroupInfo info_of(const Group& g) {
+  GroupInfo info;
+  info.capture_frame = g.capture_frame;
+  info.first_frame = g.first_frame;
+  info.particles = g.size();
+  info.frames = g.frames();
+  info.duration = g.duration;
+  info.has_entry = g.has_entry();
+  info.has_core = !g.core.empty();
+  info.has_velocity = g.has_velocity();
+  return info;
+}
+
+std::size_t elements(const std::vector<std::size_t>& shape) {
+  std::size_t n = 1;
+  for (std::size_t d : shape) n *= d;
+  return n;
+}
+
+/// The first non-finite number of `values`, described, if any.
+std::optional<std::string> non_finite(std::span<const float> values, const char* what) {
+  for (float v : values)
+    if (!std::isfinite(v)) return std::string("has a non-finite ") + what;
+  return std::nullopt;
+}
+
+/// Rows read together by the per-frame path: a frame reads two rows of each emission, and the next
+/// frames the rows after them. Measured on the river (frame 10^6 alone, 77 emissions): one row per
+/// read is the fastest, since copying data costs more here than HDF5's ~30 us per call; 2, 4 and 8
+/// rows per read read 1.5, 2.4 and 4.4 times the rows' bytes.
+constexpr std::size_t kRowsPerBlock = 1;
+
+/// Memory for what the per-frame path reads, in chunks advised to use 2 MiB pages (a hint; without
+/// transparent huge pages nothing changes). Filling fresh 4 KiB pages costs a page fault each, and
+/// on a virtual machine 16 MB of them cost more than reading the data; 2 MiB pages cost 1/512 of
+/// the faults. Never freed before the database: the rows read stay for the next frames.
+class RowArena {
+ public:
+  template <class T>
+  T* take(std::size_t count) {
+    const std::size_t bytes = (count * sizeof(T) + 63) & ~std::size_t{63};
+    std::lock_guard lock(mutex_);
+    if (bytes > left_) {
+      constexpr std::size_t kHuge = std::size_t{2} << 20;
+      const std::size_t size = std::max<std::size_t>(8 * kHuge, (bytes + kHuge - 1) & ~(kHuge - 1));
+      void* chunk = std::aligned_alloc(kHuge, size);
+      if (chunk == nullptr) throw std::bad_alloc();
+      chunks_.emplace_back(static_cast<std::byte*>(chunk));
+      (void)::madvise(chunk, size, MADV_HUGEPAGE);
+      next_ = static_cast<std::byte*>(chunk);
+      left_ = size;
+    }
+    T* out = reinterpret_cast<T*>(next_);
+    next_ += bytes;
+    left_ -= bytes;
+    return out;
+  }
+
+ private:
+  struct Free {
+    void operator()(std::byte* p) const { std::free(p); }
+  };
+  std::mutex mutex_;
+  std::vector<std::unique_ptr<std::byte, Free>> chunks_;
+  std::byte* next_ = nullptr;
+  std::size_t left_ = 0;
+};
+
 }  // namespace
+
+std::size_t GroupInfo::bytes() const {
+  const std::size_t n = particles, cells = frames * particles;
+  return n * 8 + cells * 3 * 4 + cells + n * 3 * 4 + (has_entry ? n * 4 : 0) + (has_core ? n : 0) +
+         (has_velocity ? cells * 3 * 4 : 0);
+}
+
+/// What a lazily loaded database has read of its file. Each group (the layer last) has a stage,
+/// and its trajectory and velocity rows in blocks of kRowsPerBlock, each read once; a mutex per
+/// group serialises its reads (HDF5 itself takes its own lock inside every call, h5.cpp).
+struct GroupDB::Lazy {
+  enum Stage : int { kNothing = 0, kOutline = 1, kWhole = 2 };
+  struct Block {
+    std::atomic<bool> ready{false};
+    float* trajectory = nullptr;  ///< in `arena`, taken on the first try (a failed read retries into it)
+    float* velocity = nullptr;
+  };
+  struct Slot {
+    std::string name;  ///< "group_000012" or "layer"
+    std::mutex mutex;
+    std::atomic<int> stage{kNothing};
+    std::uint8_t* alive = nullptr;  ///< the whole of it, in `arena`, read with the outline
+    std::unique_ptr<Block[]> blocks;  ///< made with the outline, once the frame count is checked
+  };
+  h5::Group file;  ///< the value's group, opened again: it keeps the file open while the value lives
+  std::int64_t version = 0;
+  std::unique_ptr<Slot[]> slots;
+  RowArena arena;
+  std::atomic<std::size_t> bytes_read{0};
+
+  /// Runs a read of slot `s`'s group; any failure becomes an error naming the file and the group.
+  template <class F>
+  void read(const Slot& s, F&& f) const {
+    try {
+      f(file.open_group(s.name));
+    } catch (const std::exception& e) {
+      throw_load_error("group database", file.where(), "cannot read '" + s.name + "' (" + e.what() +
+                                                           "); the file is damaged or changed since it was opened");
+    }
+  }
+};
 
 GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper,
                  double fps, std::string source, std::vector<Group> groups, OverlapInfo overlap,
@@ -58,29 +186,199 @@ GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, 
   for (std::size_t k = 0; k < all.size(); ++k) {
     Group& g = *all[k];
     check_group(g, k);
-    const std::size_t n = g.size(), rows = g.frames();
-    g.born.assign(n, static_cast<std::uint32_t>(rows));
-    g.dies.assign(n, 0);
-    for (std::size_t r = 0; r < rows; ++r) {
-      for (std::size_t i = 0; i < n; ++i) {
-        if (!g.alive[r * n + i]) continue;
-        g.born[i] = std::min(g.born[i], static_cast<std::uint32_t>(r));
-        g.dies[i] = static_cast<std::uint32_t>(r);
-      }
-    }
+    derive_lifetimes(g.alive.data(), g.size(), g.frames(), g);
+    infos_.push_back(info_of(g));
   }
 }
 
+// The lazy form: groups_ and layer_ hold each group's metadata only, until it is read.
+GroupDB::GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper,
+                 double fps, std::string source, OverlapInfo overlap, std::vector<GroupInfo> infos,
+                 std::unique_ptr<Lazy> lazy)
+    : origin_(origin), box_lower_(box_lower), box_upper_(box_upper), fps_(fps), source_(std::move(source)),
+      overlap_(overlap), infos_(std::move(infos)), lazy_(std::move(lazy)) {
+  if (!(std::isfinite(fps_) && fps_ > 0.0)) throw std::invalid_argument("group database: fps must be positive");
+  const bool layer = lazy_->slots[infos_.size() - 1].name == "layer";
+  groups_.resize(infos_.size() - (layer ? 1 : 0));
+  if (layer) layer_.emplace();
+  for (std::size_t j = 0; j < infos_.size(); ++j) {
+    Group& g = j < groups_.size() ? groups_[j] : *layer_;
+    g.capture_frame = infos_[j].capture_frame;
+    g.first_frame = infos_[j].first_frame;
+    g.duration = infos_[j].duration;
+  }
+}
+
+GroupDB::~GroupDB() = default;
+
 std::size_t GroupDB::bytes() const {
   std::size_t total = sizeof(*this) + source_.size();
-  for (const Group& g : groups_) total += group_bytes(g);
-  if (layer_) total += group_bytes(*layer_);
+  for (const GroupInfo& info : infos_) total += info.bytes();
   return total;
 }
 
-std::size_t GroupDB::group_bytes(const Group& g) {
-  return g.ids.size() * 8 + g.trajectory.size() * 4 + g.alive.size() + g.velocity_at_capture.size() * 4 +
-         g.entry.size() * 4 + g.core.size() + g.velocity.size() * 4;
+std::size_t GroupDB::bytes_read() const {
+  return lazy_ ? lazy_->bytes_read.load() : 0;
+}
+
+std::size_t GroupDB::slot_index(std::size_t k) const {
+  if (k == kLayer && layer_) return groups_.size();
+  if (k >= groups_.size()) {
+    throw std::out_of_range("group database: no group " + (k == kLayer ? std::string("'layer'") : std::to_string(k)) +
+                            " (it holds " + std::to_string(groups_.size()) + ")");
+  }
+  return k;
+}
+
+Group& GroupDB::slot_group(std::size_t k) const {
+  return k == kLayer ? *layer_ : groups_[k];
+}
+
+const GroupInfo& GroupDB::info(std::size_t k) const {
+  return infos_[slot_index(k)];
+}
+
+const std::vector<Group>& GroupDB::groups() const {
+  read_all();
+  return groups_;
+}
+
+const Group& GroupDB::group(std::size_t k) const {
+  slot_index(k);
+  read_whole(k);
+  return slot_group(k);
+}
+
+const Group* GroupDB::layer() const {
+  if (!layer_) return nullptr;
+  read_whole(kLayer);
+  return &*layer_;
+}
+
+const Group& GroupDB::outline(std::size_t k) const {
+  slot_index(k);
+  read_outline(k);
+  return slot_group(k);
+}
+
+void GroupDB::read_all() const {
+  if (!lazy_) return;
+  for (std::size_t k = 0; k < groups_.size(); ++k) read_whole(k);
+  if (layer_) read_whole(kLayer);
+}
+
+void GroupDB::read_outline(std::size_t k) const {
+  if (!lazy_) return;
+  Lazy::Slot& s = lazy_->slots[slot_index(k)];
+  if (s.stage.load(std::memory_order_acquire) >= Lazy::kOutline) return;
+  std::lock_guard lock(s.mutex);
+  if (s.stage.load(std::memory_order_relaxed) >= Lazy::kOutline) return;
+  const GroupInfo& info = infos_[slot_index(k)];
+  const std::size_t n = info.particles;
+  Group& g = slot_group(k);
+  lazy_->read(s, [&](const h5::Group& in) {
+    // Read into a copy and moved in whole: a failed read leaves the group as it was, to fail again.
+    // The per-frame path needs only these; core and velocity_at_capture come with the whole group.
+    Group read;
+    // The sizes the file declares are checked against the data it holds before anything is sized by
+    // them (a damaged or hostile file may declare terabytes): n by reading ids, alive's frames x n by
+    // reading one row of it (read_rows checks the whole dataset first), and only then its buffer.
+    read.ids = in.read<std::uint64_t>("ids");
+    if (info.has_entry) read.entry = in.read<float>("entry");
+    if (read.ids.size() != n || read.entry.size() != (info.has_entry ? n : 0)) {
+      throw std::runtime_error("its arrays are not the sizes the file declared when it was opened");
+    }
+    std::vector<std::uint8_t> last_row(n);
+    in.read_rows<std::uint8_t>("alive", info.frames - 1, 1, last_row);
+    if (s.alive == nullptr) s.alive = lazy_->arena.take<std::uint8_t>(info.frames * n);
+    in.read_into<std::uint8_t>("alive", std::span<std::uint8_t>(s.alive, info.frames * n));
+    if (!s.blocks) s.blocks = std::make_unique<Lazy::Block[]>((info.frames + kRowsPerBlock - 1) / kRowsPerBlock);
+    derive_lifetimes(s.alive, n, info.frames, read);
+    g.ids = std::move(read.ids);
+    g.entry = std::move(read.entry);
+    g.born = std::move(read.born);
+    g.dies = std::move(read.dies);
+  });
+  lazy_->bytes_read += info.frames * n + 8 * n + (info.has_entry ? 4 * n : 0);
+  s.stage.store(Lazy::kOutline, std::memory_order_release);
+}
+
+void GroupDB::read_whole(std::size_t k) const {
+  if (!lazy_) return;
+  Lazy::Slot& s = lazy_->slots[slot_index(k)];
+  if (s.stage.load(std::memory_order_acquire) >= Lazy::kWhole) return;
+  read_outline(k);
+  std::lock_guard lock(s.mutex);
+  if (s.stage.load(std::memory_order_relaxed) >= Lazy::kWhole) return;
+  const GroupInfo& info = infos_[slot_index(k)];
+  Group& g = slot_group(k);
+  lazy_->read(s, [&](const h5::Group& in) {
+    const std::size_t n = info.particles, cells = info.frames * n;
+    std::vector<float> velocity_at_capture = in.read<float>("velocity_at_capture");
+    std::vector<std::uint8_t> core;
+    if (info.has_core) core = in.read<std::uint8_t>("core");
+    std::vector<float> trajectory = in.read<float>("trajectory"), velocity;
+    if (info.has_velocity) velocity = in.read<float>("velocity");
+    if (velocity_at_capture.size() != 3 * n || core.size() != (info.has_core ? n : 0) ||
+        trajectory.size() != 3 * cells || velocity.size() != (info.has_velocity ? 3 * cells : 0)) {
+      throw std::runtime_error("its arrays are not the sizes the file declared when it was opened");
+    }
+    if (auto bad = non_finite(trajectory, "trajectory position")) throw std::runtime_error(*bad);
+    if (auto bad = non_finite(velocity, "velocity")) throw std::runtime_error(*bad);
+    g.velocity_at_capture = std::move(velocity_at_capture);
+    g.core = std::move(core);
+    g.trajectory = std::move(trajectory);
+    g.velocity = std::move(velocity);
+    g.alive.assign(s.alive, s.alive + cells);  // the outline's, read already
+  });
+  lazy_->bytes_read += info.bytes() - info.frames * info.particles - 8 * info.particles -
+                       (info.has_entry ? 4 * info.particles : 0);
+  s.stage.store(Lazy::kWhole, std::memory_order_release);
+}
+
+GroupRow GroupDB::row(std::size_t k, std::size_t r) const {
+  const std::size_t j = slot_index(k);
+  const GroupInfo& info = infos_[j];
+  if (r >= info.frames) {
+    throw std::out_of_range("group database: row " + std::to_string(r) + " of a group of " +
+                            std::to_string(info.frames) + " rows");
+  }
+  const std::size_t n = info.particles, width = 3 * n;
+  const Group& g = slot_group(k);
+  if (!lazy_) {
+    return {g.trajectory.data() + r * width, info.has_velocity ? g.velocity.data() + r * width : nullptr,
+            g.alive.data() + r * n};
+  }
+  read_outline(k);  // first: it checks the particle count against the file before blocks are sized by it
+  Lazy::Slot& s = lazy_->slots[j];
+  const std::uint8_t* alive = s.alive + r * n;
+  if (s.stage.load(std::memory_order_acquire) >= Lazy::kWhole) {
+    return {g.trajectory.data() + r * width, info.has_velocity ? g.velocity.data() + r * width : nullptr, alive};
+  }
+  Lazy::Block& b = s.blocks[r / kRowsPerBlock];
+  const std::size_t first = r - r % kRowsPerBlock;
+  if (!b.ready.load(std::memory_order_acquire)) {
+    std::lock_guard lock(s.mutex);
+    if (!b.ready.load(std::memory_order_relaxed)) {
+      const std::size_t count = std::min(kRowsPerBlock, info.frames - first);
+      if (b.trajectory == nullptr) {
+        b.trajectory = lazy_->arena.take<float>(count * width);
+        if (info.has_velocity) b.velocity = lazy_->arena.take<float>(count * width);
+      }
+      lazy_->read(s, [&](const h5::Group& in) {
+        const std::span<float> trajectory(b.trajectory, count * width);
+        const std::span<float> velocity(b.velocity, info.has_velocity ? count * width : 0);
+        in.read_rows<float>("trajectory", first, count, trajectory);
+        if (info.has_velocity) in.read_rows<float>("velocity", first, count, velocity);
+        if (auto bad = non_finite(trajectory, "trajectory position")) throw std::runtime_error(*bad);
+        if (auto bad = non_finite(velocity, "velocity")) throw std::runtime_error(*bad);
+      });
+      lazy_->bytes_read += count * width * 4 * (info.has_velocity ? 2 : 1);
+      b.ready.store(true, std::memory_order_release);
+    }
+  }
+  const std::size_t at = (r - first) * width;
+  return {b.trajectory + at, info.has_velocity ? b.velocity + at : nullptr, alive};
 }
 
 namespace {
@@ -94,6 +392,7 @@ void describe(h5::Group& group, const std::string& dataset, const char* unit, co
 }  // namespace
 
 void GroupDB::save_fields(h5::Group& group) const {
+  read_all();
   group.set_attr("schema_version", kGroupDbSchemaVersion);
   group.set_attr("fps", fps_);
   group.set_attr("source", source_);
@@ -140,7 +439,10 @@ void GroupDB::save_group(h5::Group& out, const Group& g) {
     if (g.has_velocity()) describe(out, "velocity", "m/s", "velocities [frame, particle, xyz]");
 }
 
+// The same content hashes the same read eagerly or lazily; hashing reads every group (only tests and
+// writers' manifests hash a value, never the per-frame path).
 void GroupDB::hash_fields(Hasher& hasher) const {
+  read_all();
   hasher.u64(static_cast<std::uint64_t>(kGroupDbSchemaVersion)).f64(fps_).str(source_);
   for (double v : origin_) hasher.f64(v);
   for (double v : box_lower_) hasher.f64(v);
@@ -165,6 +467,9 @@ void GroupDB::hash_fields(Hasher& hasher) const {
 }
 
 std::optional<std::string> GroupDB::find_non_finite() const {
+  // A lazily loaded database checks each array as it reads it (a non-finite one is an error naming the
+  // file then): nothing is read here, so that the GroupDB node's output check does not read it all.
+  if (lazy_) return std::nullopt;
   for (std::size_t k = 0; k < groups_.size(); ++k) {
     for (float v : groups_[k].trajectory) {
       if (!std::isfinite(v)) return "group " + std::to_string(k) + " has a non-finite trajectory position";
@@ -182,24 +487,24 @@ std::optional<std::string> GroupDB::find_non_finite() const {
 
 std::string GroupDB::summary() const {
   std::size_t particles = 0;
-  for (const Group& g : groups_) particles += g.size();
+  for (std::size_t k = 0; k < groups_.size(); ++k) particles += infos_[k].particles;
   return "group_db " + std::to_string(groups_.size()) + " groups, " + std::to_string(particles) + " particles" +
-         (layer_ ? ", standing water " + std::to_string(layer_->size()) : std::string());
+         (layer_ ? ", standing water " + std::to_string(info(kLayer).particles) : std::string());
 }
 
 bool GroupDB::has_entry_times() const {
   if (groups_.empty()) return false;
-  for (const Group& g : groups_)
-    if (!g.has_entry()) return false;
+  for (std::size_t k = 0; k < groups_.size(); ++k)
+    if (!infos_[k].has_entry) return false;
   return true;
 }
 
 double GroupDB::mean_capture_interval() const {
   double sum = 0.0;
   bool durations = !groups_.empty();
-  for (const Group& g : groups_) {
-    durations = durations && g.duration > 0.0;
-    sum += g.duration;
+  for (std::size_t k = 0; k < groups_.size(); ++k) {
+    durations = durations && infos_[k].duration > 0.0;
+    sum += infos_[k].duration;
   }
   if (durations) return sum / static_cast<double>(groups_.size());
   if (groups_.size() < 2) return 0.0;
@@ -207,28 +512,34 @@ double GroupDB::mean_capture_interval() const {
          static_cast<double>(groups_.size() - 1);
 }
 
-Group GroupDB::load_group(const h5::Group& in, std::int64_t version) {
-  Group g;
-  g.capture_frame = in.attr_int("capture_frame");
-  g.first_frame = in.attr_int("first_frame");
-  g.ids = in.read<std::uint64_t>("ids");
-  const std::size_t n = g.ids.size();
+GroupInfo GroupDB::read_info(const h5::Group& in, std::int64_t version) {
+  GroupInfo info;
+  info.capture_frame = in.attr_int("capture_frame");
+  info.first_frame = in.attr_int("first_frame");
+  const std::size_t n = elements(in.shape("ids"));
   const auto shape = in.shape("trajectory");
-  if (shape.size() != 3 || shape[1] != n || shape[2] != 3) throw_load_error("group database", in.where(), "'trajectory' is not [frames, n, 3]");
-  if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) throw_load_error("group database", in.where(), "'alive' is not [frames, n]");
-  g.trajectory = in.read<float>("trajectory");
-  g.alive = in.read<std::uint8_t>("alive");
-  g.velocity_at_capture = in.read<float>("velocity_at_capture");
+  const auto refuse = [&](const std::string& why) { throw_load_error("group database", in.where(), why); };
+  if (shape.size() != 3 || shape[1] != n || shape[2] != 3) refuse("'trajectory' is not [frames, n, 3]");
+  if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) refuse("'alive' is not [frames, n]");
+  if (elements(in.shape("velocity_at_capture")) != 3 * n) refuse("velocity_at_capture is not n x 3");
+  if (n == 0) refuse("has no particles");
+  if (shape[0] == 0) refuse("alive is not frames x n");
+  info.particles = n;
+  info.frames = shape[0];
   if (version >= 2) {
-    g.duration = in.attr_double("duration");
-    if (in.has("entry")) g.entry = in.read<float>("entry");
-    if (in.has("core")) g.core = in.read<std::uint8_t>("core");
-    if (in.has("velocity")) {
-      if (in.shape("velocity") != shape) throw_load_error("group database", in.where(), "'velocity' is not [frames, n, 3]");
-      g.velocity = in.read<float>("velocity");
-    }
+    info.duration = in.attr_double("duration");
+    info.has_entry = in.has("entry");
+    info.has_core = in.has("core");
+    info.has_velocity = in.has("velocity");
+    if (info.has_entry && elements(in.shape("entry")) != n) refuse("entry is not n");
+    if (info.has_core && elements(in.shape("core")) != n) refuse("core is not n");
+    if (info.has_velocity && in.shape("velocity") != shape) refuse("'velocity' is not [frames, n, 3]");
   }
-  return g;
+  if (!(std::isfinite(info.duration) && info.duration >= 0.0)) refuse("duration must be >= 0");
+  if (info.capture_frame < info.first_frame || info.capture_frame > info.last_frame()) {
+    refuse("capture_frame outside its trajectory");
+  }
+  return info;
 }
 
 ValuePtr GroupDB::load(const h5::Group& group) {
@@ -256,15 +567,25 @@ ValuePtr GroupDB::load(const h5::Group& group) {
     throw_load_error("group database", group.where(), "says it holds " + std::to_string(count) + " groups, but " +
                                                           std::to_string(held) + " are in the file (truncated, or not written by a Writer)");
   }
-  std::vector<Group> groups;
-  groups.reserve(held);
+  // The metadata of every group now (attributes and shapes), their arrays when they are first used.
+  std::vector<std::string> names;
+  std::vector<GroupInfo> infos;
   for (std::size_t k = 0; k < held; ++k) {
     const std::string name = group_name(k);
     if (!group.has(name)) throw_load_error("group database", group.where(), "is missing '" + name + "' (truncated?)");
-    groups.push_back(load_group(group.open_group(name), version));
+    infos.push_back(read_info(group.open_group(name), version));
+    names.push_back(name);
   }
-  std::optional<Group> layer;
-  if (version >= 2 && group.has("layer")) layer = load_group(group.open_group("layer"), version);
+  // A layer of no particles is none (as the constructor drops one).
+  if (version >= 2 && group.has("layer") && elements(group.open_group("layer").shape("ids")) > 0) {
+    infos.push_back(read_info(group.open_group("layer"), version));
+    names.push_back("layer");
+  }
+  auto lazy = std::make_unique<Lazy>();
+  lazy->file = group.reopen();
+  lazy->version = version;
+  lazy->slots = std::make_unique<Lazy::Slot[]>(names.size());
+  for (std::size_t j = 0; j < names.size(); ++j) lazy->slots[j].name = names[j];
   OverlapInfo overlap;
   if (version >= 2) {
     overlap.overlap_frames = group.attr_double("overlap_frames");
@@ -273,9 +594,14 @@ ValuePtr GroupDB::load(const h5::Group& group) {
     if (group.has_attr("source_last_frame")) overlap.source_last_frame = group.attr_int("source_last_frame");
   }
   try {
-    return std::make_shared<GroupDB>(read3(group, "origin"), read3(group, "box_lower"), read3(group, "box_upper"),
-                                     group.attr_double("fps"), group.attr_string("source"), std::move(groups), overlap,
-                                     std::move(layer));
+    if (infos.empty()) {  // nothing to read later
+      return std::make_shared<GroupDB>(read3(group, "origin"), read3(group, "box_lower"), read3(group, "box_upper"),
+                                       group.attr_double("fps"), group.attr_string("source"), std::vector<Group>{},
+                                       overlap);
+    }
+    return std::shared_ptr<GroupDB>(new GroupDB(read3(group, "origin"), read3(group, "box_lower"),
+                                                read3(group, "box_upper"), group.attr_double("fps"),
+                                                group.attr_string("source"), overlap, std::move(infos), std::move(lazy)));
   } catch (const std::invalid_argument& e) {
     throw_load_error("group database", group.where(), e.what());
   }

@@ -32,10 +32,18 @@
 //             FrameAssembly replays it as a loop of its frames with a cross-fade at the wrap
 // A particle's positions at capture are trajectory row (capture_frame - first_frame).
 // Schema 1 files (no entry, core, velocity) load as groups that are all core, with velocities from positions.
+//
+// A database loaded from a file (a cache entry, or a GroupDB node's `file`) is read lazily: load()
+// reads the attributes and dataset shapes only, and keeps the file open (h5::Group::reopen) for as
+// long as the value lives. A group's arrays are read when a consumer first asks for them: groups(),
+// group(k) and layer() read whole groups; the per-frame path (FrameAssembly) reads a group's ids,
+// entry and alive (outline) and only the rows of trajectory and velocity its frame shows (row).
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -76,6 +84,28 @@ struct Group {
   const float* velocity_at(std::size_t row, std::size_t particle) const { return &velocity[3 * (row * size() + particle)]; }
 };
 
+/// What a group is without its arrays (a lazily loaded database knows it from the file's attributes
+/// and dataset shapes before reading any of them).
+struct GroupInfo {
+  std::int64_t capture_frame = 0;
+  std::int64_t first_frame = 0;
+  std::size_t particles = 0;
+  std::size_t frames = 0;
+  double duration = 0.0;
+  bool has_entry = false, has_core = false, has_velocity = false;
+  std::int64_t last_frame() const { return first_frame + static_cast<std::int64_t>(frames) - 1; }
+  /// The bytes its arrays take in memory (what Group's vectors hold once read).
+  std::size_t bytes() const;
+};
+
+/// One recorded row of a group: n particles' positions (offsets from the origin), velocities and
+/// alive flags.
+struct GroupRow {
+  const float* trajectory = nullptr;  ///< n * 3
+  const float* velocity = nullptr;    ///< n * 3, m/s; null in a schema-1 group
+  const std::uint8_t* alive = nullptr;  ///< n
+};
+
 /// How a database's groups overlap (schema 2; all zero for a schema-1 database).
 struct OverlapInfo {
   double overlap_frames = 0.0;  ///< the cross-fade length the margins were sized for
@@ -92,11 +122,19 @@ class GroupDB final : public TypedValue<GroupDB> {
   GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper, double fps,
           std::string source, std::vector<Group> groups, OverlapInfo overlap = {},
           std::optional<Group> layer = std::nullopt);
+  ~GroupDB() override;
+  GroupDB(const GroupDB&) = delete;
+  GroupDB& operator=(const GroupDB&) = delete;
+  /// The size of the whole database in memory, read or not: what an eager load held, and what a lazy
+  /// one holds at most once every group has been read (the memory budget counts it at that size). The
+  /// rows the per-frame path reads of a group that is later read whole too are not counted again.
   std::size_t bytes() const override;
   std::optional<std::string> find_non_finite() const override;
   std::string summary() const override;
-  /// Throws h5 errors (corrupt entry) on a wrong shape, and std::runtime_error
-  /// naming the file on a wrong type or schema version.
+  /// Reads the metadata and keeps the file open; the arrays are read on first use (see the layout
+  /// above). Throws h5 errors (corrupt entry) on a wrong shape, and std::runtime_error naming the file
+  /// on a wrong type or schema version. A group that cannot be read when it is first used (the file
+  /// damaged since) throws std::runtime_error naming the file and the group then, each time it is asked for.
   static ValuePtr load(const h5::Group& group);
 
   const std::array<double, 3>& origin() const { return origin_; }
@@ -104,12 +142,31 @@ class GroupDB final : public TypedValue<GroupDB> {
   const std::array<double, 3>& box_upper() const { return box_upper_; }
   double fps() const { return fps_; }
   const std::string& source() const { return source_; }
-  const std::vector<Group>& groups() const { return groups_; }
+  /// Every group, whole: reads all of them from a lazily loaded file first (once; thread-safe).
+  const std::vector<Group>& groups() const;
+  std::size_t group_count() const { return groups_.size(); }
+  /// Refers to the standing water in info(), outline() and row().
+  static constexpr std::size_t kLayer = std::numeric_limits<std::size_t>::max();
+  /// Group k's metadata (k < group_count(), or kLayer when has_layer()); reads nothing.
+  const GroupInfo& info(std::size_t k) const;
+  /// Group k whole (read on first use; thread-safe).
+  const Group& group(std::size_t k) const;
+  /// What the per-frame path needs of group k (or kLayer) besides its rows, read on first use
+  /// (thread-safe): its ids, entry, born and dies, and the metadata fields. The other arrays may be empty
+  /// here (so frames(), is_alive(), is_core(), position(), velocity_at() and has_velocity()
+  /// are not to be used; info() has the counts): read rows with row(), whole groups with group().
+  const Group& outline(std::size_t k) const;
+  /// Row r of group k's (or kLayer's) trajectory, velocity and alive, read on first use with the rows
+  /// beside it (thread-safe); the pointers stay valid while the database lives.
+  GroupRow row(std::size_t k, std::size_t r) const;
+  /// Bytes read from the file so far (0 for a database built in memory): how far a lazy load has gone.
+  std::size_t bytes_read() const;
   /// Mean number of frames between successive captures (0 with fewer than two groups).
   double mean_capture_interval() const;
   const OverlapInfo& overlap() const { return overlap_; }
-  /// The standing water no group holds (see the layout above); null when there is none.
-  const Group* layer() const { return layer_ ? &*layer_ : nullptr; }
+  /// The standing water no group holds (see the layout above), whole; null when there is none.
+  const Group* layer() const;
+  bool has_layer() const { return layer_.has_value(); }
   /// True when every group has entry times (a schema-2 database built with overlap margins).
   bool has_entry_times() const;
 
@@ -117,15 +174,26 @@ class GroupDB final : public TypedValue<GroupDB> {
   void save_fields(h5::Group& group) const override;
   void hash_fields(Hasher& hasher) const override;
   static void save_group(h5::Group& out, const Group& g);
-  static Group load_group(const h5::Group& in, std::int64_t version);
-  static std::size_t group_bytes(const Group& g);
+  struct Lazy;  // the open file and what has been read of it (group_db.cpp)
+  GroupDB(std::array<double, 3> origin, std::array<double, 3> box_lower, std::array<double, 3> box_upper, double fps,
+          std::string source, OverlapInfo overlap, std::vector<GroupInfo> infos, std::unique_ptr<Lazy> lazy);
+  static GroupInfo read_info(const h5::Group& in, std::int64_t version);
+  Group& slot_group(std::size_t k) const;
+  std::size_t slot_index(std::size_t k) const;
+  void read_outline(std::size_t k) const;
+  void read_whole(std::size_t k) const;
+  void read_all() const;
 
   std::array<double, 3> origin_, box_lower_, box_upper_;
   double fps_;
   std::string source_;
-  std::vector<Group> groups_;
+  // Filled in place by the lazy loader, one group at a time, never resized: a group's arrays are
+  // written once, before its stage in lazy_ says so, and read only after.
+  mutable std::vector<Group> groups_;
   OverlapInfo overlap_;
-  std::optional<Group> layer_;
+  mutable std::optional<Group> layer_;
+  std::vector<GroupInfo> infos_;  ///< the groups', then the layer's
+  std::unique_ptr<Lazy> lazy_;    ///< null for a database built in memory
 };
 
 }  // namespace spillway::database

@@ -229,7 +229,7 @@ class GroupDBNode final : public Node {
                         "point 'file' at a .h5 written by a Writer from a GroupDB's db output, or rebuild it");
       }
       const auto db = std::static_pointer_cast<const GroupDB>(loaded);
-      ctx.metric("groups", static_cast<double>(db->groups().size()));
+      ctx.metric("groups", static_cast<double>(db->group_count()));  // not groups(): that reads them all
       ctx.set_output("db", std::const_pointer_cast<GroupDB>(db));
       return;
     }

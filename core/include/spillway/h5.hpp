@@ -46,7 +46,8 @@ class Group {
   void write(const std::string& name, std::span<const std::uint8_t> data, std::vector<std::size_t> shape = {});
   void write_strings(const std::string& name, const std::vector<std::string>& data);
 
-  /// Shape of a dataset.
+  /// Shape of a dataset. Throws, as read() does, for a dataset whose declared size the file
+  /// cannot hold (so a lazy loader that checks shapes first refuses a damaged file up front).
   std::vector<std::size_t> shape(const std::string& name) const;
   /// Reads a whole dataset, converting to T where HDF5 can. Throws if missing.
   template <class T>
@@ -55,6 +56,17 @@ class Group {
   template <class T>
   void read_into(const std::string& name, std::span<T> out) const;
   std::vector<std::string> read_strings(const std::string& name) const;
+  /// Reads rows [first, first + count) of a dataset's leading dimension into `out`, which holds exactly
+  /// `count` rows (for an [F, n, 3] dataset, count * n * 3 elements): part of a dataset without the rest.
+  /// Throws h5::Error naming the dataset on rows outside it or a buffer of another size.
+  template <class T>
+  void read_rows(const std::string& name, std::size_t first, std::size_t count, std::span<T> out) const;
+
+  /// Another handle to this same group, for a value that reads its file lazily, after the File that
+  /// opened it is closed: HDF5 keeps a file open while any of its objects is open, so the file stays
+  /// open (read-only, as it was opened) for as long as this handle lives. On POSIX systems an open file
+  /// deleted meanwhile (a cache entry collected by another process) stays readable until then.
+  Group reopen() const;
 
   // Attributes on this group.
   void set_attr(const std::string& name, const std::string& value);
