@@ -49,6 +49,31 @@ void BM_NeighborGrid_BuildFindAll(benchmark::State& state) {
 }
 BENCHMARK(BM_NeighborGrid_BuildFindAll)->Arg(20000)->Arg(100000)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+/// The solver's path: a block already in grid order (as the solver keeps its particles), lists by
+/// slot (no sort, no scatter).
+void BM_NeighborGrid_BuildFindAllBySlot(benchmark::State& state) {
+  const double spacing = 0.02;
+  const Scene s = scene_for(state.range(0), spacing);
+  const std::vector<double> xyz = sample_box_lattice(s.block, spacing);
+  NeighborGrid grid;
+  grid.build(xyz, 2 * spacing);
+  std::vector<double> sorted(xyz.size());
+  for (std::size_t k = 0; k < grid.size(); ++k) {
+    for (int a = 0; a < 3; ++a) sorted[3 * k + a] = xyz[3 * grid.sorted_order()[k] + a];
+  }
+  std::vector<NeighborGrid::Index> offsets, indices;
+  for (auto _ : state) {
+    grid.build(sorted, 2 * spacing);
+    grid.find_all_by_slot(offsets, indices);
+    benchmark::DoNotOptimize(indices.data());
+  }
+  const double n = static_cast<double>(sorted.size() / 3);
+  state.counters["neighbours_per_particle"] = static_cast<double>(indices.size()) / n;
+  state.counters["us_per_particle"] =
+      benchmark::Counter(n * 1e-6, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_NeighborGrid_BuildFindAllBySlot)->Arg(20000)->Arg(100000)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 /// Solver steps of a dam break: 20 warm-up steps untimed, then one timed step per
 /// iteration. Counters: µs per particle-step, particle updates per second, the
 /// mean step, and the cost per particle per simulated millisecond (what compares

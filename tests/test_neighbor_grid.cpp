@@ -74,6 +74,63 @@ std::vector<double> random_cloud(std::size_t n, double size, std::uint64_t seed,
   return xyz;
 }
 
+/// Each point's list from for_each_neighbor_of_point, in the order it visits them.
+Lists from_point_queries(const NeighborGrid& grid, const std::vector<double>& points) {
+  Lists lists(points.size() / 3);
+  for (std::size_t q = 0; q < lists.size(); ++q) {
+    grid.for_each_neighbor_of_point({points[3 * q], points[3 * q + 1], points[3 * q + 2]},
+                                    [&](Index j) { lists[q].push_back(j); });
+  }
+  return lists;
+}
+
+Lists from_offsets(const std::vector<Index>& offsets, const std::vector<Index>& indices) {
+  Lists lists(offsets.size() - 1);
+  for (std::size_t i = 0; i + 1 < offsets.size(); ++i) {
+    lists[i].assign(indices.begin() + offsets[i], indices.begin() + offsets[i + 1]);
+  }
+  return lists;
+}
+
+/// The batched queries (the solver's fast paths) against the one-at-a-time ones: find_all_by_slot is
+/// find_all in slot space, and find_all_of_points gives for_each_neighbor_of_point's lists in its
+/// order, for points in the grid's order, in random order and off the cloud, prepared or not.
+void expect_batched_lists_match(NeighborGrid& grid, const std::vector<double>& xyz, const Lists& expected,
+                                const std::string& what) {
+  const auto order = grid.sorted_order();
+  std::vector<Index> slot_of(order.size());
+  for (std::size_t s = 0; s < order.size(); ++s) slot_of[order[s]] = static_cast<Index>(s);
+  std::vector<Index> offsets, indices;
+  grid.find_all_by_slot(offsets, indices);
+  const Lists by_slot = from_offsets(offsets, indices);
+  ASSERT_EQ(by_slot.size(), expected.size()) << what;
+  for (std::size_t s = 0; s < by_slot.size(); ++s) {
+    std::vector<Index> want;
+    for (const Index j : expected[order[s]]) want.push_back(slot_of[j]);
+    std::sort(want.begin(), want.end());
+    ASSERT_EQ(by_slot[s], want) << what << ": slot " << s;  // sorted as found, no sort needed
+  }
+  // Query points: every particle in grid order, then jittered copies of a random subset reaching
+  // a radius past the cloud's box.
+  std::vector<double> points;
+  for (const Index i : order) points.insert(points.end(), {xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]});
+  const std::vector<double> jitter = random_cloud(xyz.size() / 3 / 7 + 1, 4.0 * grid.radius(), 9, -2.0 * grid.radius());
+  for (std::size_t q = 0; 3 * q < jitter.size(); ++q) {
+    const std::size_t i = (q * 7919) % (xyz.size() / 3);
+    for (int a = 0; a < 3; ++a) points.push_back(xyz[3 * i + a] + jitter[3 * q + a]);
+  }
+  const Lists want = from_point_queries(grid, points);
+  for (const bool prepared : {false, true}) {
+    if (prepared) grid.prepare_point_queries();
+    grid.find_all_of_points(points, offsets, indices);
+    const Lists found = from_offsets(offsets, indices);
+    ASSERT_EQ(found.size(), want.size()) << what;
+    for (std::size_t q = 0; q < want.size(); ++q) {
+      ASSERT_EQ(found[q], want[q]) << what << ": point " << q << (prepared ? ", prepared" : "");
+    }
+  }
+}
+
 void expect_matches_brute_force(const std::vector<double>& xyz, double radius, const std::string& what) {
   NeighborGrid grid;
   grid.build(xyz, radius);
@@ -98,6 +155,7 @@ void expect_matches_brute_force(const std::vector<double>& xyz, double radius, c
     ASSERT_EQ(around, with_self) << what << ": point at particle " << i;
   }
   EXPECT_GT(pairs, 0u) << what;
+  expect_batched_lists_match(grid, xyz, expected, what);
 }
 
 }  // namespace
@@ -248,6 +306,15 @@ TEST(NeighborGrid, SameResultForOneAndTwoThreads) {
     std::vector<Index> visit_order;
     for (std::size_t i = 0; i < grid.size(); i += 101)
       grid.for_each_neighbor(i, [&](Index j) { visit_order.push_back(j); });
+    // The solver's paths: lists by slot, batched point queries.
+    std::vector<Index> slot_offsets, slots, point_offsets, points;
+    grid.find_all_by_slot(slot_offsets, slots);
+    grid.prepare_point_queries();
+    grid.find_all_of_points(xyz, point_offsets, points);
+    slots.insert(slots.end(), slot_offsets.begin(), slot_offsets.end());
+    points.insert(points.end(), point_offsets.begin(), point_offsets.end());
+    visit_order.insert(visit_order.end(), slots.begin(), slots.end());
+    visit_order.insert(visit_order.end(), points.begin(), points.end());
     return std::make_tuple(offsets, indices, order, visit_order);
   };
   const auto one = run(1);

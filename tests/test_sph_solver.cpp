@@ -3,6 +3,7 @@
 // determinism, and a printed cost per particle-step.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -455,3 +456,48 @@ TEST(SphSolver, InterruptIsCalledWithinAStepAndStopsIt) {
 }
 
 }  // namespace
+
+TEST(SphSolver, OutputsStayInIdOrderWhileStorageFollowsTheCells) {
+  // The solver keeps its particles in cell order internally; every output, and set_velocity's index,
+  // must stay in id order (the order added, less those removed) through motion, emission and removal,
+  // and a restored state must step on to the same bits as the run it was taken from.
+  const Tank tank = make_tank(12, 6, 10);
+  SolverParams p = tank_params(Method::dfsph, tank);
+  p.domain.upper[0] = 0.7 * tank.inner.upper[0];  // the surge leaves through x: removals mid-array
+  Solver solver(p);
+  solver.add_boundary(spillway::sph::sample_box_container(tank.inner, solver.spacing(), kLayers));
+  Aabb block = tank.inner;
+  block.upper[0] = 0.4 * tank.inner.upper[0];
+  block.upper[2] = tank.fluid_height;
+  solver.add_fluid(spillway::sph::sample_box_lattice(block, solver.spacing()));
+  for (int s = 0; s < 15; ++s) solver.step();
+  Aabb drop = block;  // a second emission above the first, ids after the first's
+  drop.lower[2] = 1.1 * tank.fluid_height;
+  drop.upper[2] = 1.3 * tank.fluid_height;
+  solver.add_fluid(spillway::sph::sample_box_lattice(drop, solver.spacing()));
+  Solver resumed(p);
+  resumed.add_boundary(spillway::sph::sample_box_container(tank.inner, solver.spacing(), kLayers));
+  for (int s = 0; s < 40; ++s) {
+    if (s == 20) resumed.restore(solver.state());
+    solver.step();
+    if (s >= 20) resumed.step();
+  }
+  ASSERT_GT(solver.metrics().particles_lost, 0u);
+  const auto ids = solver.ids();
+  ASSERT_EQ(ids.size(), solver.size());
+  for (std::size_t i = 1; i < ids.size(); ++i) ASSERT_LT(ids[i - 1], ids[i]) << i;
+  const spillway::Particles frame = solver.frame();
+  for (std::size_t i = 0; i < frame.size(); ++i) ASSERT_EQ(frame.ids()[i], ids[i]) << i;
+  // set_velocity addresses the particle at that place in id order.
+  const std::size_t k = ids.size() / 2;
+  solver.set_velocity(k, {1.5, -2.5, 3.5});
+  EXPECT_EQ(solver.velocities()[3 * k + 1], -2.5);
+  EXPECT_EQ(solver.frame().velocities()[3 * k + 2], 3.5f);
+  // Resumed from a state: the same particles, in the same order, to the bit.
+  ASSERT_EQ(resumed.size(), solver.size());
+  EXPECT_TRUE(std::equal(ids.begin(), ids.end(), resumed.ids().begin()));
+  const auto x = solver.positions();
+  EXPECT_TRUE(std::equal(x.begin(), x.end(), resumed.positions().begin()));
+  const auto rho = solver.densities();
+  EXPECT_TRUE(std::equal(rho.begin(), rho.end(), resumed.densities().begin()));
+}

@@ -166,10 +166,54 @@ Bounds checked_bounds(std::span<const Coord> xyz, std::size_t n) {
   return box;
 }
 
+/// Lists of the items [0, n) gathered in fixed blocks of `block` items (in parallel), then laid out
+/// in item order: body(begin, end, out, counts) appends the lists of items [begin, end) to out and
+/// stores each one's length at counts[item + 1]. Fills offsets (n + 1 entries) and indices.
+template <class Body>
+void gather_lists(std::size_t n, std::size_t block, const Body& body, std::vector<NeighborGrid::Index>& offsets,
+                  std::vector<NeighborGrid::Index>& indices) {
+  using Index = NeighborGrid::Index;
+  offsets.assign(n + 1, 0);
+  indices.clear();
+  if (n == 0) return;
+  const std::size_t blocks = (n + block - 1) / block;
+  std::vector<std::vector<Index>> local(blocks);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) {
+      // Room for SPH's ~30-60 neighbours a particle up front: growing by doubling copied each list
+      // block several times over.
+      local[b].reserve(64 * block);
+      body(b * block, std::min(n, (b + 1) * block), local[b], offsets.data());
+    }
+  });
+  std::uint64_t total = 0;
+  for (std::size_t i = 1; i <= n; ++i) {
+    total += offsets[i];
+    if (total > NeighborGrid::kNone) {
+      throw std::length_error("neighbour search: more than " + std::to_string(NeighborGrid::kNone) +
+                              " neighbour pairs; use for_each_neighbor instead of a list of all");
+    }
+    offsets[i] = static_cast<Index>(total);
+  }
+  indices.resize(static_cast<std::size_t>(total));
+  // Each block's lists are those of consecutive items: one contiguous copy per block.
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t b = r.begin(); b != r.end(); ++b) {
+      std::copy(local[b].begin(), local[b].end(), indices.begin() + offsets[b * block]);
+    }
+  });
+}
+
 }  // namespace
+
+const NeighborGrid::Ranges NeighborGrid::kNoRanges{};
 
 template <class Coord>
 void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
+  near_ready_ = false;
+  near_keys_.clear();
+  near_cells_.clear();
+  near_ranges_.clear();
   const std::size_t n = checked_count(xyz, radius);
   const Bounds box = checked_bounds(xyz, n);
   n_ = n;
@@ -375,14 +419,14 @@ void NeighborGrid::cell_range(std::uint64_t key, Index& begin, Index& end) const
   }
 }
 
-void NeighborGrid::point_ranges(const std::array<double, 3>& point, std::array<Index, 18>& ranges) const {
+void NeighborGrid::point_ranges(const std::array<double, 3>& point, Ranges& ranges) const {
   // Cell coordinates in double: a point far outside the box must not overflow an integer.
   std::array<double, 3> c;
   for (int k = 0; k < 3; ++k) c[k] = std::floor((point[k] - lower_[k]) * inv_cell_);
   cell_ranges_around(c, ranges);
 }
 
-void NeighborGrid::cell_ranges_around(const std::array<double, 3>& c, std::array<Index, 18>& ranges) const {
+void NeighborGrid::cell_ranges_around(const std::array<double, 3>& c, Ranges& ranges) const {
   ranges.fill(0);
   const auto inside = [&](double v, int k) { return v >= 0.0 && v < static_cast<double>(dims_[k]); };
   const std::uint64_t nx = static_cast<std::uint64_t>(dims_[0]);
@@ -464,6 +508,115 @@ void NeighborGrid::find_all(std::vector<Index>& offsets, std::vector<Index>& ind
       }
     }
   });
+}
+
+void NeighborGrid::find_all_by_slot(std::vector<Index>& offsets, std::vector<Index>& slots) const {
+  // The row ranges ascend and a scan visits each in slot order, so every list comes out sorted.
+  gather_lists(
+      n_, 2048,
+      [&](std::size_t begin, std::size_t end, std::vector<Index>& out, Index* counts) {
+        for (std::size_t s = begin; s < end; ++s) {
+          const std::size_t before = out.size();
+          const double* p = &sorted_pos_[3 * s];
+          scan_slots(cell_ranges_.data() + 18 * static_cast<std::size_t>(slot_cell_[s]), p[0], p[1], p[2], s,
+                     [&](Index t, double) { out.push_back(t); });
+          counts[s + 1] = static_cast<Index>(out.size() - before);
+        }
+      },
+      offsets, slots);
+}
+
+void NeighborGrid::find_all_of_points(std::span<const double> xyz, std::vector<Index>& offsets,
+                                      std::vector<Index>& indices) const {
+  const std::size_t m = xyz.size() / 3;
+  if (n_ == 0) {
+    offsets.assign(m + 1, 0);
+    indices.clear();
+    return;
+  }
+  gather_lists(
+      m, 1024,
+      [&](std::size_t begin, std::size_t end, std::vector<Index>& out, Index* counts) {
+        Ranges around;
+        for (std::size_t q = begin; q < end; ++q) {
+          const double* p = &xyz[3 * q];
+          std::array<double, 3> c;  // as point_ranges computes it
+          for (int k = 0; k < 3; ++k) c[k] = std::floor((p[k] - lower_[k]) * inv_cell_);
+          const Index* ranges = prepared_ranges(c);
+          if (ranges == kNoRanges.data()) continue;  // no neighbours: counts[q + 1] stays 0
+          if (ranges == nullptr) {
+            cell_ranges_around(c, around);  // 27 lookups: not prepared, or outside the box
+            ranges = around.data();
+          }
+          const std::size_t before = out.size();
+          scan_slots(ranges, p[0], p[1], p[2], kNoSlot, [&](Index t, double) { out.push_back(sorted_index_[t]); });
+          counts[q + 1] = static_cast<Index>(out.size() - before);
+        }
+      },
+      offsets, indices);
+}
+
+void NeighborGrid::prepare_point_queries() {
+  near_ready_ = false;
+  if (n_ == 0) return;
+  // Every in-box cell within one cell of an occupied one, sorted and unique (a grid's cells are few
+  // against its particles, and this runs once).
+  const std::int64_t sx = dims_[0], sy = dims_[1], sz = dims_[2];
+  std::vector<std::uint64_t> keys;
+  keys.reserve(27 * cell_keys_.size());
+  for (const std::uint64_t key : cell_keys_) {
+    const std::int64_t k = static_cast<std::int64_t>(key);
+    const std::int64_t x = k % sx, y = (k / sx) % sy, z = k / (sx * sy);
+    for (std::int64_t dz = -1; dz <= 1; ++dz)
+      for (std::int64_t dy = -1; dy <= 1; ++dy)
+        for (std::int64_t dx = -1; dx <= 1; ++dx) {
+          if (x + dx < 0 || x + dx >= sx || y + dy < 0 || y + dy >= sy || z + dz < 0 || z + dz >= sz) continue;
+          keys.push_back(static_cast<std::uint64_t>(k + dx + sx * (dy + sy * dz)));
+        }
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  // The table holds an index into the dense ranges, so that its slack costs 12 bytes a slot, not 80.
+  const std::size_t capacity = std::bit_ceil(std::max<std::size_t>(2 * keys.size(), 16));
+  near_mask_ = capacity - 1;
+  near_keys_.assign(capacity, kEmptyKey);
+  near_cells_.assign(capacity, kNone);
+  for (std::size_t c = 0; c < keys.size(); ++c) {
+    std::uint64_t b = mix(keys[c]) & near_mask_;
+    while (near_keys_[b] != kEmptyKey) b = (b + 1) & near_mask_;
+    near_keys_[b] = keys[c];
+    near_cells_[b] = static_cast<Index>(c);
+  }
+  // The ranges of each cell, as a point query computes them (in parallel: each cell is its own).
+  near_ranges_.assign(18 * keys.size(), 0);
+  const std::uint64_t ux = static_cast<std::uint64_t>(sx), uy = static_cast<std::uint64_t>(sy);
+  const tbb::blocked_range<std::size_t> all(0, keys.size(), 1024);
+  tbb::parallel_for(all, [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t c = r.begin(); c != r.end(); ++c) {
+      const std::uint64_t key = keys[c];
+      const std::array<double, 3> cell{static_cast<double>(key % ux), static_cast<double>((key / ux) % uy),
+                                       static_cast<double>(key / (ux * uy))};
+      Ranges ranges;
+      cell_ranges_around(cell, ranges);
+      std::copy(ranges.begin(), ranges.end(), near_ranges_.begin() + static_cast<std::ptrdiff_t>(18 * c));
+    }
+  });
+  near_ready_ = true;
+}
+
+const NeighborGrid::Index* NeighborGrid::prepared_ranges(const std::array<double, 3>& c) const {
+  if (!near_ready_) return nullptr;
+  for (int k = 0; k < 3; ++k) {
+    if (!(c[k] >= 0.0 && c[k] < static_cast<double>(dims_[k]))) return nullptr;
+  }
+  const std::uint64_t nx = static_cast<std::uint64_t>(dims_[0]);
+  const std::uint64_t key = static_cast<std::uint64_t>(c[0]) +
+                            nx * (static_cast<std::uint64_t>(c[1]) + static_cast<std::uint64_t>(dims_[1]) *
+                                                                         static_cast<std::uint64_t>(c[2]));
+  for (std::uint64_t b = mix(key) & near_mask_;; b = (b + 1) & near_mask_) {
+    if (near_keys_[b] == key) return &near_ranges_[18 * static_cast<std::size_t>(near_cells_[b])];
+    if (near_keys_[b] == kEmptyKey) return kNoRanges.data();
+  }
 }
 
 }  // namespace spillway::sph

@@ -11,7 +11,9 @@
 // Rows of three cells along x have consecutive keys, so their particles are
 // contiguous in the sorted order: a particle's query scans 9 contiguous slot
 // ranges, precomputed per cell at build time (a merge-like walk over the sorted
-// cell keys, no hashing), not 27 cells.
+// cell keys, no hashing), not 27 cells. (Half-radius cells, 125 around a
+// particle, test 42% fewer candidates, but building their 25 row ranges per cell
+// cost more than that saved: measured slower on SPH lattices, not kept.)
 //
 // Complexity: build O(N) (radix passes over the key bits: 2 up to ~4M cells in
 // the bounding box, 3 up to ~8.6e9) plus O(C) for C occupied cells; a query
@@ -20,7 +22,10 @@
 //
 // Performance: queries are bound by memory access. Reordering the particle
 // arrays by sorted_order() every step (or every few) keeps the scans in cache:
-// for 1M particles that made queries ~3-4x faster than a random order.
+// for 1M particles that made queries ~3-4x faster than a random order. The SPH
+// solver keeps its particles in that order and takes its lists from
+// find_all_by_slot (sorted as found: no per-list sort, no scattered writes), and
+// its fluid-boundary lists from find_all_of_points on a prepared boundary grid.
 //
 // Determinism: the sorted order, the cells and every neighbour list depend only
 // on the positions and the radius, never on the thread count or scheduling.
@@ -51,6 +56,8 @@ class NeighborGrid {
   /// Index of a particle (the position in the arrays given to build()).
   using Index = std::uint32_t;
   static constexpr Index kNone = std::numeric_limits<Index>::max();
+  /// The row ranges around a cell: 9 rows x [begin, end) of slots.
+  using Ranges = std::array<Index, 18>;
 
   /// Builds from N*3 interleaved xyz doubles. Throws std::invalid_argument on a
   /// radius that is not positive and finite, a non-finite coordinate (naming the
@@ -83,7 +90,7 @@ class NeighborGrid {
   template <class F>
   void for_each_neighbor_of_point(const std::array<double, 3>& point, F&& f) const {
     if (n_ == 0) return;
-    std::array<Index, 18> ranges;
+    Ranges ranges;
     point_ranges(point, ranges);
     scan(ranges.data(), point[0], point[1], point[2], kNoSlot, f);
   }
@@ -92,6 +99,25 @@ class NeighborGrid {
   /// indices[offsets[i] .. offsets[i+1]), sorted by index; offsets has N+1 entries.
   /// Throws std::length_error past 2^32-1 neighbour pairs in all.
   void find_all(std::vector<Index>& offsets, std::vector<Index>& indices) const;
+
+  /// As find_all, in grid order: the neighbours of the particle at slot s (sorted_order()[s]) are
+  /// the slots slots[offsets[s] .. offsets[s+1]), ascending. For a caller that keeps its particle
+  /// arrays in sorted_order(), slots are indices: the lists come out sorted, with no sort and no
+  /// scattered writes (a cloud given in grid order gets find_all's lists, faster).
+  void find_all_by_slot(std::vector<Index>& offsets, std::vector<Index>& slots) const;
+
+  /// The neighbours in this grid of each of M query points (M*3 xyz in this grid's coordinates):
+  /// those of point q are indices[offsets[q] .. offsets[q+1]), in grid order, as
+  /// for_each_neighbor_of_point gives them. In parallel over fixed blocks of points; after
+  /// prepare_point_queries, one hash lookup a point. Throws std::length_error past 2^32-1 pairs.
+  void find_all_of_points(std::span<const double> xyz, std::vector<Index>& offsets,
+                          std::vector<Index>& indices) const;
+
+  /// For a grid built once and queried many times (static walls): precomputes the row ranges of
+  /// every cell within one cell of an occupied one, empty cells included, so that find_all_of_points
+  /// finds a point's ranges with one hash lookup instead of 27 (a point in no such cell has no
+  /// neighbours). Same lists, same order. Undone by the next build().
+  void prepare_point_queries();
 
  private:
   static constexpr std::size_t kNoSlot = std::numeric_limits<std::size_t>::max();
@@ -114,11 +140,15 @@ class NeighborGrid {
   void build_cell_ranges();
   /// cell_ranges_ of the occupied cells [begin, end).
   void cell_ranges_of(std::size_t begin, std::size_t end);
-  void point_ranges(const std::array<double, 3>& point, std::array<Index, 18>& ranges) const;
+  void point_ranges(const std::array<double, 3>& point, Ranges& ranges) const;
   /// The 9 rows x [begin, end) of slots around integer cell coordinates c (given as doubles).
-  void cell_ranges_around(const std::array<double, 3>& c, std::array<Index, 18>& ranges) const;
+  void cell_ranges_around(const std::array<double, 3>& c, Ranges& ranges) const;
   /// [begin, end) of the sorted slots of a cell key; begin == end when empty.
   void cell_range(std::uint64_t key, Index& begin, Index& end) const;
+  /// After prepare_point_queries: the 9 row ranges around cell c, or kNoRanges when no occupied cell
+  /// is within one cell of it; nullptr when c lies outside the box (or the grid is not prepared).
+  const Index* prepared_ranges(const std::array<double, 3>& c) const;
+  static const Ranges kNoRanges;
 
   /// for_each_neighbor for the particle at a slot of the grid order.
   template <class F>
@@ -129,6 +159,18 @@ class NeighborGrid {
 
   template <class F>
   void scan(const Index* ranges, double px, double py, double pz, std::size_t self, F& f) const {
+    scan_slots(ranges, px, py, pz, self, [&](Index t, double r2) {
+      if constexpr (std::is_invocable_v<F&, Index, double>) {
+        f(sorted_index_[t], r2);
+      } else {
+        f(sorted_index_[t]);
+      }
+    });
+  }
+
+  /// Calls f(t, r2) for every slot t != self within the radius in the 9 row ranges, in slot order.
+  template <class F>
+  void scan_slots(const Index* ranges, double px, double py, double pz, std::size_t self, const F& f) const {
     for (int row = 0; row < 9; ++row) {
       const Index begin = ranges[2 * row];
       const Index end = ranges[2 * row + 1];
@@ -139,13 +181,7 @@ class NeighborGrid {
         const double dy = q[1] - py;
         const double dz = q[2] - pz;
         const double r2 = dx * dx + dy * dy + dz * dz;
-        if (r2 < radius2_) {
-          if constexpr (std::is_invocable_v<F&, Index, double>) {
-            f(sorted_index_[t], r2);
-          } else {
-            f(sorted_index_[t]);
-          }
-        }
+        if (r2 < radius2_) f(t, r2);
       }
     }
   }
@@ -167,6 +203,12 @@ class NeighborGrid {
   std::vector<std::uint64_t> table_keys_;  ///< hash table: cell key or kEmptyKey
   std::vector<Index> table_cells_;         ///< hash table: occupied cell index
   std::uint64_t table_mask_ = 0;
+  // prepare_point_queries: a hash table from cell key to its 9 row ranges, for cells near occupied ones.
+  std::vector<std::uint64_t> near_keys_;   ///< cell key or kEmptyKey
+  std::vector<Index> near_cells_;          ///< table slot -> its cell's place in near_ranges_
+  std::vector<Index> near_ranges_;         ///< 18 per cell, dense
+  std::uint64_t near_mask_ = 0;
+  bool near_ready_ = false;
 
   // Build scratch, kept so that a rebuild every time step reuses its memory.
   std::vector<std::uint64_t> keys_;

@@ -97,7 +97,25 @@ struct Solver::Work {
   std::vector<double> kappa;                ///< per-iteration stiffness
   std::vector<double> wall_p_over_rho2;     ///< WCSPH, extrapolated walls: p_b / rho_b^2 per boundary particle
   std::vector<double> wall_weight;          ///< scratch of the extrapolation
+  std::vector<double> ranked_xyz;           ///< the positions in id order, which the fluid grid is built from
+  std::vector<Index> permutation;           ///< slot s takes the particle at permutation[s]; removal scratch
+  std::vector<double> scratch;              ///< a permuted array before it is swapped in
+  std::vector<std::uint64_t> scratch_ids;
 };
+
+namespace {
+
+/// a[s] = a[from[s]] for per-particle arrays of `width` values (a gather through scratch).
+template <class T>
+void permute(std::vector<T>& a, std::size_t width, const std::vector<Index>& from, std::vector<T>& scratch) {
+  scratch.resize(a.size());
+  parallel_each(from.size(), [&](std::size_t s) {
+    for (std::size_t k = 0; k < width; ++k) scratch[width * s + k] = a[width * from[s] + k];
+  });
+  a.swap(scratch);
+}
+
+}  // namespace
 
 Solver::Solver(const SolverParams& params) : params_(params) {
   const SolverParams& p = params_;
@@ -188,6 +206,7 @@ void Solver::add_boundary(std::span<const double> xyz) {
   const std::size_t nb = boundary_size();
   Work& w = *work_;
   w.boundary_grid.build(std::span<const double>(boundary_xyz_), support_radius());
+  w.boundary_grid.prepare_point_queries();  // queried at every step's rebuild, from every fluid particle
   boundary_psi_.assign(nb, 0.0);
   parallel_each(nb, [&](std::size_t b) {
     double sum = w.kernel.W0();
@@ -212,6 +231,8 @@ std::uint64_t Solver::add_fluid(std::span<const double> xyz, std::span<const dou
   }
   const std::size_t n = xyz.size() / 3;
   const std::uint64_t first = next_id_;
+  // The newest ids rank last; they are placed in cell order at the next rebuild.
+  for (std::size_t i = 0; i < n; ++i) order_.push_back(static_cast<std::uint32_t>(ids_.size() + i));
   for (std::size_t i = 0; i < n; ++i) ids_.push_back(next_id_++);
   x_.insert(x_.end(), xyz.begin(), xyz.end());
   if (velocity.empty()) {
@@ -225,7 +246,31 @@ std::uint64_t Solver::add_fluid(std::span<const double> xyz, std::span<const dou
   kappa_divergence_.resize(ids_.size(), 0.0);
   metrics_.particles_added += n;
   neighbors_valid_ = false;
+  views_.fresh = false;
   return first;
+}
+
+const Solver::Views& Solver::views() const {
+  if (views_.fresh) return views_;
+  const std::size_t n = size();
+  Views& out = views_;
+  out.ids.resize(n);
+  out.x.resize(3 * n);
+  out.v.resize(3 * n);
+  out.rho.resize(n);
+  out.p.resize(n);
+  for (std::size_t r = 0; r < n; ++r) {
+    const std::size_t i = order_[r];
+    out.ids[r] = ids_[i];
+    out.rho[r] = rho_[i];
+    out.p[r] = p_[i];
+    for (int a = 0; a < 3; ++a) {
+      out.x[3 * r + a] = x_[3 * i + a];
+      out.v[3 * r + a] = v_[3 * i + a];
+    }
+  }
+  out.fresh = true;
+  return out;
 }
 
 const SolverMetrics& Solver::metrics() const {
@@ -243,43 +288,53 @@ Solver::Clock::time_point Solver::lap(double& slot, Clock::time_point since) {
   return now;
 }
 
+void Solver::sort_particles_by_cell() {
+  Work& w = *work_;
+  const std::size_t n = size();
+  // Built from the positions in id order: the grid's stable sort then orders each cell by id, so
+  // the cell order depends on the positions and ids alone, not on the order the arrays were in.
+  w.ranked_xyz.resize(3 * n);
+  parallel_each(n, [&](std::size_t r) {
+    for (int a = 0; a < 3; ++a) w.ranked_xyz[3 * r + a] = x_[3 * order_[r] + a];
+  });
+  w.fluid_grid.build(std::span<const double>(w.ranked_xyz), support_radius());
+  const std::span<const Index> ranks = w.fluid_grid.sorted_order();
+  w.permutation.resize(n);
+  parallel_each(n, [&](std::size_t s) { w.permutation[s] = order_[ranks[s]]; });
+  permute(x_, 3, w.permutation, w.scratch);
+  permute(v_, 3, w.permutation, w.scratch);
+  permute(rho_, 1, w.permutation, w.scratch);
+  permute(p_, 1, w.permutation, w.scratch);
+  permute(kappa_density_, 1, w.permutation, w.scratch);
+  permute(kappa_divergence_, 1, w.permutation, w.scratch);
+  permute(ids_, 1, w.permutation, w.scratch_ids);
+  parallel_each(n, [&](std::size_t s) { order_[ranks[s]] = static_cast<std::uint32_t>(s); });
+}
+
+void Solver::find_boundary_neighbors() {
+  // One batched query of the boundary grid, in the fluid's cell order: consecutive particles share
+  // their cells' ranges. Each particle's list is in the boundary grid's order.
+  Work& w = *work_;
+  if (boundary_size() == 0) {
+    w.b_offsets.assign(size() + 1, 0);
+    w.b_indices.clear();
+  } else {
+    w.boundary_grid.find_all_of_points(std::span<const double>(x_), w.b_offsets, w.b_indices);
+  }
+  w.b_grad.resize(3 * w.b_indices.size());
+}
+
 void Solver::update_neighbors_and_density() {
   Work& w = *work_;
   const std::size_t n = size();
-  const double h = support_radius();
   Clock::time_point t = Clock::now();
-  w.fluid_grid.build(std::span<const double>(x_), h);
-  w.fluid_grid.find_all(w.f_offsets, w.f_indices);
+  sort_particles_by_cell();
+  // The arrays are in the grid's slot order now, so slots are indices.
+  w.fluid_grid.find_all_by_slot(w.f_offsets, w.f_indices);
   check_interrupt();
   w.f_grad.resize(3 * w.f_indices.size());
-  // Fluid-boundary lists: one query of the boundary grid per particle, gathered in fixed blocks of
-  // particles, then placed (each particle's list in the grid's order, as the query gives it).
-  w.b_offsets.assign(n + 1, 0);
+  find_boundary_neighbors();
   const bool has_boundary = boundary_size() > 0;
-  if (has_boundary) {
-    constexpr std::size_t kBlock = 1024;
-    const std::size_t blocks = (n + kBlock - 1) / kBlock;
-    std::vector<std::vector<Index>> local(blocks);
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t block = r.begin(); block != r.end(); ++block) {
-        std::vector<Index>& out = local[block];
-        for (std::size_t i = block * kBlock; i < std::min(n, (block + 1) * kBlock); ++i) {
-          const std::size_t before = out.size();
-          w.boundary_grid.for_each_neighbor_of_point({x_[3 * i], x_[3 * i + 1], x_[3 * i + 2]},
-                                                     [&](Index b) { out.push_back(b); });
-          w.b_offsets[i + 1] = static_cast<Index>(out.size() - before);
-        }
-      }
-    });
-    for (std::size_t i = 0; i < n; ++i) w.b_offsets[i + 1] += w.b_offsets[i];
-    w.b_indices.resize(w.b_offsets[n]);
-    parallel_each(blocks, [&](std::size_t block) {
-      std::copy(local[block].begin(), local[block].end(), w.b_indices.begin() + w.b_offsets[block * kBlock]);
-    });
-  } else {
-    w.b_indices.clear();
-  }
-  w.b_grad.resize(3 * w.b_indices.size());
   t = lap(profile_.neighbors, t);
   rho_.resize(n);
   parallel_each(n, [&](std::size_t i) {
@@ -580,7 +635,7 @@ void Solver::extrapolate_wall_pressure() {
   pw.assign(nb, 0.0);
   weight.assign(nb, 0.0);
   const std::array<double, 3>& g = params_.gravity;
-  for (std::size_t i = 0; i < size(); ++i) {
+  for (const std::uint32_t i : order_) {  // in id order, as the serial sums were before the cell order
     for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
       const Index b = w.b_indices[k];
       double gdx = 0.0, r2 = 0.0;
@@ -729,12 +784,16 @@ void Solver::remove_leaving() {
   std::uint64_t removed = 0;
   std::size_t kept = 0;
   const std::size_t n = size();
+  // Where each particle moves to (kNone: removed), to keep order_ pointing at the survivors.
+  std::vector<Index>& moved_to = work_->permutation;
+  moved_to.assign(n, NeighborGrid::kNone);
   for (std::size_t i = 0; i < n; ++i) {
     if (in_terminal(i)) {
       ++removed;
       continue;
     }
     if (outside_domain(i)) continue;
+    moved_to[i] = static_cast<Index>(kept);
     if (kept != i) {
       ids_[kept] = ids_[i];
       for (int a = 0; a < 3; ++a) {
@@ -749,6 +808,12 @@ void Solver::remove_leaving() {
     ++kept;
   }
   if (kept == n) return;
+  // The survivors keep their relative order by id.
+  std::size_t ranked = 0;
+  for (const std::uint32_t i : order_) {
+    if (moved_to[i] != NeighborGrid::kNone) order_[ranked++] = moved_to[i];
+  }
+  order_.resize(ranked);
   // Counted when the step is accepted (a retried step restores the particles).
   pending_removed_ = removed;
   pending_lost_ = n - kept - removed;
@@ -789,6 +854,7 @@ class UntimedRest {
 double Solver::step(double t_limit) {
   if (!(t_limit > time_)) return 0.0;
   const UntimedRest untimed(profile_);
+  views_.fresh = false;
   // A gap below rounding (a frame time reached through a sum of steps, an
   // emission time computed another way) is not a step: DFSPH would correct the
   // whole position error in it.
@@ -798,6 +864,7 @@ double Solver::step(double t_limit) {
   }
   // Saved state for a retry (a step may also remove particles).
   const std::vector<std::uint64_t> ids0 = ids_;
+  const std::vector<std::uint32_t> order0 = order_;
   const std::vector<double> x0 = x_, v0 = v_, rho0_state = rho_, p0 = p_, kd0 = kappa_density_, kv0 = kappa_divergence_;
   pending_removed_ = pending_lost_ = 0;
   double dt_cap = params_.dt_max;
@@ -819,6 +886,7 @@ double Solver::step(double t_limit) {
     }
     ++metrics_.retries;
     ids_ = ids0;
+    order_ = order0;
     x_ = x0;
     v_ = v0;
     rho_ = rho0_state;
@@ -871,7 +939,7 @@ std::array<double, 3> Solver::boundary_force(const Aabb& patch) const {
     }
     return true;
   };
-  for (std::size_t i = 0; i < size(); ++i) {
+  for (const std::uint32_t i : order_) {
     // The wall's pressure acceleration on i is -psi_b (p_i/rho_i^2) gradW_ib; the wall feels the opposite.
     const double pi = p_[i] / (rho_[i] * rho_[i]);
     for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
@@ -892,13 +960,18 @@ Solver::State Solver::state() const {
   s.time = time_;
   s.last_dt = last_dt_;
   s.next_id = next_id_;
-  s.ids = ids_;
-  s.x = x_;
-  s.v = v_;
-  s.rho = rho_;
-  s.p = p_;
-  s.kappa_density = kappa_density_;
-  s.kappa_divergence = kappa_divergence_;
+  const Views& out = views();
+  s.ids = out.ids;
+  s.x = out.x;
+  s.v = out.v;
+  s.rho = out.rho;
+  s.p = out.p;
+  s.kappa_density.resize(size());
+  s.kappa_divergence.resize(size());
+  for (std::size_t r = 0; r < size(); ++r) {
+    s.kappa_density[r] = kappa_density_[order_[r]];
+    s.kappa_divergence[r] = kappa_divergence_[order_[r]];
+  }
   s.metrics = metrics();
   s.predicted_error = predicted_error_;
   s.predicted_error_sum = predicted_error_sum_;
@@ -924,6 +997,10 @@ void Solver::restore(State s) {
   p_ = std::move(s.p);
   kappa_density_ = std::move(s.kappa_density);
   kappa_divergence_ = std::move(s.kappa_divergence);
+  // The state is in id order; the next rebuild puts it in cell order.
+  order_.resize(n);
+  for (std::size_t r = 0; r < n; ++r) order_[r] = static_cast<std::uint32_t>(r);
+  views_.fresh = false;
   metrics_ = s.metrics;
   predicted_error_ = s.predicted_error;
   predicted_error_sum_ = s.predicted_error_sum;
@@ -940,7 +1017,7 @@ void Solver::restore(State s) {
 Particles Solver::frame() const {
   ParticlesBuilder builder;
   builder.reserve(size()).time(time_);
-  for (std::size_t i = 0; i < size(); ++i) {
+  for (const std::uint32_t i : order_) {
     builder.add(ids_[i], {x_[3 * i], x_[3 * i + 1], x_[3 * i + 2]}, {v_[3 * i], v_[3 * i + 1], v_[3 * i + 2]},
                 static_cast<float>(rho_[i]));
   }

@@ -49,6 +49,14 @@
 // Determinism: every loop writes per-particle results in a fixed neighbour
 // order, and every sum over particles is reduced in fixed chunks: the state
 // after N steps is bit-identical for any number of threads.
+//
+// Storage: the particles are kept in the fluid grid's cell order (reordered at
+// every neighbour rebuild), so that a particle's neighbours are its neighbours
+// in memory and the lists come out sorted without a sort. The order is a
+// function of the positions and of the particles' order by id alone (the grid is
+// built from the positions gathered in id order), so a restored state() steps on
+// to the same bits. Every output (ids(), positions(), frame(), state(), the index
+// of set_velocity) is in the order of the particles' ids, as added.
 #pragma once
 
 #include <array>
@@ -219,7 +227,10 @@ class Solver {
   /// at the inflow speed). Throws std::out_of_range past size().
   void set_velocity(std::size_t i, const std::array<double, 3>& v) {
     if (i >= size()) throw std::out_of_range("SPH solver: set_velocity past the last particle");
-    for (int a = 0; a < 3; ++a) v_[3 * i + a] = v[a];
+    for (int a = 0; a < 3; ++a) v_[3 * order_[i] + a] = v[a];
+    if (views_.fresh) {
+      for (int a = 0; a < 3; ++a) views_.v[3 * i + a] = v[a];
+    }
   }
 
   /// Advances to time t (no-op when t <= time()). Throws SimulationBlowUp.
@@ -230,11 +241,13 @@ class Solver {
   double time() const { return time_; }
   std::size_t size() const { return ids_.size(); }
   std::size_t boundary_size() const { return boundary_xyz_.size() / 3; }
-  std::span<const std::uint64_t> ids() const { return ids_; }
-  std::span<const double> positions() const { return x_; }    ///< N*3
-  std::span<const double> velocities() const { return v_; }   ///< N*3
-  std::span<const double> densities() const { return rho_; }  ///< kg/m^3, at positions()
-  std::span<const double> pressures() const { return p_; }    ///< Pa, of the last step
+  /// The particles in the order of their ids (the order they were added in, less those removed).
+  /// Valid until the next call that changes the solver (set_velocity keeps them valid).
+  std::span<const std::uint64_t> ids() const { return views().ids; }
+  std::span<const double> positions() const { return views().x; }    ///< N*3
+  std::span<const double> velocities() const { return views().v; }   ///< N*3
+  std::span<const double> densities() const { return views().rho; }  ///< kg/m^3, at positions()
+  std::span<const double> pressures() const { return views().p; }    ///< Pa, of the last step
   std::span<const double> boundary_positions() const { return boundary_xyz_; }
   std::span<const double> boundary_volumes() const { return boundary_psi_; }  ///< psi_b, kg
   const SolverMetrics& metrics() const;
@@ -270,7 +283,18 @@ class Solver {
 
  private:
   struct Work;
+  /// The outputs in id order, gathered from the cell-ordered arrays when first asked for after a change.
+  struct Views {
+    std::vector<std::uint64_t> ids;
+    std::vector<double> x, v, rho, p;
+    bool fresh = false;
+  };
+  const Views& views() const;
   void ensure_neighbors();
+  /// Builds the fluid grid and puts every particle array in its cell order (order_ follows).
+  void sort_particles_by_cell();
+  /// The fluid-boundary lists (b_offsets, b_indices) from one batched query of the boundary grid.
+  void find_boundary_neighbors();
   void update_neighbors_and_density();
   double try_step(double dt_cap, double t_limit);
   double choose_dt(double v_max, double a_max, double dt_cap, double t_limit) const;
@@ -311,9 +335,13 @@ class Solver {
   double time_ = 0.0;
   double last_dt_ = 0.0;
   std::uint64_t next_id_ = 0;
+  // Per particle, in the fluid grid's cell order (see Storage above).
   std::vector<std::uint64_t> ids_;
   std::vector<double> x_, v_, rho_, p_;
   std::vector<double> kappa_density_, kappa_divergence_;  ///< warm start, per particle
+  /// order_[r]: where the particle of rank r (its place in id order) is in the arrays above.
+  std::vector<std::uint32_t> order_;
+  mutable Views views_;
   std::vector<double> boundary_xyz_, boundary_psi_;
   std::unique_ptr<Work> work_;
   bool neighbors_valid_ = false;

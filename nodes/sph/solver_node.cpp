@@ -1026,7 +1026,7 @@ class SPHSolver final : public Node {
     NodeSpec s;
     s.type = "SPHSolver";
     s.category = "sph";
-    s.version = "2";
+    s.version = "3";  // 3: particles stored in cell order, so sums run in another order (last bits)
     s.doc =
         "Simulates the water of its emitters against its boundaries for `duration` seconds and outputs particle "
         "frames at `fps` (frame k at t = k / fps, frame 0 the initial state): ids stable over a particle's life, "
