@@ -25,8 +25,14 @@ option(SPILLWAY_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SPILLWAY_BUILD_BENCH "Build the benchmarks" ON)
 option(SPILLWAY_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
-find_program(CCACHE_PROGRAM ccache)
-if(CCACHE_PROGRAM)
+# ccache pays for itself from the second build of the same sources on; a build that happens once (the
+# main job's, on a fresh machine) only pays its preprocessing, about a tenth of a CGAL or OpenVDB file's
+# compile, so tools/setup.sh --program configures a new build folder without it.
+option(SPILLWAY_CCACHE "Compile through ccache where it is installed" ON)
+if(SPILLWAY_CCACHE)
+  find_program(CCACHE_PROGRAM ccache)
+endif()
+if(SPILLWAY_CCACHE AND CCACHE_PROGRAM)
   set(CMAKE_C_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
 endif()

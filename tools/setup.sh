@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 
 # What the main job (tools/run-example.sh: the spillway program and the river) needs.
 PROGRAM_PACKAGES=(
-  build-essential cmake ninja-build pkg-config ccache git
+  build-essential cmake ninja-build pkg-config
   libeigen3-dev
   libopenvdb-dev libboost-iostreams-dev libblosc-dev
   libhdf5-dev
@@ -24,6 +24,7 @@ PROGRAM_PACKAGES=(
 # Open MPI (the MPI module and its tests), Python for baselines, plots and file checks, and the
 # viewers whose readers the tests check (Blender, ParaView with pvpython).
 TEST_PACKAGES=(
+  ccache git                        # rebuilds from a cache (CI's clean clones); git for working on it
   clang libclang-rt-14-dev          # libFuzzer target for the graph loader
   hdf5-tools
   libgtest-dev libgmock-dev googletest
@@ -58,9 +59,13 @@ if [[ "${1:-}" == "--no-build" ]]; then exit 0; fi
 
 BUILD_TYPE=${SPILLWAY_BUILD_TYPE:-Release}
 if [[ "${1:-}" == "--program" ]]; then
-  # Tests and benchmarks off: CMake then needs neither GoogleTest nor Google Benchmark.
+  # Tests and benchmarks off: CMake then needs neither GoogleTest nor Google Benchmark. A new build
+  # folder is built once: without ccache (SPILLWAY_CCACHE in CMakeLists.txt); one configured before
+  # keeps its setting, so that its objects are not all rebuilt for a changed compiler launcher.
+  once=()
+  if [[ ! -f build/CMakeCache.txt ]]; then once=(-DSPILLWAY_CCACHE=OFF); fi
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE="$BUILD_TYPE" -DSPILLWAY_BUILD_TESTS=OFF \
-    -DSPILLWAY_BUILD_BENCH=OFF ${SPILLWAY_CMAKE_ARGS:-} >/dev/null
+    -DSPILLWAY_BUILD_BENCH=OFF "${once[@]}" ${SPILLWAY_CMAKE_ARGS:-} >/dev/null
   cmake --build build --target spillway -j"$(nproc)"
 else
   # -U MPI_*: a build dir first configured by the main job, before Open MPI was installed, looks again.
