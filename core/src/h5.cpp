@@ -503,18 +503,28 @@ void Group::write_strings(const std::string& name, const std::vector<std::string
   if (!dataset.close()) fail("cannot write dataset " + target);
 }
 
-std::vector<std::size_t> Group::shape(const std::string& name) const {
-  Lock lock;
-  require_open(id_, where_);
-  const std::string target = join_where(where_, name);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
+namespace {
+
+/// The extent of each of an open dataset's dimensions (none for a scalar).
+std::vector<hsize_t> dims_of(const OpenDataset& d, const std::string& target) {
   const int rank = H5Sget_simple_extent_ndims(d.space.get());
   if (rank < 0) fail("cannot read the dataspace of " + target);
   std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
   if (rank > 0 && H5Sget_simple_extent_dims(d.space.get(), dims.data(), nullptr) < 0) {
     fail("cannot read the dataspace of " + target);
   }
+  return dims;
+}
+
+}  // namespace
+
+std::vector<std::size_t> Group::shape(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
+  const std::vector<hsize_t> dims = dims_of(d, target);
   return std::vector<std::size_t>(dims.begin(), dims.end());
 }
 
@@ -559,10 +569,8 @@ void Group::read_rows(const std::string& name, std::size_t first, std::size_t co
   const std::string target = join_where(where_, name);
   OpenDataset d = open_dataset(id_, where_, name);
   check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
-  const int rank = H5Sget_simple_extent_ndims(d.space.get());
-  if (rank < 1) throw Error(target + ": has no rows to read (a scalar dataset)");
-  std::vector<hsize_t> dims(static_cast<std::size_t>(rank));
-  if (H5Sget_simple_extent_dims(d.space.get(), dims.data(), nullptr) < 0) fail("cannot read the dataspace of " + target);
+  const std::vector<hsize_t> dims = dims_of(d, target);
+  if (dims.empty()) throw Error(target + ": has no rows to read (a scalar dataset)");
   if (first > dims[0] || count > dims[0] - first) {
     throw Error(target + ": rows " + std::to_string(first) + ".." + std::to_string(first + count) +
                 " asked of a dataset of " + std::to_string(dims[0]) + " rows");
@@ -583,7 +591,8 @@ void Group::read_rows(const std::string& name, std::size_t first, std::size_t co
     fail("cannot select rows of " + target);
   }
   // The memory space of the selection's own shape: HDF5 then copies the rows in one piece.
-  Handle memory = checked(H5Screate_simple(rank, extent.data(), nullptr), H5Sclose, "cannot create dataspace for " + target);
+  Handle memory = checked(H5Screate_simple(static_cast<int>(dims.size()), extent.data(), nullptr), H5Sclose,
+                          "cannot create dataspace for " + target);
   if (H5Dread(d.dataset.get(), Types<T>::memory(), memory.get(), d.space.get(), H5P_DEFAULT, out.data()) < 0) {
     fail("cannot read rows of dataset " + target);
   }
