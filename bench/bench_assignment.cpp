@@ -1,9 +1,12 @@
 // The exact linear-assignment solver (nodes/database/assignment.hpp) on squared-distance
 // costs between two point clouds, the Similarity node's problem (paper Eq. 1):
-// uniform random clouds in a unit cube at n = 566 (the paper's blend), 1000, 2000, 5000,
+// uniform random clouds in a unit cube at n = 566 (the paper's blend), 1000, 1500, 2000, 3000, 5000,
 // and lattice-like clouds (a cubic lattice against the same lattice shifted by half a
 // spacing along every axis, both jittered by 1e-3 spacing: every point has eight nearly
-// equidistant partners, the degenerate case) at 566 and 2000.
+// equidistant partners, the degenerate case) at 566, 1000, 2000 and 5000.
+//
+// Each case runs twice: the default method (candidate lists for square matrices from 768 rows) and
+// `Method::dense` (BM_AssignmentDense), the method before candidate lists.
 //
 // bench/run_assignment_bench.sh runs this and SciPy's linear_sum_assignment on the same
 // matrix files, and prints the comparison. By hand:
@@ -40,8 +43,10 @@ struct Case {
   bool lattice;
   std::size_t n;
 };
-constexpr Case kCases[] = {{"random_566", false, 566},   {"random_1000", false, 1000}, {"random_2000", false, 2000},
-                           {"random_5000", false, 5000}, {"lattice_566", true, 566},   {"lattice_2000", true, 2000}};
+constexpr Case kCases[] = {{"random_566", false, 566},     {"random_1000", false, 1000}, {"random_1500", false, 1500},
+                           {"random_2000", false, 2000},   {"random_3000", false, 3000}, {"random_5000", false, 5000},
+                           {"lattice_566", true, 566},     {"lattice_1000", true, 1000}, {"lattice_2000", true, 2000},
+                           {"lattice_5000", true, 5000}};
 
 /// Uniform in [0, 1) from 53 random bits: the same numbers on every platform.
 double uniform(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
@@ -104,10 +109,11 @@ Matrix read_matrix(const std::filesystem::path& file) {
   return m;
 }
 
-void BM_Assignment(benchmark::State& state, std::shared_ptr<Matrix> m, std::filesystem::path ours) {
+void BM_Assignment(benchmark::State& state, std::shared_ptr<Matrix> m, std::filesystem::path ours,
+                   spillway::database::AssignmentOptions options) {
   double cost = 0.0;
   for (auto _ : state) {
-    const auto a = solve_assignment(m->data, m->rows, m->cols);
+    const auto a = solve_assignment(m->data, m->rows, m->cols, options);
     cost = a.cost;
     benchmark::DoNotOptimize(a.row_to_col.data());
   }
@@ -153,7 +159,15 @@ int main(int argc, char** argv) {
       m = std::make_shared<Matrix>(Matrix{c.n, c.n, case_matrix(c)});
       ours = "/dev/null";
     }
-    benchmark::RegisterBenchmark((std::string("BM_Assignment/") + c.name).c_str(), BM_Assignment, m, ours)
+    // The default method, and the dense one (every search over whole rows) as our own baseline.
+    using Method = spillway::database::AssignmentOptions::Method;
+    benchmark::RegisterBenchmark((std::string("BM_Assignment/") + c.name).c_str(), BM_Assignment, m, ours,
+                                 spillway::database::AssignmentOptions{})
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+    benchmark::RegisterBenchmark((std::string("BM_AssignmentDense/") + c.name).c_str(), BM_Assignment, m,
+                                 std::filesystem::path("/dev/null"),
+                                 spillway::database::AssignmentOptions{Method::dense, 0})
         ->Unit(benchmark::kMillisecond)
         ->UseRealTime();
   }

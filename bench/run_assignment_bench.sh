@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Our exact linear-assignment solver (nodes/database/assignment.hpp) against SciPy's
 # linear_sum_assignment, in the same run, on the same matrix files: squared distances
-# between random clouds in a unit cube (n = 566, 1000, 2000, 5000) and lattice-like clouds
-# (566, 2000; see bench/bench_assignment.cpp). The matrices are generated once with fixed
+# between random clouds in a unit cube (n = 566 ... 5000) and lattice-like clouds
+# (566 ... 5000; see bench/bench_assignment.cpp), ours with the default method and the dense one.
+# The matrices are generated once with fixed
 # seeds and written to files; both sides read the same files and time the solve only.
 # Ours: Google Benchmark, median of REPS repetitions. SciPy: time.perf_counter around
 # linear_sum_assignment, median of REPS (tests/scipy_assignment.py). Run it on an
@@ -50,17 +51,20 @@ import json, os, struct, sys
 
 results = sys.argv[1]
 data = json.load(open(os.path.join(results, "assignment.json")))
-ours = {}
+ours, dense = {}, {}
 for b in data["benchmarks"]:
     if b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
         continue  # with REPS > 1 the median; with REPS = 1 the single run
-    name = b["run_name"].split("/")[1]
+    kind, name = b["run_name"].split("/")[:2]
     scale = {"ms": 1.0, "us": 1e-3, "ns": 1e-6, "s": 1e3}[b["time_unit"]]
-    ours[name] = b["real_time"] * scale
-order = ["random_566", "random_1000", "random_2000", "random_5000", "lattice_566", "lattice_2000"]
+    (dense if kind == "BM_AssignmentDense" else ours)[name] = b["real_time"] * scale
+order = ["random_566", "random_1000", "random_1500", "random_2000", "random_3000", "random_5000",
+         "lattice_566", "lattice_1000", "lattice_2000", "lattice_5000"]
 print()
-print("%-14s %6s %11s %11s %8s  %s" % ("case", "n", "ours (ms)", "SciPy (ms)", "speedup", "same cost"))
+print("%-14s %6s %11s %11s %11s %8s %8s  %s" % ("case", "n", "ours (ms)", "dense (ms)", "SciPy (ms)", "speedup",
+      "ratio", "same cost"))
 all_faster = True
+ratios = []
 for name in order:
     if name not in ours:
         continue
@@ -70,7 +74,12 @@ for name in order:
     same = abs(our_cost - scipy_cost) <= 1e-9 * abs(scipy_cost)
     speedup = scipy_s * 1e3 / ours[name]
     all_faster &= speedup > 1.0
-    print("%-14s %6d %11.2f %11.2f %7.1fx  %s" % (name, n, ours[name], scipy_s * 1e3, speedup, "yes" if same else
+    ratios.append(1.0 / speedup)
+    print("%-14s %6d %11.2f %11.2f %11.2f %7.1fx %8.3f  %s" % (name, n, ours[name], dense.get(name, float("nan")),
+          scipy_s * 1e3, speedup, 1.0 / speedup, "yes" if same else
           "NO (ours %.17g, SciPy %.17g)" % (our_cost, scipy_cost)))
+import math
 print("\nfaster than SciPy at every size: %s" % ("yes" if all_faster else "NO"))
+if ratios:
+    print("ours / SciPy, geometric mean over the cases: %.3f (aim <= 0.2)" % math.exp(sum(map(math.log, ratios)) / len(ratios)))
 PY

@@ -23,6 +23,7 @@
 #include "test_util.hpp"
 
 using spillway::database::Assignment;
+using spillway::database::AssignmentOptions;
 using spillway::database::solve_assignment;
 using spillway::database::squared_distance_costs;
 
@@ -66,12 +67,27 @@ double brute_force(const std::vector<double>& cost, std::size_t rows, std::size_
   return best;
 }
 
+using Method = AssignmentOptions::Method;
+
+/// Every method: the default, dense, and candidates with lists of 1 and 2 columns to start with (so
+/// that the repair rounds run: a row's optimum is rarely its cheapest column on these matrices).
+const std::vector<AssignmentOptions> kAllMethods = {
+    {}, {Method::dense, 0}, {Method::candidates, 1}, {Method::candidates, 2}, {Method::candidates, 0}};
+
+std::string method_name(const AssignmentOptions& o) {
+  const char* m = o.method == Method::automatic ? "automatic" : o.method == Method::dense ? "dense" : "candidates";
+  return std::string(m) + " k=" + std::to_string(o.first_candidates);
+}
+
 void expect_optimal(const std::vector<double>& cost, std::size_t rows, std::size_t cols, const std::string& what) {
   SCOPED_TRACE(what + " " + std::to_string(rows) + "x" + std::to_string(cols));
-  const Assignment a = solve_assignment(cost, rows, cols);
-  expect_valid(a, cost, rows, cols);
   const double best = brute_force(cost, rows, cols);
-  EXPECT_NEAR(a.cost, best, 1e-12 * std::max(1.0, std::abs(best)));
+  for (const AssignmentOptions& o : kAllMethods) {
+    SCOPED_TRACE(method_name(o));
+    const Assignment a = solve_assignment(cost, rows, cols, o);
+    expect_valid(a, cost, rows, cols);
+    EXPECT_NEAR(a.cost, best, 1e-12 * std::max(1.0, std::abs(best)));
+  }
 }
 
 std::vector<double> random_costs(std::size_t count, std::mt19937_64& rng, double lo, double hi) {
@@ -251,6 +267,39 @@ TEST(Assignment, SmallAndDegenerate) {
   std::mt19937_64 rng(5);
   const auto c = integer_costs(300 * 300, rng, 4);
   EXPECT_EQ(solve_assignment(c, 300, 300).row_to_col, solve_assignment(c, 300, 300).row_to_col);
+}
+
+// The candidate method against the dense one where brute force cannot go: costs with no geometry
+// (a row's optimum far down its list), integer ties, clouds and lattices, small first lists so that
+// several repair rounds run, and sizes on both sides of the automatic switch.
+TEST(Assignment, CandidateMethodMatchesDense) {
+  std::mt19937_64 rng(11);
+  const auto check = [](const std::vector<double>& c, std::size_t n, const std::string& what) {
+    SCOPED_TRACE(what + " n=" + std::to_string(n));
+    const Assignment dense = solve_assignment(c, n, n, {Method::dense, 0});
+    expect_valid(dense, c, n, n);
+    for (const AssignmentOptions& o : kAllMethods) {
+      SCOPED_TRACE(method_name(o));
+      const Assignment a = solve_assignment(c, n, n, o);
+      expect_valid(a, c, n, n);
+      EXPECT_NEAR(a.cost, dense.cost, 1e-12 * std::max(1.0, std::abs(dense.cost)));
+      EXPECT_EQ(solve_assignment(c, n, n, o).row_to_col, a.row_to_col);  // deterministic
+    }
+  };
+  for (std::size_t n : {20, 300, 767, 768}) {
+    check(random_costs(n * n, rng, 0.0, 1.0), n, "uniform");
+    check(integer_costs(n * n, rng, 4), n, "integers 0..3");
+    const auto a = random_cloud(n, rng), b = random_cloud(n, rng);
+    check(squared_distance_costs(a, b), n, "clouds");
+    const auto la = lattice_cloud(n, 0.0, 0.0, rng), lb = lattice_cloud(n, 0.5, 0.0, rng);
+    check(squared_distance_costs(la, lb), n, "lattice ties");
+  }
+  const std::size_t n = 400;
+  check(std::vector<double>(n * n, 0.5), n, "all equal");
+  std::vector<double> ramp(n * n);  // c_ij = i * j: the optimum pairs the largest row with the smallest column
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j) ramp[i * n + j] = static_cast<double>(i * j);
+  check(ramp, n, "anti-sorted ramp");
 }
 
 TEST(Assignment, Errors) {

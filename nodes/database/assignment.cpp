@@ -4,10 +4,13 @@
 #include "assignment.hpp"
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tuple>
+#include <utility>
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(SPILLWAY_LAP_NO_SIMD)
 #include <immintrin.h>
@@ -21,6 +24,8 @@ namespace {
 using Idx = std::int32_t;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr Idx kFree = -1;
+constexpr std::size_t kCandidateMinRows = 768;  // below it the dense method is as fast or faster (bench_assignment)
+constexpr std::size_t kFirstK = 16;
 
 // ---------------------------------------------------------------------------
 // Row kernels. scan_row: for every column j, t = (c_j - w_j) - h; where t < d_j,
@@ -139,10 +144,24 @@ TwoMin two_smallest(const double* c, const double* v, std::size_t n) {
   return r;
 }
 
+/// min_j (c_j - v_j).
+double row_min(const double* c, const double* v, std::size_t n) {
+  double m[4] = {kInf, kInf, kInf, kInf};
+  std::size_t j = 0;
+  for (; j + 4 <= n; j += 4)
+    for (std::size_t k = 0; k < 4; ++k) {
+      const double h = c[j + k] - v[j + k];
+      m[k] = h < m[k] ? h : m[k];
+    }
+  for (; j < n; ++j) m[0] = std::min(m[0], c[j] - v[j]);
+  return std::min(std::min(m[0], m[1]), std::min(m[2], m[3]));
+}
+
 class Solver {
  public:
-  Solver(const double* c, std::size_t rows, std::size_t cols)
-      : c_(c), nr_(rows), nc_(cols), v_(cols, 0.0), x_(rows, kFree), y_(cols, kFree) {}
+  Solver(const double* c, std::size_t rows, std::size_t cols, bool use_candidates, std::size_t first_k)
+      : c_(c), nr_(rows), nc_(cols), v_(cols, 0.0), x_(rows, kFree), y_(cols, kFree),
+        use_candidates_(use_candidates && rows == cols), first_k_(first_k) {}
 
   void run() {
     std::vector<Idx> free_rows;
@@ -152,11 +171,21 @@ class Solver {
       free_rows.resize(nr_);
       for (std::size_t i = 0; i < nr_; ++i) free_rows[i] = static_cast<Idx>(i);
     }
-    augmenting_row_reduction(free_rows);
-    augmenting_row_reduction(free_rows);
     d_.assign(nc_, kInf);
-    w_ = v_;
     pred_.assign(nc_, 0);
+    if (use_candidates_) {
+      candidate_rounds(std::move(free_rows));
+      return;
+    }
+    const auto dense_min2 = [this](Idx i) { return two_smallest(row(static_cast<std::size_t>(i)), v_.data(), nc_); };
+    augmenting_row_reduction(free_rows, dense_min2);
+    augmenting_row_reduction(free_rows, dense_min2);
+    dense_augment_all(free_rows);
+  }
+
+  /// Step 2 on whole rows for `free_rows` (every matched row's column is its least reduced cost).
+  void dense_augment_all(const std::vector<Idx>& free_rows) {
+    w_ = v_;
     done_.resize(nc_);
     done_dist_.resize(nc_);
     for (Idx f : free_rows) augment(f);
@@ -215,8 +244,10 @@ class Solver {
   }
 
   /// Step 1: one round of augmenting row reduction over `free_rows`, which is
-  /// replaced by the rows still free after it.
-  void augmenting_row_reduction(std::vector<Idx>& free_rows) {
+  /// replaced by the rows still free after it; `min2(i)` gives row i's two least
+  /// reduced costs (over the whole row, or over its candidates).
+  template <class TwoSmallest>
+  void augmenting_row_reduction(std::vector<Idx>& free_rows, TwoSmallest min2) {
     if (free_rows.empty()) return;
     // A cap on the rows scanned: near-equal costs can otherwise keep two rows
     // bidding for one column by tiny decrements for a very long time.
@@ -232,7 +263,7 @@ class Solver {
         continue;
       }
       --budget;
-      TwoMin m = two_smallest(row(static_cast<std::size_t>(i)), v_.data(), nc_);
+      TwoMin m = min2(i);
       Idx j1 = m.j1;
       Idx i0 = y_[j1];
       const bool strict = m.first < m.second;
@@ -245,6 +276,7 @@ class Solver {
       if (i0 != kFree) x_[i0] = kFree;
       x_[i] = j1;
       y_[j1] = i;
+      if (!dirty_.empty()) dirty_[static_cast<std::size_t>(i)] = 1;  // proven on its list only
       if (i0 != kFree) {
         if (strict) {
           free_rows[k] = i0;  // continue the augmenting path with the displaced row
@@ -312,8 +344,176 @@ class Solver {
       v_[j] += done_dist_[k] - mu;
       w_[j] = v_[j];
     }
-    // Flip the path.
-    Idx j = sink_;
+    flip(sink_, f);
+  }
+
+  // ---- Step 3: candidate rounds (square matrices).
+
+  /// Rounds of steps 1 and 2 on candidate lists, each checked on the whole matrix. The first round gives
+  /// every row first_k_ columns; a row set free by a round (unproven, or its search stuck) gets four times
+  /// as many for the next. Rows' lists only grow and a row with the whole row as its list is never set
+  /// free again, so the rounds end; once the lists would pass an eighth of the matrix (costs with no
+  /// locality), the rows left free are searched densely, which the check's proof of the others allows.
+  void candidate_rounds(std::vector<Idx> free_rows) {
+    final_.assign(nc_, 0);
+    dirty_.assign(nr_, 0);  // the column reduction's matches are proven on whole rows
+    cand_begin_.assign(nr_, 0);
+    cand_end_.assign(nr_, 0);
+    cand_col_.clear();
+    cand_cost_.clear();
+    for (std::size_t i = 0; i < nr_; ++i) build_candidates(static_cast<Idx>(i), std::min(first_k_, nc_));
+    const auto list_min2 = [this](Idx i) { return candidate_two_smallest(i); };
+    for (;;) {
+      augmenting_row_reduction(free_rows, list_min2);
+      augmenting_row_reduction(free_rows, list_min2);
+      std::vector<Idx> still_free;
+      for (Idx f : free_rows)
+        if (!candidate_augment(f)) still_free.push_back(f);
+      free_unproven_rows(still_free);
+      if (still_free.empty()) return;
+      std::sort(still_free.begin(), still_free.end());
+      std::size_t grown = cand_col_.size();
+      for (Idx i : still_free) grown += std::min(4 * (cand_end_[i] - cand_begin_[i]), nc_);
+      if (grown > nr_ * nc_ / 8) {
+        dense_augment_all(still_free);
+        return;
+      }
+      for (Idx i : still_free) build_candidates(i, std::min(4 * (cand_end_[i] - cand_begin_[i]), nc_));
+      free_rows = std::move(still_free);
+    }
+  }
+
+  /// Row i's k columns of least reduced cost c_ij - v_j (ties by index), its own column always among them,
+  /// appended to the lists in column order with their costs (a rebuilt row's old list is left unused).
+  void build_candidates(Idx i, std::size_t k) {
+    const double* r = row(static_cast<std::size_t>(i));
+    best_.clear();
+    for (std::size_t j = 0; j < k; ++j) best_.emplace_back(r[j] - v_[j], static_cast<Idx>(j));
+    std::make_heap(best_.begin(), best_.end());
+    // Columns come in index order, so one equal to the heap's largest never displaces it: comparing the
+    // values alone keeps the ties by index. Blocks of 8 are tested at once (vectorised), most have none.
+    double top = best_.front().first;
+    const auto offer = [&](std::size_t j) {
+      const double h = r[j] - v_[j];
+      if (!(h < top)) return;
+      std::pop_heap(best_.begin(), best_.end());
+      best_.back() = {h, static_cast<Idx>(j)};
+      std::push_heap(best_.begin(), best_.end());
+      top = best_.front().first;
+    };
+    std::size_t j = k;
+    for (; j + 8 <= nc_; j += 8) {
+      bool any = false;
+      for (std::size_t b = 0; b < 8; ++b) any |= (r[j + b] - v_[j + b]) < top;
+      if (any)
+        for (std::size_t b = 0; b < 8; ++b) offer(j + b);
+    }
+    for (; j < nc_; ++j) offer(j);
+    const Idx own = x_[i];
+    if (own != kFree && std::none_of(best_.begin(), best_.end(), [own](const auto& e) { return e.second == own; }))
+      best_.front() = {r[own] - v_[own], own};  // only on ties at the minimum: the heap's top is the largest
+    std::sort(best_.begin(), best_.end(), [](const auto& x, const auto& y) { return x.second < y.second; });
+    cand_begin_[i] = cand_col_.size();
+    for (const auto& e : best_) {
+      cand_col_.push_back(e.second);
+      cand_cost_.push_back(r[e.second]);
+    }
+    cand_end_[i] = cand_col_.size();
+  }
+
+  TwoMin candidate_two_smallest(Idx i) const {
+    TwoMin r{kInf, kInf, kFree, kFree};
+    for (std::size_t e = cand_begin_[i]; e < cand_end_[i]; ++e) {
+      const Idx j = cand_col_[e];
+      const double h = cand_cost_[e] - v_[j];
+      if (h < r.first) {
+        r.second = r.first;
+        r.j2 = r.j1;
+        r.first = h;
+        r.j1 = j;
+      } else if (h < r.second) {
+        r.second = h;
+        r.j2 = j;
+      }
+    }
+    return r;
+  }
+
+  /// Step 2 on the candidate lists: Dijkstra with a binary heap (free columns first among equal
+  /// distances, then the lowest index). Returns false, changing nothing, when no free column is reachable.
+  bool candidate_augment(Idx f) {
+    heap_.clear();
+    touched_.clear();
+    finals_.clear();
+    relax(f, 0.0);
+    Idx sink = kFree;
+    double mu = 0.0;
+    while (!heap_.empty() && sink == kFree) {
+      std::pop_heap(heap_.begin(), heap_.end(), std::greater<>{});
+      const auto [dist, matched, j] = heap_.back();
+      heap_.pop_back();
+      if (final_[j] || dist > d_[j]) continue;  // settled already, or a stale entry
+      final_[j] = 1;
+      finals_.push_back(j);
+      mu = dist;
+      const Idx i = y_[j];
+      if (i == kFree) {
+        sink = j;
+      } else {
+        relax(i, mu - (row(static_cast<std::size_t>(i))[j] - v_[j]));
+      }
+    }
+    if (sink != kFree) {
+      for (Idx j : finals_) v_[j] += d_[j] - mu;
+      flip(sink, f);
+      for (Idx j : finals_) dirty_[static_cast<std::size_t>(y_[j])] = 1;  // their own columns' potentials fell
+    }
+    for (Idx j : touched_) {
+      d_[j] = kInf;
+      final_[j] = 0;
+    }
+    return sink != kFree;
+  }
+
+  /// Offers row i's candidates at distance base + (c_ij - v_j).
+  void relax(Idx i, double base) {
+    for (std::size_t e = cand_begin_[i]; e < cand_end_[i]; ++e) {
+      const Idx j = cand_col_[e];
+      if (final_[j]) continue;
+      const double t = base + (cand_cost_[e] - v_[j]);
+      if (t < d_[j]) {
+        if (d_[j] == kInf) touched_.push_back(j);
+        d_[j] = t;
+        pred_[j] = i;
+        heap_.push_back({t, y_[j] != kFree, j});
+        std::push_heap(heap_.begin(), heap_.end(), std::greater<>{});
+      }
+    }
+  }
+
+  /// The check on the whole matrix: a matched row whose column's reduced cost exceeds the row's least
+  /// (beyond rounding) is set free and appended to `free_rows`. Only rows matched or whose column's
+  /// potential fell since their last check can fail it (lower potentials elsewhere only raise the others).
+  void free_unproven_rows(std::vector<Idx>& free_rows) {
+    for (std::size_t i = 0; i < nr_; ++i) {
+      const Idx j = x_[i];
+      if (!dirty_[i] || j == kFree) continue;
+      dirty_[i] = 0;
+      if (cand_end_[i] - cand_begin_[i] == nc_) continue;  // a whole-row list proves itself
+      const double* r = row(i);
+      const double own = r[j] - v_[j];
+      const double tol = 1e-12 * (std::abs(r[j]) + std::abs(v_[j]));
+      if (row_min(r, v_.data(), nc_) < own - tol) {
+        x_[i] = kFree;
+        y_[j] = kFree;
+        free_rows.push_back(static_cast<Idx>(i));
+      }
+    }
+  }
+
+  /// Flips the augmenting path ending at `sink` (predecessors in pred_) back to row f.
+  void flip(Idx sink, Idx f) {
+    Idx j = sink;
     for (;;) {
       const Idx i = pred_[j];
       y_[j] = i;
@@ -332,6 +532,17 @@ class Solver {
   std::vector<Idx> pred_, done_;
   std::size_t ndone_ = 0;
   Idx sink_ = kFree;
+  // Candidate rounds.
+  bool use_candidates_;
+  std::size_t first_k_;
+  std::vector<std::size_t> cand_begin_, cand_end_;  // row i's list: [begin, end) of cand_col_ / cand_cost_
+  std::vector<Idx> cand_col_;
+  std::vector<double> cand_cost_;
+  std::vector<std::tuple<double, bool, Idx>> heap_;
+  std::vector<std::pair<double, Idx>> best_;
+  std::vector<Idx> touched_, finals_;
+  std::vector<char> final_;
+  std::vector<char> dirty_;  // rows to check on the whole matrix (empty: the dense method)
 };
 
 void check_finite(const double* c, std::size_t rows, std::size_t cols) {
@@ -352,7 +563,8 @@ void check_finite(const double* c, std::size_t rows, std::size_t cols) {
 
 }  // namespace
 
-Assignment solve_assignment(std::span<const double> cost, std::size_t rows, std::size_t cols) {
+Assignment solve_assignment(std::span<const double> cost, std::size_t rows, std::size_t cols,
+                            const AssignmentOptions& options) {
   if (rows > cols)
     throw std::invalid_argument("solve_assignment: " + std::to_string(rows) + " rows > " + std::to_string(cols) +
                                 " cols; transpose the matrix first");
@@ -367,7 +579,10 @@ Assignment solve_assignment(std::span<const double> cost, std::size_t rows, std:
   Assignment out;
   if (rows == 0) return out;
   check_finite(cost.data(), rows, cols);
-  Solver s(cost.data(), rows, cols);
+  using Method = AssignmentOptions::Method;
+  const bool candidates = options.method == Method::candidates ||
+                          (options.method == Method::automatic && rows >= kCandidateMinRows);
+  Solver s(cost.data(), rows, cols, candidates, options.first_candidates > 0 ? options.first_candidates : kFirstK);
   s.run();
   out.row_to_col.resize(rows);
   for (std::size_t i = 0; i < rows; ++i) {

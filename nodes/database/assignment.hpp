@@ -22,11 +22,27 @@
 //     the current distance are taken as a batch, free ones first, so ties (duplicate
 //     points, equal costs) end the search at once. No allocation per step.
 //
+//  3. Candidate rounds (square matrices, `AssignmentOptions::Method::candidates`,
+//     the default from 768 rows): after the column reduction, steps 1 (augmenting
+//     row reduction) and 2 (searches, with a binary heap) run on each row's K
+//     columns of least reduced cost c_ij - v_j instead of whole rows, so a search
+//     costs what it visits, not rows x cols. The potentials then prove or refute
+//     optimality on the whole matrix: a row whose column is not its least reduced
+//     cost over all columns (to 1e-12 relative) is set free, as is a row whose
+//     search found no free column among the candidates; K is quadrupled, the lists
+//     are rebuilt and the free rows searched again, until none is left (K reaching
+//     the row length makes it the dense method). Lowering column potentials, as
+//     steps 1 and 2 do, never breaks another row's optimality, so every round
+//     starts from a consistent state and the result is exact for any matrix; on
+//     squared distances between clouds the optimum is almost always among a row's
+//     16 nearest columns, so one round plus a few repaired rows is the usual case.
+//
 // Rectangular matrices (rows < cols) keep every column potential at 0 until the
 // column is matched (no column reduction), which keeps the free columns'
 // potentials equal and the rectangular optimum exact.
 //
-// Complexity: O(rows^2 cols) worst case; memory O(cols) besides the matrix.
+// Complexity: O(rows^2 cols) worst case; memory O(cols) besides the matrix (O(rows K) more for the
+// candidate lists). Each candidate round reads the whole matrix twice (lists and check): O(rows cols).
 // On squared distances between random or lattice-like clouds the initialisation
 // settles most rows and the searches are short: see bench/run_assignment_bench.sh.
 //
@@ -48,6 +64,21 @@
 
 namespace spillway::database {
 
+/// How solve_assignment() searches. Both methods return an optimal assignment (the same cost up to rounding);
+/// they may differ among equal-cost optima.
+struct AssignmentOptions {
+  enum class Method {
+    automatic,   ///< candidates for square matrices of at least 768 rows, dense otherwise
+    dense,       ///< every search scans whole rows (the reference method)
+    candidates,  ///< searches on each row's cheapest columns, checked against the whole matrix (square only;
+                 ///< a rectangular matrix is solved dense)
+  };
+  Method method = Method::automatic;
+  /// Columns per row in the first round of the candidate method (0: the default, 16); each further round
+  /// quadruples it. Tests set it small to force the repair rounds.
+  std::size_t first_candidates = 0;
+};
+
 /// The result of solve_assignment().
 struct Assignment {
   std::vector<std::int64_t> row_to_col;  ///< for each row, its column (every row is assigned when rows <= cols)
@@ -60,7 +91,8 @@ struct Assignment {
 /// rows == 0 gives an empty assignment of cost 0.
 /// Throws std::invalid_argument on rows > cols (transpose first), a size mismatch (cost.size() != rows * cols),
 /// more than 2^31 - 1 columns, or a non-finite cost (naming row, col).
-Assignment solve_assignment(std::span<const double> cost, std::size_t rows, std::size_t cols);
+Assignment solve_assignment(std::span<const double> cost, std::size_t rows, std::size_t cols,
+                            const AssignmentOptions& options = {});
 
 /// Squared-distance cost matrix between two point sets (N*3 xyz each), in double, coordinates taken relative to
 /// `origin` (so far-away scenes lose no precision): entry (i, j), at i * Nb + j, is |(a_i - origin) - (b_j - origin)|^2.
