@@ -30,7 +30,8 @@ class BlendNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Blend";
-    s.version = "4";  // 2: path offset; 3: each particle switches where it passes the box; 4: partners chosen by cores
+    s.version = "5";  // 2: path offset; 3: each particle switches where it passes the box; 4: partners chosen by cores;
+                      // 5: square matchings from 768 rows by candidate lists (an equal-cost optimum may differ)
     s.category = "database";
     s.doc =
         "Blends two particle databases (paper section 3.4): B is translated so that the capture boxes coincide; "

@@ -51,7 +51,8 @@ class SimilarityNode final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "Similarity";
-    s.version = "3";  // 2: the approximations store no correspondences; 3: core particles only
+    s.version = "4";  // 2: the approximations store no correspondences; 3: core particles only; 4: square
+                      // matchings from 768 rows by candidate lists (an equal-cost optimum may differ)
     s.category = "database";
     s.collective = true;  // under MPI the pairs are split across the ranks
     s.doc =
