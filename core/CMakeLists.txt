@@ -11,7 +11,7 @@ add_library(spillway_core SHARED
   src/registry.cpp
   src/lazy_libraries.cpp
   src/graph.cpp src/graph_yaml.cpp src/graph_parse.cpp src/graph_wire.cpp src/graph_resolve.cpp
-  src/cache.cpp
+  src/cache.cpp src/cache_stamp.cpp
   src/executor.cpp src/plan.cpp src/cache_io.cpp src/compute.cpp src/schedule.cpp src/frame_classes.cpp src/gather.cpp src/checkpoints.cpp
   src/report.cpp src/report_builder.cpp src/report_merge.cpp
   src/progress.cpp

@@ -452,20 +452,44 @@ int cmd_dot(Args& args) {
   return kExitOk;
 }
 
+namespace {
+// `cache verify`: every entry read whole, whatever its stamp says (docs/formats.md, "Verification stamps").
+int verify_cache(const DiskCache& cache, const std::string& dir) {
+  std::size_t good = 0, bad = 0;
+  for (const auto& e : cache.list()) {
+    std::string why;
+    if (cache.verify(e.manifest.node_type, e.manifest.key, &why)) {
+      ++good;
+      continue;
+    }
+    ++bad;
+    std::printf("damaged: %s/%s (node '%s'%s): %s\n", e.manifest.node_type.c_str(), e.manifest.key.c_str(),
+                e.manifest.node_name.c_str(),
+                e.manifest.frame ? (", frame " + std::to_string(*e.manifest.frame)).c_str() : "", why.c_str());
+  }
+  std::printf("%zu entries verified, %zu damaged in %s\n", good + bad, bad, dir.c_str());
+  return bad == 0 ? kExitOk : kExitFailure;
+}
+}  // namespace
+
 int cmd_cache(Args& args) {
   const char* usage =
       "usage: spillway cache ls    [--cache-dir DIR | GRAPH] [--json]\n"
       "       spillway cache gc    --max-size SIZE [--cache-dir DIR | GRAPH]\n"
-      "       spillway cache clear [--cache-dir DIR | GRAPH]\n\n"
+      "       spillway cache clear [--cache-dir DIR | GRAPH]\n"
+      "       spillway cache verify [--cache-dir DIR | GRAPH]\n\n"
       "The cache folder is --cache-dir, or .spillway/cache beside GRAPH, or ./.spillway/cache.\n"
-      "gc removes least recently used entries until the cache is at most SIZE (e.g. 10G).\n";
-  if (args.empty()) throw UsageError("missing cache command: ls, gc or clear");
+      "gc removes least recently used entries until the cache is at most SIZE (e.g. 10G).\n"
+      "verify reads every entry's data whole and checks it against its checksum, whatever its\n"
+      "verification stamp says (a damaged entry is listed, and recomputed by the next run).\n";
+  if (args.empty()) throw UsageError("missing cache command: ls, gc, clear or verify");
   std::string sub = args.next();
   if (wants_help(sub)) {
     std::fputs(usage, stdout);
     return kExitOk;
   }
-  if (sub != "ls" && sub != "gc" && sub != "clear") throw UsageError("unknown cache command '" + sub + "'; use ls, gc or clear");
+  if (sub != "ls" && sub != "gc" && sub != "clear" && sub != "verify")
+    throw UsageError("unknown cache command '" + sub + "'; use ls, gc, clear or verify");
   std::string dir, graph_file;
   std::optional<std::uint64_t> max_size;
   bool json_out = false;
@@ -514,6 +538,8 @@ int cmd_cache(Args& args) {
                   format_bytes(e.disk_bytes).c_str(), e.manifest.compute_seconds);
     }
     std::printf("%zu entries, %s in %s\n", entries.size(), format_bytes(total).c_str(), dir.c_str());
+  } else if (sub == "verify") {
+    return verify_cache(cache, dir);
   } else if (sub == "gc") {
     std::uint64_t freed = cache.gc(*max_size);
     std::printf("freed %s in %s\n", format_bytes(freed).c_str(), dir.c_str());

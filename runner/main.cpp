@@ -27,7 +27,7 @@ commands:
   nodes            list node types with their ports and parameters (--markdown for docs)
   formats          list the file formats the Writer writes, and what each holds
   sweep GRAPH      run a grid of parameter values and tabulate times and metrics
-  cache CMD        ls | gc --max-size SIZE | clear
+  cache CMD        ls | gc --max-size SIZE | clear | verify
   dot GRAPH        write the graph in Graphviz dot form
 
 Every command takes --help. Plugins load from --plugin and from the folders in

@@ -31,6 +31,8 @@ endfunction()
 spillway_test(test_values test_values.cpp)
 spillway_test(test_writer test_writer.cpp)
 spillway_test(test_engine test_engine.cpp)
+# Verification stamps: a cache entry read whole once per file (issue 16).
+spillway_test(test_cache_stamp test_cache_stamp.cpp)
 # Plans and runs of long frame ranges, per-frame values let go with their frame (issues 15, 16).
 spillway_test(test_frame_plans test_frame_plans.cpp)
 spillway_test(test_graph_errors test_graph_errors.cpp)
@@ -48,6 +50,10 @@ spillway_test(test_database test_database.cpp)
 spillway_test(test_sequencing test_sequencing.cpp)
 # A database read lazily (issue 16): the eager frames, hash and size; threads; a damaged group.
 spillway_test(test_lazy_group_db test_lazy_group_db.cpp)
+# Its rows read straight from the file (pread) against HDF5's own reads; chunked, compressed, truncated files.
+spillway_test(test_direct_read test_direct_read.cpp)
+target_include_directories(test_direct_read PRIVATE ${HDF5_C_INCLUDE_DIRS} ${HDF5_INCLUDE_DIRS})
+target_link_libraries(test_direct_read PRIVATE ${HDF5_C_LIBRARIES})
 spillway_test(test_surface test_surface.cpp)
 target_link_libraries(test_surface PRIVATE OpenVDB::openvdb TBB::tbb)  # reads the .vdb files back
 spillway_test(test_blend test_blend.cpp)

@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -103,11 +104,15 @@ std::string hash_of(const spillway::Value& v) {
   return h.hex();
 }
 
-/// Frame `frame` of `db`, as FrameAssembly computes it (seam lists included).
-spillway::ParticleFields frame_of(const GroupDB& db, const Sequence& seq, std::int64_t frame) {
+/// Frame `frame` of `db`, as FrameAssembly computes it (seam lists included; `rows`, a RowStore made
+/// with the same seam lists, as FrameAssembly shares one between a run's frames).
+spillway::ParticleFields frame_of(const GroupDB& db, const Sequence& seq, std::int64_t frame,
+                                  const std::vector<spillway::database::SeamList>* seams = nullptr,
+                                  const spillway::database::RowStore* rows = nullptr) {
   spillway::database::SequenceCursor cursor(seq);
-  const auto seams = spillway::database::seam_lists(db, seq);
-  return spillway::database::assemble_frame(db, seq, frame, 3.0, cursor, nullptr, &seams);
+  if (seams) return spillway::database::assemble_frame(db, seq, frame, 3.0, cursor, nullptr, seams, rows);
+  const auto own = spillway::database::seam_lists(db, seq);
+  return spillway::database::assemble_frame(db, seq, frame, 3.0, cursor, nullptr, &own);
 }
 
 void expect_same(const spillway::ParticleFields& a, const spillway::ParticleFields& b, std::int64_t frame) {
@@ -163,6 +168,12 @@ TEST(LazyGroupDb, ManyThreadsOnAFreshLoadGetTheEagerFrames) {
     const Sequence seq(10, std::vector<double>(100, 0.1), "similar", 3.0, 1, 0);
     for (int round = 0; round < 3; ++round) {
       const auto lazy = load_db(dir / "db.h5");
+      // Rounds 0 and 2: one RowStore for every thread's frames, as FrameAssembly's frames share one (its
+      // rows read once, by whichever frame asks first); round 1: none, and each thread's seam lists
+      // touch the fresh load's groups at once.
+      const bool shared = round != 1;
+      const auto seams = shared ? spillway::database::seam_lists(*lazy, seq) : std::vector<spillway::database::SeamList>{};
+      const auto rows = shared ? std::make_unique<spillway::database::RowStore>(*lazy, seams) : nullptr;
       constexpr int kThreads = 8;
       std::barrier start(kThreads);
       std::vector<std::thread> threads;
@@ -174,7 +185,8 @@ TEST(LazyGroupDb, ManyThreadsOnAFreshLoadGetTheEagerFrames) {
           if (t % 4 == 3) {
             EXPECT_EQ(lazy->groups().size(), 10u);
           }
-          for (std::int64_t f = 0; f < 40; ++f) got[t].push_back(frame_of(*lazy, seq, 5000 + f + 3 * (t % 2)));
+          for (std::int64_t f = 0; f < 40; ++f) got[t].push_back(frame_of(*lazy, seq, 5000 + f + 3 * (t % 2),
+                                                                 shared ? &seams : nullptr, rows.get()));
         });
       }
       for (auto& th : threads) th.join();
@@ -310,13 +322,18 @@ TEST(LazyGroupDb, FramesFromALazyLoadAreTheEagerFramesThroughTheProgram) {
   fs::rename(dir / "out", dir / "cached");
   r = run_spillway({"run", "file.yaml", "--quiet", "--cache", "off"}, dir.path(), false);
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  // And on one thread: the frames share their rows read (FrameAssembly's RowStore) whatever the order.
+  fs::rename(dir / "out", dir / "file");
+  r = run_spillway({"run", "file.yaml", "--quiet", "--cache", "off", "--threads", "1"}, dir.path(), false);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
   for (int f = 1000; f <= 1011; ++f) {
     char name[32];
     std::snprintf(name, sizeof name, "endless.%07d.ply", f);
     const std::string eager = read_text(dir / "eager" / name);
     ASSERT_GT(eager.size(), 200u) << name;
     EXPECT_EQ(read_text(dir / "cached" / name), eager) << name << " from the cache";
-    EXPECT_EQ(read_text(dir / "out" / name), eager) << name << " from the file";
+    EXPECT_EQ(read_text(dir / "file" / name), eager) << name << " from the file";
+    EXPECT_EQ(read_text(dir / "out" / name), eager) << name << " from the file on one thread";
   }
 }
 

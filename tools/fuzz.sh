@@ -11,6 +11,7 @@
 #   mesh_reader      an .obj/.ply/.off mesh (inspect_mesh, as MeshBoundary reads its file)
 #   ply_read         a particle .ply (read_ply_vertices, as ParticleReader)
 #   cache_manifest   a cache entry's manifest.json (DiskCache::probe and list)
+#   cache_stamp      a cache entry's verification stamp, data.h5.verified (a made-up one is never trusted)
 # SPILLWAY_FUZZ_SECONDS (default 60) is the total, split evenly across the targets run
 # (at least 1 s each); SPILLWAY_FUZZ_TARGETS picks some of them. The default is all but
 # group_db: HDF5 1.10.8 itself loops forever on some corrupt files (in H5HG_read, reading a
@@ -30,7 +31,7 @@ cd "$(dirname "$0")/.."
 
 TOTAL_SECONDS=${SPILLWAY_FUZZ_SECONDS:-60}
 BUILD=${SPILLWAY_FUZZ_BUILD_DIR:-build-fuzz}
-read -r -a TARGETS <<<"${SPILLWAY_FUZZ_TARGETS:-graph_loader mesh_reader ply_read cache_manifest}"
+read -r -a TARGETS <<<"${SPILLWAY_FUZZ_TARGETS:-graph_loader mesh_reader ply_read cache_manifest cache_stamp}"
 for tool in clang clang++ cmake ninja; do
   command -v "$tool" >/dev/null || { echo "fuzz.sh: '$tool' not found; run tools/setup.sh" >&2; exit 2; }
 done

@@ -25,6 +25,7 @@
 #include <sstream>
 #include <thread>
 
+#include "cache_stamp.hpp"
 #include "json_text.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
@@ -372,7 +373,9 @@ std::optional<Outputs> DiskCache::load(const std::string& node_type, const std::
   if (!m) return std::nullopt;
   fs::path dir = entry_dir(node_type, key);
   try {
-    std::string sum = file_checksum64(dir / kData);
+    // Read whole once per file: later loads of the same, untouched file trust its stamp (a run that
+    // writes nothing in the cache, `--cache read-only`, uses a stamp but never writes one).
+    std::string sum = detail::entry_checksum(dir / kData, m->checksum, writes());
     if (sum != m->checksum) {
       if (why) *why = "checksum mismatch (data " + sum + ", manifest " + m->checksum + ")";
       return std::nullopt;
@@ -400,10 +403,26 @@ bool DiskCache::verified(const std::string& node_type, const std::string& key) c
   auto m = probe(node_type, key, nullptr);
   if (!m) return false;
   try {
-    return file_checksum64(entry_dir(node_type, key) / kData) == m->checksum;
+    return detail::entry_checksum(entry_dir(node_type, key) / kData, m->checksum, writes()) == m->checksum;
   } catch (const std::exception&) {
     return false;
   }
+}
+
+bool DiskCache::verify(const std::string& node_type, const std::string& key, std::string* why) const {
+  auto m = probe(node_type, key, why);
+  if (!m) {
+    if (why && why->empty()) *why = "no such entry";
+    return false;
+  }
+  try {
+    const std::string sum = detail::entry_checksum_fully(entry_dir(node_type, key) / kData, m->checksum, writes());
+    if (sum == m->checksum) return true;
+    if (why) *why = "checksum mismatch (data " + sum + ", manifest " + m->checksum + ")";
+  } catch (const std::exception& e) {
+    if (why) *why = std::string("unreadable: ") + e.what();
+  }
+  return false;
 }
 
 void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
@@ -424,7 +443,9 @@ void DiskCache::store(EntryManifest manifest, const Outputs& outputs) const {
     }
     manifest.format = kCacheFormatVersion;
     manifest.bytes = fs::file_size(tmp / kData);
-    manifest.checksum = file_checksum64(tmp / kData);
+    // Stamped as it is hashed when that took longer than a clock tick (cache_stamp.cpp): the next run
+    // that loads a very big entry does not read it whole again; others are stamped by their first load.
+    manifest.checksum = detail::entry_checksum_fully(tmp / kData, "", true);
     manifest.created = now_iso8601();
     {
       std::ofstream out(tmp / kManifest);

@@ -7,11 +7,13 @@
 // while holding a Group of their own.
 #include "spillway/h5.hpp"
 
+#include <fcntl.h>
 #include <hdf5.h>
 #include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <limits>
@@ -606,10 +608,98 @@ Group Group::reopen() const {
   return Group(again, where_);
 }
 
+template <class T>
+std::optional<RawExtent> Group::raw_extent(const std::string& name) const {
+  Lock lock;
+  require_open(id_, where_);
+  const std::string target = join_where(where_, name);
+  OpenDataset d = open_dataset(id_, where_, name);
+  check_declared_size(d, target);
+  Handle dcpl = checked(H5Dget_create_plist(d.dataset.get()), H5Pclose, "cannot read the properties of " + target);
+  Handle type = checked(H5Dget_type(d.dataset.get()), H5Tclose, "cannot read the type of " + target);
+  // Only bytes that are T's as they lie: no chunks, filters, external files, conversion or byte swap.
+  if (H5Pget_layout(dcpl.get()) != H5D_CONTIGUOUS || H5Pget_nfilters(dcpl.get()) != 0 ||
+      H5Pget_external_count(dcpl.get()) != 0 || H5Tequal(type.get(), Types<T>::memory()) <= 0) {
+    H5Eclear2(H5E_DEFAULT);
+    return std::nullopt;
+  }
+  const haddr_t offset = H5Dget_offset(d.dataset.get());
+  H5Eclear2(H5E_DEFAULT);  // an unallocated dataset answers HADDR_UNDEF with an error on the stack
+  if (offset == HADDR_UNDEF || d.count == 0) return std::nullopt;
+  hsize_t file_bytes = 0;
+  {
+    Handle file = checked(H5Iget_file_id(d.dataset.get()), H5Fclose, "cannot find the file of " + target);
+    if (H5Fget_filesize(file.get(), &file_bytes) < 0) fail("cannot read the size of the file of " + target);
+  }
+  const std::uint64_t bytes = static_cast<std::uint64_t>(d.count) * sizeof(T);  // no overflow: checked above
+  if (offset > file_bytes || bytes > file_bytes - offset) {
+    throw Error(target + ": its data at bytes " + std::to_string(offset) + ".." + std::to_string(offset + bytes) +
+                " runs past the end of the file (" + std::to_string(file_bytes) +
+                " bytes); the file is damaged or was not written whole");
+  }
+  const std::vector<hsize_t> dims = dims_of(d, target);
+  return RawExtent{static_cast<std::uint64_t>(offset), std::vector<std::size_t>(dims.begin(), dims.end())};
+}
+
+std::optional<RawFile> Group::raw_file() const {
+  Lock lock;
+  require_open(id_, where_);
+  Handle file = checked(H5Iget_file_id(id_), H5Fclose, "cannot find the file of " + where_);
+  Handle fapl = checked(H5Fget_access_plist(file.get()), H5Pclose, "cannot read the file access of " + where_);
+  if (H5Pget_driver(fapl.get()) != H5FD_SEC2) return std::nullopt;
+  void* handle = nullptr;
+  if (H5Fget_vfd_handle(file.get(), H5P_DEFAULT, &handle) < 0 || handle == nullptr) {
+    H5Eclear2(H5E_DEFAULT);
+    return std::nullopt;
+  }
+  // A descriptor of our own, of the same open file: it outlives the library's handle, and a file
+  // deleted meanwhile stays readable through it, as it does through the library.
+  const int fd = ::fcntl(*static_cast<int*>(handle), F_DUPFD_CLOEXEC, 0);
+  if (fd < 0) throw Error("cannot open " + where_ + " for reading: " + std::strerror(errno));
+  const std::string name = where_.substr(0, where_.rfind(":/"));
+  return RawFile(fd, name);
+}
+
+// ---- RawFile
+
+RawFile::RawFile(RawFile&& other) noexcept : fd_(std::exchange(other.fd_, -1)), name_(std::move(other.name_)) {}
+
+RawFile& RawFile::operator=(RawFile&& other) noexcept {
+  if (this != &other) {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = std::exchange(other.fd_, -1);
+    name_ = std::move(other.name_);
+  }
+  return *this;
+}
+
+RawFile::~RawFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void RawFile::read(std::uint64_t offset, void* out, std::size_t size) const {
+  if (fd_ < 0) throw Error("cannot read " + name_ + ": it is not open");
+  auto* to = static_cast<char*>(out);
+  std::size_t done = 0;
+  while (done < size) {
+    const ssize_t got = ::pread(fd_, to + done, size - done, static_cast<off_t>(offset + done));
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) {
+      throw Error("cannot read " + name_ + " at byte " + std::to_string(offset + done) + ": " + std::strerror(errno));
+    }
+    if (got == 0) {
+      throw Error("cannot read " + name_ + ": bytes " + std::to_string(offset) + ".." + std::to_string(offset + size) +
+                  " lie past its end (truncated since it was opened?)");
+    }
+    done += static_cast<std::size_t>(got);
+  }
+}
+
 #define SPILLWAY_H5_INSTANTIATE(T)                                  \
   template std::vector<T> Group::read<T>(const std::string&) const; \
   template void Group::read_into<T>(const std::string&, std::span<T>) const; \
-  template void Group::read_rows<T>(const std::string&, std::size_t, std::size_t, std::span<T>) const;
+  template void Group::read_rows<T>(const std::string&, std::size_t, std::size_t, std::span<T>) const; \
+  template std::optional<RawExtent> Group::raw_extent<T>(const std::string&) const;
 SPILLWAY_H5_INSTANTIATE(float)
 SPILLWAY_H5_INSTANTIATE(double)
 SPILLWAY_H5_INSTANTIATE(std::int32_t)

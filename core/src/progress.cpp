@@ -25,7 +25,10 @@ std::mutex g_draw_mutex;
 constexpr int kSlots = 256;
 struct Slot {
   std::atomic<int> state{0};
-  char path[PATH_MAX];
+  // Initialised, so that the table is constant-initialised (all zero, in .bss): else every start
+  // runs a static initialiser that writes each slot's state, faulting in 256 pages (1 MiB), some
+  // 3-4 ms of a start on this VM (issue 16).
+  char path[PATH_MAX]{};
 };
 Slot g_slots[kSlots];
 

@@ -3,9 +3,16 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <cstdlib>
+#include <limits>
+#include <mutex>
+#include <new>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+
+#include <sys/mman.h>
 
 namespace spillway::database {
 
@@ -69,36 +76,163 @@ struct Out {
 };
 
 /// The rows of one group that an emission's particles read, r0 - 1 .. r0 + 2 (the two it shows, and
-/// their neighbours for schema 1's central differences), each asked of the database on first use:
-/// a lazily loaded database reads only these from its file.
+/// their neighbours for schema 1's central differences), each asked on first use of the RowStore (or,
+/// without one, of the database): a lazily loaded database reads only these from its file.
 class EmissionRows {
  public:
-  EmissionRows(const GroupDB& db, std::size_t group, std::int64_t r0) : db_(db), group_(group), base_(r0 - 1) {}
-  const GroupRow& at(std::size_t r) {
-    GroupRow& row = rows_[static_cast<std::size_t>(static_cast<std::int64_t>(r) - base_)];
-    if (!row.trajectory) row = db_.row(group_, r);
+  EmissionRows(const GroupDB& db, const RowStore* store, std::size_t group, std::int64_t r0)
+      : db_(db), store_(store), group_(group), base_(r0 - 1) {}
+  const RowStore::Rows& at(std::size_t r) {
+    RowStore::Rows& row = rows_[static_cast<std::size_t>(static_cast<std::int64_t>(r) - base_)];
+    if (!row.alive) {
+      if (store_) {
+        row = store_->row(group_, r);
+      } else {
+        const GroupRow read = db_.row(group_, r);
+        row = {read.trajectory, read.velocity, read.alive, 0};
+      }
+    }
     return row;
   }
   bool alive(std::size_t r, std::size_t i) { return at(r).alive[i] != 0; }
-  const float* position(std::size_t r, std::size_t i) { return at(r).trajectory + 3 * i; }
-  const float* velocity(std::size_t r, std::size_t i) { return at(r).velocity + 3 * i; }
+  const float* position(std::size_t r, std::size_t i) { return at(r).trajectory + 3 * (i - at(r).first); }
+  const float* velocity(std::size_t r, std::size_t i) { return at(r).velocity + 3 * (i - at(r).first); }
 
  private:
   const GroupDB& db_;
+  const RowStore* store_;
   std::size_t group_;
   std::int64_t base_;
-  std::array<GroupRow, 4> rows_{};
+  std::array<RowStore::Rows, 4> rows_{};
 };
 
-/// Appends emission `emission` (group `group` of db, or GroupDB::kLayer; source frame `s`, fractional) to `out`.
-void emit(const GroupDB& db, std::size_t group, const SeamList* seam, double s, std::uint64_t id_base, double interval,
-          double overlap, float fade, float fps, float scale, std::int64_t source_last, Out& out) {
-  const Group& g = db.outline(group);  // the per-particle arrays; the rows come from `rows_read`
-  const GroupInfo& info = db.info(group);
-  const bool has_velocity = info.has_velocity;
+/// One emission of a group with a seam list and velocities, as emit_listed() walks it.
+struct ListedEmission {
+  const SeamList& seam;
+  RowStore::Rows rows_a, rows_b;  // rows r0 and r0 + 1 (rows_b is rows_a for a whole row)
+  std::int64_t r0;
+  float a;  // the fraction between them
+  bool whole;
+  float fade, scale;
+  std::uint64_t id_base;
+  float *px, *pv, *pw;  // scratch columns
+  std::uint64_t* pid;
+  std::size_t m = 0;  // particles in them
+
+  /// Listed particle j, alive or not in each row, at_a and at_b its places in the rows' values: emit()'s
+  /// arithmetic, so the same bits.
+  void visit(std::size_t j, bool alive_a, bool alive_b, std::size_t at_a, std::size_t at_b) {
+    const SeamList::Particle& p = seam.particles[j];  // weight > 1e-6: the list holds no others
+    // The rows to read: r0 (and r0 + 1 between frames); at a particle's birth or removal, the nearer alive one.
+    std::int64_t ra = r0;
+    const RowStore::Rows *from_a = &rows_a, *from_b = &rows_b;
+    float t = a;
+    if (!alive_a || !alive_b) {
+      if (alive_a && a < 0.5f) {
+        from_b = from_a;
+        at_b = at_a;
+      } else if (alive_b && a >= 0.5f) {
+        ra = whole ? r0 : r0 + 1;
+        from_a = from_b;
+        at_a = at_b;
+      } else {
+        return;
+      }
+      t = 0.0f;
+    }
+    // The fade, as in emit().
+    const float local = static_cast<float>(ra) + t;
+    float w_fade = 1.0f;
+    if (fade > 0.0f && p.fade_in) w_fade = std::min(w_fade, smoothstep((local - static_cast<float>(p.born) + 1.0f) / fade));
+    if (fade > 0.0f && p.fade_out) w_fade = std::min(w_fade, smoothstep((static_cast<float>(p.dies) - local + 1.0f) / fade));
+    const float w = scale * w_fade * p.weight;
+    if (w <= 1e-6f) return;
+    const float* xa = from_a->trajectory + 3 * at_a;
+    const float* xb = from_b->trajectory + 3 * at_b;
+    const float* va = from_a->velocity + 3 * at_a;
+    const float* vb = from_b->velocity + 3 * at_b;
+    for (int k = 0; k < 3; ++k) px[3 * m + k] = xa[k] + t * (xb[k] - xa[k]);
+    for (int k = 0; k < 3; ++k) pv[3 * m + k] = va[k] + t * (vb[k] - va[k]);
+    pid[m] = id_base + p.index;
+    pw[m] = w;
+    ++m;
+  }
+};
+
+/// emit() for a group with a seam list and velocities (the river's): the rows it shows asked for once, and
+/// from compact RowStore rows only the particles alive in them visited, found by merging the rows' lists.
+/// The seam list's fades were worked out for the database's source_last_frame, which emit() is given.
+void emit_listed(const GroupDB& db, const RowStore* store, std::size_t group, const SeamList& seam, double s,
+                 std::uint64_t id_base, float fade, float scale, Out& out) {
+  if (seam.index.empty()) return;
+  const Group& g = db.outline(group);
   const double row = s - static_cast<double>(g.first_frame);
   const auto r0 = static_cast<std::int64_t>(std::floor(row));
-  EmissionRows rows_read(db, group, r0);
+  const float a = static_cast<float>(row - static_cast<double>(r0));
+  const auto rows = static_cast<std::int64_t>(db.info(group).frames);
+  const bool whole = a < 1e-6f;
+  const auto fetch = [&](std::int64_t r) -> RowStore::Rows {
+    if (r < 0 || r >= rows) return {};
+    if (store) return store->row(group, static_cast<std::size_t>(r));
+    const GroupRow in = db.row(group, static_cast<std::size_t>(r));
+    return {in.trajectory, in.velocity, in.alive, 0, false};
+  };
+  const RowStore::Rows rows_a = fetch(r0), rows_b = whole ? rows_a : fetch(r0 + 1);
+  // The emission's particles go to scratch memory first (small enough to stay in cache, and written
+  // through plain pointers), then to the frame's columns in one copy each.
+  const std::size_t listed = seam.index.size();
+  thread_local std::vector<float> scratch_x, scratch_v, scratch_w;
+  thread_local std::vector<std::uint64_t> scratch_id;
+  if (scratch_w.size() < listed) {
+    scratch_x.resize(3 * listed);
+    scratch_v.resize(3 * listed);
+    scratch_w.resize(listed);
+    scratch_id.resize(listed);
+  }
+  ListedEmission e{seam, rows_a, rows_b, r0, a, whole, fade, scale, id_base, scratch_x.data(), scratch_v.data(),
+                   scratch_w.data(), scratch_id.data()};
+  if ((rows_a.compact || !rows_a.alive) && (rows_b.compact || !rows_b.alive)) {
+    // Compact rows list the particles alive in them: a merge of the two lists visits, in list order, the
+    // particles alive in either row (the others show nothing), and counts their places as it goes.
+    const std::size_t na = rows_a.alive ? rows_a.count : 0, nb = whole || !rows_b.alive ? 0 : rows_b.count;
+    constexpr std::size_t kEnd = std::numeric_limits<std::size_t>::max();
+    std::size_t ca = 0, cb = 0;
+    while (ca < na || cb < nb) {
+      const std::size_t ja = ca < na ? rows_a.listed[ca] : kEnd, jb = cb < nb ? rows_b.listed[cb] : kEnd;
+      const std::size_t j = std::min(ja, jb);
+      const bool alive_a = ja == j, alive_b = whole ? alive_a : jb == j;
+      e.visit(j, alive_a, alive_b, ca, whole ? ca : cb);
+      ca += alive_a ? 1 : 0;
+      cb += !whole && alive_b ? 1 : 0;
+    }
+  } else {  // rows in place (a database in memory): every listed particle, alive or not
+    for (std::size_t j = 0; j < listed; ++j) {
+      const std::size_t i = seam.index[j];
+      const bool alive_a = rows_a.alive && rows_a.alive[i] != 0;
+      const bool alive_b = whole ? alive_a : rows_b.alive && rows_b.alive[i] != 0;
+      e.visit(j, alive_a, alive_b, i - rows_a.first, whole ? i - rows_a.first : i - rows_b.first);
+    }
+  }
+  out.f.positions.insert(out.f.positions.end(), e.px, e.px + 3 * e.m);
+  out.f.velocities.insert(out.f.velocities.end(), e.pv, e.pv + 3 * e.m);
+  out.f.ids.insert(out.f.ids.end(), e.pid, e.pid + e.m);
+  out.f.weight->insert(out.f.weight->end(), e.pw, e.pw + e.m);
+}
+
+/// Appends emission `emission` (group `group` of db, or GroupDB::kLayer; source frame `s`, fractional) to `out`.
+void emit(const GroupDB& db, const RowStore* store, std::size_t group, const SeamList* seam, double s,
+          std::uint64_t id_base, double interval, double overlap, float fade, float fps, float scale,
+          std::int64_t source_last, Out& out) {
+  const GroupInfo& info = db.info(group);
+  const bool has_velocity = info.has_velocity;
+  if (seam && seam->computed && has_velocity) {
+    emit_listed(db, store, group, *seam, s, id_base, fade, scale, out);
+    return;
+  }
+  const Group& g = db.outline(group);  // the per-particle arrays; the rows come from `rows_read`
+  const double row = s - static_cast<double>(g.first_frame);
+  const auto r0 = static_cast<std::int64_t>(std::floor(row));
+  EmissionRows rows_read(db, store, group, r0);
   const float a = static_cast<float>(row - static_cast<double>(r0));
   const std::int64_t rows = static_cast<std::int64_t>(info.frames);
   const bool whole = a < 1e-6f;
@@ -208,13 +342,210 @@ std::vector<SeamList> seam_lists(const GroupDB& db, const Sequence& sequence) {
       if (w <= 1e-6) continue;
       out[k].index.push_back(static_cast<std::uint32_t>(i));
       out[k].weight.push_back(w);
+      const std::int64_t last = db.overlap().source_last_frame;
+      const bool known = last >= 0;
+      out[k].particles.push_back({static_cast<std::uint32_t>(i), g.born[i], g.dies[i], static_cast<float>(w),
+                                  !known || g.first_frame + static_cast<std::int64_t>(g.born[i]) == 0,
+                                  !known || g.first_frame + static_cast<std::int64_t>(g.dies[i]) == last});
     }
   }
   return out;
 }
 
+struct RowStore::Slot {
+  std::size_t frames = 0, particles = 0;
+  bool velocity = false;
+  /// Kept compact: a row holds only the listed particles alive in it, in list order (a group with a seam
+  /// list and velocities); otherwise a row holds particles row_first.. whole (the list's span, or all).
+  bool compact = false;
+  std::size_t first = 0, count = 0;  ///< the span of particles that may be shown (the seam list's)
+  const SeamList* seam = nullptr;
+  std::mutex mutex;
+  /// Per row: its floats once read (trajectory, then velocity), null before. The first kSmallRows rows
+  /// read get memory of their own, the rest a block for the whole group (fresh memory costs a page fault
+  /// per 4 KiB page, here more than the read, so a run of many frames gets 2 MiB pages, and a single
+  /// frame, which reads a few rows of each group, does not pay for whole blocks).
+  std::unique_ptr<std::atomic<float*>[]> data;
+  // Per row, the particles kept (measure), worked out when the row is first read, or for every row when
+  // the block is made (lay_out); never changed after (rows read are read without the lock).
+  std::vector<std::size_t> row_first, row_last, row_count, row_offset;
+  std::vector<char> measured;
+  std::size_t rows_read = 0;
+  struct Free {
+    void operator()(float* p) const { std::free(p); }
+  };
+  std::vector<std::unique_ptr<float, Free>> memory;
+  float* block = nullptr;  ///< in `memory`, once kSmallRows rows are read
+};
+
+namespace {
+constexpr std::size_t kSmallRows = 8;
+
+/// A row's floats kept: positions, velocities, and in a compact row each particle's place in the seam
+/// list (a std::uint32_t in a float's room).
+std::size_t row_floats(const RowStore::Slot& s, std::size_t r) {
+  return ((s.velocity ? 6 : 3) + (s.compact ? 1 : 0)) * s.row_count[r];
+}
+
+/// Memory for `floats` floats, not zeroed (each row is written whole before it is read), in 2 MiB pages
+/// (a hint) where it is large.
+float* take_floats(std::size_t floats) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  const std::size_t bytes = std::max<std::size_t>(64, (4 * floats + 63) & ~std::size_t{63});
+  const bool huge = bytes >= kHuge;
+  const std::size_t size = huge ? (bytes + kHuge - 1) & ~(kHuge - 1) : bytes;
+  void* p = std::aligned_alloc(huge ? kHuge : 64, size);
+  if (p == nullptr) throw std::bad_alloc();
+  if (huge) (void)::madvise(p, size, MADV_HUGEPAGE);
+  return static_cast<float*>(p);
+}
+
+/// take_floats, owned by the slot.
+float* take(RowStore::Slot& s, std::size_t floats) {
+  s.memory.reserve(s.memory.size() + 1);  // first: the push below cannot fail and drop the memory
+  s.memory.emplace_back(take_floats(floats));
+  return s.memory.back().get();
+}
+}  // namespace
+
+RowStore::RowStore(const GroupDB& db, const std::vector<SeamList>& seams) : db_(db) {
+  if (seams.size() != db.group_count()) throw std::invalid_argument("RowStore: seam lists of another database");
+  count_ = db.group_count() + (db.has_layer() ? 1 : 0);
+  slots_ = std::make_unique<Slot[]>(count_);
+  for (std::size_t j = 0; j < count_; ++j) {
+    const bool layer = j == db.group_count();
+    const GroupInfo& info = db.info(layer ? GroupDB::kLayer : j);
+    Slot& s = slots_[j];
+    s.frames = info.frames;
+    s.particles = info.particles;
+    s.velocity = info.has_velocity;
+    s.count = info.particles;
+    if (!layer && seams[j].computed) {  // the listed particles' span (none: nothing to keep)
+      s.seam = &seams[j];
+      s.compact = info.has_velocity;
+      s.first = seams[j].index.empty() ? 0 : seams[j].index.front();
+      s.count = seams[j].index.empty() ? 0 : seams[j].index.back() + 1 - s.first;
+    }
+    s.data = std::make_unique<std::atomic<float*>[]>(s.frames);  // value-initialised: null
+    s.row_first.assign(s.frames, 0);
+    s.row_last.assign(s.frames, 0);
+    s.row_count.assign(s.frames, 0);
+    s.row_offset.assign(s.frames, 0);
+    s.measured.assign(s.frames, 0);
+  }
+}
+
+RowStore::~RowStore() = default;
+
+RowStore::Slot& RowStore::slot(std::size_t k) const {
+  const std::size_t j = k == GroupDB::kLayer ? db_.group_count() : k;
+  if (j >= count_) throw std::out_of_range("RowStore: no group " + std::to_string(k));
+  return slots_[j];
+}
+
+// Row r's particles to read: a group holds each particle's whole time in the scene, so at any row many
+// are not there yet or gone. Compact: the listed particles alive at the row (read as the run of indices
+// from the first to the last of them); otherwise those in the span whose time in the scene (born..dies)
+// covers the row, which schema 1's central differences read around.
+void RowStore::measure(Slot& s, std::size_t k, std::size_t r) const {
+  if (s.measured[r]) return;
+  std::size_t lo = std::numeric_limits<std::size_t>::max(), hi = 0, count = 0;
+  if (s.compact) {
+    const std::uint8_t* alive = db_.alive_row(k, r);
+    for (std::uint32_t i : s.seam->index) {
+      if (!alive[i]) continue;
+      lo = std::min<std::size_t>(lo, i);
+      hi = i;
+      ++count;
+    }
+  } else {
+    const Group& g = db_.outline(k);  // born and dies
+    for (std::size_t i = s.first; i < s.first + s.count; ++i) {
+      if (g.born[i] > r || g.dies[i] < r) continue;
+      lo = std::min(lo, i);
+      hi = i;
+    }
+    count = lo <= hi ? hi + 1 - lo : 0;
+  }
+  if (count > 0) {
+    s.row_first[r] = lo;
+    s.row_last[r] = hi;
+    s.row_count[r] = count;
+  }
+  s.measured[r] = 1;
+}
+
+// The block for every row of the group, made once kSmallRows rows are read (those keep their own memory).
+float* RowStore::lay_out(Slot& s, std::size_t k) const {
+  std::size_t floats = 0;
+  for (std::size_t r = 0; r < s.frames; ++r) {
+    measure(s, k, r);
+    s.row_offset[r] = floats;
+    floats += row_floats(s, r);
+  }
+  return take(s, floats);
+}
+
+// Reads row r of slot s into `to` (under the slot's lock): the span whole, or, compact, the run of
+// indices read into scratch memory and the listed particles alive at r gathered from it.
+void RowStore::fill(Slot& s, std::size_t k, std::size_t r, float* to) const {
+  const std::size_t n = s.row_count[r];
+  if (n == 0) return;
+  float* velocity = s.velocity ? to + 3 * n : nullptr;
+  if (!s.compact) {
+    db_.read_span(k, r, s.row_first[r], n, to, velocity);
+    return;
+  }
+  const std::size_t lo = s.row_first[r], span = s.row_last[r] + 1 - lo;
+  thread_local std::vector<float> scratch;  // reused: warm memory
+  if (scratch.size() < 6 * span) scratch.resize(6 * span);
+  db_.read_span(k, r, lo, span, scratch.data(), scratch.data() + 3 * span);
+  const std::uint8_t* alive = db_.alive_row(k, r);
+  auto* listed = reinterpret_cast<std::uint32_t*>(to + 6 * n);  // after the velocities (row_floats)
+  std::size_t c = 0;
+  for (std::size_t j = 0; j < s.seam->index.size(); ++j) {
+    const std::uint32_t i = s.seam->index[j];
+    if (!alive[i]) continue;
+    const float* x = scratch.data() + 3 * (i - lo);
+    const float* v = scratch.data() + 3 * span + 3 * (i - lo);
+    std::copy_n(x, 3, to + 3 * c);
+    std::copy_n(v, 3, velocity + 3 * c);
+    listed[c] = static_cast<std::uint32_t>(j);
+    ++c;
+  }
+}
+
+RowStore::Rows RowStore::row(std::size_t k, std::size_t r) const {
+  if (!db_.reads_file()) {  // in memory: read in place
+    const GroupRow in = db_.row(k, r);
+    return {in.trajectory, in.velocity, in.alive, 0, false, nullptr, 0};
+  }
+  Slot& s = slot(k);
+  const std::uint8_t* alive = db_.alive_row(k, r);  // checks r, and reads the outline first
+  float* at = s.data[r].load(std::memory_order_acquire);
+  if (at == nullptr) {
+    std::lock_guard lock(s.mutex);
+    at = s.data[r].load(std::memory_order_relaxed);
+    if (at == nullptr) {
+      if (s.rows_read >= kSmallRows && !s.block) s.block = lay_out(s, k);
+      measure(s, k, r);
+      const std::size_t floats = row_floats(s, r);
+      at = s.block ? s.block + s.row_offset[r] : take(s, floats);
+      fill(s, k, r, at);
+      ++s.rows_read;
+      bytes_ += 4 * floats;
+      s.data[r].store(at, std::memory_order_release);
+    }
+  }
+  const std::size_t n = s.row_count[r];
+  const auto* listed = s.compact ? reinterpret_cast<const std::uint32_t*>(at + 6 * n) : nullptr;
+  return {at, s.velocity ? at + 3 * n : nullptr, alive, s.row_first[r], s.compact, listed, n};
+}
+
 ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::int64_t frame, double fade_frames,
-                              SequenceCursor& cursor, AssemblyStats* stats, const std::vector<SeamList>* seams) {
+                              SequenceCursor& cursor, AssemblyStats* stats, const std::vector<SeamList>* seams,
+                              const RowStore* rows) {
+  if (rows && !seams) throw std::invalid_argument("assemble_frame: a RowStore needs the seam lists it was made for");
   const double interval = sequence.interval();
   const double overlap = db.overlap().overlap_frames;
   const double f = shown_frame(db, frame);
@@ -253,14 +584,15 @@ ParticleFields assemble_frame(const GroupDB& db, const Sequence& sequence, std::
     if (s < static_cast<double>(g.first_frame) - 1.0 || s > static_cast<double>(g.last_frame()) + 1.0) continue;
     ++active;
     const std::uint64_t id_base = static_cast<std::uint64_t>(loop > 0 ? k % loop : k) << 24;
-    emit(db, group_of(k), seam_of(k), s, id_base, interval, overlap, static_cast<float>(fade_frames), static_cast<float>(db.fps()),
-         1.0f, db.overlap().source_last_frame, o);
+    emit(db, rows, group_of(k), seam_of(k), s, id_base, interval, overlap, static_cast<float>(fade_frames),
+         static_cast<float>(db.fps()), 1.0f, db.overlap().source_last_frame, o);
   }
   if (db.has_layer()) {
     const GroupInfo& layer = db.info(GroupDB::kLayer);
     for (const LayerCopy& c : layer_copies(layer, sequence, frame)) {
-      emit(db, GroupDB::kLayer, nullptr, static_cast<double>(layer.first_frame) + c.row, kLayerIds | (c.tag << 40), interval,
-           overlap, 0.0f, static_cast<float>(db.fps()), c.weight, db.overlap().source_last_frame, o);
+      emit(db, rows, GroupDB::kLayer, nullptr, static_cast<double>(layer.first_frame) + c.row,
+           kLayerIds | (c.tag << 40), interval, overlap, 0.0f, static_cast<float>(db.fps()), c.weight,
+           db.overlap().source_last_frame, o);
     }
   }
   if (stats) stats->emissions_active = active;

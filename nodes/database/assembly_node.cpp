@@ -65,32 +65,35 @@ class FrameAssembly final : public Node {
     }
     SequenceCursor cursor(*seq);
     AssemblyStats stats;
-    const auto seams = seams_for(db, seq);
-    auto particles =
-        std::make_shared<Particles>(assemble_frame(*db, *seq, *ctx.frame(), fade_, cursor, &stats, seams.get()));
+    const auto run = run_for(db, seq);
+    auto particles = std::make_shared<Particles>(
+        assemble_frame(*db, *seq, *ctx.frame(), fade_, cursor, &stats, &run->seams, &run->rows));
     ctx.metric("emissions_active", static_cast<double>(stats.emissions_active));
     ctx.metric("particles", static_cast<double>(particles->size()));
     ctx.set_output("particles", std::move(particles));
   }
 
  private:
-  // The seam lists of the database and schedule of the last frame (every frame of a run has the same).
-  std::shared_ptr<const std::vector<SeamList>> seams_for(const std::shared_ptr<const GroupDB>& db,
-                                                         const std::shared_ptr<const Sequence>& seq) {
-    std::lock_guard lock(seams_mutex_);
-    if (db != seams_db_ || seq != seams_seq_) {
-      seams_ = std::make_shared<const std::vector<SeamList>>(seam_lists(*db, *seq));
-      seams_db_ = db;
-      seams_seq_ = seq;
-    }
-    return seams_;
+  // What the frames of one database and schedule share (every frame of a run has the same): the seam
+  // lists, and the rows read so far (RowStore), which hold the database while they live.
+  struct Run {
+    Run(std::shared_ptr<const GroupDB> d, std::shared_ptr<const Sequence> s)
+        : db(std::move(d)), seq(std::move(s)), seams(seam_lists(*db, *seq)), rows(*db, seams) {}
+    std::shared_ptr<const GroupDB> db;
+    std::shared_ptr<const Sequence> seq;
+    std::vector<SeamList> seams;
+    RowStore rows;
+  };
+  std::shared_ptr<const Run> run_for(const std::shared_ptr<const GroupDB>& db,
+                                     const std::shared_ptr<const Sequence>& seq) {
+    std::lock_guard lock(run_mutex_);
+    if (!run_ || db != run_->db || seq != run_->seq) run_ = std::make_shared<const Run>(db, seq);
+    return run_;
   }
 
   double fade_;
-  std::mutex seams_mutex_;
-  std::shared_ptr<const GroupDB> seams_db_;
-  std::shared_ptr<const Sequence> seams_seq_;
-  std::shared_ptr<const std::vector<SeamList>> seams_;
+  std::mutex run_mutex_;
+  std::shared_ptr<const Run> run_;
 };
 
 SPILLWAY_REGISTER_NODE(FrameAssembly);

@@ -154,12 +154,22 @@ struct GroupDB::Lazy {
     std::atomic<int> stage{kNothing};
     std::uint8_t* alive = nullptr;  ///< the whole of it, in `arena`, read with the outline
     std::unique_ptr<Block[]> blocks;  ///< made with the outline, once the frame count is checked
+    /// Where trajectory and velocity lie in the file, found with the outline, when read_span may read
+    /// them with pread (contiguous, unfiltered float32; h5::Group::raw_extent); empty otherwise.
+    std::optional<h5::RawExtent> raw_trajectory, raw_velocity;
   };
   h5::Group file;  ///< the value's group, opened again: it keeps the file open while the value lives
+  std::optional<h5::RawFile> raw;  ///< the same file for pread (empty when HDF5 reads it another way)
   std::int64_t version = 0;
   std::unique_ptr<Slot[]> slots;
   RowArena arena;
-  std::atomic<std::size_t> bytes_read{0};
+  std::atomic<std::size_t> bytes_read{0}, bytes_read_raw{0};
+
+  /// An error naming the file and slot `s`'s group for a read of it that failed with `why`.
+  [[noreturn]] void refuse(const Slot& s, const std::string& why) const {
+    throw_load_error("group database", file.where(),
+                     "cannot read '" + s.name + "' (" + why + "); the file is damaged or changed since it was opened");
+  }
 
   /// Runs a read of slot `s`'s group; any failure becomes an error naming the file and the group.
   template <class F>
@@ -167,8 +177,7 @@ struct GroupDB::Lazy {
     try {
       f(file.open_group(s.name));
     } catch (const std::exception& e) {
-      throw_load_error("group database", file.where(), "cannot read '" + s.name + "' (" + e.what() +
-                                                           "); the file is damaged or changed since it was opened");
+      refuse(s, e.what());
     }
   }
 };
@@ -219,6 +228,10 @@ std::size_t GroupDB::bytes() const {
 
 std::size_t GroupDB::bytes_read() const {
   return lazy_ ? lazy_->bytes_read.load() : 0;
+}
+
+std::size_t GroupDB::bytes_read_raw() const {
+  return lazy_ ? lazy_->bytes_read_raw.load() : 0;
 }
 
 std::size_t GroupDB::slot_index(std::size_t k) const {
@@ -294,6 +307,14 @@ void GroupDB::read_outline(std::size_t k) const {
     in.read_into<std::uint8_t>("alive", std::span<std::uint8_t>(s.alive, info.frames * n));
     if (!s.blocks) s.blocks = std::make_unique<Lazy::Block[]>((info.frames + kRowsPerBlock - 1) / kRowsPerBlock);
     derive_lifetimes(s.alive, n, info.frames, read);
+    if (lazy_->raw) {  // where read_span may read rows straight from the file (checked against n and frames)
+      const std::vector<std::size_t> shape{info.frames, n, 3};
+      s.raw_trajectory = in.raw_extent<float>("trajectory");
+      if (info.has_velocity) s.raw_velocity = in.raw_extent<float>("velocity");
+      if ((s.raw_trajectory && s.raw_trajectory->dims != shape) || (s.raw_velocity && s.raw_velocity->dims != shape)) {
+        throw std::runtime_error("its arrays are not the sizes the file declared when it was opened");
+      }
+    }
     g.ids = std::move(read.ids);
     g.entry = std::move(read.entry);
     g.born = std::move(read.born);
@@ -379,6 +400,56 @@ GroupRow GroupDB::row(std::size_t k, std::size_t r) const {
   }
   const std::size_t at = (r - first) * width;
   return {b.trajectory + at, info.has_velocity ? b.velocity + at : nullptr, alive};
+}
+
+const std::uint8_t* GroupDB::alive_row(std::size_t k, std::size_t r) const {
+  const std::size_t j = slot_index(k);
+  const GroupInfo& info = infos_[j];
+  if (r >= info.frames) {
+    throw std::out_of_range("group database: row " + std::to_string(r) + " of a group of " +
+                            std::to_string(info.frames) + " rows");
+  }
+  if (!lazy_) return slot_group(k).alive.data() + r * info.particles;
+  read_outline(k);
+  return lazy_->slots[j].alive + r * info.particles;
+}
+
+void GroupDB::read_span(std::size_t k, std::size_t r, std::size_t first, std::size_t count, float* trajectory,
+                        float* velocity) const {
+  const std::size_t j = slot_index(k);
+  const GroupInfo& info = infos_[j];
+  if (r >= info.frames || first > info.particles || count > info.particles - first) {
+    throw std::out_of_range("group database: particles " + std::to_string(first) + ".." +
+                            std::to_string(first + count) +
+                            " of row " + std::to_string(r) + " of a group of " + std::to_string(info.frames) + " x " +
+                            std::to_string(info.particles));
+  }
+  if (lazy_) read_outline(k);  // first: it finds where the rows lie, and checks the file's sizes
+  const Lazy::Slot* s = lazy_ ? &lazy_->slots[j] : nullptr;
+  const bool raw = s && s->stage.load(std::memory_order_acquire) < Lazy::kWhole && s->raw_trajectory &&
+                   (!info.has_velocity || s->raw_velocity);
+  if (!raw) {  // in memory already, or a dataset HDF5 must decode (chunked, compressed): row() reads it
+    const GroupRow row = this->row(k, r);
+    std::copy_n(row.trajectory + 3 * first, 3 * count, trajectory);
+    if (info.has_velocity) std::copy_n(row.velocity + 3 * first, 3 * count, velocity);
+    return;
+  }
+  const std::uint64_t at = std::uint64_t{12} * (r * info.particles + first);  // bytes into each dataset
+  try {
+    lazy_->raw->read(s->raw_trajectory->offset + at, trajectory, 12 * count);
+    if (info.has_velocity) lazy_->raw->read(s->raw_velocity->offset + at, velocity, 12 * count);
+  } catch (const std::exception& e) {
+    lazy_->refuse(*s, e.what());
+  }
+  if (auto bad = non_finite(std::span<const float>(trajectory, 3 * count), "trajectory position")) {
+    lazy_->refuse(*s, *bad);
+  }
+  if (info.has_velocity) {
+    if (auto bad = non_finite(std::span<const float>(velocity, 3 * count), "velocity")) lazy_->refuse(*s, *bad);
+  }
+  const std::size_t bytes = 12 * count * (info.has_velocity ? 2 : 1);
+  lazy_->bytes_read += bytes;
+  lazy_->bytes_read_raw += bytes;
 }
 
 namespace {
@@ -583,6 +654,7 @@ ValuePtr GroupDB::load(const h5::Group& group) {
   }
   auto lazy = std::make_unique<Lazy>();
   lazy->file = group.reopen();
+  lazy->raw = group.raw_file();
   lazy->version = version;
   lazy->slots = std::make_unique<Lazy::Slot[]>(names.size());
   for (std::size_t j = 0; j < names.size(); ++j) lazy->slots[j].name = names[j];

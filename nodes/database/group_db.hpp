@@ -37,7 +37,10 @@
 // reads the attributes and dataset shapes only, and keeps the file open (h5::Group::reopen) for as
 // long as the value lives. A group's arrays are read when a consumer first asks for them: groups(),
 // group(k) and layer() read whole groups; the per-frame path (FrameAssembly) reads a group's ids,
-// entry and alive (outline) and only the rows of trajectory and velocity its frame shows (row).
+// entry and alive (outline) and only the parts of the rows of trajectory and velocity its frames show
+// (read_span: with pread() at the datasets' offsets where they are contiguous and unfiltered float32,
+// so that frames read at once without the HDF5 lock; through HDF5, row(), otherwise), and keeps them
+// itself (RowStore, assembly.hpp).
 #pragma once
 
 #include <array>
@@ -159,6 +162,20 @@ class GroupDB final : public TypedValue<GroupDB> {
   /// Row r of group k's (or kLayer's) trajectory, velocity and alive, read on first use with the rows
   /// beside it (thread-safe); the pointers stay valid while the database lives.
   GroupRow row(std::size_t k, std::size_t r) const;
+  /// Row r of group k's (or kLayer's) alive flags (n of them), read with the outline (thread-safe).
+  const std::uint8_t* alive_row(std::size_t k, std::size_t r) const;
+  /// Particles [first, first + count) of row r of group k's (or kLayer's) trajectory and velocity, copied
+  /// into `trajectory` and `velocity` (3 * count floats each; velocity unused without has_velocity), kept
+  /// nowhere here: for a consumer that keeps what it needs itself (FrameAssembly's RowStore). A lazily
+  /// loaded database reads them from its file, with pread() straight at their offset where the datasets are
+  /// contiguous and unfiltered (no library lock: threads read at once), through HDF5 (row()) otherwise;
+  /// checked finite. Thread-safe; throws std::runtime_error naming the file and the group, as row() does.
+  void read_span(std::size_t k, std::size_t r, std::size_t first, std::size_t count, float* trajectory,
+                 float* velocity) const;
+  /// True for a database read lazily from a file (rows come from read_span); false for one in memory.
+  bool reads_file() const { return lazy_ != nullptr; }
+  /// Bytes read_span has read straight from the file, without HDF5 (0 where it could not).
+  std::size_t bytes_read_raw() const;
   /// Bytes read from the file so far (0 for a database built in memory): how far a lazy load has gone.
   std::size_t bytes_read() const;
   /// Mean number of frames between successive captures (0 with fewer than two groups).

@@ -95,5 +95,6 @@ spillway_fuzz_reader(fuzz_group_db SOURCES ${nodes_dir}/database/group_db.cpp IN
 spillway_fuzz_reader(fuzz_mesh_reader SOURCES ${nodes_dir}/sph/mesh_boundary.cpp ${nodes_dir}/sph/shapes.cpp
                      ${core_dir}/src/progress.cpp INCLUDES ${family_roots} LIBS TBB::tbb CGAL::CGAL Eigen3::Eigen)
 spillway_fuzz_reader(fuzz_ply_read SOURCES ${nodes_dir}/io/ply_read.cpp INCLUDES ${family_roots})
-spillway_fuzz_reader(fuzz_cache_manifest SOURCES ${core_dir}/src/cache.cpp ${core_dir}/src/progress.cpp
-                     INCLUDES ${core_dir}/src)
+spillway_fuzz_reader(fuzz_cache_manifest SOURCES ${core_dir}/src/cache.cpp ${core_dir}/src/cache_stamp.cpp
+                     ${core_dir}/src/progress.cpp INCLUDES ${core_dir}/src)
+spillway_fuzz_reader(fuzz_cache_stamp SOURCES ${core_dir}/src/cache_stamp.cpp INCLUDES ${core_dir}/src)

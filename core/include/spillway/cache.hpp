@@ -74,9 +74,16 @@ class DiskCache {
   /// key, and data.h5 has the recorded size. The checksum is verified by load().
   /// Returns the manifest, or nullopt with `why` set when an entry exists but is unusable.
   std::optional<EntryManifest> probe(const std::string& node_type, const std::string& key, std::string* why) const;
-  /// probe() plus the checksum of the data file.
+  /// probe() plus the checksum of the data file (or its verification stamp, below).
   bool verified(const std::string& node_type, const std::string& key) const;
+  /// probe() plus the checksum of the whole data file, whatever its stamp says; stamps it when it
+  /// matches (where the mode writes). False with `why` set when the entry is unusable.
+  bool verify(const std::string& node_type, const std::string& key, std::string* why) const;
   /// Full load with checksum verification; nullopt with `why` set if the entry is unusable.
+  /// The checksum is read from data.h5 once per file: a stamp beside it (data.h5.verified, written
+  /// where the mode writes) records the file's device, inode, size and change times with the
+  /// checksum it had, and a later load of the file with those unchanged trusts it
+  /// (core/src/cache_stamp.hpp).
   /// `touch`: mark the entry used (for gc's least-recently-used order).
   std::optional<Outputs> load(const std::string& node_type, const std::string& key, EntryManifest* manifest,
                               std::string* why, bool touch = true) const;

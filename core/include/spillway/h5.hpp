@@ -7,9 +7,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace spillway::h5 {
@@ -21,6 +23,35 @@ class Error : public std::runtime_error {
 };
 
 enum class DType { F32, F64, I32, I64, U8, U64 };
+
+/// Where a dataset's elements lie in its file when they can be read without the library (Group::raw_extent).
+struct RawExtent {
+  std::uint64_t offset = 0;        ///< of element 0, in bytes from the start of the file
+  std::vector<std::size_t> dims;   ///< the dataset's shape; the elements follow one another in C order
+};
+
+/// A file read with plain pread() at known offsets, outside the library and its lock, so that threads
+/// read at once (Group::raw_file). Holds a descriptor of its own, so it reads the file HDF5 opened even
+/// when the file is deleted or renamed meanwhile. Movable, not copyable.
+class RawFile {
+ public:
+  RawFile() = default;
+  RawFile(RawFile&& other) noexcept;
+  RawFile& operator=(RawFile&& other) noexcept;
+  RawFile(const RawFile&) = delete;
+  RawFile& operator=(const RawFile&) = delete;
+  ~RawFile();
+  /// Reads `size` bytes at `offset` into `out` (thread-safe). Throws h5::Error naming the file for a read
+  /// that fails or ends early (a file truncated since it was opened): never a partial buffer.
+  void read(std::uint64_t offset, void* out, std::size_t size) const;
+  const std::string& name() const { return name_; }
+
+ private:
+  friend class Group;
+  RawFile(int fd, std::string name) : fd_(fd), name_(std::move(name)) {}
+  int fd_ = -1;
+  std::string name_;
+};
 
 /// A group (or the root group of a file). Movable, not copyable.
 class Group {
@@ -61,6 +92,15 @@ class Group {
   /// Throws h5::Error naming the dataset on rows outside it or a buffer of another size.
   template <class T>
   void read_rows(const std::string& name, std::size_t first, std::size_t count, std::span<T> out) const;
+  /// Where the dataset's elements lie in the file, when its bytes are T's as they are in memory: stored
+  /// contiguously, unfiltered (not compressed), allocated, and of T's native type. Then RawFile::read of
+  /// its bytes gives what read() gives. Empty otherwise (chunked, compressed, another type or byte order):
+  /// read those through the library. Throws h5::Error for an extent that runs past the end of the file.
+  template <class T>
+  std::optional<RawExtent> raw_extent(const std::string& name) const;
+  /// The file this group is in, for RawFile reads; empty when the library reads it through a driver
+  /// other than plain POSIX file access.
+  std::optional<RawFile> raw_file() const;
 
   /// Another handle to this same group, for a value that reads its file lazily, after the File that
   /// opened it is closed: HDF5 keeps a file open while any of its objects is open, so the file stays
