@@ -138,6 +138,27 @@ const Sequence& sequence() {
   return seq;
 }
 
+/// Frames [0, count) from `lazy` (through `rows`) against the eager database: each frame either equals
+/// the eager one or is refused with a message holding every string of `must_name`. Returns how many
+/// were refused.
+int frames_equal_or_refused(const GroupDB& eager, const GroupDB& lazy, const Sequence& seq, std::int64_t count,
+                            const std::vector<spillway::database::SeamList>& eager_seams,
+                            const std::vector<spillway::database::SeamList>& seams, const RowStore& rows,
+                            const std::vector<std::string>& must_name) {
+  int refused = 0;
+  for (std::int64_t f = 0; f < count; ++f) {
+    try {
+      const auto got = frame_of(lazy, seq, f, seams, &rows);
+      expect_same(frame_of(eager, seq, f, eager_seams, nullptr), got, f);
+    } catch (const std::runtime_error& e) {
+      ++refused;
+      const std::string what = e.what();
+      for (const std::string& part : must_name) EXPECT_NE(what.find(part), std::string::npos) << what;
+    }
+  }
+  return refused;
+}
+
 TEST(DirectRead, AContiguousDatasetReadsTheBytesHdf5ReadsAndOthersAreLeftToTheLibrary) {
   TempDir dir;
   std::vector<float> data(7 * 5 * 3);
@@ -247,19 +268,8 @@ TEST(DirectRead, ADatabaseTruncatedAfterLoadingIsAClearErrorNeverGarbage) {
   const RowStore rows(*lazy, seams);
   expect_same(frame_of(*eager, seq, 0, eager_seams, nullptr), frame_of(*lazy, seq, 0, seams, &rows), 0);
   fs::resize_file(dir / "db.h5", fs::file_size(dir / "db.h5") / 2);
-  int refused = 0;
-  for (std::int64_t f = 1; f < 200; ++f) {
-    try {
-      const auto got = frame_of(*lazy, seq, f, seams, &rows);
-      expect_same(frame_of(*eager, seq, f, eager_seams, nullptr), got, f);
-    } catch (const std::runtime_error& e) {
-      ++refused;
-      const std::string what = e.what();
-      EXPECT_NE(what.find((dir / "db.h5").string()), std::string::npos) << what;
-      EXPECT_NE(what.find("group_0000"), std::string::npos) << what;
-      EXPECT_NE(what.find("past its end"), std::string::npos) << what;
-    }
-  }
+  const int refused = frames_equal_or_refused(*eager, *lazy, seq, 200, eager_seams, seams, rows,
+                                              {(dir / "db.h5").string(), "group_0000", "past its end"});
   EXPECT_GT(refused, 0) << "rows in the half cut away were needed";
 }
 
@@ -286,19 +296,8 @@ TEST(DirectRead, ARowDamagedAfterLoadingIsAClearErrorWhenReadDirectly) {
     out.seekp(static_cast<std::streamoff>(offset + 4 * 60 * 3 * 15));
     out.write(reinterpret_cast<const char*>(nans.data()), static_cast<std::streamsize>(4 * nans.size()));
   }
-  int refused = 0;
-  for (std::int64_t f = 0; f < 120; ++f) {
-    try {
-      const auto got = frame_of(*lazy, seq, f, seams, &rows);
-      expect_same(frame_of(*eager, seq, f, eager_seams, nullptr), got, f);
-    } catch (const std::runtime_error& e) {
-      ++refused;
-      const std::string what = e.what();
-      EXPECT_NE(what.find((dir / "db.h5").string()), std::string::npos) << what;
-      EXPECT_NE(what.find("group_000002"), std::string::npos) << what;
-      EXPECT_NE(what.find("non-finite"), std::string::npos) << what;
-    }
-  }
+  const int refused = frames_equal_or_refused(*eager, *lazy, seq, 120, eager_seams, seams, rows,
+                                              {(dir / "db.h5").string(), "group_000002", "non-finite"});
   EXPECT_GT(refused, 0) << "frames showed group 2's rows 15..24";
   EXPECT_GT(lazy->bytes_read_raw(), 0u);
 }
