@@ -188,6 +188,24 @@ TEST(ParticlesType, NonFiniteNumbersAreFoundAndNamed) {
   ASSERT_TRUE(bad);
   EXPECT_EQ(*bad, "weight of particle 1 (id 1007) is NaN");
 
+  // Many particles (the check runs in blocks of 16 floats): every place of a block, the tail after the
+  // last whole block, and the first of two bad values is the one named.
+  for (std::size_t at : {0u, 15u, 16u, 47u, 160u, 299u}) {
+    f = sample_fields(100, true, true);
+    f.positions[at] = std::numeric_limits<float>::infinity();
+    if (at + 20 < f.positions.size()) f.positions[at + 20] = std::numeric_limits<float>::quiet_NaN();
+    bad = Particles(std::move(f)).find_non_finite();
+    ASSERT_TRUE(bad) << at;
+    const std::string axis(1, "xyz"[at % 3]);
+    EXPECT_EQ(bad->rfind("position of particle " + std::to_string(at / 3) + " ", 0), 0u) << *bad;
+    EXPECT_NE(bad->find(") " + axis + " is +inf"), std::string::npos) << *bad;
+  }
+  f = sample_fields(100, true, true);
+  (*f.density)[99] = std::numeric_limits<float>::quiet_NaN();  // the last value, past 6 whole blocks
+  bad = Particles(std::move(f)).find_non_finite();
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->rfind("density of particle 99 ", 0), 0u) << *bad;
+
   f = sample_fields(4, false, false);
   f.origin[0] = std::nan("");
   bad = Particles(std::move(f)).find_non_finite();

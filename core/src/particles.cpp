@@ -48,9 +48,19 @@ void check_unique_ids(std::span<const std::uint64_t> ids) {
   }
 }
 
+/// Whether any of values[from, from + 16) is an inf or a NaN: all exponent bits set. Integer tests on the
+/// bits, without branches, so that the compiler vectorises the block (the check runs on every output).
+bool block_has_non_finite(const float* values) {
+  bool any = false;
+  for (std::size_t b = 0; b < 16; ++b) any |= (std::bit_cast<std::uint32_t>(values[b]) & 0x7f800000u) == 0x7f800000u;
+  return any;
+}
+
 std::optional<std::string> first_non_finite_in(std::span<const float> values, std::size_t width, const char* what,
                                                std::span<const std::uint64_t> ids) {
-  for (std::size_t k = 0; k < values.size(); ++k) {
+  std::size_t k = 0;
+  while (k + 16 <= values.size() && !block_has_non_finite(values.data() + k)) k += 16;
+  for (; k < values.size(); ++k) {
     if (std::isfinite(values[k])) continue;
     const std::size_t i = k / width;
     std::string where =
