@@ -2,7 +2,8 @@
 # The SPH figures of docs/performance.md: solver cost per particle-step (dam break,
 # DFSPH and WCSPH, ~20k and ~100k particles) and the river scene end to end
 # (graphs/river.yaml: 200 frames at 30 fps, cache off, PLY frames written).
-# Run on an otherwise idle machine: the figures are wall-clock.
+# Run on an otherwise idle machine: the figures are wall-clock. SPlisHSPlasH's own dam-break
+# scene, against its stored figures: bench/run_splishsplash_scene.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 build=${BUILD_DIR:-build}

@@ -129,6 +129,15 @@ void expect_batched_lists_match(NeighborGrid& grid, const std::vector<double>& x
       ASSERT_EQ(found[q], want[q]) << what << ": point " << q << (prepared ? ", prepared" : "");
     }
   }
+  // Buffers kept across queries (the solver's, one for both kinds of list): the same lists, whatever
+  // the buffers held before.
+  NeighborGrid::ListScratch scratch;
+  for (int again = 0; again < 2; ++again) {
+    grid.find_all_by_slot(offsets, indices, &scratch);
+    ASSERT_EQ(from_offsets(offsets, indices), by_slot) << what << ": by slot with kept buffers";
+    grid.find_all_of_points(points, offsets, indices, &scratch);
+    ASSERT_EQ(from_offsets(offsets, indices), want) << what << ": points with kept buffers";
+  }
 }
 
 void expect_matches_brute_force(const std::vector<double>& xyz, double radius, const std::string& what) {

@@ -6,6 +6,7 @@
 #include <numbers>
 #include <random>
 #include <stdexcept>
+#include <vector>
 
 #include "spillway/sph/kernels.hpp"
 
@@ -148,4 +149,25 @@ TEST(Poly6, SquaredDistanceFormAgrees) {
   const Poly6 kernel(0.4);
   for (double r : {0.0, 0.1, 0.25, 0.39, 0.4, 0.5}) EXPECT_DOUBLE_EQ(kernel.W_r2(r * r), kernel.W(r)) << r;
   EXPECT_DOUBLE_EQ(kernel.W0(), 315.0 / (64.0 * std::numbers::pi * std::pow(0.4, 3)));
+}
+
+/// The solver's density loop takes both values from W_and_grad_factor: they must be W's and
+/// grad_factor's to the bit (the solver's results would change otherwise), at the branch points too.
+TEST(CubicSpline, CombinedValuesAreTheSeparateOnesBitForBit) {
+  const CubicSpline k(0.04);
+  std::vector<double> radii = {0.0, 0.02, std::nextafter(0.02, 0.0), std::nextafter(0.02, 1.0), 0.04,
+                               std::nextafter(0.04, 0.0), 0.05};
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> r(0.0, 0.045);
+  for (int i = 0; i < 10000; ++i) radii.push_back(r(rng));
+  for (const double x : radii) {
+    double w = -1.0, g = -1.0;
+    k.W_and_grad_factor(x, w, g);
+    EXPECT_EQ(w, k.W(x)) << "r = " << x;
+    EXPECT_EQ(g, k.grad_factor(x)) << "r = " << x;
+  }
+  double w = 0.0, g = 0.0;
+  k.W_and_grad_factor(std::numeric_limits<double>::quiet_NaN(), w, g);
+  EXPECT_EQ(w, 0.0);
+  EXPECT_TRUE(std::isnan(g));  // as grad_factor(NaN): a blown-up pair stays visible
 }

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 
@@ -72,6 +73,24 @@ class CubicSpline {
   }
 
   Eigen::Vector3d gradW(const Eigen::Vector3d& x_ij) const { return grad_factor(x_ij.norm()) * x_ij; }
+
+  /// W(r) and grad_factor(r) at once, bit for bit the same values. Both pieces are computed and one
+  /// is selected, without a branch: the solver's density loop evaluates both for every pair, and
+  /// whether a pair is nearer than half the support is as good as random.
+  void W_and_grad_factor(double r, double& w, double& g) const {
+    const double q = r * inv_h_;
+    const double s = l_ * inv_h_ * inv_h_;
+    const double f = 1.0 - q;
+    const double w_inner = k_ * (6.0 * q * q * (q - 1.0) + 1.0);
+    const double g_inner = s * (3.0 * q - 2.0);
+    const double w_outer = 2.0 * k_ * f * f * f;
+    const double g_outer = -s * f * f / q;
+    const bool inner = q <= 0.5;
+    const bool inside = q < 1.0;
+    w = inner ? w_inner : (inside ? w_outer : 0.0);
+    // grad_factor: 0 at r <= 0 and q >= 1; a NaN r falls through to the outer piece (NaN), as there.
+    g = inner ? (r <= 0.0 ? 0.0 : g_inner) : (q >= 1.0 ? 0.0 : g_outer);
+  }
 
  private:
   double h_, inv_h_, k_, l_;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -166,23 +167,41 @@ Bounds checked_bounds(std::span<const Coord> xyz, std::size_t n) {
   return box;
 }
 
+using ListBlock = NeighborGrid::ListScratch::Block;
+
+/// Makes room for `size` entries in a list block (a scan writes past its hits): grows by doubling,
+/// keeping what it holds; uninitialised (zeroing it cost as much as the scan's stores). Returns its data.
+[[gnu::noinline]] void grow(ListBlock& out, std::size_t size, std::size_t at_least) {
+  const std::size_t capacity = std::max({size, 2 * out.capacity, at_least});
+  std::unique_ptr<NeighborGrid::Index[]> data(new NeighborGrid::Index[capacity]);
+  std::copy(out.data.get(), out.data.get() + out.size, data.get());
+  out.data = std::move(data);
+  out.capacity = capacity;
+}
+inline NeighborGrid::Index* make_room(ListBlock& out, std::size_t size, std::size_t at_least) {
+  if (size > out.capacity) grow(out, size, at_least);  // rare: the buffers are kept
+  return out.data.get();
+}
+
 /// Lists of the items [0, n) gathered in fixed blocks of `block` items (in parallel), then laid out
-/// in item order: body(begin, end, out, counts) appends the lists of items [begin, end) to out and
-/// stores each one's length at counts[item + 1]. Fills offsets (n + 1 entries) and indices.
+/// in item order: body(begin, end, out, counts) appends the lists of items [begin, end) to out (its
+/// size is how much it holds) and stores each one's length at counts[item + 1]. Fills offsets (n + 1
+/// entries) and indices. The blocks' buffers are the caller's scratch when given (kept across calls:
+/// fresh ones are fresh pages, a fault each 4 KiB, at every query).
 template <class Body>
 void gather_lists(std::size_t n, std::size_t block, const Body& body, std::vector<NeighborGrid::Index>& offsets,
-                  std::vector<NeighborGrid::Index>& indices) {
+                  std::vector<NeighborGrid::Index>& indices, NeighborGrid::ListScratch* scratch) {
   using Index = NeighborGrid::Index;
   offsets.assign(n + 1, 0);
   indices.clear();
   if (n == 0) return;
   const std::size_t blocks = (n + block - 1) / block;
-  std::vector<std::vector<Index>> local(blocks);
+  NeighborGrid::ListScratch own;
+  std::vector<ListBlock>& local = (scratch ? *scratch : own).blocks;
+  if (local.size() < blocks) local.resize(blocks);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t b = r.begin(); b != r.end(); ++b) {
-      // Room for SPH's ~30-60 neighbours a particle up front: growing by doubling copied each list
-      // block several times over.
-      local[b].reserve(64 * block);
+      local[b].size = 0;
       body(b * block, std::min(n, (b + 1) * block), local[b], offsets.data());
     }
   });
@@ -199,7 +218,7 @@ void gather_lists(std::size_t n, std::size_t block, const Body& body, std::vecto
   // Each block's lists are those of consecutive items: one contiguous copy per block.
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t b = r.begin(); b != r.end(); ++b) {
-      std::copy(local[b].begin(), local[b].end(), indices.begin() + offsets[b * block]);
+      std::copy(local[b].data.get(), local[b].data.get() + local[b].size, indices.begin() + offsets[b * block]);
     }
   });
 }
@@ -510,50 +529,64 @@ void NeighborGrid::find_all(std::vector<Index>& offsets, std::vector<Index>& ind
   });
 }
 
-void NeighborGrid::find_all_by_slot(std::vector<Index>& offsets, std::vector<Index>& slots) const {
+void NeighborGrid::find_all_by_slot(std::vector<Index>& offsets, std::vector<Index>& slots,
+                                    ListScratch* scratch) const {
   // The row ranges ascend and a scan visits each in slot order, so every list comes out sorted.
+  constexpr std::size_t kBlock = 2048;
   gather_lists(
-      n_, 2048,
-      [&](std::size_t begin, std::size_t end, std::vector<Index>& out, Index* counts) {
+      n_, kBlock,
+      [&](std::size_t begin, std::size_t end, ListBlock& out, Index* counts) {
         for (std::size_t s = begin; s < end; ++s) {
-          const std::size_t before = out.size();
+          const Index* ranges = cell_ranges_.data() + 18 * static_cast<std::size_t>(slot_cell_[s]);
+          // Room for SPH's ~30-60 neighbours a particle up front: growing copies the block.
+          Index* const data = make_room(out, out.size + candidates(ranges), 64 * kBlock);
           const double* p = &sorted_pos_[3 * s];
-          scan_slots(cell_ranges_.data() + 18 * static_cast<std::size_t>(slot_cell_[s]), p[0], p[1], p[2], s,
-                     [&](Index t, double) { out.push_back(t); });
-          counts[s + 1] = static_cast<Index>(out.size() - before);
+          const std::size_t after = scan_slots_into(ranges, p[0], p[1], p[2], s, data + out.size) - data;
+          counts[s + 1] = static_cast<Index>(after - out.size);
+          out.size = after;
         }
       },
-      offsets, slots);
+      offsets, slots, scratch);
 }
 
 void NeighborGrid::find_all_of_points(std::span<const double> xyz, std::vector<Index>& offsets,
-                                      std::vector<Index>& indices) const {
+                                      std::vector<Index>& indices, ListScratch* scratch) const {
   const std::size_t m = xyz.size() / 3;
   if (n_ == 0) {
     offsets.assign(m + 1, 0);
     indices.clear();
     return;
   }
+  constexpr std::size_t kBlock = 1024;
   gather_lists(
-      m, 1024,
-      [&](std::size_t begin, std::size_t end, std::vector<Index>& out, Index* counts) {
+      m, kBlock,
+      [&](std::size_t begin, std::size_t end, ListBlock& out, Index* counts) {
         Ranges around;
+        // Points in cell order (the solver's particles) come in runs of one cell: its ranges are
+        // looked up once a run.
+        std::array<double, 3> last_c{std::nan(""), 0.0, 0.0};
+        const Index* ranges = nullptr;
         for (std::size_t q = begin; q < end; ++q) {
           const double* p = &xyz[3 * q];
           std::array<double, 3> c;  // as point_ranges computes it
           for (int k = 0; k < 3; ++k) c[k] = std::floor((p[k] - lower_[k]) * inv_cell_);
-          const Index* ranges = prepared_ranges(c);
-          if (ranges == kNoRanges.data()) continue;  // no neighbours: counts[q + 1] stays 0
-          if (ranges == nullptr) {
-            cell_ranges_around(c, around);  // 27 lookups: not prepared, or outside the box
-            ranges = around.data();
+          if (c != last_c) {
+            last_c = c;
+            ranges = prepared_ranges(c);
+            if (ranges == nullptr) {
+              cell_ranges_around(c, around);  // 27 lookups: not prepared, or outside the box
+              ranges = around.data();
+            }
           }
-          const std::size_t before = out.size();
-          scan_slots(ranges, p[0], p[1], p[2], kNoSlot, [&](Index t, double) { out.push_back(sorted_index_[t]); });
-          counts[q + 1] = static_cast<Index>(out.size() - before);
+          if (ranges == kNoRanges.data()) continue;  // no neighbours: counts[q + 1] stays 0
+          Index* const first = make_room(out, out.size + candidates(ranges), 64 * kBlock) + out.size;
+          Index* const last = scan_slots_into(ranges, p[0], p[1], p[2], kNoSlot, first);
+          for (Index* t = first; t != last; ++t) *t = sorted_index_[*t];
+          counts[q + 1] = static_cast<Index>(last - first);
+          out.size += static_cast<std::size_t>(last - first);
         }
       },
-      offsets, indices);
+      offsets, indices, scratch);
 }
 
 void NeighborGrid::prepare_point_queries() {

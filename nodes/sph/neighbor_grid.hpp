@@ -25,7 +25,10 @@
 // for 1M particles that made queries ~3-4x faster than a random order. The SPH
 // solver keeps its particles in that order and takes its lists from
 // find_all_by_slot (sorted as found: no per-list sort, no scattered writes), and
-// its fluid-boundary lists from find_all_of_points on a prepared boundary grid.
+// its fluid-boundary lists from find_all_of_points on a prepared boundary grid. The lists' scans
+// store every candidate and move the cursor on a hit (no branch on the distance test, which about
+// one candidate in six passes: on a flowing cloud that branch was mispredicted often enough to cost
+// more than the arithmetic), into block buffers a caller keeps across steps (ListScratch).
 //
 // Determinism: the sorted order, the cells and every neighbour list depend only
 // on the positions and the radius, never on the thread count or scheduling.
@@ -45,6 +48,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <span>
 #include <type_traits>
 #include <vector>
@@ -58,6 +62,16 @@ class NeighborGrid {
   static constexpr Index kNone = std::numeric_limits<Index>::max();
   /// The row ranges around a cell: 9 rows x [begin, end) of slots.
   using Ranges = std::array<Index, 18>;
+  /// The buffers find_all_by_slot and find_all_of_points gather their lists in, for a caller that
+  /// queries at every time step to keep (one per concurrent query): fresh ones cost a page fault per
+  /// 4 KiB each time. Without one, a query allocates its own.
+  struct ListScratch {
+    struct Block {
+      std::unique_ptr<Index[]> data;
+      std::size_t size = 0, capacity = 0;
+    };
+    std::vector<Block> blocks;
+  };
 
   /// Builds from N*3 interleaved xyz doubles. Throws std::invalid_argument on a
   /// radius that is not positive and finite, a non-finite coordinate (naming the
@@ -104,14 +118,14 @@ class NeighborGrid {
   /// the slots slots[offsets[s] .. offsets[s+1]), ascending. For a caller that keeps its particle
   /// arrays in sorted_order(), slots are indices: the lists come out sorted, with no sort and no
   /// scattered writes (a cloud given in grid order gets find_all's lists, faster).
-  void find_all_by_slot(std::vector<Index>& offsets, std::vector<Index>& slots) const;
+  void find_all_by_slot(std::vector<Index>& offsets, std::vector<Index>& slots, ListScratch* scratch = nullptr) const;
 
   /// The neighbours in this grid of each of M query points (M*3 xyz in this grid's coordinates):
   /// those of point q are indices[offsets[q] .. offsets[q+1]), in grid order, as
   /// for_each_neighbor_of_point gives them. In parallel over fixed blocks of points; after
   /// prepare_point_queries, one hash lookup a point. Throws std::length_error past 2^32-1 pairs.
-  void find_all_of_points(std::span<const double> xyz, std::vector<Index>& offsets,
-                          std::vector<Index>& indices) const;
+  void find_all_of_points(std::span<const double> xyz, std::vector<Index>& offsets, std::vector<Index>& indices,
+                          ListScratch* scratch = nullptr) const;
 
   /// For a grid built once and queried many times (static walls): precomputes the row ranges of
   /// every cell within one cell of an occupied one, empty cells included, so that find_all_of_points
@@ -184,6 +198,42 @@ class NeighborGrid {
         if (r2 < radius2_) f(t, r2);
       }
     }
+  }
+
+  /// The candidates in the 9 row ranges: room enough for scan_slots_into's output.
+  static std::size_t candidates(const Index* ranges) {
+    std::size_t count = 0;
+    for (int row = 0; row < 9; ++row) count += ranges[2 * row + 1] - ranges[2 * row];
+    return count;
+  }
+
+  /// As scan_slots, writing the slots to out (room for candidates(ranges)) and returning the end of
+  /// what it wrote. No branch per candidate: a store at every one, and the cursor moves on a hit.
+  /// About one candidate in six is a hit, so the branch of the test was mispredicted often enough to
+  /// cost more than the test itself. Same slots, same order.
+  Index* scan_slots_into(const Index* ranges, double px, double py, double pz, std::size_t self, Index* out) const {
+    const auto run = [&](Index begin, Index end) {
+      for (Index t = begin; t < end; ++t) {
+        const double* q = &sorted_pos_[3 * static_cast<std::size_t>(t)];
+        const double dx = q[0] - px;
+        const double dy = q[1] - py;
+        const double dz = q[2] - pz;
+        const double r2 = dx * dx + dy * dy + dz * dz;
+        *out = t;
+        out += r2 < radius2_ ? 1 : 0;
+      }
+    };
+    for (int row = 0; row < 9; ++row) {
+      const Index begin = ranges[2 * row];
+      const Index end = ranges[2 * row + 1];
+      if (self >= begin && self < end) {  // the row of self's cell: around it (no test in the loop)
+        run(begin, static_cast<Index>(self));
+        run(static_cast<Index>(self + 1), end);
+      } else {
+        run(begin, end);
+      }
+    }
+    return out;
   }
 
   std::size_t n_ = 0;

@@ -85,6 +85,7 @@ struct Solver::Work {
   explicit Work(double h) : kernel(h) {}
   CubicSpline kernel;
   NeighborGrid fluid_grid, boundary_grid;
+  NeighborGrid::ListScratch list_scratch;   ///< the lists' gathering buffers, kept across steps
   std::vector<Index> f_offsets, f_indices;  ///< fluid-fluid neighbours, sorted by index
   std::vector<float> f_grad;                ///< m gradW_ij per pair, xyz (float: half the memory traffic)
   std::vector<Index> b_offsets, b_indices;  ///< fluid-boundary neighbours
@@ -319,7 +320,7 @@ void Solver::find_boundary_neighbors() {
     w.b_offsets.assign(size() + 1, 0);
     w.b_indices.clear();
   } else {
-    w.boundary_grid.find_all_of_points(std::span<const double>(x_), w.b_offsets, w.b_indices);
+    w.boundary_grid.find_all_of_points(std::span<const double>(x_), w.b_offsets, w.b_indices, &w.list_scratch);
   }
   w.b_grad.resize(3 * w.b_indices.size());
 }
@@ -330,57 +331,53 @@ void Solver::update_neighbors_and_density() {
   Clock::time_point t = Clock::now();
   sort_particles_by_cell();
   // The arrays are in the grid's slot order now, so slots are indices.
-  w.fluid_grid.find_all_by_slot(w.f_offsets, w.f_indices);
+  w.fluid_grid.find_all_by_slot(w.f_offsets, w.f_indices, &w.list_scratch);
   check_interrupt();
   w.f_grad.resize(3 * w.f_indices.size());
   find_boundary_neighbors();
-  const bool has_boundary = boundary_size() > 0;
   t = lap(profile_.neighbors, t);
+  // One pass a particle over its lists: the density, each pair's premultiplied gradient, their sums
+  // over the fluid and over the wall (the boundary does not move, so within a step every wall term of
+  // the pressure solves is a multiple of the latter) and DFSPH's factor alpha, from the gradients as
+  // stored (float). The same sums in the same order as separate passes, a third of the list reads.
   rho_.resize(n);
+  w.wall_grad.resize(3 * n);
+  const bool dfsph = params_.method == Method::dfsph;
+  if (dfsph) w.alpha.resize(n);
+  const double alpha_floor = 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8);
   parallel_each(n, [&](std::size_t i) {
     const Eigen::Vector3d xi = load(x_, i);
     double rho = mass_ * w.kernel.W0();
+    Eigen::Vector3d fluid = Eigen::Vector3d::Zero();
+    double sum_sq = 0.0;
     for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
       const Eigen::Vector3d xij = xi - load(x_, w.f_indices[k]);
-      const double r = xij.norm();
-      rho += mass_ * w.kernel.W(r);
-      storef(w.f_grad, k, (mass_ * w.kernel.grad_factor(r)) * xij);
+      double W, grad;
+      w.kernel.W_and_grad_factor(xij.norm(), W, grad);
+      rho += mass_ * W;
+      storef(w.f_grad, k, (mass_ * grad) * xij);
+      const Eigen::Vector3d g = loadf(w.f_grad, k);
+      fluid += g;
+      sum_sq += g.squaredNorm();
     }
+    Eigen::Vector3d wall = Eigen::Vector3d::Zero();
     for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
       const Index b = w.b_indices[k];
       const Eigen::Vector3d xib = xi - load(boundary_xyz_, b);
-      const double r = xib.norm();
-      rho += boundary_psi_[b] * w.kernel.W(r);
-      storef(w.b_grad, k, (boundary_psi_[b] * w.kernel.grad_factor(r)) * xib);
+      double W, grad;
+      w.kernel.W_and_grad_factor(xib.norm(), W, grad);
+      rho += boundary_psi_[b] * W;
+      storef(w.b_grad, k, (boundary_psi_[b] * grad) * xib);
+      wall += loadf(w.b_grad, k);
     }
     rho_[i] = rho;
-  });
-  // The wall's gradient sum: the boundary does not move, so within a step every
-  // wall term of the pressure solves is a multiple of it.
-  w.wall_grad.assign(3 * n, 0.0);
-  if (has_boundary) {
-    parallel_each(n, [&](std::size_t i) {
-      Eigen::Vector3d wall = Eigen::Vector3d::Zero();
-      for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) wall += loadf(w.b_grad, k);
-      store(w.wall_grad, i, wall);
-    });
-  }
-  if (params_.method == Method::dfsph) {
-    w.alpha.resize(n);
-    parallel_each(n, [&](std::size_t i) {
-      Eigen::Vector3d fluid = Eigen::Vector3d::Zero();
-      double sum_sq = 0.0;
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        const Eigen::Vector3d g = loadf(w.f_grad, k);
-        fluid += g;
-        sum_sq += g.squaredNorm();
-      }
-      const Eigen::Vector3d wall = load(w.wall_grad, i);
+    store(w.wall_grad, i, wall);
+    if (dfsph) {
       const double denom = (fluid + wall).squaredNorm() + sum_sq;
       // alpha_i = rho_i / denom (Bender and Koschier 2017, eq. 11); 0 for an isolated particle.
-      w.alpha[i] = denom > 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8) ? rho_[i] / denom : 0.0;
-    });
-  }
+      w.alpha[i] = denom > alpha_floor ? rho / denom : 0.0;
+    }
+  });
   lap(profile_.density, t);
   neighbors_valid_ = true;
 }
@@ -482,7 +479,13 @@ void Solver::apply_stiffness(const std::vector<double>& kappa, double dt) {
   std::vector<double>& kr = w.kappa_over_rho;
   kr.resize(n);
   parallel_each(n, [&](std::size_t i) { kr[i] = kappa[i] / rho_[i]; });
-  parallel_each(n, [&](std::size_t i) {
+  apply_kappa_over_rho(dt);
+}
+
+void Solver::apply_kappa_over_rho(double dt) {
+  Work& w = *work_;
+  const std::vector<double>& kr = w.kappa_over_rho;
+  parallel_each(size(), [&](std::size_t i) {
     const double ki = kr[i];
     Eigen::Vector3d dv = Eigen::Vector3d::Zero();
     for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
@@ -508,6 +511,7 @@ Solver::Work& Solver::start_solve() {
   const std::size_t n = size();
   w.source.resize(n);
   w.kappa.resize(n);
+  w.kappa_over_rho.resize(n);
   // w.accel holds the predicted velocities v* during the solve.
   w.accel = v_;
   return w;
@@ -533,14 +537,16 @@ int Solver::density_solve(double dt) {
     w.source[i] = predicted - rho0;
     return (predicted - rho0) / rho0;
   };
+  // The stiffness over rho goes straight to the pressure step (one pass a particle less an iteration).
   const auto stiffness = [&](std::size_t i) {
     w.kappa[i] = w.source[i] / (dt * dt) * w.alpha[i];
     kappa_density_[i] += w.kappa[i];
+    w.kappa_over_rho[i] = w.kappa[i] / rho_[i];
   };
   const int iterations = jacobi_iterations(n, params_.max_density_iterations, 2, tolerance, error, stiffness,
                                            [&] {
                                              check_interrupt();
-                                             apply_stiffness(w.kappa, dt);
+                                             apply_kappa_over_rho(dt);
                                            },
                                            predicted_error_);
   v_.swap(w.accel);
@@ -570,12 +576,13 @@ int Solver::divergence_solve(double dt) {
   const auto stiffness = [&](std::size_t i) {
     w.kappa[i] = w.source[i] / dt * w.alpha[i];
     kappa_divergence_[i] += w.kappa[i] * dt;
+    w.kappa_over_rho[i] = w.kappa[i] / rho_[i];
   };
   double last_error = 0.0;
   const int iterations = jacobi_iterations(n, params_.max_divergence_iterations, 1, tolerance, error, stiffness,
                                            [&] {
                                              check_interrupt();
-                                             apply_stiffness(w.kappa, dt);
+                                             apply_kappa_over_rho(dt);
                                            },
                                            last_error);
   v_.swap(w.accel);

@@ -310,6 +310,8 @@ class Solver {
   /// Adds the pressure acceleration of the stiffness `kappa` over dt to the
   /// predicted velocities of a DFSPH solve (work_->accel).
   void apply_stiffness(const std::vector<double>& kappa, double dt);
+  /// The same for the kappa_i / rho_i already in work_->kappa_over_rho.
+  void apply_kappa_over_rho(double dt);
   /// Particle i's density change rate from the predicted velocities (work_->accel).
   double predicted_density_rate(std::size_t i) const;
   int density_solve(double dt);
