@@ -27,15 +27,20 @@
 //     row reduction) and 2 (searches, with a binary heap) run on each row's K
 //     columns of least reduced cost c_ij - v_j instead of whole rows, so a search
 //     costs what it visits, not rows x cols. The potentials then prove or refute
-//     optimality on the whole matrix: a row whose column is not its least reduced
-//     cost over all columns (to 1e-12 relative) is set free, as is a row whose
-//     search found no free column among the candidates; K is quadrupled, the lists
-//     are rebuilt and the free rows searched again, until none is left (K reaching
-//     the row length makes it the dense method). Lowering column potentials, as
-//     steps 1 and 2 do, never breaks another row's optimality, so every round
-//     starts from a consistent state and the result is exact for any matrix; on
-//     squared distances between clouds the optimum is almost always among a row's
-//     16 nearest columns, so one round plus a few repaired rows is the usual case.
+//     optimality on the whole matrix: a matched row whose column is not its least
+//     reduced cost over all columns (to 1e-12 relative) is set free, as is a row whose
+//     search found no free column among the candidates; those rows get lists four
+//     times as long and are searched again, until none is left (a row whose list is
+//     its whole row proves itself). Lowering a column's potential, as steps 1 and 2
+//     do, raises that column's reduced cost in every other row, so it can only break
+//     the optimality of the row that owns the column: only rows matched or whose
+//     column's potential fell since their last check are checked again, and every
+//     round starts from a consistent state. Once the lists would pass an eighth of
+//     the matrix (costs without locality), the rows left free are searched densely
+//     (step 2), which the proof of the others allows. The result is exact for any
+//     matrix; on squared distances between clouds the optimum is almost always among
+//     a row's 16 nearest columns, so one round plus a few repaired rows is the usual
+//     case.
 //
 // Rectangular matrices (rows < cols) keep every column potential at 0 until the
 // column is matched (no column reduction), which keeps the free columns'
