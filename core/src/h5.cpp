@@ -507,6 +507,15 @@ void Group::write_strings(const std::string& name, const std::vector<std::string
 
 namespace {
 
+/// A dataset of an open group, with its declared size checked against its file: every read of a
+/// dataset starts here, so a loader that sizes a buffer by what it learns is refused as read() is.
+OpenDataset open_checked(hid_t group, const std::string& where, const std::string& name) {
+  require_open(group, where);
+  OpenDataset d = open_dataset(group, where, name);
+  check_declared_size(d, join_where(where, name));
+  return d;
+}
+
 /// The extent of each of an open dataset's dimensions (none for a scalar).
 std::vector<hsize_t> dims_of(const OpenDataset& d, const std::string& target) {
   const int rank = H5Sget_simple_extent_ndims(d.space.get());
@@ -522,10 +531,8 @@ std::vector<hsize_t> dims_of(const OpenDataset& d, const std::string& target) {
 
 std::vector<std::size_t> Group::shape(const std::string& name) const {
   Lock lock;
-  require_open(id_, where_);
   const std::string target = join_where(where_, name);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
+  OpenDataset d = open_checked(id_, where_, name);
   const std::vector<hsize_t> dims = dims_of(d, target);
   return std::vector<std::size_t>(dims.begin(), dims.end());
 }
@@ -533,9 +540,7 @@ std::vector<std::size_t> Group::shape(const std::string& name) const {
 template <class T>
 std::vector<T> Group::read(const std::string& name) const {
   Lock lock;
-  require_open(id_, where_);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, join_where(where_, name));
+  OpenDataset d = open_checked(id_, where_, name);
   std::vector<T> out;
   out.reserve(d.count);
   advise_huge_pages(out.data(), d.count * sizeof(T));
@@ -551,10 +556,8 @@ std::vector<T> Group::read(const std::string& name) const {
 template <class T>
 void Group::read_into(const std::string& name, std::span<T> out) const {
   Lock lock;
-  require_open(id_, where_);
   const std::string target = join_where(where_, name);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, target);
+  OpenDataset d = open_checked(id_, where_, name);
   if (d.count != out.size()) {
     throw Error(target + ": dataset has " + std::to_string(d.count) + " elements, the buffer " +
                 std::to_string(out.size()));
@@ -567,10 +570,8 @@ void Group::read_into(const std::string& name, std::span<T> out) const {
 template <class T>
 void Group::read_rows(const std::string& name, std::size_t first, std::size_t count, std::span<T> out) const {
   Lock lock;
-  require_open(id_, where_);
   const std::string target = join_where(where_, name);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, target);  // a loader that sizes by the shape alone is refused as read() would be
+  OpenDataset d = open_checked(id_, where_, name);
   const std::vector<hsize_t> dims = dims_of(d, target);
   if (dims.empty()) throw Error(target + ": has no rows to read (a scalar dataset)");
   if (first > dims[0] || count > dims[0] - first) {
@@ -583,9 +584,6 @@ void Group::read_rows(const std::string& name, std::size_t first, std::size_t co
                 " elements, the buffer " + std::to_string(out.size()));
   }
   if (out.empty()) return;
-  // The whole dataset's declared size, as read() checks it: a caller may read one row first to have
-  // a damaged file's declaration refused before it sizes a buffer by it (group_db.cpp does).
-  check_declared_size(d, target);
   std::vector<hsize_t> start(dims.size(), 0), extent = dims;
   start[0] = first;
   extent[0] = count;
@@ -611,10 +609,8 @@ Group Group::reopen() const {
 template <class T>
 std::optional<RawExtent> Group::raw_extent(const std::string& name) const {
   Lock lock;
-  require_open(id_, where_);
   const std::string target = join_where(where_, name);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, target);
+  OpenDataset d = open_checked(id_, where_, name);
   Handle dcpl = checked(H5Dget_create_plist(d.dataset.get()), H5Pclose, "cannot read the properties of " + target);
   Handle type = checked(H5Dget_type(d.dataset.get()), H5Tclose, "cannot read the type of " + target);
   // Only bytes that are T's as they lie: no chunks, filters, external files, conversion or byte swap.
@@ -710,10 +706,8 @@ SPILLWAY_H5_INSTANTIATE(std::uint8_t)
 
 std::vector<std::string> Group::read_strings(const std::string& name) const {
   Lock lock;
-  require_open(id_, where_);
   const std::string target = join_where(where_, name);
-  OpenDataset d = open_dataset(id_, where_, name);
-  check_declared_size(d, target);
+  OpenDataset d = open_checked(id_, where_, name);
   Handle type = checked(H5Dget_type(d.dataset.get()), H5Tclose, "cannot read the type of " + target);
   const hid_t dataset = d.dataset.get();
   return read_string_data(
