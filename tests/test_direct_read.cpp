@@ -21,6 +21,7 @@
 #include "spillway/database/sequence.hpp"
 #include "spillway/h5.hpp"
 #include "spillway/value.hpp"
+#include "group_db_files.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -28,6 +29,7 @@ namespace {
 namespace fs = std::filesystem;
 using spillway::database::Group;
 using spillway::database::GroupDB;
+using spillway::testing::load_db;
 using spillway::database::RowStore;
 using spillway::database::Sequence;
 using spillway::testing::TempDir;
@@ -75,15 +77,7 @@ std::shared_ptr<const GroupDB> write_db(const fs::path& file) {
   auto db = std::make_shared<const GroupDB>(std::array<double, 3>{1.5, 0.2, 0.1}, std::array<double, 3>{1.4, 0.0, 0.0},
                                             std::array<double, 3>{1.6, 0.4, 0.2}, 30.0, "test", std::move(groups),
                                             overlap);
-  auto f = spillway::h5::File::create(file);
-  db->save(f);
-  f.close();
-  return db;
-}
-
-std::shared_ptr<const GroupDB> load_db(const fs::path& file) {
-  const auto f = spillway::h5::File::open(file);
-  return std::dynamic_pointer_cast<const GroupDB>(spillway::load_value("group_db", f));
+  return spillway::testing::save_db(std::move(db), file);
 }
 
 /// Rewrites dataset `path` of `file` (float32, any shape) in chunks of one row, deflated (or, given

@@ -25,6 +25,7 @@
 #include "spillway/h5.hpp"
 #include "spillway/hash.hpp"
 #include "spillway/value.hpp"
+#include "group_db_files.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -32,6 +33,7 @@ namespace {
 namespace fs = std::filesystem;
 using spillway::database::Group;
 using spillway::database::GroupDB;
+using spillway::testing::load_db;
 using spillway::database::Sequence;
 using spillway::testing::ProcessResult;
 using spillway::testing::read_text;
@@ -87,15 +89,7 @@ std::shared_ptr<const GroupDB> write_db(const fs::path& file, bool plain) {
   auto db = std::make_shared<const GroupDB>(std::array<double, 3>{1.5, 0.2, 0.1}, std::array<double, 3>{1.4, 0.0, 0.0},
                                             std::array<double, 3>{1.6, 0.4, 0.2}, 30.0, "test", std::move(groups),
                                             overlap, std::move(layer));
-  auto f = spillway::h5::File::create(file);
-  db->save(f);
-  f.close();
-  return db;
-}
-
-std::shared_ptr<const GroupDB> load_db(const fs::path& file) {
-  const auto f = spillway::h5::File::open(file);
-  return std::dynamic_pointer_cast<const GroupDB>(spillway::load_value("group_db", f));
+  return spillway::testing::save_db(std::move(db), file);
 }
 
 std::string hash_of(const spillway::Value& v) {
