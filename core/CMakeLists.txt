@@ -9,7 +9,7 @@ add_library(spillway_core SHARED
   src/format.cpp
   src/param.cpp
   src/registry.cpp
-  src/lazy_libraries.cpp
+  src/lazy_libraries.cpp src/library_index.cpp
   src/graph.cpp src/graph_yaml.cpp src/graph_parse.cpp src/graph_wire.cpp src/graph_resolve.cpp
   src/cache.cpp src/cache_stamp.cpp
   src/executor.cpp src/plan.cpp src/cache_io.cpp src/compute.cpp src/schedule.cpp src/frame_classes.cpp src/gather.cpp src/checkpoints.cpp

@@ -16,6 +16,7 @@
 #include "distributed.hpp"
 #include "options.hpp"
 #include "spillway/exit_cleanup.hpp"
+#include "spillway/lazy_libraries.hpp"
 #include "spillway/registry.hpp"
 
 namespace fs = std::filesystem;
@@ -122,7 +123,28 @@ bool parse_graph_command(Args& args, GraphOptions& g, const char* usage, bool ta
 
 }  // namespace
 
-GraphIR load(const GraphOptions& g) { return load_graph(g.graph, Registry::instance(), g.overrides); }
+namespace {
+
+// Nodes of a library known from its index are checked by their schema alone (lazy_libraries.hpp):
+// with the libraries that the nodes named (or, with none, the graph's outputs) need opened, those nodes
+// are checked again by their own specs.
+GraphIR load_for(const GraphOptions& g, const std::vector<std::string>& targets) {
+  GraphIR graph = load_graph(g.graph, Registry::instance(), g.overrides);
+  if (open_libraries_for(graph, targets)) graph = load_graph(g.graph, Registry::instance(), g.overrides);
+  return graph;
+}
+
+/// For `validate`: every node checked by its own library's spec, needed by the targets or not.
+GraphIR load_checking_every_node(const GraphOptions& g) {
+  const GraphIR first = load_graph(g.graph, Registry::instance(), g.overrides);
+  std::vector<std::string> names;
+  for (const NodeIR& n : first.nodes) names.push_back(n.name);
+  return open_libraries_for(first, names) ? load_graph(g.graph, Registry::instance(), g.overrides) : first;
+}
+
+}  // namespace
+
+GraphIR load(const GraphOptions& g) { return load_for(g, g.targets); }
 
 RunOptions to_run_options(const GraphOptions& g, const GraphIR& /*graph*/, ProgressSink* progress) {
   RunOptions o;
@@ -279,7 +301,7 @@ int cmd_validate(Args& args) {
                            "that every per-frame node they need has a frame range. The cache is not touched.\n",
                            false, extra))
     return kExitOk;
-  GraphIR graph = load(g);
+  GraphIR graph = load_checking_every_node(g);
   if (!g.targets.empty() || g.frames) {
     RunOptions o = to_run_options(g, graph, nullptr);
     o.cache_mode = CacheMode::Off;
@@ -425,7 +447,7 @@ int cmd_dot(Args& args) {
                            "Per-frame nodes have a double border; graph outputs are filled.\n",
                            false, extra))
     return kExitOk;
-  GraphIR graph = load(g);
+  GraphIR graph = load_checking_every_node(g);
   std::set<std::size_t> outputs;
   for (const auto& t : graph.outputs) outputs.insert(t.node);
   auto esc = [](const std::string& s) {

@@ -73,9 +73,10 @@ int main(int argc, char** argv) {
     Registry::instance().check();
     add_lazy_families();
     // Built-in nodes, types and formats come before a plugin's (the first registration of a format
-    // or type wins): with plugins, the families are loaded first.
+    // or type wins): the names of a family with an index are reserved by it, and with plugins the
+    // families without one are loaded first.
     const char* plugin_path = std::getenv("SPILLWAY_PLUGIN_PATH");
-    if (!plugins.empty() || (plugin_path && *plugin_path)) spillway::load_lazy_libraries();
+    if (!plugins.empty() || (plugin_path && *plugin_path)) spillway::load_unindexed_lazy_libraries();
     if (plugin_path) Registry::instance().load_plugin_path(plugin_path);
     for (const auto& p : plugins) Registry::instance().load_plugin(p);
   } catch (const std::exception& e) {

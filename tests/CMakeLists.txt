@@ -84,6 +84,16 @@ endif()
 # The Movie node's films, read back by ffprobe (Debian package ffmpeg); skipped without it or without the node.
 spillway_test(test_movie test_movie.cpp)
 spillway_test(test_lazy_families test_lazy_families.cpp)
+# Library indexes: a copy of the program and its lazy families, and two plugins that take built-in names.
+foreach(shadow shadow_formats shadow_node)
+  add_library(spillway_${shadow} MODULE plugin/${shadow}.cpp)
+  target_link_libraries(spillway_${shadow} PRIVATE spillway_core spillway_warnings)
+  set_target_properties(spillway_${shadow} PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/plugins-shadow)
+endforeach()
+spillway_test(test_library_index test_library_index.cpp)
+add_dependencies(test_library_index spillway_shadow_formats spillway_shadow_node)
+target_compile_definitions(test_library_index PRIVATE SHADOW_FORMATS_PLUGIN="$<TARGET_FILE:spillway_shadow_formats>"
+                           SHADOW_NODE_PLUGIN="$<TARGET_FILE:spillway_shadow_node>")
 # FileSeries' .series and .pvd indexes, opened by ParaView's pvpython where it is installed.
 spillway_test(test_file_series test_file_series.cpp)
 # A full disk (a real tmpfs where run as root, RLIMIT_FSIZE otherwise), headers that declare more than

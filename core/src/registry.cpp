@@ -8,6 +8,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "library_index.hpp"
+
 namespace spillway {
 
 const ParamSpec* NodeSpec::find_param(const std::string& name) const {
@@ -55,25 +57,107 @@ std::optional<std::string> spec_problem(const NodeSpec& spec) {
 }
 }  // namespace
 
+namespace {
+
+/// A node type known from its library's index (spillway/lazy_libraries.hpp), the library not opened.
+struct IndexedEntry {
+  RegisteredNode node;
+  std::filesystem::path library;
+};
+
+// Beside the one Registry, as the indexes are the program's (only it adds lazy libraries).
+std::map<std::string, IndexedEntry>& indexed_nodes() {
+  static std::map<std::string, IndexedEntry> nodes;
+  return nodes;
+}
+
+const IndexedEntry* live_indexed(const std::string& type) {
+  const auto it = indexed_nodes().find(type);
+  return it == indexed_nodes().end() || detail::library_opened(it->second.library) ? nullptr : &it->second;
+}
+
+/// What only the library can answer, asked of it: opened when first asked (a parameter given a value
+/// that a `choices_from` or `files_from` decides). The spec's `check` stays unset: it runs once a run
+/// that needs the node has opened the library and the graph is loaded again.
+NodeSpec indexed_spec(const detail::IndexedNode& node, const std::filesystem::path& library) {
+  NodeSpec spec = node.spec;
+  const std::string type = spec.type;
+  const auto real_param = [library, type](const std::string& name) -> const ParamSpec* {
+    detail::open_library(library);
+    const RegisteredNode* real = Registry::instance().find(type);
+    const ParamSpec* p = real ? real->spec.find_param(name) : nullptr;
+    if (!p || live_indexed(type))
+      throw std::runtime_error("the library " + library.string() + " does not register '" + type + "' as its index says");
+    return p;
+  };
+  for (ParamSpec& p : spec.params) {
+    const std::string name = p.name;
+    if (node.choices_from.count(name)) p.choices_from = [real_param, name] { return enum_choices(*real_param(name)); };
+    if (node.files_from.count(name))
+      p.files_from = [real_param, name](const std::string& value, const Params& params) {
+        return real_param(name)->files_from(value, params);
+      };
+  }
+  return spec;
+}
+
+}  // namespace
+
+namespace detail {
+
+void add_indexed_node(const IndexedNode& node, const std::filesystem::path& library) {
+  const std::string type = node.spec.type;
+  // Constructing one opens the library: a run opens the libraries of the nodes it needs before it
+  // constructs any (open_libraries_for), so this is a last resort, not the way.
+  NodeFactory factory = [library, type](const Params& params) {
+    open_library(library);
+    const RegisteredNode* real = Registry::instance().find(type);
+    if (!real || live_indexed(type))
+      throw std::runtime_error("the library " + library.string() + " does not register '" + type + "' as its index says");
+    return real->factory(params);
+  };
+  indexed_nodes().try_emplace(type, IndexedEntry{RegisteredNode{indexed_spec(node, library), factory, "built-in"}, library});
+}
+
+const std::filesystem::path* indexed_node_library(const std::string& type) {
+  const IndexedEntry* entry = live_indexed(type);
+  return entry ? &entry->library : nullptr;
+}
+
+}  // namespace detail
+
 bool Registry::add_node_abi4(NodeSpec spec, NodeFactory factory) {
   if (auto problem = spec_problem(spec)) {
     problems_.push_back("node type '" + spec.type + "' (" + current_origin_ + "): " + *problem);
     return true;
   }
   auto it = nodes_.find(spec.type);
+  // A built-in library's index reserves its names: a plugin's node of the same name is refused as if
+  // the library were loaded, unless this registration is that library's own (it is in the process).
+  const IndexedEntry* indexed = live_indexed(spec.type);
+  if (it == nodes_.end() && indexed && !detail::library_in_process(indexed->library)) {
+    problems_.push_back("node type '" + spec.type + "' is registered twice: by built-in and by " + current_origin_);
+    return true;
+  }
   if (it != nodes_.end()) {
     problems_.push_back("node type '" + spec.type + "' is registered twice: by " + it->second.origin + " and by " +
                         current_origin_);
     return true;
   }
+  detail::note_node(spec);
   std::string name = spec.type;
-  nodes_.emplace(name, RegisteredNode{std::move(spec), std::move(factory), current_origin_});
+  const bool built_in = indexed_nodes().count(name) != 0;  // a family loaded as a plugin's dependency
+  nodes_.emplace(name, RegisteredNode{std::move(spec), std::move(factory), built_in ? "built-in" : current_origin_});
   return true;
 }
 
+// A name not registered may be an indexed one (answered from the index), or one of a library that
+// has no index yet (all of those are loaded: spillway/lazy_libraries.hpp).
 const RegisteredNode* Registry::find(const std::string& type) const {
   auto it = nodes_.find(type);
-  if (it == nodes_.end() && load_lazy_libraries()) it = nodes_.find(type);
+  if (it != nodes_.end()) return &it->second;
+  if (const IndexedEntry* indexed = live_indexed(type)) return &indexed->node;
+  if (load_lazy_libraries()) it = nodes_.find(type);
   return it == nodes_.end() ? nullptr : &it->second;
 }
 

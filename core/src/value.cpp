@@ -20,6 +20,7 @@
 #include <span>
 #include <stdexcept>
 
+#include "library_index.hpp"
 #include "spillway/hash.hpp"
 #include "value_detail.hpp"
 #include "spillway/mesh.hpp"
@@ -102,16 +103,43 @@ TypeRegistry& TypeRegistry::instance() {
   return *registry;
 }
 
+namespace {
+/// Value types known from their library's index (spillway/lazy_libraries.hpp): name -> library.
+std::map<std::string, std::filesystem::path>& indexed_types() {
+  static std::map<std::string, std::filesystem::path> types;
+  return types;
+}
+}  // namespace
+
+void detail::add_indexed_type(const IndexedType& type, const std::filesystem::path& library) {
+  indexed_types().try_emplace(type.name, library);
+}
+
+const std::filesystem::path* detail::indexed_type_library(const std::string& name) {
+  const auto it = indexed_types().find(name);
+  return it == indexed_types().end() || library_opened(it->second) ? nullptr : &it->second;
+}
+
 bool TypeRegistry::add(TypeInfo info) {
   // "any" is a wildcard for ports, never a stored value; the first registration
-  // of a name wins so that a plugin cannot replace a core type's loader.
+  // of a name wins so that a plugin cannot replace a core type's loader, nor a built-in family's
+  // whose library is not opened yet (its index reserves the name, unless this is that library).
   if (info.name.empty() || info.name == kAnyType || !info.load) return false;
-  return types_.emplace(info.name, std::move(info)).second;
+  if (const auto* library = detail::indexed_type_library(info.name);
+      library && !types_.count(info.name) && !detail::library_in_process(*library))
+    return false;
+  if (!types_.emplace(info.name, info).second) return false;
+  detail::note_type(info.name, info.doc);
+  return true;
 }
 
 const TypeInfo* TypeRegistry::find(const std::string& name) const {
   auto it = types_.find(name);
-  if (it == types_.end() && load_lazy_libraries()) it = types_.find(name);  // spillway/lazy_libraries.hpp
+  if (it != types_.end()) return &it->second;
+  // spillway/lazy_libraries.hpp: the library an index names it in, else every library not loaded.
+  if (const auto* library = detail::indexed_type_library(name)) detail::open_library(*library);
+  it = types_.find(name);
+  if (it == types_.end() && load_lazy_libraries()) it = types_.find(name);
   return it == types_.end() ? nullptr : &it->second;
 }
 

@@ -17,6 +17,7 @@ add_library(spillway_fuzz_core STATIC
   ${core_dir}/src/param.cpp
   ${core_dir}/src/registry.cpp
   ${core_dir}/src/lazy_libraries.cpp
+  ${core_dir}/src/library_index.cpp
   ${core_dir}/src/value.cpp
   ${core_dir}/src/particles.cpp
   ${core_dir}/src/mesh.cpp
