@@ -8,6 +8,10 @@
 #include <system_error>
 #include <vector>
 
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
+
 #include "cli.hpp"
 #include "distributed.hpp"
 #include "spillway/lazy_libraries.hpp"
@@ -52,9 +56,24 @@ void add_lazy_families() {
   }
 }
 
+// A frame's values are a few MB (an endless river frame's columns 1.5 MB, in blocks of 0.2-0.5 MB),
+// allocated for each frame and freed once its consumers have read it. glibc's malloc gives blocks
+// above its mmap threshold (128 KiB at first, raised as such blocks are freed) fresh pages of their
+// own, and trims the freed top of its heaps past a threshold (twice the mmap one): each frame's values
+// were then new memory often enough that the kernel's page faults and zeroing took 30-50% of a
+// 1,000-frame FrameAssembly run's CPU (perf stat: 20,000-80,000 faults per 1,000 river frames, 10,000
+// with the thresholds fixed). So for the whole process: blocks under 8 MiB come from the heaps, and
+// up to 32 MiB freed at a heap's top is kept for the next frame. No result depends on it.
+void keep_freed_frames() {
+#if defined(__GLIBC__)
+  (void)mallopt(M_MMAP_THRESHOLD, 8 << 20);
+  (void)mallopt(M_TRIM_THRESHOLD, 32 << 20);
+#endif
+}
 }  // namespace
 
 int main(int argc, char** argv) {
+  keep_freed_frames();
   using namespace spillway;
   using namespace spillway::cli;
   std::vector<std::string> rest;

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <filesystem>
@@ -69,11 +70,18 @@ Group make_group(std::size_t n, std::size_t frames, std::int64_t first_frame, st
   return g;
 }
 
-/// The eager database, and the same written to `file`.
-std::shared_ptr<const GroupDB> write_db(const fs::path& file) {
+/// The eager database, and the same written to `file`. `source_last`: the source's last frame (-1:
+/// unknown, so every recording fades in and out). `faint`: every fifth particle entered at the edge of the
+/// cross-fade (a seam weight of about 2e-6, which a fade takes below the 1e-6 that frames keep).
+std::shared_ptr<const GroupDB> write_db(const fs::path& file, std::int64_t source_last = 200, bool faint = false) {
   std::vector<Group> groups;
   for (std::size_t k = 0; k < 8; ++k) groups.push_back(make_group(60, 40, static_cast<std::int64_t>(3 * k), k + 1));
-  const spillway::database::OverlapInfo overlap{2.0, 6.0, 0, 200};
+  for (Group& g : groups) {
+    if (!faint) continue;
+    for (std::size_t i = 0; i < g.size(); i += 5) g.entry[i] = -2.348367f;
+    std::sort(g.entry.begin(), g.entry.end());  // in index order, as GroupDB keeps them
+  }
+  const spillway::database::OverlapInfo overlap{2.0, 6.0, 0, source_last};
   auto db = std::make_shared<const GroupDB>(std::array<double, 3>{1.5, 0.2, 0.1}, std::array<double, 3>{1.4, 0.0, 0.0},
                                             std::array<double, 3>{1.6, 0.4, 0.2}, 30.0, "test", std::move(groups),
                                             overlap);
@@ -246,6 +254,41 @@ TEST(DirectRead, FramesFromDirectReadsAndFromChunkedDatasetsAreTheEagerFrames) {
     } else {
       EXPECT_EQ(lazy->bytes_read_raw(), 0u) << "compressed rows are HDF5's to read";
     }
+  }
+}
+
+// FrameAssembly's fast path (compact rows, the particles alive in both rows in one loop, one schedule
+// cursor per thread reused by its frames) against the particle-by-particle path of the database in
+// memory with a fresh cursor per frame: the same bits, with every recording fading at both ends (the
+// source's end unknown) and faint particles that the fades leave out (the fast loop's rare case: a run
+// with particles left out, moved up over), over frames in an order that jumps back and forth, on a
+// sequential and on a blocked schedule.
+TEST(DirectRead, TheFastPathIsTheParticleByParticlePathWithFadesAndReusedCursorsInAnyOrder) {
+  TempDir dir;
+  const auto eager = write_db(dir / "db.h5", -1, true);
+  const auto lazy = load_db(dir / "db.h5");
+  const Sequence blocked(8, std::vector<double>(64, 1.0 / 8.0), "similar", 2.7, 1, 0, 0, {}, 8);
+  std::vector<std::int64_t> order;
+  for (std::int64_t f = 0; f < 90; ++f) order.push_back(f);
+  std::mt19937_64 rng(3);
+  std::shuffle(order.begin(), order.end(), rng);
+  for (const Sequence* seq : {&sequence(), &blocked}) {
+    const auto eager_seams = spillway::database::seam_lists(*eager, *seq);
+    const auto seams = spillway::database::seam_lists(*lazy, *seq);
+    std::size_t faint = 0;
+    for (const auto& list : seams)
+      for (double w : list.weight) faint += w < 4e-6 ? 1 : 0;
+    ASSERT_GT(faint, 0u) << "the database holds faint particles";
+    const RowStore rows(*lazy, seams);
+    spillway::database::SequenceCursor reused(*seq);
+    std::size_t faded = 0;
+    for (std::int64_t f : order) {
+      const auto want = frame_of(*eager, *seq, f, eager_seams, nullptr);
+      const auto got = spillway::database::assemble_frame(*lazy, *seq, f, 3.0, reused, nullptr, &seams, &rows);
+      expect_same(want, got, f);
+      for (float w : *got.weight) faded += w > 0.0f && w < 1.0f ? 1 : 0;
+    }
+    EXPECT_GT(faded, 0u) << "some particles are shown part-weighted (cross-fades and fades)";
   }
 }
 

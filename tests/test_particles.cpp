@@ -161,6 +161,50 @@ TEST(ParticlesType, DuplicateIdsAreRefused) {
   EXPECT_NO_THROW(Particles(std::move(f)));
 }
 
+// Ids in a few increasing runs (FrameAssembly's at a closed loop's wrap and at the standing water's
+// cross-fade) are checked by merging the runs, not sorting them: a duplicate between two runs is still
+// refused and named as the sort names it, and so is one among many runs, which are still sorted.
+TEST(ParticlesType, DuplicateIdsAcrossIncreasingRunsAreRefused) {
+  const auto expect_refused = [](std::vector<std::uint64_t> ids, const std::string& part) {
+    ParticleFields f = sample_fields(ids.size(), false, false);
+    f.ids = std::move(ids);
+    try {
+      Particles p(std::move(f));
+      ADD_FAILURE() << "duplicate accepted; expected '" << part << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+  };
+  const auto accepted = [](std::vector<std::uint64_t> ids) {
+    ParticleFields f = sample_fields(ids.size(), false, false);
+    f.ids = std::move(ids);
+    return Particles(std::move(f)).size();
+  };
+  // Two runs that interleave: the odd ids, then the even ones.
+  std::vector<std::uint64_t> two;
+  for (std::uint64_t i = 0; i < 600; ++i) two.push_back(2 * i + 1);
+  for (std::uint64_t i = 0; i < 600; ++i) two.push_back(2 * i);
+  EXPECT_EQ(accepted(two), 1200u);
+  auto dup = two;
+  dup[900] = 601;  // in place of 600, so the second run still increases; 601 is particle 300
+  expect_refused(dup, "duplicate id 601 (particles 300 and 900)");
+  // Eight runs (the most that are merged), run r holding 8 i + r.
+  std::vector<std::uint64_t> eight;
+  for (std::uint64_t r = 0; r < 8; ++r)
+    for (std::uint64_t i = 0; i < 100; ++i) eight.push_back(8 * i + r);
+  EXPECT_EQ(accepted(eight), 800u);
+  dup = eight;
+  dup[540] = 322;  // run 5's 325 becomes run 2's 322 (particle 240): run 5 still increases
+  expect_refused(dup, "duplicate id 322 (particles 240 and 540)");
+  // Many runs (falling ids): sorted.
+  std::vector<std::uint64_t> falling;
+  for (std::uint64_t i = 0; i < 1000; ++i) falling.push_back(5000 - 3 * i);
+  EXPECT_EQ(accepted(falling), 1000u);
+  dup = falling;
+  dup[5] = falling[700];
+  expect_refused(dup, "duplicate id " + std::to_string(falling[700]) + " (particles 5 and 700)");
+}
+
 TEST(ParticlesType, NonFiniteNumbersAreFoundAndNamed) {
   EXPECT_EQ(Particles(sample_fields(4, true, true)).find_non_finite(), std::nullopt);
 

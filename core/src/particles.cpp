@@ -31,11 +31,64 @@ void check_size(const char* what, std::size_t got, std::size_t expected, std::si
   }
 }
 
+/// Whether ids[from - 1] >= ids[from] for any `from` in [from, to): the borrow out of ids[i] - ids[i - 1] - 1
+/// (Hacker's Delight 2-13), in the top bit; 64-bit adds and logic, which the compiler vectorises with the
+/// baseline instruction set (it has no unsigned 64-bit compare).
+bool any_descent(const std::uint64_t* ids, std::size_t from, std::size_t to) {
+  std::uint64_t borrow = 0;
+  for (std::size_t i = from; i < to; ++i) {
+    const std::uint64_t a = ids[i], b = ids[i - 1];
+    borrow |= (~a & b) | (~(a ^ b) & (a - b - 1));
+  }
+  return (borrow >> 63) != 0;
+}
+
+/// Where the ids stop increasing (ids[i - 1] >= ids[i]), up to `most` of them (the ids split there into
+/// runs that increase); tested a block at a time, without a branch per id.
+std::vector<std::size_t> descents(std::span<const std::uint64_t> ids, std::size_t most) {
+  std::vector<std::size_t> at;
+  constexpr std::size_t kBlock = 256;
+  for (std::size_t from = 1; from < ids.size(); from += kBlock) {
+    const std::size_t to = std::min(ids.size(), from + kBlock);
+    if (!any_descent(ids.data(), from, to)) continue;
+    for (std::size_t i = from; i < to; ++i) {
+      if (ids[i - 1] < ids[i]) continue;
+      if (at.size() == most) return at;
+      at.push_back(i);
+    }
+  }
+  return at;
+}
+
+/// True when ids made of the increasing runs that start at 0 and at each of `starts` hold no id twice:
+/// the runs merged, smallest head first, each id taken greater than the one before.
+bool runs_unique(std::span<const std::uint64_t> ids, const std::vector<std::size_t>& starts) {
+  std::vector<std::size_t> head{0}, end;
+  head.insert(head.end(), starts.begin(), starts.end());
+  end.assign(head.begin() + 1, head.end());
+  end.push_back(ids.size());
+  bool first = true;
+  std::uint64_t last = 0;
+  for (;;) {
+    std::size_t best = head.size();
+    for (std::size_t r = 0; r < head.size(); ++r)
+      if (head[r] < end[r] && (best == head.size() || ids[head[r]] < ids[head[best]])) best = r;
+    if (best == head.size()) return true;
+    const std::uint64_t id = ids[head[best]++];
+    if (!first && id <= last) return false;
+    first = false;
+    last = id;
+  }
+}
+
 void check_unique_ids(std::span<const std::uint64_t> ids) {
-  // Solvers emit ids in increasing order: check that in one pass, sort only otherwise.
-  bool increasing = true;
-  for (std::size_t i = 1; i < ids.size() && increasing; ++i) increasing = ids[i - 1] < ids[i];
-  if (increasing) return;
+  // Solvers emit ids in increasing order, and FrameAssembly in a few increasing runs (a closed loop's
+  // wrap, the standing water's two copies at its cross-fade): check those by merging the runs, with
+  // no copy of the ids and no sort; sort only ids in many runs, or to name a duplicate the merge found.
+  constexpr std::size_t kFewRuns = 8;
+  const std::vector<std::size_t> starts = descents(ids, kFewRuns);
+  if (starts.empty()) return;
+  if (starts.size() < kFewRuns && runs_unique(ids, starts)) return;
   std::vector<std::pair<std::uint64_t, std::size_t>> order(ids.size());
   for (std::size_t i = 0; i < ids.size(); ++i) order[i] = {ids[i], i};
   std::sort(order.begin(), order.end());
@@ -48,18 +101,20 @@ void check_unique_ids(std::span<const std::uint64_t> ids) {
   }
 }
 
-/// Whether any of values[from, from + 16) is an inf or a NaN: all exponent bits set. Integer tests on the
-/// bits, without branches, so that the compiler vectorises the block (the check runs on every output).
+/// Whether any of values[from, from + 64) is an inf or a NaN: all exponent bits set, so that the magnitude's
+/// bits plus the lowest exponent bit carry into the sign bit. Adds and ors of the bits, which the compiler
+/// vectorises with the baseline instruction set (a compare per float it did not: the check runs on every
+/// output, and took a tenth of the CPU of 1,000 endless river frames).
 bool block_has_non_finite(const float* values) {
-  bool any = false;
-  for (std::size_t b = 0; b < 16; ++b) any |= (std::bit_cast<std::uint32_t>(values[b]) & 0x7f800000u) == 0x7f800000u;
-  return any;
+  std::uint32_t carry = 0;
+  for (std::size_t b = 0; b < 64; ++b) carry |= (std::bit_cast<std::uint32_t>(values[b]) & 0x7fffffffu) + 0x00800000u;
+  return (carry & 0x80000000u) != 0;
 }
 
 std::optional<std::string> first_non_finite_in(std::span<const float> values, std::size_t width, const char* what,
                                                std::span<const std::uint64_t> ids) {
   std::size_t k = 0;
-  while (k + 16 <= values.size() && !block_has_non_finite(values.data() + k)) k += 16;
+  while (k + 64 <= values.size() && !block_has_non_finite(values.data() + k)) k += 64;
   for (; k < values.size(); ++k) {
     if (std::isfinite(values[k])) continue;
     const std::size_t i = k / width;

@@ -157,7 +157,75 @@ struct ListedEmission {
     pw[m] = w;
     ++m;
   }
+
+  /// `count` listed particles alive in both rows, at places at_a.. and at_b.. of the compact rows, their
+  /// places in the seam list `listed`: most of an emission. visit()'s arithmetic for that case (row r0,
+  /// fraction a), arranged so that the compiler vectorises most of it: the rows hold the run's positions
+  /// and velocities side by side, so they are interpolated as two spans of floats; then the weights and
+  /// ids, particle by particle; and only where some weight is at most visit()'s 1e-6 (seldom: the seam
+  /// lists hold none, so only a fade can) are the run's particles moved up over the ones left out.
+  void visit_alive_in_both(const std::uint32_t* __restrict listed, std::size_t at_a, std::size_t at_b,
+                           std::size_t count) {
+    interpolate(rows_a.trajectory + 3 * at_a, rows_b.trajectory + 3 * at_b, a, 3 * count, px + 3 * m);
+    interpolate(rows_a.velocity + 3 * at_a, rows_b.velocity + 3 * at_b, a, 3 * count, pv + 3 * m);
+    const SeamList::Particle* __restrict list = seam.particles.data();
+    float* __restrict w_out = pw + m;
+    std::uint64_t* __restrict id = pid + m;
+    const float fade_frames = fade, w_scale = scale, local = static_cast<float>(r0) + a;
+    const bool fades = fade_frames > 0.0f;
+    const std::uint64_t base = id_base;
+    bool all_kept = true;
+    for (std::size_t c = 0; c < count; ++c) {
+      const SeamList::Particle& p = list[listed[c]];
+      // The fade as visit() has it, asked only where it can be below 1: smoothstep(n / fade) is exactly 1
+      // for n >= fade (the quotient is >= 1, and clamped), so the test needs no division, and it is
+      // seldom true, so its branch is predicted (a branch on the fade flags alone was not: they vary
+      // from particle to particle).
+      const float n_in = local - static_cast<float>(p.born) + 1.0f;
+      const float n_out = static_cast<float>(p.dies) - local + 1.0f;
+      float w_fade = 1.0f;
+      if (fades & p.fade_in & (n_in < fade_frames)) w_fade = std::min(w_fade, smoothstep(n_in / fade_frames));
+      if (fades & p.fade_out & (n_out < fade_frames)) w_fade = std::min(w_fade, smoothstep(n_out / fade_frames));
+      const float w = w_scale * w_fade * p.weight;
+      id[c] = base + p.index;
+      w_out[c] = w;
+      all_kept &= !(w <= 1e-6f);
+    }
+    if (all_kept) {
+      m += count;
+      return;
+    }
+    std::size_t kept = 0;
+    for (std::size_t c = 0; c < count; ++c) {
+      if (w_out[c] <= 1e-6f) continue;
+      std::copy_n(px + 3 * (m + c), 3, px + 3 * (m + kept));
+      std::copy_n(pv + 3 * (m + c), 3, pv + 3 * (m + kept));
+      id[kept] = id[c];
+      w_out[kept] = w_out[c];
+      ++kept;
+    }
+    m += kept;
+  }
+
+  /// to[i] = from_a[i] + t (from_b[i] - from_a[i]): visit()'s interpolation, over a span.
+  static void interpolate(const float* __restrict from_a, const float* __restrict from_b, float t, std::size_t n,
+                          float* __restrict to) {
+    for (std::size_t i = 0; i < n; ++i) to[i] = from_a[i] + t * (from_b[i] - from_a[i]);
+  }
 };
+
+/// How many of a[0..n) and b[0..n) agree from the start: compared eight at a time without a branch per
+/// place (the compiler vectorises the block), then one at a time where they part.
+std::size_t agreeing(const std::uint32_t* a, const std::uint32_t* b, std::size_t n) {
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    std::uint32_t differ = 0;
+    for (std::size_t q = 0; q < 8; ++q) differ |= a[i + q] ^ b[i + q];
+    if (differ != 0) break;
+  }
+  while (i < n && a[i] == b[i]) ++i;
+  return i;
+}
 
 /// emit() for a group with a seam list and velocities (the river's): the rows it shows asked for once, and
 /// from compact RowStore rows only the particles alive in them visited, found by merging the rows' lists.
@@ -198,6 +266,14 @@ void emit_listed(const GroupDB& db, const RowStore* store, std::size_t group, co
     constexpr std::size_t kEnd = std::numeric_limits<std::size_t>::max();
     std::size_t ca = 0, cb = 0;
     while (ca < na || cb < nb) {
+      // A run of particles alive in both rows (all of a whole row's): the lists agree place by place.
+      std::size_t run = whole ? na - ca : agreeing(rows_a.listed + ca, rows_b.listed + cb, std::min(na - ca, nb - cb));
+      if (run > 0) {
+        e.visit_alive_in_both(rows_a.listed + ca, ca, whole ? ca : cb, run);
+        ca += run;
+        cb += whole ? 0 : run;
+        continue;
+      }
       const std::size_t ja = ca < na ? rows_a.listed[ca] : kEnd, jb = cb < nb ? rows_b.listed[cb] : kEnd;
       const std::size_t j = std::min(ja, jb);
       const bool alive_a = ja == j, alive_b = whole ? alive_a : jb == j;

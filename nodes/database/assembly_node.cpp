@@ -6,6 +6,8 @@
 #include <memory>
 #include <mutex>
 
+#include <tbb/enumerable_thread_specific.h>
+
 #include "spillway/common/param_builders.hpp"
 #include "assembly.hpp"
 #include "group_db.hpp"
@@ -63,9 +65,9 @@ class FrameAssembly final : public Node {
       throw NodeError(e.what(), "raise the CaptureBox's overlap_frames (it widens the margins), or lower the "
                                 "MarkovSequencer's interval to the database's mean capture interval (0)");
     }
-    SequenceCursor cursor(*seq);
     AssemblyStats stats;
     const auto run = run_for(db, seq);
+    SequenceCursor& cursor = run->cursors.local();  // the blocks the thread's last frame read, kept
     auto particles = std::make_shared<Particles>(
         assemble_frame(*db, *seq, *ctx.frame(), fade_, cursor, &stats, &run->seams, &run->rows));
     ctx.metric("emissions_active", static_cast<double>(stats.emissions_active));
@@ -75,14 +77,18 @@ class FrameAssembly final : public Node {
 
  private:
   // What the frames of one database and schedule share (every frame of a run has the same): the seam
-  // lists, and the rows read so far (RowStore), which hold the database while they live.
+  // lists, the rows read so far (RowStore), which hold the database while they live, and a schedule
+  // cursor per thread (a thread's frames are mostly consecutive, so the next frame's emissions lie in
+  // the blocks the last one drew).
   struct Run {
     Run(std::shared_ptr<const GroupDB> d, std::shared_ptr<const Sequence> s)
-        : db(std::move(d)), seq(std::move(s)), seams(seam_lists(*db, *seq)), rows(*db, seams) {}
+        : db(std::move(d)), seq(std::move(s)), seams(seam_lists(*db, *seq)), rows(*db, seams),
+          cursors([q = seq.get()] { return SequenceCursor(*q); }) {}
     std::shared_ptr<const GroupDB> db;
     std::shared_ptr<const Sequence> seq;
     std::vector<SeamList> seams;
     RowStore rows;
+    mutable tbb::enumerable_thread_specific<SequenceCursor> cursors;
   };
   std::shared_ptr<const Run> run_for(const std::shared_ptr<const GroupDB>& db,
                                      const std::shared_ptr<const Sequence>& seq) {

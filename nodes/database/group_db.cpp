@@ -50,14 +50,21 @@ std::array<double, 3> read3(const h5::Group& group, const char* name) {
 }
 
 /// Each of n particles' first and last row alive in `alive` [rows, n] (Group::born, dies).
+// Without a branch per flag (a branch on it was mispredicted about as often as not: a frame of the river
+// read alone spent most of its FrameAssembly time here), so that the compiler vectorises the row: an
+// alive flag masks the row number into the minimum (born) and the maximum (dies).
 void derive_lifetimes(const std::uint8_t* alive, std::size_t n, std::size_t rows, Group& g) {
   g.born.assign(n, static_cast<std::uint32_t>(rows));
   g.dies.assign(n, 0);
+  std::uint32_t* born = g.born.data();
+  std::uint32_t* dies = g.dies.data();
   for (std::size_t r = 0; r < rows; ++r) {
+    const auto row = static_cast<std::uint32_t>(r), none = static_cast<std::uint32_t>(rows);
+    const std::uint8_t* flags = alive + r * n;
     for (std::size_t i = 0; i < n; ++i) {
-      if (!alive[r * n + i]) continue;
-      g.born[i] = std::min(g.born[i], static_cast<std::uint32_t>(r));
-      g.dies[i] = static_cast<std::uint32_t>(r);
+      const std::uint32_t mask = 0u - static_cast<std::uint32_t>(flags[i] != 0);
+      born[i] = std::min(born[i], (row & mask) | (none & ~mask));
+      dies[i] = std::max(dies[i], row & mask);
     }
   }
 }

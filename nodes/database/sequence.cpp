@@ -228,11 +228,14 @@ std::int64_t SequenceCursor::group(std::int64_t k) {
     sequence_.extend(chain_, k);
     return chain_[static_cast<std::size_t>(k)];
   }
-  if (k / b != block_index_) {
-    block_ = sequence_.block_groups(k / b);
-    block_index_ = k / b;
+  std::size_t slot = block_index_[0] == k / b ? 0 : 1;
+  if (block_index_[slot] != k / b) {  // neither: draw it in place of the one used less recently
+    slot = older_;
+    block_[slot] = sequence_.block_groups(k / b);
+    block_index_[slot] = k / b;
   }
-  return block_[static_cast<std::size_t>(k % b)];
+  older_ = 1 - slot;
+  return block_[slot][static_cast<std::size_t>(k % b)];
 }
 
 std::vector<std::int64_t> SequenceCursor::groups_until(std::int64_t last) {

@@ -28,6 +28,7 @@
 // closed loop.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -92,7 +93,8 @@ class Sequence final : public TypedValue<Sequence> {
 };
 
 /// Reads a sequence's groups emission by emission for one caller: the sequential chain as far as it
-/// was needed, or the last block drawn. Not shared between threads (each frame has its own).
+/// was needed, or the last two blocks drawn (a frame's emissions mostly span two blocks, and the next
+/// frame's the same two). Not shared between threads (FrameAssembly keeps one per thread).
 class SequenceCursor {
  public:
   explicit SequenceCursor(const Sequence& sequence) : sequence_(sequence) {}
@@ -104,8 +106,9 @@ class SequenceCursor {
  private:
   const Sequence& sequence_;
   std::vector<std::int64_t> chain_;  ///< sequential: emissions 0..
-  std::int64_t block_index_ = -1;
-  std::vector<std::int64_t> block_;  ///< blocked: block block_index_'s groups
+  std::array<std::int64_t, 2> block_index_{-1, -1};
+  std::array<std::vector<std::int64_t>, 2> block_;  ///< blocked: block block_index_[i]'s groups
+  std::size_t older_ = 0;                            ///< the slot the next block drawn replaces
 };
 
 }  // namespace spillway::database
