@@ -44,6 +44,8 @@ spillway_test(test_ply test_ply.cpp)
 spillway_test(test_sph_solver test_sph_solver.cpp)
 spillway_test(test_sph_shapes test_sph_shapes.cpp)
 spillway_test(test_sph_nodes test_sph_nodes.cpp)
+# Water against a small ball (graphs/validation/ball_in_pipe.yaml): no particle inside it.
+spillway_test(test_sph_obstacle test_sph_obstacle.cpp)
 # Checkpoints: a run killed with SIGKILL resumes and writes byte-identical frames.
 spillway_test(test_sph_resume test_sph_resume.cpp)
 spillway_test(test_database test_database.cpp)

@@ -59,7 +59,8 @@ class Boundary final : public Node {
         "waterfall), `pipe` (a straight pipe from a to b of `radius`, open ends), `curved_pipe` (a pipe of "
         "`radius` along a circular arc of `bend_radius` around centre a, in the plane normal to `axis`, starting "
         "towards `start_direction`, sweeping `angle` degrees). Obstacles (solid inside): `box` [a, b], `sphere` "
-        "(centre a, `radius`), `cylinder` (from a to b, `radius`). Several chain through `append`.";
+        "(centre a, `radius`; sampled at half the spacing, so that a ball a few spacings across has no gaps the "
+        "water can enter), `cylinder` (from a to b, `radius`). Several chain through `append`.";
     s.inputs = {PortSpec{"append", Table::type(), "boundaries to add this one to (another boundary node's output)", true}};
     s.outputs = {PortSpec{"boundaries", Table::type(), "the boundaries, one row each (append's rows first)", false}};
     s.params = {

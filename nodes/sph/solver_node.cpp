@@ -158,6 +158,20 @@ SolidTest pointwise(Contains contains) {
   };
 }
 
+/// The lattice of a sphere obstacle: half the fluid's spacing, the same thickness (twice the layers). On
+/// the fluid's lattice a ball a few spacings across is a few dozen particles whose outer ones lie up to a
+/// spacing inside its surface, with gaps between them, each a fluid particle's volume at most (psi's cap):
+/// water that reaches it short of its rest density (the recirculation behind a ball at water's viscosity,
+/// splashes) feels no pressure until the ball's few particles make up the difference, and in the gaps that
+/// is 7-9 mm inside a ball of 0.04 m at r = 0.01 m (graphs/validation/ball_in_pipe.yaml). At half the
+/// spacing the volumes psi = rho0 / sum W stay under the cap, and the depth at which the ball gives a
+/// particle a given density varies by 1 mm round it instead of 5: no particle enters it.
+LatticeSpec half_spacing(LatticeSpec lattice) {
+  lattice.spacing *= 0.5;
+  lattice.layers *= 2;
+  return lattice;
+}
+
 /// A mesh boundary's file, role and placement (no lattice, no domain).
 MeshBoundaryOptions mesh_options(const BoundarySpec& b) {
   MeshBoundaryOptions options;
@@ -201,7 +215,9 @@ const BoundaryShape kBoundaryShapes[] = {
        return pointwise([box = Aabb{b.a, b.b}](const Vec3& p) { return box_contains(box, p); });
      }},
     {"sphere",
-     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) { return sample_sphere_obstacle(b.a, b.radius, l); },
+     [](const BoundarySpec& b, const LatticeSpec& l, const Aabb&) {
+       return sample_sphere_obstacle(b.a, b.radius, half_spacing(l));
+     },
      [](const BoundarySpec& b) {
        return pointwise([c = b.a, r = b.radius](const Vec3& p) { return sphere_contains(c, r, p); });
      }},
@@ -1026,7 +1042,7 @@ class SPHSolver final : public Node {
     NodeSpec s;
     s.type = "SPHSolver";
     s.category = "sph";
-    s.version = "3";  // 3: particles stored in cell order, so sums run in another order (last bits)
+    s.version = "4";  // 4: sphere obstacles sampled at half the spacing; 3: particles stored in cell order (last bits)
     s.doc =
         "Simulates the water of its emitters against its boundaries for `duration` seconds and outputs particle "
         "frames at `fps` (frame k at t = k / fps, frame 0 the initial state): ids stable over a particle's life, "
