@@ -292,6 +292,31 @@ TEST(Database, EndlessFramesMatchTheSourceInSpace) {
   EXPECT_GT(q.at("unweighted_ratio").first, 1.5);  // the overlaps hold more particles, at partial weights
 }
 
+// The inflow runs at 1 m/s, 3.3 cm per frame at 30 fps: a box 1 cm deep along the flow holds most of the water
+// that passes it in no frame. It enters all the same (its path between two frames crosses the box), so the
+// thin box's groups hold as much water per frame of their intervals as a 10-cm box's (without: about a third).
+TEST(Database, WaterThatCrossesTheBoxBetweenTwoFramesEntersIt) {
+  TempDir dir;
+  const auto core_per_frame = [&](const std::string& capture) {
+    write_text(dir.path() / "g.yaml", pipeline(capture));
+    const ProcessResult r = run_spillway({"run", "g.yaml"}, dir.path(), false);  // the one simulation, then cached
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    const auto db = load_db(dir.path() / "out/db.h5");
+    double core = 0.0, frames = 0.0;
+    for (const auto& g : db->groups()) {
+      for (std::size_t k = 0; k < g.size(); ++k) core += g.is_core(k) ? 1.0 : 0.0;
+      frames += g.duration;
+    }
+    return core / frames;
+  };
+  const double thick = core_per_frame(kCapture);
+  const double thin = core_per_frame("box_lower: [0.4, 0.0, 0.0], box_upper: [0.41, 0.2, 0.3], n_min: 30, groups: 5, "
+                                     "start_time: 0.4");
+  std::printf("[thin box] core particles per frame: 10-cm box %.1f, 1-cm box %.1f\n", thick, thin);
+  EXPECT_GT(thick, 30.0);
+  EXPECT_NEAR(thin / thick, 1.0, 0.05);
+}
+
 // A capture that starts while the channel is still filling is called out with the figures and the advice.
 TEST(Database, AnUnsteadyCaptureIsWarnedWithTheFigures) {
   TempDir dir;

@@ -21,6 +21,24 @@ double entry_fraction(const std::array<double, 3>& a, const std::array<double, 3
   return std::clamp(t_in, 0.0, 1.0);
 }
 
+/// Whether the segment a -> b, both ends outside the box, passes through it; t_in is where it enters.
+bool passes_through(const std::array<double, 3>& a, const std::array<double, 3>& b, const Box& box, double& t_in) {
+  double lo = 0.0, hi = 1.0;
+  for (int k = 0; k < 3; ++k) {
+    const double d = b[k] - a[k];
+    if (std::abs(d) < 1e-15) {
+      if (a[k] < box.lower[k] || a[k] > box.upper[k]) return false;
+      continue;
+    }
+    const double t0 = (box.lower[k] - a[k]) / d, t1 = (box.upper[k] - a[k]) / d;
+    lo = std::max(lo, std::min(t0, t1));
+    hi = std::min(hi, std::max(t0, t1));
+    if (lo > hi) return false;
+  }
+  t_in = lo;
+  return true;
+}
+
 }  // namespace
 
 BoxFlow measure_box_flow(const ParticleFrames& frames, const Box& box) {
@@ -42,7 +60,19 @@ BoxFlow measure_box_flow(const ParticleFrames& frames, const Box& box) {
       const std::uint64_t id = p.ids()[i];
       current.emplace(id, x);
       if (const auto seen = out.last_seen.find(id); seen != out.last_seen.end()) seen->second = static_cast<std::int64_t>(f);
-      if (!box.contains(x)) continue;
+      if (!box.contains(x)) {
+        // Water faster than the box's depth per frame can cross it between two frames: it entered all the
+        // same (a box one frame's travel deep missed 6% of the curved pipe's water at water's viscosity).
+        const auto before = previous.find(id);
+        double t_in = 0.0;
+        if (before != previous.end() && !out.entry.count(id) && !box.contains(before->second) &&
+            passes_through(before->second, x, box, t_in)) {
+          out.entry.emplace(id, static_cast<double>(f) - 1.0 + t_in);
+          out.last_seen.emplace(id, static_cast<std::int64_t>(f));
+          out.entries[f] += 1.0;
+        }
+        continue;
+      }
       const auto v = p.velocity(i);
       speed_sum += std::sqrt(double(v[0]) * v[0] + double(v[1]) * v[1] + double(v[2]) * v[2]);
       ++inside;

@@ -28,7 +28,9 @@ struct BoxFlow {
   std::vector<double> entries;      ///< particles that entered the box for the first time, in (f - 1, f]
   std::vector<double> speed;        ///< mean speed of the particles in the box (0 when empty)
   /// Entry time of every particle that ever entered the box, in (fractional) frames: the instant its path
-  /// crossed into the box, interpolated between the frame before and the first frame it is inside.
+  /// crossed into the box, interpolated between the frame before and the first frame it is inside (or the
+  /// frame after, for water that crossed the whole box between two frames: its path, a straight line
+  /// between them, passed through it).
   std::unordered_map<std::uint64_t, double> entry;
   /// The last frame each particle that entered the box was seen in.
   std::unordered_map<std::uint64_t, std::int64_t> last_seen;

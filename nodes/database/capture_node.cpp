@@ -70,11 +70,12 @@ class CaptureBox final : public Node {
   static NodeSpec spec() {
     NodeSpec s;
     s.type = "CaptureBox";
-    s.version = "2";  // 2: entry-time groups with overlap margins, steady capture
+    s.version = "3";  // 3: water that crosses the box between two frames enters it; 2: entry-time groups, steady capture
     s.category = "database";
     s.doc =
         "Forms the groups of a particle database from a simulation's frames (paper section 3.1). Every particle's "
-        "entry time into the box [box_lower, box_upper] is measured (interpolated between frames). From the start "
+        "entry time into the box [box_lower, box_upper] is measured (interpolated between frames; water that "
+        "crosses the whole box between two frames, faster than its depth per frame, enters it too). From the start "
         "of the capture on, a group closes at the first frame by which more than `n_min` particles have entered "
         "since the previous one closed, until `groups` groups have formed: each group is one capture interval's "
         "worth of water (water already in the box when the capture starts belongs to none), so any group can "
