@@ -43,14 +43,6 @@ nodes:
       terminal_normal: [-1, 0, 0]
       duration: 10.0
       fps: 30
-      # The numerics before issue 13, kept here on purpose (docs/validation.md, "The aims, as
-      # shipped"): at water's viscosity the ball's source water reaches 6 mm into the ball and
-      # the curved pipe's endless water holds 6% too little, and at the new step defaults alone
-      # the blend's flux spread and the curved pipe's thin slices miss the seam aims.
-      viscosity_model: fixed
-      viscosity: 0.01
-      cfl: 0.4
-      dt_max: 0.005
   curved_capture:   # the pipe's end region (its axis runs along -x at y = 0.5 there)
     type: CaptureBox
     inputs: {frames: curved_sim.frames}
@@ -85,14 +77,6 @@ nodes:
       terminal_normal: [-1, 0, 0]
       duration: 10.0
       fps: 30
-      # The numerics before issue 13, kept here on purpose (docs/validation.md, "The aims, as
-      # shipped"): at water's viscosity the ball's source water reaches 6 mm into the ball and
-      # the curved pipe's endless water holds 6% too little, and at the new step defaults alone
-      # the blend's flux spread and the curved pipe's thin slices miss the seam aims.
-      viscosity_model: fixed
-      viscosity: 0.01
-      cfl: 0.4
-      dt_max: 0.005
   straight_capture:   # just upstream of the obstacle (x = 0.8 m)
     type: CaptureBox
     inputs: {frames: straight_sim.frames}
