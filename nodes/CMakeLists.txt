@@ -63,7 +63,7 @@ spillway_family(io
   PRIVATE nlohmann_json::nlohmann_json)
 # Eigen is PUBLIC: sph/kernels.hpp (header-only) uses it. CGAL only for MeshBoundary (mesh_boundary.cpp).
 spillway_family(sph
-  SOURCES sph/neighbor_grid.cpp sph/boundary.cpp sph/solver.cpp sph/scene.cpp sph/emitter_node.cpp
+  SOURCES sph/neighbor_grid.cpp sph/boundary.cpp sph/solver.cpp sph/pair_loops.cpp sph/scene.cpp sph/emitter_node.cpp
           sph/boundary_node.cpp sph/solver_node.cpp sph/solver_checkpoint.cpp sph/shapes.cpp sph/mesh_boundary.cpp sph/validation_node.cpp
           sph/scene_checks.cpp
   PUBLIC Eigen3::Eigen

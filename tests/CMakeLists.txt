@@ -39,6 +39,8 @@ spillway_test(test_graph_errors test_graph_errors.cpp)
 spillway_test(test_plugin_example test_plugin_example.cpp)
 spillway_test(test_particles test_particles.cpp)
 spillway_test(test_sph_kernels test_sph_kernels.cpp)
+# The solver's per-pair loops: the AVX2 forms give the scalar forms' bits (issue 16).
+spillway_test(test_sph_pair_loops test_sph_pair_loops.cpp)
 spillway_test(test_neighbor_grid test_neighbor_grid.cpp)
 spillway_test(test_ply test_ply.cpp)
 spillway_test(test_sph_solver test_sph_solver.cpp)

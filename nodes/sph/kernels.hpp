@@ -92,6 +92,13 @@ class CubicSpline {
     g = inner ? (r <= 0.0 ? 0.0 : g_inner) : (q >= 1.0 ? 0.0 : g_outer);
   }
 
+  /// The constants W_and_grad_factor computes with (q = r inv_h; k and s = l/h^2 as there), for a
+  /// vectorised copy of it that must give its bits (pair_loops.cpp).
+  struct Terms {
+    double inv_h, k, s;
+  };
+  Terms terms() const { return {inv_h_, k_, l_ * inv_h_ * inv_h_}; }
+
  private:
   double h_, inv_h_, k_, l_;
 };

@@ -12,9 +12,110 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+// -DSPILLWAY_SPH_NO_SIMD builds the scalar scan only (it gives the same lists).
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__)) && !defined(SPILLWAY_SPH_NO_SIMD)
+#include <immintrin.h>
+#define SPILLWAY_GRID_AVX2 1
+#endif
+
 namespace spillway::sph {
 
 namespace {
+
+using Index = NeighborGrid::Index;
+
+/// The scans' reference form (see scan_slots_into) over one row's slots [begin, end): a store at
+/// every candidate, the cursor moved on a hit.
+Index* scan_run_scalar(const double* pos, Index begin, Index end, double px, double py, double pz, double radius2,
+                       Index* out) {
+  for (Index t = begin; t < end; ++t) {
+    const double* q = &pos[3 * static_cast<std::size_t>(t)];
+    const double dx = q[0] - px;
+    const double dy = q[1] - py;
+    const double dz = q[2] - pz;
+    const double r2 = dx * dx + dy * dy + dz * dz;
+    *out = t;
+    out += r2 < radius2 ? 1 : 0;
+  }
+  return out;
+}
+
+Index* scan_rows_scalar(const double* pos, const Index* ranges, double px, double py, double pz, std::size_t self,
+                        double radius2, Index* out) {
+  for (int row = 0; row < 9; ++row) {
+    const Index begin = ranges[2 * row];
+    const Index end = ranges[2 * row + 1];
+    if (self >= begin && self < end) {  // the row of self's cell: around it (no test in the loop)
+      out = scan_run_scalar(pos, begin, static_cast<Index>(self), px, py, pz, radius2, out);
+      out = scan_run_scalar(pos, static_cast<Index>(self + 1), end, px, py, pz, radius2, out);
+    } else {
+      out = scan_run_scalar(pos, begin, end, px, py, pz, radius2, out);
+    }
+  }
+  return out;
+}
+
+#ifdef SPILLWAY_GRID_AVX2
+/// For each mask of four candidates' hits, the lanes that hit, in order: a hit's slot is its group's
+/// first slot plus its lane. The rest are 0 (stored past the cursor: overwritten, or in the slack).
+struct HitLanes {
+  alignas(16) std::int32_t lanes[16][4];
+  constexpr HitLanes() : lanes{} {
+    for (int m = 0; m < 16; ++m) {
+      int c = 0;
+      for (int l = 0; l < 4; ++l) {
+        if ((m >> l) & 1) lanes[m][c++] = l;
+      }
+    }
+  }
+};
+constexpr HitLanes kHitLanes;
+
+/// scan_rows_scalar four candidates at a time: their 12 coordinates are contiguous (consecutive
+/// slots), so three loads and five shuffles give x, y and z; the distances are the scalar form's
+/// operations in its order and the test the same; the four slots are stored at once, hits first. A
+/// row's last group and self's lane are masked rather than scanned apart (no short loops, whose exits
+/// mispredict): the group reads up to three slots past the row, hence the positions' padding.
+__attribute__((target("avx2,popcnt"))) Index* scan_rows_avx2(const double* pos, const Index* ranges, double px,
+                                                              double py, double pz, std::size_t self, double radius2,
+                                                              Index* out) {
+  const __m256d vx = _mm256_set1_pd(px), vy = _mm256_set1_pd(py), vz = _mm256_set1_pd(pz);
+  const __m256d vr2 = _mm256_set1_pd(radius2);
+  for (int row = 0; row < 9; ++row) {
+    const Index end = ranges[2 * row + 1];
+    for (Index t = ranges[2 * row]; t < end; t += 4) {
+      const double* q = &pos[3 * static_cast<std::size_t>(t)];
+      const __m256d a = _mm256_loadu_pd(q);                   // x0 y0 z0 x1
+      const __m256d b = _mm256_loadu_pd(q + 4);               // y1 z1 x2 y2
+      const __m256d c = _mm256_loadu_pd(q + 8);               // z2 x3 y3 z3
+      const __m256d m1 = _mm256_blend_pd(a, b, 0b1100);       // x0 y0 x2 y2
+      const __m256d m2 = _mm256_permute2f128_pd(a, c, 0x21);  // z0 x1 z2 x3
+      const __m256d m3 = _mm256_blend_pd(b, c, 0b1100);       // y1 z1 y3 z3
+      const __m256d dx = _mm256_sub_pd(_mm256_shuffle_pd(m1, m2, 0b1010), vx);
+      const __m256d dy = _mm256_sub_pd(_mm256_shuffle_pd(m1, m3, 0b0101), vy);
+      const __m256d dz = _mm256_sub_pd(_mm256_shuffle_pd(m2, m3, 0b1010), vz);
+      const __m256d r2 =
+          _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(dz, dz));
+      const std::size_t left = end - t, from_self = self - t;  // self - t wraps when self < t: no lane
+      const unsigned valid = (left >= 4 ? 0xFu : (1u << left) - 1u) & ~(from_self < 4 ? 1u << from_self : 0u);
+      const unsigned hits = static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(r2, vr2, _CMP_LT_OQ))) & valid;
+      const __m128i lanes = _mm_load_si128(reinterpret_cast<const __m128i*>(kHitLanes.lanes[hits]));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out), _mm_add_epi32(_mm_set1_epi32(static_cast<int>(t)), lanes));
+      out += __builtin_popcount(hits);
+    }
+  }
+  _mm256_zeroupper();  // the code after it is SSE, which dirty upper halves slow down
+  return out;
+}
+
+bool have_avx2() {
+  static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
+  return yes;
+}
+#endif
+
+/// Positions past the last, read (and ignored) by a scan's last group of four.
+constexpr std::size_t kPositionPadding = 12;
 
 constexpr std::uint64_t kEmptyKey = std::numeric_limits<std::uint64_t>::max();
 /// Work is split into fixed chunks (never by thread count), so every result is
@@ -233,6 +334,7 @@ void NeighborGrid::build_impl(std::span<const Coord> xyz, double radius) {
   near_keys_.clear();
   near_cells_.clear();
   near_ranges_.clear();
+  near_dense_.clear();
   const std::size_t n = checked_count(xyz, radius);
   const Bounds box = checked_bounds(xyz, n);
   n_ = n;
@@ -311,7 +413,7 @@ void NeighborGrid::sort_by_cell(std::span<const Coord> xyz, double total_cells) 
   radix_sort(keys, order, static_cast<std::uint64_t>(total_cells) - 1, key_scratch_, index_scratch_);
 
   // Positions in grid order, and the inverse permutation.
-  sorted_pos_.resize(3 * n);
+  sorted_pos_.resize(3 * n + kPositionPadding);  // the padding's values are never used
   slot_of_.resize(n);
   for_chunks(n, [&](std::size_t, std::size_t begin, std::size_t end) {
     for (std::size_t s = begin; s < end; ++s) {
@@ -411,6 +513,14 @@ void NeighborGrid::cell_ranges_of(std::size_t begin, std::size_t end) {
       }
     }
   }
+}
+
+NeighborGrid::Index* NeighborGrid::scan_slots_into(const Index* ranges, double px, double py, double pz,
+                                                    std::size_t self, Index* out) const {
+#ifdef SPILLWAY_GRID_AVX2
+  if (have_avx2()) return scan_rows_avx2(sorted_pos_.data(), ranges, px, py, pz, self, radius2_, out);
+#endif
+  return scan_rows_scalar(sorted_pos_.data(), ranges, px, py, pz, self, radius2_, out);
 }
 
 void NeighborGrid::build(std::span<const double> xyz, double radius) {
@@ -539,7 +649,7 @@ void NeighborGrid::find_all_by_slot(std::vector<Index>& offsets, std::vector<Ind
         for (std::size_t s = begin; s < end; ++s) {
           const Index* ranges = cell_ranges_.data() + 18 * static_cast<std::size_t>(slot_cell_[s]);
           // Room for SPH's ~30-60 neighbours a particle up front: growing copies the block.
-          Index* const data = make_room(out, out.size + candidates(ranges), 64 * kBlock);
+          Index* const data = make_room(out, out.size + candidates(ranges) + kScanSlack, 64 * kBlock);
           const double* p = &sorted_pos_[3 * s];
           const std::size_t after = scan_slots_into(ranges, p[0], p[1], p[2], s, data + out.size) - data;
           counts[s + 1] = static_cast<Index>(after - out.size);
@@ -579,7 +689,7 @@ void NeighborGrid::find_all_of_points(std::span<const double> xyz, std::vector<I
             }
           }
           if (ranges == kNoRanges.data()) continue;  // no neighbours: counts[q + 1] stays 0
-          Index* const first = make_room(out, out.size + candidates(ranges), 64 * kBlock) + out.size;
+          Index* const first = make_room(out, out.size + candidates(ranges) + kScanSlack, 64 * kBlock) + out.size;
           Index* const last = scan_slots_into(ranges, p[0], p[1], p[2], kNoSlot, first);
           for (Index* t = first; t != last; ++t) *t = sorted_index_[*t];
           counts[q + 1] = static_cast<Index>(last - first);
@@ -620,6 +730,16 @@ void NeighborGrid::prepare_point_queries() {
     near_keys_[b] = keys[c];
     near_cells_[b] = static_cast<Index>(c);
   }
+  // Where the box has few cells against these (static walls: a box around a shell), a dense table
+  // from every cell key to its place as well: a point's lookup is one read of a small array, not a
+  // probe of the larger hash table (which missed the cache for most points).
+  const std::uint64_t box_cells = static_cast<std::uint64_t>(sx) * static_cast<std::uint64_t>(sy) *
+                                  static_cast<std::uint64_t>(sz);
+  near_dense_.clear();
+  if (box_cells <= 4 * static_cast<std::uint64_t>(keys.size()) + 65536) {
+    near_dense_.assign(static_cast<std::size_t>(box_cells), kNone);
+    for (std::size_t c = 0; c < keys.size(); ++c) near_dense_[keys[c]] = static_cast<Index>(c);
+  }
   // The ranges of each cell, as a point query computes them (in parallel: each cell is its own).
   near_ranges_.assign(18 * keys.size(), 0);
   const std::uint64_t ux = static_cast<std::uint64_t>(sx), uy = static_cast<std::uint64_t>(sy);
@@ -646,6 +766,10 @@ const NeighborGrid::Index* NeighborGrid::prepared_ranges(const std::array<double
   const std::uint64_t key = static_cast<std::uint64_t>(c[0]) +
                             nx * (static_cast<std::uint64_t>(c[1]) + static_cast<std::uint64_t>(dims_[1]) *
                                                                          static_cast<std::uint64_t>(c[2]));
+  if (!near_dense_.empty()) {
+    const Index place = near_dense_[key];
+    return place == kNone ? kNoRanges.data() : &near_ranges_[18 * static_cast<std::size_t>(place)];
+  }
   for (std::uint64_t b = mix(key) & near_mask_;; b = (b + 1) & near_mask_) {
     if (near_keys_[b] == key) return &near_ranges_[18 * static_cast<std::size_t>(near_cells_[b])];
     if (near_keys_[b] == kEmptyKey) return kNoRanges.data();

@@ -200,41 +200,22 @@ class NeighborGrid {
     }
   }
 
-  /// The candidates in the 9 row ranges: room enough for scan_slots_into's output.
+  /// The candidates in the 9 row ranges: with kScanSlack, room enough for scan_slots_into's output.
   static std::size_t candidates(const Index* ranges) {
     std::size_t count = 0;
     for (int row = 0; row < 9; ++row) count += ranges[2 * row + 1] - ranges[2 * row];
     return count;
   }
 
-  /// As scan_slots, writing the slots to out (room for candidates(ranges)) and returning the end of
-  /// what it wrote. No branch per candidate: a store at every one, and the cursor moves on a hit.
-  /// About one candidate in six is a hit, so the branch of the test was mispredicted often enough to
-  /// cost more than the test itself. Same slots, same order.
-  Index* scan_slots_into(const Index* ranges, double px, double py, double pz, std::size_t self, Index* out) const {
-    const auto run = [&](Index begin, Index end) {
-      for (Index t = begin; t < end; ++t) {
-        const double* q = &sorted_pos_[3 * static_cast<std::size_t>(t)];
-        const double dx = q[0] - px;
-        const double dy = q[1] - py;
-        const double dz = q[2] - pz;
-        const double r2 = dx * dx + dy * dy + dz * dz;
-        *out = t;
-        out += r2 < radius2_ ? 1 : 0;
-      }
-    };
-    for (int row = 0; row < 9; ++row) {
-      const Index begin = ranges[2 * row];
-      const Index end = ranges[2 * row + 1];
-      if (self >= begin && self < end) {  // the row of self's cell: around it (no test in the loop)
-        run(begin, static_cast<Index>(self));
-        run(static_cast<Index>(self + 1), end);
-      } else {
-        run(begin, end);
-      }
-    }
-    return out;
-  }
+  /// As scan_slots, writing the slots to out (room for candidates(ranges) + kScanSlack) and returning
+  /// the end of what it wrote. No branch per candidate: a store at every one, and the cursor moves on a
+  /// hit. About one candidate in six is a hit, so the branch of the test was mispredicted often enough
+  /// to cost more than the test itself. Where the CPU has AVX2, four candidates at a time over all nine
+  /// rows (the same distances, the same test: the same slots, in the same order).
+  Index* scan_slots_into(const Index* ranges, double px, double py, double pz, std::size_t self, Index* out) const;
+
+  /// Room a list needs past its candidates: scan_slots_into stores four slots at a time.
+  static constexpr std::size_t kScanSlack = 4;
 
   std::size_t n_ = 0;
   double radius_ = 0.0;
@@ -243,7 +224,7 @@ class NeighborGrid {
   std::array<double, 3> lower_{0.0, 0.0, 0.0};  ///< bounding-box corner: cell (0,0,0) starts here
   std::array<std::int64_t, 3> dims_{0, 0, 0};   ///< cells per axis in the bounding box
 
-  std::vector<double> sorted_pos_;         ///< xyz in grid order
+  std::vector<double> sorted_pos_;         ///< xyz in grid order, then a few zeros (a scan reads past the last)
   std::vector<Index> sorted_index_;        ///< slot -> particle
   std::vector<Index> slot_of_;             ///< particle -> slot
   std::vector<Index> slot_cell_;           ///< slot -> occupied cell
@@ -258,6 +239,7 @@ class NeighborGrid {
   std::vector<Index> near_cells_;          ///< table slot -> its cell's place in near_ranges_
   std::vector<Index> near_ranges_;         ///< 18 per cell, dense
   std::uint64_t near_mask_ = 0;
+  std::vector<Index> near_dense_;          ///< when the box's cells are few: cell key -> place in near_ranges_ or kNone
   bool near_ready_ = false;
 
   // Build scratch, kept so that a rebuild every time step reuses its memory.

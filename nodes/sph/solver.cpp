@@ -11,6 +11,7 @@
 
 #include "kernels.hpp"
 #include "neighbor_grid.hpp"
+#include "pair_loops.hpp"
 
 namespace spillway::sph {
 
@@ -59,10 +60,17 @@ Eigen::Vector3d load(const std::vector<double>& a, std::size_t i) { return {a[3 
 Eigen::Vector3d loadf(const std::vector<float>& a, std::size_t i) {
   return {static_cast<double>(a[3 * i]), static_cast<double>(a[3 * i + 1]), static_cast<double>(a[3 * i + 2])};
 }
-void storef(std::vector<float>& a, std::size_t i, const Eigen::Vector3d& v) {
-  a[3 * i] = static_cast<float>(v.x());
-  a[3 * i + 1] = static_cast<float>(v.y());
-  a[3 * i + 2] = static_cast<float>(v.z());
+/// sum_j (kr_i + kr_j) m gradW_ij over list i: the DFSPH solves' pressure step. Scalar and inline, as
+/// the density rate's loop: both are bound by streaming the lists (an index and a gradient a pair), and
+/// AVX2 forms of them, called a particle at a time, were no faster.
+[[gnu::always_inline]] inline Eigen::Vector3d stiffness_sum(const std::vector<Index>& offsets,
+                                                            const std::vector<Index>& indices,
+                                                            const std::vector<float>& grad,
+                                                            const std::vector<double>& kr, std::size_t i) {
+  const double ki = kr[i];
+  Eigen::Vector3d dv = Eigen::Vector3d::Zero();
+  for (Index k = offsets[i]; k < offsets[i + 1]; ++k) dv += (ki + kr[indices[k]]) * loadf(grad, k);
+  return dv;
 }
 void store(std::vector<double>& a, std::size_t i, const Eigen::Vector3d& v) {
   a[3 * i] = v.x();
@@ -91,6 +99,9 @@ struct Solver::Work {
   std::vector<Index> b_offsets, b_indices;  ///< fluid-boundary neighbours
   std::vector<float> b_grad;                ///< psi_b gradW_ib per pair, xyz
   std::vector<double> kappa_over_rho;       ///< per-iteration kappa_i / rho_i
+  /// DFSPH: the density solve's warm-start step sum_j (k_i + k_j) m gradW_ij + k_i wall_grad_i, k = kappa / rho,
+  /// summed in the viscosity's pass over the lists (one pass fewer a step)
+  std::vector<double> warm_dv;
   std::vector<double> wall_grad;            ///< per particle sum_b psi_b gradW_ib, xyz (constant within a step)
   std::vector<double> alpha;                ///< DFSPH factor
   std::vector<double> accel;                ///< N*3
@@ -102,6 +113,13 @@ struct Solver::Work {
   std::vector<Index> permutation;           ///< slot s takes the particle at permutation[s]; removal scratch
   std::vector<double> scratch;              ///< a permuted array before it is swapped in
   std::vector<std::uint64_t> scratch_ids;
+  /// The state at a step's start, for a retry: kept across steps (fresh copies were fresh pages, a
+  /// fault each 4 KiB, at every step).
+  struct Saved {
+    std::vector<std::uint64_t> ids;
+    std::vector<std::uint32_t> order;
+    std::vector<double> x, v, rho, p, kappa_density, kappa_divergence;
+  } saved;
 };
 
 namespace {
@@ -322,7 +340,7 @@ void Solver::find_boundary_neighbors() {
   } else {
     w.boundary_grid.find_all_of_points(std::span<const double>(x_), w.b_offsets, w.b_indices, &w.list_scratch);
   }
-  w.b_grad.resize(3 * w.b_indices.size());
+  w.b_grad.resize(3 * w.b_indices.size() + pair_loops::kGradPadding);
 }
 
 void Solver::update_neighbors_and_density() {
@@ -333,7 +351,7 @@ void Solver::update_neighbors_and_density() {
   // The arrays are in the grid's slot order now, so slots are indices.
   w.fluid_grid.find_all_by_slot(w.f_offsets, w.f_indices, &w.list_scratch);
   check_interrupt();
-  w.f_grad.resize(3 * w.f_indices.size());
+  w.f_grad.resize(3 * w.f_indices.size() + pair_loops::kGradPadding);
   find_boundary_neighbors();
   t = lap(profile_.neighbors, t);
   // One pass a particle over its lists: the density, each pair's premultiplied gradient, their sums
@@ -346,30 +364,17 @@ void Solver::update_neighbors_and_density() {
   if (dfsph) w.alpha.resize(n);
   const double alpha_floor = 1e-9 * mass_ * mass_ / std::pow(support_radius(), 8);
   parallel_each(n, [&](std::size_t i) {
-    const Eigen::Vector3d xi = load(x_, i);
-    double rho = mass_ * w.kernel.W0();
-    Eigen::Vector3d fluid = Eigen::Vector3d::Zero();
-    double sum_sq = 0.0;
-    for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-      const Eigen::Vector3d xij = xi - load(x_, w.f_indices[k]);
-      double W, grad;
-      w.kernel.W_and_grad_factor(xij.norm(), W, grad);
-      rho += mass_ * W;
-      storef(w.f_grad, k, (mass_ * grad) * xij);
-      const Eigen::Vector3d g = loadf(w.f_grad, k);
-      fluid += g;
-      sum_sq += g.squaredNorm();
-    }
-    Eigen::Vector3d wall = Eigen::Vector3d::Zero();
-    for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
-      const Index b = w.b_indices[k];
-      const Eigen::Vector3d xib = xi - load(boundary_xyz_, b);
-      double W, grad;
-      w.kernel.W_and_grad_factor(xib.norm(), W, grad);
-      rho += boundary_psi_[b] * W;
-      storef(w.b_grad, k, (boundary_psi_[b] * grad) * xib);
-      wall += loadf(w.b_grad, k);
-    }
+    // The pairs' arithmetic (a square root and a division each) in pair_loops, four pairs at a time.
+    pair_loops::DensitySums f;
+    f.rho = mass_ * w.kernel.W0();
+    pair_loops::density_list(w.kernel, &x_[3 * i], x_.data(), w.f_indices.data(), w.f_offsets[i], w.f_offsets[i + 1],
+                             mass_, nullptr, w.f_grad.data(), true, f);
+    pair_loops::DensitySums b;
+    b.rho = f.rho;
+    pair_loops::density_list(w.kernel, &x_[3 * i], boundary_xyz_.data(), w.b_indices.data(), w.b_offsets[i],
+                             w.b_offsets[i + 1], 0.0, boundary_psi_.data(), w.b_grad.data(), false, b);
+    const double rho = b.rho, sum_sq = f.grad_sq;
+    const Eigen::Vector3d fluid(f.grad[0], f.grad[1], f.grad[2]), wall(b.grad[0], b.grad[1], b.grad[2]);
     rho_[i] = rho;
     store(w.wall_grad, i, wall);
     if (dfsph) {
@@ -382,10 +387,11 @@ void Solver::update_neighbors_and_density() {
   neighbors_valid_ = true;
 }
 
-void Solver::compute_viscosity_and_gravity(std::vector<double>& accel) const {
+void Solver::compute_viscosity_and_gravity(std::vector<double>& accel, std::vector<double>* warm_dv) const {
   const Work& w = *work_;
   const std::size_t n = size();
   accel.resize(3 * n);
+  if (warm_dv) warm_dv->resize(3 * n);
   const Eigen::Vector3d g(params_.gravity[0], params_.gravity[1], params_.gravity[2]);
   // The explicit Laplacian (Monaghan 2005), 2(d+2) = 10 in 3-D: a_i += 10 sum_j nu_ij (m/rho_j)
   // (v_ij.x_ij) / (|x_ij|^2 + 0.01 h^2) gradW_ij. Monaghan's artificial viscosity Pi_ij =
@@ -402,24 +408,21 @@ void Solver::compute_viscosity_and_gravity(std::vector<double>& accel) const {
   parallel_each(n, [&](std::size_t i) {
     Eigen::Vector3d a = g;
     if (any) {
-      const Eigen::Vector3d xi = load(x_, i), vi = load(v_, i);
-      Eigen::Vector3d visc = Eigen::Vector3d::Zero();
-      for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) {
-        const Index j = w.f_indices[k];
-        const Eigen::Vector3d xij = xi - load(x_, j);
-        const double vx = (vi - load(v_, j)).dot(xij);
-        const double nu_ij = vx < 0.0 ? nu + nu_art : nu;
-        visc += (nu_ij * vx / (rho_[j] * (xij.squaredNorm() + eps))) * loadf(w.f_grad, k);
-      }
+      // The pairs' arithmetic (a division each) in pair_loops, four pairs at a time.
+      double visc[3] = {0.0, 0.0, 0.0};
+      pair_loops::viscosity_list(&x_[3 * i], &v_[3 * i], x_.data(), v_.data(), rho_.data(), w.f_indices.data(),
+                                 w.f_offsets[i], w.f_offsets[i + 1], w.f_grad.data(), nu, nu + nu_art, eps, visc);
       if (walls) {
-        for (Index k = w.b_offsets[i]; k < w.b_offsets[i + 1]; ++k) {
-          const Eigen::Vector3d xib = xi - load(boundary_xyz_, w.b_indices[k]);
-          visc += (friction * nu * vi.dot(xib) / (rho_[i] * (xib.squaredNorm() + eps))) * loadf(w.b_grad, k);
-        }
+        pair_loops::wall_viscosity_list(&x_[3 * i], &v_[3 * i], rho_[i], boundary_xyz_.data(), w.b_indices.data(),
+                                        w.b_offsets[i], w.b_offsets[i + 1], w.b_grad.data(), friction * nu, eps, visc);
       }
-      a += 10.0 * visc;  // 2(d+2) with d = 3
+      a += 10.0 * Eigen::Vector3d(visc[0], visc[1], visc[2]);  // 2(d+2) with d = 3
     }
     store(accel, i, a);
+    if (warm_dv) {  // the density solve's warm start, as apply_kappa_over_rho sums it, while the list is in cache
+      const std::vector<double>& kr = w.kappa_over_rho;
+      store(*warm_dv, i, stiffness_sum(w.f_offsets, w.f_indices, w.f_grad, kr, i) + kr[i] * load(w.wall_grad, i));
+    }
   });
 }
 
@@ -487,9 +490,7 @@ void Solver::apply_kappa_over_rho(double dt) {
   const std::vector<double>& kr = w.kappa_over_rho;
   parallel_each(size(), [&](std::size_t i) {
     const double ki = kr[i];
-    Eigen::Vector3d dv = Eigen::Vector3d::Zero();
-    for (Index k = w.f_offsets[i]; k < w.f_offsets[i + 1]; ++k) dv += (ki + kr[w.f_indices[k]]) * loadf(w.f_grad, k);
-    store(w.accel, i, load(w.accel, i) - dt * (dv + ki * load(w.wall_grad, i)));
+    store(w.accel, i, load(w.accel, i) - dt * (stiffness_sum(w.f_offsets, w.f_indices, w.f_grad, kr, i) + ki * load(w.wall_grad, i)));
   });
 }
 
@@ -521,11 +522,11 @@ int Solver::density_solve(double dt) {
   Work& w = start_solve();
   const std::size_t n = size();
   const double rho0 = params_.rest_density;
-  // Warm start with half the previous stiffness (as SPlisHSPlasH does): part of
-  // it corrected a position-level error of the last step and must not be repeated.
+  // Warm start with half the previous stiffness (as SPlisHSPlasH does): part of it corrected a
+  // position-level error of the last step and must not be repeated. Halved, and its step summed, in
+  // step_dfsph's viscosity pass (work_->warm_dv): here the step is applied, as apply_stiffness would.
   if (params_.warm_start) {
-    parallel_each(n, [&](std::size_t i) { kappa_density_[i] *= 0.5; });
-    apply_stiffness(kappa_density_, dt);
+    parallel_each(n, [&](std::size_t i) { store(w.accel, i, load(w.accel, i) - dt * load(w.warm_dv, i)); });
   } else {
     std::fill(kappa_density_.begin(), kappa_density_.end(), 0.0);
   }
@@ -594,7 +595,15 @@ double Solver::step_dfsph(double dt_cap, double t_limit) {
   const std::size_t n = size();
   ensure_neighbors();
   Clock::time_point t = Clock::now();
-  compute_viscosity_and_gravity(w.accel);
+  if (params_.warm_start) {
+    // The density solve's warm start, half the last stiffness over rho, for the viscosity's pass to sum.
+    w.kappa_over_rho.resize(n);
+    parallel_each(n, [&](std::size_t i) {
+      kappa_density_[i] *= 0.5;
+      w.kappa_over_rho[i] = kappa_density_[i] / rho_[i];
+    });
+  }
+  compute_viscosity_and_gravity(w.accel, params_.warm_start ? &w.warm_dv : nullptr);
   t = lap(profile_.forces, t);
   const auto [v_sum, v_max] = parallel_sum_max(n, [&](std::size_t i) { return load(v_, i).norm(); });
   const auto [a_sum, a_max] = parallel_sum_max(n, [&](std::size_t i) { return load(w.accel, i).norm(); });
@@ -870,9 +879,15 @@ double Solver::step(double t_limit) {
     return 0.0;
   }
   // Saved state for a retry (a step may also remove particles).
-  const std::vector<std::uint64_t> ids0 = ids_;
-  const std::vector<std::uint32_t> order0 = order_;
-  const std::vector<double> x0 = x_, v0 = v_, rho0_state = rho_, p0 = p_, kd0 = kappa_density_, kv0 = kappa_divergence_;
+  Work::Saved& s0 = work_->saved;
+  s0.ids = ids_;
+  s0.order = order_;
+  s0.x = x_;
+  s0.v = v_;
+  s0.rho = rho_;
+  s0.p = p_;
+  s0.kappa_density = kappa_density_;
+  s0.kappa_divergence = kappa_divergence_;
   pending_removed_ = pending_lost_ = 0;
   double dt_cap = params_.dt_max;
   double dt = 0.0;
@@ -892,15 +907,15 @@ double Solver::step(double t_limit) {
       throw SimulationBlowUp(message.str());
     }
     ++metrics_.retries;
-    ids_ = ids0;
-    order_ = order0;
-    x_ = x0;
-    v_ = v0;
-    rho_ = rho0_state;
-    p_ = p0;
+    ids_ = s0.ids;
+    order_ = s0.order;
+    x_ = s0.x;
+    v_ = s0.v;
+    rho_ = s0.rho;
+    p_ = s0.p;
     pending_removed_ = pending_lost_ = 0;
-    kappa_density_ = kd0;
-    kappa_divergence_ = kv0;
+    kappa_density_ = s0.kappa_density;
+    kappa_divergence_ = s0.kappa_divergence;
     neighbors_valid_ = false;
     dt_cap = next_cap;
   }

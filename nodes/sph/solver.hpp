@@ -189,7 +189,8 @@ struct SolverMetrics {
 struct SolverProfile {
   double neighbors = 0.0;   ///< grid build and neighbour lists (fluid-fluid and fluid-boundary)
   double density = 0.0;     ///< densities, kernel gradients, DFSPH factors, the walls' gradient sums
-  double forces = 0.0;      ///< viscosity and gravity; WCSPH also its pressure, walls and force
+  double forces = 0.0;      ///< viscosity and gravity; WCSPH also its pressure, walls and force; DFSPH also the
+                            ///< density solve's warm-start step (summed in the viscosity's pass over the lists)
   double pressure = 0.0;    ///< DFSPH: the constant-density solve
   double divergence = 0.0;  ///< DFSPH: the divergence-free solve
   double other = 0.0;       ///< time step, integration, removals, blow-up checks, metrics
@@ -300,7 +301,8 @@ class Solver {
   double choose_dt(double v_max, double a_max, double dt_cap, double t_limit) const;
   double step_dfsph(double dt_cap, double t_limit);
   double step_wcsph(double dt_cap, double t_limit);
-  void compute_viscosity_and_gravity(std::vector<double>& accel) const;
+  /// With warm_dv (DFSPH), also the density solve's warm-start step, from work_->kappa_over_rho.
+  void compute_viscosity_and_gravity(std::vector<double>& accel, std::vector<double>* warm_dv = nullptr) const;
   /// The wall pair term p_i/rho_i^2 + p_b/rho_b^2 of a fluid particle and boundary particle b.
   double wall_pressure_term(double p_over_rho2, std::uint32_t b) const;
   /// WCSPH: the boundary particles' pressures from their fluid neighbours (Adami et al. 2012).
