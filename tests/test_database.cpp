@@ -172,7 +172,7 @@ TEST(Database, FilesThatAreNotDatabasesAreClearErrors) {
   }
   r = load_graph("v99.h5");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("has schema version 99, this build reads version 2"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("has schema version 99, this build reads versions 1 to 3"), std::string::npos) << r.err;
   // Truncated: a real database cut in half.
   write_text(dir.path() / "g.yaml", pipeline(kCapture));
   ASSERT_EQ(run_spillway({"run", "g.yaml"}, dir.path(), false).exit_code, 0);

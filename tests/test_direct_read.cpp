@@ -339,4 +339,97 @@ TEST(DirectRead, ARowDamagedAfterLoadingIsAClearErrorWhenReadDirectly) {
   EXPECT_GT(lazy->bytes_read_raw(), 0u);
 }
 
+/// `file` as a schema-2 database: every group's (and the layer's) born and dies removed, the version 2.
+void make_schema2(const fs::path& file) {
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  for (int k = 0; k < 8; ++k) {
+    const std::string group = "/group_00000" + std::to_string(k);
+    ASSERT_GE(H5Ldelete(f, (group + "/born").c_str(), H5P_DEFAULT), 0);
+    ASSERT_GE(H5Ldelete(f, (group + "/dies").c_str(), H5P_DEFAULT), 0);
+  }
+  const hid_t attr = H5Aopen(f, "schema_version", H5P_DEFAULT);
+  const std::int64_t two = 2;
+  ASSERT_GE(H5Awrite(attr, H5T_NATIVE_INT64, &two), 0);
+  H5Aclose(attr);
+  H5Fclose(f);
+}
+
+/// Overwrites element i of int32 dataset `path` of `file` with `value`.
+void set_int(const fs::path& file, const std::string& path, std::size_t i, std::int32_t value) {
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  const hid_t d = H5Dopen2(f, path.c_str(), H5P_DEFAULT);
+  const hid_t space = H5Dget_space(d);
+  const hsize_t at = i, one = 1;
+  H5Sselect_hyperslab(space, H5S_SELECT_SET, &at, nullptr, &one, nullptr);
+  const hid_t mem = H5Screate_simple(1, &one, nullptr);
+  ASSERT_GE(H5Dwrite(d, H5T_NATIVE_INT32, mem, space, H5P_DEFAULT, &value), 0);
+  H5Sclose(mem);
+  H5Sclose(space);
+  H5Dclose(d);
+  H5Fclose(f);
+}
+
+// Schema 3 stores each particle's first and last row alive (born, dies), so a frame reads only the alive
+// rows it shows instead of every group's whole alive array; a schema-2 file (an older cache entry) derives
+// them from alive as before. Both give the eager frames, far and near, and the same hash; the schema-3 file
+// reads less for one frame.
+TEST(DirectRead, BornAndDiesStoredOrDerivedGiveTheSameFramesAndStoredReadsLess) {
+  TempDir dir;
+  const auto eager = write_db(dir / "db.h5");
+  fs::copy_file(dir / "db.h5", dir / "v2.h5");
+  make_schema2(dir / "v2.h5");
+  {
+    const auto f = spillway::h5::File::open(dir / "db.h5");
+    EXPECT_EQ(f.attr_int("schema_version"), 3);
+    EXPECT_TRUE(f.open_group("group_000003").has("born"));
+  }
+  const Sequence& seq = sequence();
+  const auto eager_seams = spillway::database::seam_lists(*eager, seq);
+  std::size_t read_for_one_frame[2] = {0, 0};
+  int which = 0;
+  for (const char* name : {"db.h5", "v2.h5"}) {
+    const auto lazy = load_db(dir / name);
+    ASSERT_TRUE(lazy) << name;
+    const auto seams = spillway::database::seam_lists(*lazy, seq);
+    const RowStore rows(*lazy, seams);
+    expect_same(frame_of(*eager, seq, 1000000, eager_seams, nullptr), frame_of(*lazy, seq, 1000000, seams, &rows), 1000000);
+    read_for_one_frame[which++] = lazy->bytes_read();
+    for (std::int64_t f = 0; f < 120; f += 3) {
+      expect_same(frame_of(*eager, seq, f, eager_seams, nullptr), frame_of(*lazy, seq, f, seams, &rows), f);
+    }
+    EXPECT_EQ(lazy->groups()[5].alive, eager->groups()[5].alive) << name;
+    EXPECT_EQ(lazy->groups()[5].born, eager->groups()[5].born) << name;
+    EXPECT_EQ(lazy->groups()[5].dies, eager->groups()[5].dies) << name;
+  }
+  EXPECT_LT(read_for_one_frame[0], read_for_one_frame[1]) << "born and dies stored: one frame reads fewer bytes";
+}
+
+// Born and dies that disagree with alive (a damaged or hand-made file: a particle alive at a row before its
+// stored born) are refused by name when the rows that show it are read, or when the group is read whole;
+// never shown with the wrong rows.
+TEST(DirectRead, BornAndDiesThatDisagreeWithAliveAreAClearError) {
+  TempDir dir;
+  const auto eager = write_db(dir / "db.h5");
+  const auto good = eager->groups()[2];
+  std::size_t particle = 0;
+  while (good.born[particle] + 2 > good.dies[particle]) ++particle;
+  set_int(dir / "db.h5", "/group_000002/born", particle, static_cast<std::int32_t>(good.born[particle] + 1));
+  const Sequence& seq = sequence();
+  const auto eager_seams = spillway::database::seam_lists(*eager, seq);
+  const auto lazy = load_db(dir / "db.h5");
+  const auto seams = spillway::database::seam_lists(*lazy, seq);
+  const RowStore rows(*lazy, seams);
+  const int refused = frames_equal_or_refused(*eager, *lazy, seq, 120, eager_seams, seams, rows,
+                                              {(dir / "db.h5").string(), "group_000002", "disagrees with born and dies"});
+  EXPECT_GT(refused, 0) << "frames showed group 2's particle at its true first row";
+  const auto whole = load_db(dir / "db.h5");
+  try {
+    (void)whole->groups();
+    ADD_FAILURE() << "a group whose born disagrees with its alive was read whole";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("group_000002"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace

@@ -69,6 +69,41 @@ void derive_lifetimes(const std::uint8_t* alive, std::size_t n, std::size_t rows
   }
 }
 
+/// Reads a schema-3 group's born and dies into `g`, refused unless each is a row of its `rows` (or the pair
+/// born = rows, dies = 0 of a particle never alive): the frames index rows with them unchecked.
+void read_lifetimes(const h5::Group& in, std::size_t n, std::size_t rows, Group& g) {
+  const std::vector<std::int32_t> born = in.read<std::int32_t>("born"), dies = in.read<std::int32_t>("dies");
+  if (born.size() != n || dies.size() != n) throw std::runtime_error("its born or dies is not n");
+  g.born.resize(n);
+  g.dies.resize(n);
+  const auto last = static_cast<std::int64_t>(rows) - 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool never = born[i] == static_cast<std::int64_t>(rows) && dies[i] == 0;
+    if (!never && !(born[i] >= 0 && born[i] <= dies[i] && dies[i] <= last)) {
+      throw std::runtime_error("particle " + std::to_string(i) + "'s born and dies (" + std::to_string(born[i]) + ", " +
+                               std::to_string(dies[i]) + ") are not rows 0.." + std::to_string(last));
+    }
+    g.born[i] = static_cast<std::uint32_t>(born[i]);
+    g.dies[i] = static_cast<std::uint32_t>(dies[i]);
+  }
+}
+
+/// Empty when row r of alive flags agrees with born and dies (no particle alive outside them), else why not.
+std::optional<std::string> disagreement(const std::uint8_t* alive, std::size_t r, const Group& g) {
+  for (std::size_t i = 0; i < g.born.size(); ++i) {
+    if (alive[i] != 0 && (g.born[i] > r || g.dies[i] < r)) {
+      return "its alive row " + std::to_string(r) + " disagrees with born and dies at particle " + std::to_string(i);
+    }
+  }
+  return std::nullopt;
+}
+
+/// The bytes an outline reads of the file.
+std::size_t outline_bytes(const GroupInfo& info) {
+  const std::size_t n = info.particles;
+  return 8 * n + (info.has_entry ? 4 * n : 0) + (info.has_lifetimes ? 8 * n : info.frames * n);
+}
+
 GroupInfo info_of(const Group& g) {
   GroupInfo info;
   info.capture_frame = g.capture_frame;
@@ -159,11 +194,13 @@ struct GroupDB::Lazy {
     std::string name;  ///< "group_000012" or "layer"
     std::mutex mutex;
     std::atomic<int> stage{kNothing};
-    std::uint8_t* alive = nullptr;  ///< the whole of it, in `arena`, read with the outline
+    std::uint8_t* alive = nullptr;  ///< the whole of it, in `arena`, read with the outline (schema 2)
+    /// Schema 3: alive row by row, each in `arena` once read (null before); made with the outline.
+    std::unique_ptr<std::atomic<std::uint8_t*>[]> alive_rows;
     std::unique_ptr<Block[]> blocks;  ///< made with the outline, once the frame count is checked
     /// Where trajectory and velocity lie in the file, found with the outline, when read_span may read
     /// them with pread (contiguous, unfiltered float32; h5::Group::raw_extent); empty otherwise.
-    std::optional<h5::RawExtent> raw_trajectory, raw_velocity;
+    std::optional<h5::RawExtent> raw_trajectory, raw_velocity, raw_alive;
   };
   h5::Group file;  ///< the value's group, opened again: it keeps the file open while the value lives
   std::optional<h5::RawFile> raw;  ///< the same file for pread (empty when HDF5 reads it another way)
@@ -310,15 +347,23 @@ void GroupDB::read_outline(std::size_t k) const {
     }
     std::vector<std::uint8_t> last_row(n);
     in.read_rows<std::uint8_t>("alive", info.frames - 1, 1, last_row);
-    if (s.alive == nullptr) s.alive = lazy_->arena.take<std::uint8_t>(info.frames * n);
-    in.read_into<std::uint8_t>("alive", std::span<std::uint8_t>(s.alive, info.frames * n));
+    if (info.has_lifetimes) {  // stored: alive is read row by row as frames show them (alive_row)
+      read_lifetimes(in, n, info.frames, read);
+      if (auto bad = disagreement(last_row.data(), info.frames - 1, read)) throw std::runtime_error(*bad);
+      if (!s.alive_rows) s.alive_rows = std::make_unique<std::atomic<std::uint8_t*>[]>(info.frames);
+    } else {
+      if (s.alive == nullptr) s.alive = lazy_->arena.take<std::uint8_t>(info.frames * n);
+      in.read_into<std::uint8_t>("alive", std::span<std::uint8_t>(s.alive, info.frames * n));
+      derive_lifetimes(s.alive, n, info.frames, read);
+    }
     if (!s.blocks) s.blocks = std::make_unique<Lazy::Block[]>((info.frames + kRowsPerBlock - 1) / kRowsPerBlock);
-    derive_lifetimes(s.alive, n, info.frames, read);
-    if (lazy_->raw) {  // where read_span may read rows straight from the file (checked against n and frames)
-      const std::vector<std::size_t> shape{info.frames, n, 3};
+    if (lazy_->raw) {  // where rows may be read straight from the file (checked against n and frames)
+      const std::vector<std::size_t> shape{info.frames, n, 3}, flags{info.frames, n};
       s.raw_trajectory = in.raw_extent<float>("trajectory");
       if (info.has_velocity) s.raw_velocity = in.raw_extent<float>("velocity");
-      if ((s.raw_trajectory && s.raw_trajectory->dims != shape) || (s.raw_velocity && s.raw_velocity->dims != shape)) {
+      if (info.has_lifetimes) s.raw_alive = in.raw_extent<std::uint8_t>("alive");
+      if ((s.raw_trajectory && s.raw_trajectory->dims != shape) || (s.raw_velocity && s.raw_velocity->dims != shape) ||
+          (s.raw_alive && s.raw_alive->dims != flags)) {
         throw std::runtime_error("its arrays are not the sizes the file declared when it was opened");
       }
     }
@@ -327,7 +372,7 @@ void GroupDB::read_outline(std::size_t k) const {
     g.born = std::move(read.born);
     g.dies = std::move(read.dies);
   });
-  lazy_->bytes_read += info.frames * n + 8 * n + (info.has_entry ? 4 * n : 0);
+  lazy_->bytes_read += outline_bytes(info);
   s.stage.store(Lazy::kOutline, std::memory_order_release);
 }
 
@@ -353,14 +398,23 @@ void GroupDB::read_whole(std::size_t k) const {
     }
     if (auto bad = non_finite(trajectory, "trajectory position")) throw std::runtime_error(*bad);
     if (auto bad = non_finite(velocity, "velocity")) throw std::runtime_error(*bad);
+    std::vector<std::uint8_t> alive;
+    if (info.has_lifetimes) {  // read now, and checked against the stored born and dies
+      alive = in.read<std::uint8_t>("alive");
+      Group derived;
+      if (alive.size() == cells) derive_lifetimes(alive.data(), n, info.frames, derived);
+      if (alive.size() != cells) throw std::runtime_error("its arrays are not the sizes the file declared when it was opened");
+      if (derived.born != g.born || derived.dies != g.dies) throw std::runtime_error("its born and dies disagree with alive");
+    } else {
+      alive.assign(s.alive, s.alive + cells);  // the outline's, read already
+    }
     g.velocity_at_capture = std::move(velocity_at_capture);
     g.core = std::move(core);
     g.trajectory = std::move(trajectory);
     g.velocity = std::move(velocity);
-    g.alive.assign(s.alive, s.alive + cells);  // the outline's, read already
+    g.alive = std::move(alive);
   });
-  lazy_->bytes_read += info.bytes() - info.frames * info.particles - 8 * info.particles -
-                       (info.has_entry ? 4 * info.particles : 0);
+  lazy_->bytes_read += info.bytes() + (info.has_lifetimes ? 8 * info.particles : 0) - outline_bytes(info);
   s.stage.store(Lazy::kWhole, std::memory_order_release);
 }
 
@@ -377,9 +431,8 @@ GroupRow GroupDB::row(std::size_t k, std::size_t r) const {
     return {g.trajectory.data() + r * width, info.has_velocity ? g.velocity.data() + r * width : nullptr,
             g.alive.data() + r * n};
   }
-  read_outline(k);  // first: it checks the particle count against the file before blocks are sized by it
+  const std::uint8_t* alive = alive_row(k, r);  // first: its outline checks the particle count before blocks are sized by it
   Lazy::Slot& s = lazy_->slots[j];
-  const std::uint8_t* alive = s.alive + r * n;
   if (s.stage.load(std::memory_order_acquire) >= Lazy::kWhole) {
     return {g.trajectory.data() + r * width, info.has_velocity ? g.velocity.data() + r * width : nullptr, alive};
   }
@@ -418,7 +471,33 @@ const std::uint8_t* GroupDB::alive_row(std::size_t k, std::size_t r) const {
   }
   if (!lazy_) return slot_group(k).alive.data() + r * info.particles;
   read_outline(k);
-  return lazy_->slots[j].alive + r * info.particles;
+  const Lazy::Slot& s = lazy_->slots[j];
+  if (!s.alive_rows) return s.alive + r * info.particles;
+  if (const std::uint8_t* at = s.alive_rows[r].load(std::memory_order_acquire)) return at;
+  return read_alive_row(k, r);
+}
+
+// Row r of a schema-3 group's alive flags, read once (pread where the dataset allows, else through HDF5)
+// and checked against its born and dies: the frames take a particle's rows from those.
+const std::uint8_t* GroupDB::read_alive_row(std::size_t k, std::size_t r) const {
+  Lazy::Slot& s = lazy_->slots[slot_index(k)];
+  const std::size_t n = info(k).particles;
+  std::lock_guard lock(s.mutex);
+  if (std::uint8_t* at = s.alive_rows[r].load(std::memory_order_relaxed)) return at;
+  std::uint8_t* at = lazy_->arena.take<std::uint8_t>(n);
+  if (s.raw_alive) {
+    try {
+      lazy_->raw->read(s.raw_alive->offset + std::uint64_t{r} * n, at, n);
+    } catch (const std::exception& e) {
+      lazy_->refuse(s, e.what());
+    }
+  } else {
+    lazy_->read(s, [&](const h5::Group& in) { in.read_rows<std::uint8_t>("alive", r, 1, std::span<std::uint8_t>(at, n)); });
+  }
+  if (auto bad = disagreement(at, r, slot_group(k))) lazy_->refuse(s, *bad);
+  lazy_->bytes_read += n;
+  s.alive_rows[r].store(at, std::memory_order_release);
+  return at;
 }
 
 void GroupDB::read_span(std::size_t k, std::size_t r, std::size_t first, std::size_t count, float* trajectory,
@@ -507,6 +586,9 @@ void GroupDB::save_group(h5::Group& out, const Group& g) {
     if (g.has_entry()) out.write("entry", std::span<const float>(g.entry));
     if (!g.core.empty()) out.write("core", std::span<const std::uint8_t>(g.core));
     if (g.has_velocity()) out.write("velocity", std::span<const float>(g.velocity), {frames, n, 3});
+    const std::vector<std::int32_t> born(g.born.begin(), g.born.end()), dies(g.dies.begin(), g.dies.end());
+    out.write("born", std::span<const std::int32_t>(born));
+    out.write("dies", std::span<const std::int32_t>(dies));
     describe(out, "ids", "1", "the particles' ids in the source simulation");
     describe(out, "trajectory", "m", "positions [frame, particle, xyz], offsets from the database's origin");
     out.set_dataset_attr("trajectory", "offset_from", "origin");
@@ -515,13 +597,17 @@ void GroupDB::save_group(h5::Group& out, const Group& g) {
     if (g.has_entry()) describe(out, "entry", "frames", "when each particle entered the capture box, frames from the group's centre");
     if (!g.core.empty()) describe(out, "core", "1", "1 for the group's own water (its interval), 0 for its margins");
     if (g.has_velocity()) describe(out, "velocity", "m/s", "velocities [frame, particle, xyz]");
+    describe(out, "born", "1", "each particle's first row alive (frames if never)");
+    describe(out, "dies", "1", "each particle's last row alive (0 if never)");
 }
 
 // The same content hashes the same read eagerly or lazily; hashing reads every group (only tests and
 // writers' manifests hash a value, never the per-frame path).
 void GroupDB::hash_fields(Hasher& hasher) const {
   read_all();
-  hasher.u64(static_cast<std::uint64_t>(kGroupDbSchemaVersion)).f64(fps_).str(source_);
+  // 2, not the schema: schema 3 added only what is derived from alive (born, dies, not hashed), so a
+  // database hashes as it did, and entries stamped before stay verified.
+  hasher.u64(std::uint64_t{2}).f64(fps_).str(source_);
   for (double v : origin_) hasher.f64(v);
   for (double v : box_lower_) hasher.f64(v);
   for (double v : box_upper_) hasher.f64(v);
@@ -613,6 +699,11 @@ GroupInfo GroupDB::read_info(const h5::Group& in, std::int64_t version) {
     if (info.has_core && elements(in.shape("core")) != n) refuse("core is not n");
     if (info.has_velocity && in.shape("velocity") != shape) refuse("'velocity' is not [frames, n, 3]");
   }
+  if (version >= 3) {
+    if (!in.has("born") || !in.has("dies")) refuse("has no 'born' or 'dies' (schema 3 stores them)");
+    if (elements(in.shape("born")) != n || elements(in.shape("dies")) != n) refuse("'born' or 'dies' is not n");
+    info.has_lifetimes = true;
+  }
   if (!(std::isfinite(info.duration) && info.duration >= 0.0)) refuse("duration must be >= 0");
   if (info.capture_frame < info.first_frame || info.capture_frame > info.last_frame()) {
     refuse("capture_frame outside its trajectory");
@@ -626,8 +717,8 @@ ValuePtr GroupDB::load(const h5::Group& group) {
   }
   if (!group.has_attr("schema_version")) throw_load_error("group database", group.where(), "has no 'schema_version'");
   const std::int64_t version = group.attr_int("schema_version");
-  if (version != kGroupDbSchemaVersion && version != 1) {
-    throw_load_error("group database", group.where(), "has schema version " + std::to_string(version) + ", this build reads version " +
+  if (version < 1 || version > kGroupDbSchemaVersion) {
+    throw_load_error("group database", group.where(), "has schema version " + std::to_string(version) + ", this build reads versions 1 to " +
                            std::to_string(kGroupDbSchemaVersion) + "; rebuild the database with this build");
   }
   const std::int64_t count = group.attr_int("groups");

@@ -22,6 +22,9 @@
 //     dataset   "core"           u8 [n]: 1 for the group's own water (entered within its capture interval), 0 for
 //                                the overlap margin around it (the neighbouring water, kept for the cross-fade)
 //     dataset   "velocity"       f32 [frames, n, 3]: the simulated velocities, m/s (schema 2)
+//     dataset   "born", "dies"   i32 [n]: each particle's first and last row alive (schema 3; derived from
+//                                alive, stored so that a frame reads the alive rows it shows, not all of them;
+//                                a particle never alive has born = frames, dies = 0)
 //   attribute "overlap_frames"  f64: the cross-fade length the margins were sized for (schema 2)
 //   attribute "margin_frames"   f64: every group holds the water that entered within this many frames of its centre
 //   attribute "capture_start"   i64: the first source frame of the capture window (the steady reference)
@@ -32,12 +35,14 @@
 //             FrameAssembly replays it as a loop of its frames with a cross-fade at the wrap
 // A particle's positions at capture are trajectory row (capture_frame - first_frame).
 // Schema 1 files (no entry, core, velocity) load as groups that are all core, with velocities from positions.
+// Schema 2 files (no born, dies) load as they did: the outline reads the whole alive array to derive them.
 //
 // A database loaded from a file (a cache entry, or a GroupDB node's `file`) is read lazily: load()
 // reads the attributes and dataset shapes only, and keeps the file open (h5::Group::reopen) for as
 // long as the value lives. A group's arrays are read when a consumer first asks for them: groups(),
 // group(k) and layer() read whole groups; the per-frame path (FrameAssembly) reads a group's ids,
-// entry and alive (outline) and only the parts of the rows of trajectory and velocity its frames show
+// entry, born and dies (outline; schema 2: the whole alive array instead of born and dies), the rows of
+// alive its frames show (alive_row), and only the parts of the rows of trajectory and velocity they show
 // (read_span: with pread() at the datasets' offsets where they are contiguous and unfiltered float32,
 // so that frames read at once without the HDF5 lock; through HDF5, row(), otherwise), and keeps them
 // itself (RowStore, assembly.hpp).
@@ -56,7 +61,7 @@
 
 namespace spillway::database {
 
-inline constexpr std::int64_t kGroupDbSchemaVersion = 2;
+inline constexpr std::int64_t kGroupDbSchemaVersion = 3;
 
 struct Group {
   std::int64_t capture_frame = 0;
@@ -96,6 +101,7 @@ struct GroupInfo {
   std::size_t frames = 0;
   double duration = 0.0;
   bool has_entry = false, has_core = false, has_velocity = false;
+  bool has_lifetimes = false;  ///< born and dies stored (schema 3)
   std::int64_t last_frame() const { return first_frame + static_cast<std::int64_t>(frames) - 1; }
   /// The bytes its arrays take in memory (what Group's vectors hold once read).
   std::size_t bytes() const;
@@ -162,7 +168,8 @@ class GroupDB final : public TypedValue<GroupDB> {
   /// Row r of group k's (or kLayer's) trajectory, velocity and alive, read on first use with the rows
   /// beside it (thread-safe); the pointers stay valid while the database lives.
   GroupRow row(std::size_t k, std::size_t r) const;
-  /// Row r of group k's (or kLayer's) alive flags (n of them), read with the outline (thread-safe).
+  /// Row r of group k's (or kLayer's) alive flags (n of them), read on first use (thread-safe): by itself
+  /// (schema 3, checked against born and dies), or with the outline (schema 2).
   const std::uint8_t* alive_row(std::size_t k, std::size_t r) const;
   /// Particles [first, first + count) of row r of group k's (or kLayer's) trajectory and velocity, copied
   /// into `trajectory` and `velocity` (3 * count floats each; velocity unused without has_velocity), kept
@@ -198,6 +205,7 @@ class GroupDB final : public TypedValue<GroupDB> {
   Group& slot_group(std::size_t k) const;
   std::size_t slot_index(std::size_t k) const;
   void read_outline(std::size_t k) const;
+  const std::uint8_t* read_alive_row(std::size_t k, std::size_t r) const;
   void read_whole(std::size_t k) const;
   void read_all() const;
 
