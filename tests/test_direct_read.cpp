@@ -432,4 +432,49 @@ TEST(DirectRead, BornAndDiesThatDisagreeWithAliveAreAClearError) {
   }
 }
 
+/// Replaces dataset `path` of `file` by one of `count` uint8 zeros (any array of the wrong size).
+void replace_with_bytes(const fs::path& file, const std::string& path, std::size_t count) {
+  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+  ASSERT_GE(H5Ldelete(f, path.c_str(), H5P_DEFAULT), 0);
+  const hsize_t dims = count;
+  const hid_t space = H5Screate_simple(1, &dims, nullptr);
+  const hid_t d = H5Dcreate2(f, path.c_str(), H5T_STD_U8LE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  const std::vector<std::uint8_t> zeros(count, 0);
+  ASSERT_GE(H5Dwrite(d, H5T_NATIVE_UINT8, H5S_ALL, H5S_ALL, H5P_DEFAULT, zeros.data()), 0);
+  H5Dclose(d);
+  H5Sclose(space);
+  H5Fclose(f);
+}
+
+// Loading reads a group's sizes from its ids and trajectory alone; every other array is checked against
+// them when it is first read. An array of the wrong size (alive, entry, born, velocity_at_capture) is
+// refused then, naming the file and the group, on every frame that needs it, and the other groups' frames
+// are the eager ones.
+TEST(DirectRead, AnArrayOfTheWrongSizeIsRefusedByNameWhenItIsRead) {
+  TempDir dir;
+  (void)write_db(dir / "db.h5");
+  const Sequence& seq = sequence();
+  for (const std::string dataset : {"alive", "entry", "born", "velocity_at_capture"}) {
+    fs::copy_file(dir / "db.h5", dir / "bad.h5", fs::copy_options::overwrite_existing);
+    replace_with_bytes(dir / "bad.h5", "/group_000006/" + dataset, 17);
+    const auto lazy = load_db(dir / "bad.h5");
+    ASSERT_TRUE(lazy) << dataset << ": the load reads only the sizes of ids and trajectory";
+    try {
+      (void)lazy->groups();
+      ADD_FAILURE() << dataset << " of the wrong size was read whole";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("group_000006"), std::string::npos) << dataset << ": " << e.what();
+      EXPECT_NE(std::string(e.what()).find("bad.h5"), std::string::npos) << dataset << ": " << e.what();
+    }
+    if (dataset == "velocity_at_capture") continue;  // not on the per-frame path
+    const auto fresh = load_db(dir / "bad.h5");
+    try {
+      (void)spillway::database::seam_lists(*fresh, seq);  // every group's outline
+      ADD_FAILURE() << dataset << " of the wrong size was read for the seam lists";
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find("group_000006"), std::string::npos) << dataset << ": " << e.what();
+    }
+  }
+}
+
 }  // namespace

@@ -676,6 +676,10 @@ double GroupDB::mean_capture_interval() const {
          static_cast<double>(groups_.size() - 1);
 }
 
+// A group's sizes come from the shapes of ids (n) and trajectory (frames); every other array is checked
+// against them when it is read (read_outline, read_whole, read_span: each refuses an array of another size
+// by the file's and the group's names), so that loading opens two datasets a group, not ten (a frame of the
+// river alone spent a fifth of its time here).
 GroupInfo GroupDB::read_info(const h5::Group& in, std::int64_t version) {
   GroupInfo info;
   info.capture_frame = in.attr_int("capture_frame");
@@ -684,10 +688,9 @@ GroupInfo GroupDB::read_info(const h5::Group& in, std::int64_t version) {
   const auto shape = in.shape("trajectory");
   const auto refuse = [&](const std::string& why) { throw_load_error("group database", in.where(), why); };
   if (shape.size() != 3 || shape[1] != n || shape[2] != 3) refuse("'trajectory' is not [frames, n, 3]");
-  if (in.shape("alive") != std::vector<std::size_t>{shape[0], n}) refuse("'alive' is not [frames, n]");
-  if (elements(in.shape("velocity_at_capture")) != 3 * n) refuse("velocity_at_capture is not n x 3");
+  if (!in.has("alive") || !in.has("velocity_at_capture")) refuse("has no 'alive' or 'velocity_at_capture'");
   if (n == 0) refuse("has no particles");
-  if (shape[0] == 0) refuse("alive is not frames x n");
+  if (shape[0] == 0) refuse("trajectory has no frames");
   info.particles = n;
   info.frames = shape[0];
   if (version >= 2) {
@@ -695,13 +698,9 @@ GroupInfo GroupDB::read_info(const h5::Group& in, std::int64_t version) {
     info.has_entry = in.has("entry");
     info.has_core = in.has("core");
     info.has_velocity = in.has("velocity");
-    if (info.has_entry && elements(in.shape("entry")) != n) refuse("entry is not n");
-    if (info.has_core && elements(in.shape("core")) != n) refuse("core is not n");
-    if (info.has_velocity && in.shape("velocity") != shape) refuse("'velocity' is not [frames, n, 3]");
   }
   if (version >= 3) {
     if (!in.has("born") || !in.has("dies")) refuse("has no 'born' or 'dies' (schema 3 stores them)");
-    if (elements(in.shape("born")) != n || elements(in.shape("dies")) != n) refuse("'born' or 'dies' is not n");
     info.has_lifetimes = true;
   }
   if (!(std::isfinite(info.duration) && info.duration >= 0.0)) refuse("duration must be >= 0");
