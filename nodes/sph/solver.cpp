@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <tuple>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -880,14 +881,9 @@ double Solver::step(double t_limit) {
   }
   // Saved state for a retry (a step may also remove particles).
   Work::Saved& s0 = work_->saved;
-  s0.ids = ids_;
-  s0.order = order_;
-  s0.x = x_;
-  s0.v = v_;
-  s0.rho = rho_;
-  s0.p = p_;
-  s0.kappa_density = kappa_density_;
-  s0.kappa_divergence = kappa_divergence_;
+  auto live = std::tie(ids_, order_, x_, v_, rho_, p_, kappa_density_, kappa_divergence_);
+  auto saved = std::tie(s0.ids, s0.order, s0.x, s0.v, s0.rho, s0.p, s0.kappa_density, s0.kappa_divergence);
+  saved = live;  // element by element: the saved vectors keep their memory across steps
   pending_removed_ = pending_lost_ = 0;
   double dt_cap = params_.dt_max;
   double dt = 0.0;
@@ -907,15 +903,8 @@ double Solver::step(double t_limit) {
       throw SimulationBlowUp(message.str());
     }
     ++metrics_.retries;
-    ids_ = s0.ids;
-    order_ = s0.order;
-    x_ = s0.x;
-    v_ = s0.v;
-    rho_ = s0.rho;
-    p_ = s0.p;
+    live = saved;
     pending_removed_ = pending_lost_ = 0;
-    kappa_density_ = s0.kappa_density;
-    kappa_divergence_ = s0.kappa_divergence;
     neighbors_valid_ = false;
     dt_cap = next_cap;
   }
