@@ -173,6 +173,10 @@ TEST(NeighborGrid, RandomCloudsMatchBruteForce) {
   const std::vector<double> xyz = random_cloud(10000, 1.0, 1);
   for (double radius : {0.01, 0.04, 0.1, 0.25}) {
     expect_matches_brute_force(xyz, radius, "radius " + std::to_string(radius));
+    // The batched scans' scalar form (what a CPU without AVX2 runs) gives the same lists.
+    NeighborGrid::force_scalar_scan(true);
+    expect_matches_brute_force(xyz, radius, "scalar scan, radius " + std::to_string(radius));
+    NeighborGrid::force_scalar_scan(false);
   }
 }
 

@@ -413,6 +413,11 @@ std::vector<SeamList> seam_lists(const GroupDB& db, const Sequence& sequence) {
     if (!db.info(k).has_entry) continue;
     const Group& g = db.outline(k);  // its entry times: no rows are read
     out[k].computed = true;
+    // Room for every particle up front: grown pair by pair, the lists were copied again and again (a
+    // frame read alone spent a tenth of its time in those copies and their fresh memory).
+    out[k].index.reserve(g.entry.size());
+    out[k].weight.reserve(g.entry.size());
+    out[k].particles.reserve(g.entry.size());
     for (std::size_t i = 0; i < g.entry.size(); ++i) {
       const double w = seam_weight(g.entry[i], sequence.interval(), db.overlap().overlap_frames);
       if (w <= 1e-6) continue;

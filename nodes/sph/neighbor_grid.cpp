@@ -2,6 +2,7 @@
 #include "neighbor_grid.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <memory>
@@ -113,6 +114,8 @@ bool have_avx2() {
   return yes;
 }
 #endif
+
+std::atomic<bool> scalar_scan_forced{false};
 
 /// Positions past the last, read (and ignored) by a scan's last group of four.
 constexpr std::size_t kPositionPadding = 12;
@@ -518,9 +521,15 @@ void NeighborGrid::cell_ranges_of(std::size_t begin, std::size_t end) {
 NeighborGrid::Index* NeighborGrid::scan_slots_into(const Index* ranges, double px, double py, double pz,
                                                     std::size_t self, Index* out) const {
 #ifdef SPILLWAY_GRID_AVX2
-  if (have_avx2()) return scan_rows_avx2(sorted_pos_.data(), ranges, px, py, pz, self, radius2_, out);
+  if (have_avx2() && !scalar_scan_forced.load(std::memory_order_relaxed)) return scan_rows_avx2(sorted_pos_.data(), ranges, px, py, pz, self, radius2_, out);
 #endif
   return scan_rows_scalar(sorted_pos_.data(), ranges, px, py, pz, self, radius2_, out);
+}
+
+void NeighborGrid::force_scalar_scan([[maybe_unused]] bool on) {
+#ifdef SPILLWAY_GRID_AVX2
+  scalar_scan_forced.store(on, std::memory_order_relaxed);
+#endif
 }
 
 void NeighborGrid::build(std::span<const double> xyz, double radius) {

@@ -132,6 +132,9 @@ class NeighborGrid {
   /// finds a point's ranges with one hash lookup instead of 27 (a point in no such cell has no
   /// neighbours). Same lists, same order. Undone by the next build().
   void prepare_point_queries();
+  /// Tests: the batched scans' scalar form even where the CPU has AVX2 (both give the same lists; on
+  /// a CPU without AVX2 the scalar form runs anyway). Process-wide; off by default.
+  static void force_scalar_scan(bool on);
 
  private:
   static constexpr std::size_t kNoSlot = std::numeric_limits<std::size_t>::max();
