@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <bit>
 #include <chrono>
 #include <csignal>
 #include <cstdint>
@@ -290,6 +291,19 @@ TEST(HostileMesh, APlyFaceListingMoreIndicesThanTheFileHoldsIsRefused) {
                                  "property float y\nproperty float z\nend_header\n") + std::string(36, '\0');
   write_text(dir / "vertices.ply", many);
   expect_refused_mesh(dir, "vertices.ply", "the PLY header declares 100000000 vertex items of at least 12 bytes");
+  // A property type no PLY has (so the item layout cannot be followed) beside an element of 5e10 items:
+  // CGAL read it item by item for minutes (found by the mesh reader's fuzzer).
+  write_text(dir / "unknown_type.ply", std::string("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                                                   "property fl0at y\nproperty float z\nelement fa@ce 47777777777\n"
+                                                   "property list uchar int vertex_indices\nend_header\n"
+                                                   "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"));
+  expect_refused_mesh(dir, "unknown_type.ply", "the PLY header declares 47777777777 items of element 'fa@ce'");
+  write_text(dir / "no_end.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty fl0at x\nelement face 4777777777\n"
+                                 "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expect_refused_mesh(dir, "no_end.ply", "the PLY header has no end_header line");
+  write_text(dir / "no_properties.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                        "property float z\nelement face 47777777777\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
+  expect_refused_mesh(dir, "no_properties.ply", "the PLY header declares 47777777777 items of element 'face'");
 }
 
 TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) {
@@ -308,6 +322,17 @@ TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) 
   expect_refused_mesh(dir, "past_index.off", "refers to vertex '3', which is no vertex of the file");
   write_text(dir / "exponent_count.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n1e30 0 1 2\n");
   expect_refused_mesh(dir, "exponent_count.off", "face 0 of the OFF begins with '1e30', not a whole number");
+  // An edge count CGAL doubles in an int (undefined behaviour past 2^30, found by the mesh reader's
+  // fuzzer): in an ASCII header, and in a binary one's big-endian counts (the fuzzer's own header shape).
+  write_text(dir / "edges.off", "OFF\n3 1 1500000000\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expect_refused_mesh(dir, "edges.off", "the OFF header declares 3 vertices and 1 faces");
+  write_text(dir / "binary_edges.off", std::string("OFF\nBINARY# a comment\n") + std::string("\0\0\0\3\0\0\0\1BBBB", 12) +
+                                           std::string(64, '\0'));
+  expect_refused_mesh(dir, "binary_edges.off", "the binary OFF header declares 3 vertices, 1 faces and 1111638594 edges");
+  write_text(dir / "colours.off", "COFF\n3 1 0\n0 0 0 1 0 0 1\n1 0 0 1 0 0 1\n0 1 0 1 0 0 1\n3 0 1 2\n");
+  expect_refused_mesh(dir, "colours.off", "is a 'COFF' file: only plain OFF meshes are read");
+  write_text(dir / "binary_short.off", "OFF BINARY\n\1\2");
+  expect_refused_mesh(dir, "binary_short.off", "the binary OFF header ends before its vertex, face and edge counts");
 }
 
 TEST(HostileMesh, WholeMeshesStillLoad) {
@@ -331,6 +356,21 @@ TEST(HostileMesh, WholeMeshesStillLoad) {
   write_text(dir / "g.yaml", mesh_graph("tetra.ply"));
   const Outcome r = run({"run", "g.yaml", "--cache", "off"}, dir.path());
   EXPECT_EQ(r.exit_code, 0) << r.err;
+  // The same tetrahedron as a binary OFF (big-endian counts, coordinates and faces).
+  const auto be32 = [](std::uint32_t v) {
+    return std::string{static_cast<char>(v >> 24), static_cast<char>(v >> 16), static_cast<char>(v >> 8),
+                       static_cast<char>(v)};
+  };
+  std::string off = "OFF BINARY\n" + be32(4) + be32(4) + be32(0);
+  for (float v : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f}) off += be32(std::bit_cast<std::uint32_t>(v));
+  for (const auto& f : std::vector<std::vector<std::uint32_t>>{{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}}) {
+    off += be32(3);
+    for (std::uint32_t i : f) off += be32(i);
+  }
+  write_text(dir / "tetra.off", off);
+  write_text(dir / "g.yaml", mesh_graph("tetra.off"));
+  const Outcome b = run({"run", "g.yaml", "--cache", "off"}, dir.path());
+  EXPECT_EQ(b.exit_code, 0) << b.err;
 }
 
 // ---- Frame counts no run could store

@@ -141,7 +141,7 @@ class MeshBoundary final : public Node {
     s.type = "MeshBoundary";
     s.category = "sph";
     s.doc =
-        "A closed triangle mesh (OBJ, PLY or OFF, read with CGAL) as an `obstacle` (solid inside the mesh) or a "
+        "A closed triangle mesh (OBJ, PLY or plain OFF, read with CGAL) as an `obstacle` (solid inside the mesh) or a "
         "`container` (water inside, solid in a shell outside), scaled then translated. The SPHSolver samples it "
         "as boundary particles in a shell two spacings thick. A missing, empty, open or non-manifold mesh, or one "
         "far outside the solver's domain, is a clear error. The file's content enters the cache key.";

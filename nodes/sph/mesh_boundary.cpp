@@ -239,7 +239,7 @@ void check_ply_binary(const MeshBoundaryOptions& o, const std::string& bytes, st
       fail_count(o, "the PLY header declares " + std::to_string(e.count) + " " + e.name + " items of at least " +
                         std::to_string(row) + " bytes, but only " + std::to_string(left) + " bytes follow the header");
     }
-    if (!lists) {
+    if (!lists) {  // (an element without properties: its count is checked with the others after)
       at += static_cast<std::size_t>(e.count * row);
       continue;
     }
@@ -281,6 +281,7 @@ void check_ply_ascii(const MeshBoundaryOptions& o, const std::string& bytes, std
       fail_count(o, "the PLY header declares " + std::to_string(e.count) + " " + e.name + " items, but only " +
                         std::to_string(left) + " bytes follow the header");
     }
+    if (e.properties.empty()) continue;  // nothing to walk (its count is checked with the others after)
     std::string_view token;
     for (std::uint64_t i = 0; i < e.count; ++i) {
       for (const PlyProperty& p : e.properties) {
@@ -300,16 +301,47 @@ void check_ply_ascii(const MeshBoundaryOptions& o, const std::string& bytes, std
   }
 }
 
+/// Every element's count against the bytes after the header, whatever its properties: CGAL reads an
+/// element it cannot interpret item by item too, so a count of 5e10 on an element whose properties
+/// check_ply_counts cannot follow (an unknown type) or that has none kept it reading for minutes (found
+/// by the mesh reader's fuzzer). No item of any format takes less than a byte.
+void check_ply_element_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
+  std::vector<std::pair<std::string, long long>> counts;
+  for (std::size_t at = 0; at < bytes.size();) {
+    const std::size_t end = std::min(bytes.find('\n', at), bytes.size());
+    std::istringstream line(bytes.substr(at, end - at));
+    at = end + 1;
+    std::string word, name;
+    line >> word;
+    if (word == "end_header") {
+      const std::uint64_t left = bytes.size() - std::min(at, bytes.size());
+      for (const auto& [element, count] : counts) {
+        if (count > 0 && static_cast<std::uint64_t>(count) > left) {
+          fail_count(o, "the PLY header declares " + std::to_string(count) + " items of element '" + element.substr(0, 40) +
+                            "', but only " + std::to_string(left) + " bytes follow the header");
+        }
+      }
+      return;
+    }
+    long long count = 0;
+    if (word == "element" && line >> name >> count) counts.emplace_back(name, count);
+  }
+  // No end_header: CGAL reads on to the end of the file and then item by item from nothing.
+  if (!counts.empty()) fail_count(o, "the PLY header has no end_header line");
+}
+
 void check_ply_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
   std::size_t body = 0;
   std::string format;
   const std::vector<PlyElement> elements = ply_header(o, bytes, body, format);
-  if (elements.empty()) return;
-  if (format == "ascii") {
+  if (!elements.empty() && format == "ascii") {
     check_ply_ascii(o, bytes, body, elements);
-  } else if (format == "binary_little_endian" || format == "binary_big_endian") {
+  } else if (!elements.empty() && (format == "binary_little_endian" || format == "binary_big_endian")) {
     check_ply_binary(o, bytes, body, elements, format == "binary_big_endian");
   }
+  // Then every count, also where the walk could not follow the layout (an unknown property type) or had
+  // nothing to bound a count by (an element without properties).
+  check_ply_element_counts(o, bytes);
 }
 
 /// A face's vertex indices, before CGAL reads them: CGAL's OFF scanner converts an index through a
@@ -329,26 +361,109 @@ void check_off_face_indices(const MeshBoundaryOptions& o, std::istringstream& fa
   }
 }
 
+/// Where an OFF header's counts begin, read as CGAL's header reader reads it (File_header_OFF): after
+/// whitespace and '#' comment lines, a keyword (one character, then letters and digits; the character
+/// that ends it is consumed too), then, after whitespace and comments, either a digit (the ASCII counts)
+/// or a word that must be BINARY (its ending character consumed, then the line's rest unless that was
+/// the newline), after which the counts follow as big-endian int32s. Sets `binary` and `dimensional`
+/// (a keyword with an 'n' before OFF: a dimension before the counts). npos where CGAL finds no OFF
+/// header (it then refuses the file itself).
+std::size_t off_counts_start(const std::string& bytes, std::string& keyword, bool& binary, bool& dimensional) {
+  std::size_t at = 0;
+  const auto skip_space_and_comments = [&] {
+    while (at < bytes.size()) {
+      if (std::isspace(static_cast<unsigned char>(bytes[at]))) {
+        ++at;
+      } else if (bytes[at] == '#') {
+        const std::size_t eol = bytes.find('\n', at);
+        at = eol == std::string::npos ? bytes.size() : eol + 1;
+      } else {
+        break;
+      }
+    }
+  };
+  constexpr std::size_t kMaxWord = 41;  // CGAL's keyword buffer
+  const auto word = [&]() -> std::pair<std::string, char> {
+    std::string w(1, bytes[at++]);
+    while (w.size() < kMaxWord && at < bytes.size()) {
+      const char c = bytes[at++];  // the character that ends the word is consumed, as in.get() does
+      if (!std::isalnum(static_cast<unsigned char>(c))) return {w, c};
+      w += c;
+    }
+    return {w, '\0'};
+  };
+  skip_space_and_comments();
+  if (at >= bytes.size()) return std::string::npos;
+  keyword = word().first;
+  if (keyword.size() < 3 || keyword.compare(keyword.size() - 3, 3, "OFF") != 0) return std::string::npos;
+  dimensional = keyword.find('n') != std::string::npos;
+  skip_space_and_comments();
+  if (at >= bytes.size()) return std::string::npos;
+  binary = !std::isdigit(static_cast<unsigned char>(bytes[at]));
+  if (!binary) return at;
+  const auto [second, ended_by] = word();
+  if (second != "BINARY") return std::string::npos;
+  if (ended_by != '\n') {
+    const std::size_t eol = bytes.find('\n', at);
+    at = eol == std::string::npos ? bytes.size() : eol + 1;
+  }
+  return at;
+}
+
+/// A binary OFF's counts (big-endian int32: vertices, faces, edges), before CGAL reads them: CGAL
+/// doubles the edge count in an int, undefined behaviour past 2^30 (the file reader's fuzzer found
+/// one). A vertex takes at least 12 bytes and a face 8; the edges are not stored, but no mesh has more
+/// of them than its faces have corners, so neither may pass the bytes after the header.
+void check_off_binary_counts(const MeshBoundaryOptions& o, const std::string& bytes, std::size_t at, bool dimensional) {
+  const std::size_t words = dimensional ? 4 : 3;
+  if (bytes.size() < at + 4 * words) fail_count(o, "the binary OFF header ends before its vertex, face and edge counts");
+  std::int64_t c[4] = {0, 0, 0, 0};
+  for (std::size_t k = 0; k < words; ++k) {
+    const auto* b = reinterpret_cast<const unsigned char*>(bytes.data() + at + 4 * k);
+    c[k] = static_cast<std::int32_t>((std::uint32_t{b[0]} << 24) | (std::uint32_t{b[1]} << 16) |
+                                     (std::uint32_t{b[2]} << 8) | std::uint32_t{b[3]});
+  }
+  const std::int64_t* counts = dimensional ? c + 1 : c;
+  const auto left = static_cast<std::int64_t>(bytes.size() - at - 4 * words);
+  if (counts[0] < 0 || counts[1] < 0 || counts[2] < 0 || counts[0] > left / 12 || counts[1] > left / 8 ||
+      counts[2] > left) {
+    fail_count(o, "the binary OFF header declares " + std::to_string(counts[0]) + " vertices, " +
+                      std::to_string(counts[1]) + " faces and " + std::to_string(counts[2]) + " edges, more than the " +
+                      std::to_string(left) + " bytes after it can hold");
+  }
+}
+
 /// OFF: "OFF" (or COFF, NOFF, ...), then "vertices faces edges", then a line per vertex
 /// and per face ("n i1 ... in"). A vertex line holds at least 6 bytes ("0 0 0\n"), a
-/// face line at least 2 per number. Binary OFF is left to CGAL after the count check.
+/// face line at least 2 per number. A binary OFF's counts are checked by check_off_binary_counts.
 void check_off_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
+  bool binary = false, dimensional = false;
+  std::string keyword;
+  const std::size_t start = off_counts_start(bytes, keyword, binary, dimensional);
+  if (start == std::string::npos) return;  // not an OFF header: CGAL says so
+  // CGAL's readers of the variants' extra data (COFF colours, NOFF normals, STOFF textures, 4OFF, nOFF)
+  // index past their arrays on damaged files (the mesh reader's fuzzer found one); a boundary needs none.
+  if (keyword != "OFF") {
+    fail(o, "is a '" + keyword.substr(0, 40) + "' file: only plain OFF meshes are read (vertex colours, normals, "
+            "textures and other dimensions are not); export it as plain OFF, OBJ or PLY (the 'file' of the "
+            "MeshBoundary)");
+  }
+  if (binary) return check_off_binary_counts(o, bytes, start, dimensional);
   std::istringstream in(bytes);
-  std::string line, keyword;
+  std::string line, first_word;
   std::vector<long long> counts;
   while (counts.size() < 3 && std::getline(in, line)) {
     const std::size_t hash = line.find('#');
     std::istringstream words(line.substr(0, hash));
-    if (keyword.empty() && !(words >> keyword)) continue;
-    if (keyword.find("OFF") == std::string::npos) return;  // not an OFF header: CGAL says so
-    if (keyword.find("BINARY") != std::string::npos || line.find("BINARY") != std::string::npos) return;
+    if (first_word.empty() && !(words >> first_word)) continue;
     long long v = 0;
     while (counts.size() < 3 && words >> v) counts.push_back(v);
   }
   if (counts.size() < 2) return;
   const std::uint64_t left = bytes.size() - std::min<std::size_t>(bytes.size(), static_cast<std::size_t>(in.tellg()));
   if (counts[0] < 0 || counts[1] < 0 || static_cast<std::uint64_t>(counts[0]) > left / 6 ||
-      static_cast<std::uint64_t>(counts[1]) > (left - static_cast<std::uint64_t>(counts[0]) * 6) / 8) {
+      static_cast<std::uint64_t>(counts[1]) > (left - static_cast<std::uint64_t>(counts[0]) * 6) / 8 ||
+      (counts.size() > 2 && (counts[2] < 0 || static_cast<std::uint64_t>(counts[2]) > left))) {
     fail_count(o, "the OFF header declares " + std::to_string(counts[0]) + " vertices and " +
                       std::to_string(counts[1]) + " faces, more than the " + std::to_string(left) +
                       " bytes after it can hold");
