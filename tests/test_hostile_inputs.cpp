@@ -304,6 +304,10 @@ TEST(HostileMesh, APlyFaceListingMoreIndicesThanTheFileHoldsIsRefused) {
   write_text(dir / "no_properties.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                                         "property float z\nelement face 47777777777\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
   expect_refused_mesh(dir, "no_properties.ply", "the PLY header declares 47777777777 items of element 'face'");
+  // A count past 64 bits (which CGAL's unsigned read may still take) and no format line (the fuzzer's).
+  write_text(dir / "wide_count.ply", "ply\nproper binary_little_endian 1.0\nelement vertex 111111111111111111111111\n"
+                                     "property float x\nend_header\n");
+  expect_refused_mesh(dir, "wide_count.ply", "the PLY header declares more items of element 'vertex'");
 }
 
 TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) {

@@ -306,28 +306,36 @@ void check_ply_ascii(const MeshBoundaryOptions& o, const std::string& bytes, std
 /// check_ply_counts cannot follow (an unknown type) or that has none kept it reading for minutes (found
 /// by the mesh reader's fuzzer). No item of any format takes less than a byte.
 void check_ply_element_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
-  std::vector<std::pair<std::string, long long>> counts;
+  constexpr std::uint64_t kHuge = std::numeric_limits<std::uint64_t>::max();
+  std::vector<std::pair<std::string, std::uint64_t>> counts;
   for (std::size_t at = 0; at < bytes.size();) {
     const std::size_t end = std::min(bytes.find('\n', at), bytes.size());
     std::istringstream line(bytes.substr(at, end - at));
     at = end + 1;
-    std::string word, name;
+    std::string word, name, token;
     line >> word;
     if (word == "end_header") {
       const std::uint64_t left = bytes.size() - std::min(at, bytes.size());
       for (const auto& [element, count] : counts) {
-        if (count > 0 && static_cast<std::uint64_t>(count) > left) {
-          fail_count(o, "the PLY header declares " + std::to_string(count) + " items of element '" + element.substr(0, 40) +
-                            "', but only " + std::to_string(left) + " bytes follow the header");
+        if (count > left) {
+          fail_count(o, "the PLY header declares " + (count == kHuge ? std::string("more") : std::to_string(count)) +
+                            " items of element '" + element.substr(0, 40) + "', but only " + std::to_string(left) +
+                            " bytes follow the header");
         }
       }
       return;
     }
-    long long count = 0;
-    if (word == "element" && line >> name >> count) counts.emplace_back(name, count);
+    if (word != "element" || !(line >> name >> token)) continue;
+    // The count as CGAL's stream reads it, an unsigned number: "-1" and 20 digits wrap or pass as huge.
+    std::uint64_t count = 0;
+    const auto [last, error] = std::from_chars(token.data(), token.data() + token.size(), count);
+    if (!token.empty() && token[0] == '-') count = kHuge;
+    else if (error == std::errc::result_out_of_range) count = kHuge;
+    else if (error != std::errc() || last == token.data()) continue;  // no number: CGAL refuses the header itself
+    counts.emplace_back(name, count);
   }
   // No end_header: CGAL reads on to the end of the file and then item by item from nothing.
-  if (!counts.empty()) fail_count(o, "the PLY header has no end_header line");
+  fail_count(o, "the PLY header has no end_header line");
 }
 
 void check_ply_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
