@@ -291,23 +291,33 @@ TEST(HostileMesh, APlyFaceListingMoreIndicesThanTheFileHoldsIsRefused) {
                                  "property float y\nproperty float z\nend_header\n") + std::string(36, '\0');
   write_text(dir / "vertices.ply", many);
   expect_refused_mesh(dir, "vertices.ply", "the PLY header declares 100000000 vertex items of at least 12 bytes");
-  // A property type no PLY has (so the item layout cannot be followed) beside an element of 5e10 items:
-  // CGAL read it item by item for minutes (found by the mesh reader's fuzzer).
+  // A property type no PLY has (CGAL reads on with the layout unknown; found by the mesh reader's fuzzer
+  // beside an element of 5e10 items, which CGAL read item by item for minutes).
   write_text(dir / "unknown_type.ply", std::string("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
                                                    "property fl0at y\nproperty float z\nelement fa@ce 47777777777\n"
                                                    "property list uchar int vertex_indices\nend_header\n"
                                                    "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"));
-  expect_refused_mesh(dir, "unknown_type.ply", "the PLY header declares 47777777777 items of element 'fa@ce'");
-  write_text(dir / "no_end.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty fl0at x\nelement face 4777777777\n"
-                                 "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+  expect_refused_mesh(dir, "unknown_type.ply", "element 'vertex' has type 'fl0at', which is no PLY type");
+  write_text(dir / "no_end.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nelement face 4777777777\n");
   expect_refused_mesh(dir, "no_end.ply", "the PLY header has no end_header line");
   write_text(dir / "no_properties.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
                                         "property float z\nelement face 47777777777\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
   expect_refused_mesh(dir, "no_properties.ply", "the PLY header declares 47777777777 items of element 'face'");
-  // A count past 64 bits (which CGAL's unsigned read may still take) and no format line (the fuzzer's).
-  write_text(dir / "wide_count.ply", "ply\nproper binary_little_endian 1.0\nelement vertex 111111111111111111111111\n"
+  // A word where CGAL expects a number (it left a list's count unset: a resize to 1.8e9, the fuzzer's).
+  write_text(dir / "word.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                               "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                               "0 0 0\n1 0 0\n0 1 0\n3 0 one 2\n");
+  expect_refused_mesh(dir, "word.ply", "face 0 of the PLY holds 'one' where a number belongs");
+  // A count past 64 bits (which CGAL's unsigned read may still take; the fuzzer's), and lines that are no
+  // PLY keyword, or a format that is none (CGAL read on past both, as ASCII).
+  write_text(dir / "unknown_keyword.ply", "ply\nproper binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                                          "end_header\n");
+  expect_refused_mesh(dir, "unknown_keyword.ply", "line 2 of the PLY header begins with 'proper', which is no PLY keyword");
+  write_text(dir / "unknown_format.ply", "ply\nformat scaii 1.0\nelement vertex 3\nproperty float x\nend_header\n0\n0\n0\n");
+  expect_refused_mesh(dir, "unknown_format.ply", "the PLY header's format is 'scaii', not ascii");
+  write_text(dir / "wide_count.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 111111111111111111111111\n"
                                      "property float x\nend_header\n");
-  expect_refused_mesh(dir, "wide_count.ply", "the PLY header declares more items of element 'vertex'");
+  expect_refused_mesh(dir, "wide_count.ply", "the PLY header gives element 'vertex' no valid count ('111111111111111111111111')");
 }
 
 TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) {
@@ -333,6 +343,9 @@ TEST(HostileMesh, AnOffDeclaringMoreVerticesOrIndicesThanTheFileHoldsIsRefused) 
   write_text(dir / "binary_edges.off", std::string("OFF\nBINARY# a comment\n") + std::string("\0\0\0\3\0\0\0\1BBBB", 12) +
                                            std::string(64, '\0'));
   expect_refused_mesh(dir, "binary_edges.off", "the binary OFF header declares 3 vertices, 1 faces and 1111638594 edges");
+  // Counts right after the keyword's ending character, where CGAL reads them (the fuzzer's).
+  write_text(dir / "glued.off", "OFF\xfa" "88888880 0 0\nv 1 0 0\nv 1 1 0\n");
+  expect_refused_mesh(dir, "glued.off", "the OFF header declares 88888880 vertices and 0 faces");
   write_text(dir / "colours.off", "COFF\n3 1 0\n0 0 0 1 0 0 1\n1 0 0 1 0 0 1\n0 1 0 1 0 0 1\n3 0 1 2\n");
   expect_refused_mesh(dir, "colours.off", "is a 'COFF' file: only plain OFF meshes are read");
   write_text(dir / "binary_short.off", "OFF BINARY\n\1\2");

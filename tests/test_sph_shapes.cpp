@@ -741,9 +741,15 @@ TEST(MeshBoundary, APlyPropertyBeforeAnyElementIsRefused) {
   const auto o = mesh_options(file.string(), sph::MeshRole::obstacle, lattice(0.1));
   const std::string msg = error_of([&] { sph::inspect_mesh(o); });
   EXPECT_EQ(msg.rfind("mesh '" + o.path + "': ", 0), 0u) << msg;
-  EXPECT_CONTAINS(msg, "the PLY header has a property before any element");
+  // "element\0vertex" is no keyword (the header's keywords are checked first, since CGAL reads on past
+  // lines it does not know), so the property after it is refused as one before any element would be.
+  EXPECT_CONTAINS(msg, "line 3 of the PLY header begins with 'element?vertex', which is no PLY keyword");
   // The same in a header whose last line has no newline (and no end_header follows).
   spillway::testing::write_text(file, "ply\nformat ascii 1.0\nelement\x1f vertex 4\nproperty float x");
+  EXPECT_CONTAINS(error_of([&] { sph::inspect_mesh(o); }), "line 3 of the PLY header begins with 'element?', which is no PLY keyword");
+  // A property before any element, the keywords right: CGAL's out-of-bounds read, refused.
+  spillway::testing::write_text(file, "ply\nformat ascii 1.0\nproperty float x\nelement vertex 3\nproperty float y\n"
+                                      "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n");
   EXPECT_CONTAINS(error_of([&] { sph::inspect_mesh(o); }), "the PLY header has a property before any element");
   // Also found by the fuzzer: end_header as the last line, without a newline, set the data's start
   // one byte past the end of the file, and the binary check read past it.

@@ -166,12 +166,12 @@ int ply_type_size(const std::string& t) {
   return 0;
 }
 
-/// The elements of a PLY header; `body` is set to where the data starts. Leaves what
-/// is not understood to CGAL's own messages (returns no elements).
+/// The elements of a PLY header; `body` is set to where the data starts. Refuses a property of a
+/// type no PLY has; leaves other headers it does not understand to CGAL's own messages (no elements).
 std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::string& bytes, std::size_t& body,
                                    std::string& format) {
   std::vector<PlyElement> elements;
-  std::size_t at = 0;
+  std::size_t at = 0, line_number = 0;
   while (at < bytes.size()) {
     // A last line without a newline is still a line to CGAL's reader: checked too.
     const std::size_t end = std::min(bytes.find('\n', at), bytes.size());
@@ -179,16 +179,35 @@ std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::stri
     at = end + 1;
     std::string word;
     line >> word;
+    ++line_number;
+    // Only the format's keywords: CGAL reads on past others (and past an unknown format, as ASCII) with
+    // the layout unknown (a resize to 1.8e9 found by the mesh reader's fuzzer).
+    if (!word.empty() && word != "ply" && word != "format" && word != "comment" && word != "obj_info" &&
+        word != "element" && word != "property" && word != "end_header") {
+      std::string shown = word.substr(0, 40);
+      for (char& c : shown) c = std::isprint(static_cast<unsigned char>(c)) ? c : '?';
+      fail_count(o, "line " + std::to_string(line_number) + " of the PLY header begins with '" + shown +
+                        "', which is no PLY keyword");
+    }
     if (word == "format") line >> format;
     if (word == "end_header") {
+      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") {
+        fail_count(o, "the PLY header's format is '" + format.substr(0, 40) +
+                          "', not ascii, binary_little_endian or binary_big_endian");
+      }
       body = std::min(at, bytes.size());  // past the end when end_header is the last line, without a newline
       return elements;
     }
     if (word == "element") {
-      long long count = -1;
       PlyElement e;
-      line >> e.name >> count;
-      if (count < 0) fail_count(o, "the PLY header gives element '" + e.name + "' no valid count");
+      std::string token;
+      line >> e.name >> token;
+      long long count = -1;
+      const auto [last, error] = std::from_chars(token.data(), token.data() + token.size(), count);
+      if (error != std::errc() || last != token.data() + token.size() || count < 0) {
+        fail_count(o, "the PLY header gives element '" + e.name.substr(0, 40) + "' no valid count ('" +
+                          token.substr(0, 40) + "')");
+      }
       e.count = static_cast<std::uint64_t>(count);
       elements.push_back(e);
     } else if (word == "property") {
@@ -202,9 +221,16 @@ std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::stri
         line >> count_type >> item_type;
         prop.count_size = ply_type_size(count_type);
         prop.size = ply_type_size(item_type);
-        if (prop.count_size == 0 || prop.size == 0) return {};
-      } else if ((prop.size = ply_type_size(type)) == 0) {
-        return {};
+      } else {
+        prop.size = ply_type_size(type);
+      }
+      // A type no PLY has: CGAL reads on past it with the item layout unknown, and read a list's count
+      // unset (a resize to 1.8e9 found by the mesh reader's fuzzer), so it is refused.
+      if (prop.size == 0 || (type == "list" && prop.count_size == 0)) {
+        const std::string bad = prop.size == 0 && type != "list" ? type : prop.count_size == 0 ? count_type : item_type;
+        fail_count(o, "a property of the PLY header's element '" + elements.back().name.substr(0, 40) + "' has type '" +
+                          bad.substr(0, 40) + "', which is no PLY type (char, uchar, short, ushort, int, uint, float, "
+                          "double or their sized names)");
       }
       elements.back().properties.push_back(prop);
     }
@@ -283,18 +309,33 @@ void check_ply_ascii(const MeshBoundaryOptions& o, const std::string& bytes, std
     }
     if (e.properties.empty()) continue;  // nothing to walk (its count is checked with the others after)
     std::string_view token;
+    // Every token a number, as CGAL reads it: a word where it expects one left its list count unset
+    // (a resize to 1.8e9 found by the mesh reader's fuzzer).
+    const auto number = [&](std::uint64_t i) {
+      double v = 0.0;
+      const auto [end, error] = std::from_chars(token.data(), token.data() + token.size(), v);
+      if (error != std::errc() || end != token.data() + token.size()) {
+        fail_count(o, e.name + " " + std::to_string(i) + " of the PLY holds '" + std::string(token.substr(0, 40)) +
+                          "' where a number belongs");
+      }
+    };
     for (std::uint64_t i = 0; i < e.count; ++i) {
       for (const PlyProperty& p : e.properties) {
         if (!next_token(token)) fail_count(o, "the PLY data ends inside " + e.name + " " + std::to_string(i));
-        if (p.count_size == 0) continue;
+        if (p.count_size == 0) {
+          number(i);
+          continue;
+        }
         long long n = -1;
-        std::istringstream(std::string(token)) >> n;
+        const auto [end, error] = std::from_chars(token.data(), token.data() + token.size(), n);
+        if (error != std::errc() || end != token.data() + token.size()) n = -1;
         if (n < 0 || static_cast<std::uint64_t>(n) > (bytes.size() - at + 1) / 2) {
           fail_count(o, e.name + " " + std::to_string(i) + " of the PLY lists " + std::string(token) +
                             " items, more than the " + std::to_string(bytes.size() - at) + " bytes left can hold");
         }
         for (long long k = 0; k < n; ++k) {
           if (!next_token(token)) fail_count(o, "the PLY data ends inside " + e.name + " " + std::to_string(i));
+          number(i);
         }
       }
     }
@@ -457,18 +498,15 @@ void check_off_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
             "MeshBoundary)");
   }
   if (binary) return check_off_binary_counts(o, bytes, start, dimensional);
-  std::istringstream in(bytes);
-  std::string line, first_word;
+  // The counts from where CGAL reads them (whitespace-separated numbers right after the keyword: on
+  // its line or the next, e.g. "OFF\xfa88888880 0 0", where a line-by-line reading saw other counts).
+  std::istringstream in(bytes.substr(start));
+  std::string line;
   std::vector<long long> counts;
-  while (counts.size() < 3 && std::getline(in, line)) {
-    const std::size_t hash = line.find('#');
-    std::istringstream words(line.substr(0, hash));
-    if (first_word.empty() && !(words >> first_word)) continue;
-    long long v = 0;
-    while (counts.size() < 3 && words >> v) counts.push_back(v);
-  }
+  for (long long v = 0; counts.size() < 3 && in >> v;) counts.push_back(v);
   if (counts.size() < 2) return;
-  const std::uint64_t left = bytes.size() - std::min<std::size_t>(bytes.size(), static_cast<std::size_t>(in.tellg()));
+  const auto read = static_cast<std::size_t>(in.tellg());  // npos once the stream has failed: nothing left
+  const std::uint64_t left = bytes.size() - std::min(bytes.size(), start + std::min(read, bytes.size()));
   if (counts[0] < 0 || counts[1] < 0 || static_cast<std::uint64_t>(counts[0]) > left / 6 ||
       static_cast<std::uint64_t>(counts[1]) > (left - static_cast<std::uint64_t>(counts[0]) * 6) / 8 ||
       (counts.size() > 2 && (counts[2] < 0 || static_cast<std::uint64_t>(counts[2]) > left))) {
@@ -476,11 +514,20 @@ void check_off_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
                       std::to_string(counts[1]) + " faces, more than the " + std::to_string(left) +
                       " bytes after it can hold");
   }
-  // Each face's count against its own line.
+  // The records as CGAL's scanner takes them: each from the next character that is neither whitespace nor
+  // in a '#' comment line to the end of its line (so the counts' line's rest is the first vertex), its
+  // own '#' comment cut off; each face's count against its own line.
+  const auto next_record = [&](std::string& record) {
+    char c = 0;
+    while (in >> c && c == '#') in.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+    if (!in) return false;
+    in.putback(c);
+    std::getline(in, record);
+    if (const std::size_t hash = record.find('#'); hash != std::string::npos) record.resize(hash);
+    return true;
+  };
   long long vertices = counts[0], faces = counts[1];
-  for (long long f = -vertices; f < faces && std::getline(in, line);) {
-    const std::size_t first = line.find_first_not_of(" \t\r");
-    if (first == std::string::npos || line[first] == '#') continue;
+  for (long long f = -vertices; f < faces && next_record(line);) {
     if (f++ < 0) continue;
     // The count as CGAL will read it: through a double, so "1e30" must not pass as 1.
     std::istringstream face(line);
