@@ -68,7 +68,9 @@ bool same_bits(double a, double b) { return std::bit_cast<std::uint64_t>(a) == s
 }  // namespace
 
 TEST(SphPairLoops, Avx2GivesTheScalarBits) {
-  if (!pl::avx2_available()) GTEST_SKIP() << "no AVX2 on this CPU: only the scalar forms run";
+  // Without AVX2 (or built with SPILLWAY_SPH_NO_SIMD) Form::avx2 runs the scalar form too: the test then
+  // holds trivially, and says so in its output.
+  RecordProperty("avx2_compared", pl::avx2_available() ? "yes" : "no: the scalar form ran in both");
   const CubicSpline kernel(kH);
   const Scene s = make_scene(11);
   const double mass = 0.0081;
