@@ -166,8 +166,9 @@ int ply_type_size(const std::string& t) {
   return 0;
 }
 
-/// The elements of a PLY header; `body` is set to where the data starts. Refuses a property of a
-/// type no PLY has; leaves other headers it does not understand to CGAL's own messages (no elements).
+/// The elements of a PLY header; `body` is set to where the data starts. Refuses a header it cannot
+/// follow as CGAL would read it: a line that is no PLY keyword, a format or property type no PLY has,
+/// an element without a valid count, no end_header.
 std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::string& bytes, std::size_t& body,
                                    std::string& format) {
   std::vector<PlyElement> elements;
@@ -235,7 +236,8 @@ std::vector<PlyElement> ply_header(const MeshBoundaryOptions& o, const std::stri
       elements.back().properties.push_back(prop);
     }
   }
-  return {};
+  // No end_header: CGAL reads on to the end of the file and then item by item from nothing.
+  fail_count(o, "the PLY header has no end_header line");
 }
 
 /// A binary list's count, of 1, 2 or 4 bytes in the file's byte order.
@@ -342,55 +344,25 @@ void check_ply_ascii(const MeshBoundaryOptions& o, const std::string& bytes, std
   }
 }
 
-/// Every element's count against the bytes after the header, whatever its properties: CGAL reads an
-/// element it cannot interpret item by item too, so a count of 5e10 on an element whose properties
-/// check_ply_counts cannot follow (an unknown type) or that has none kept it reading for minutes (found
-/// by the mesh reader's fuzzer). No item of any format takes less than a byte.
-void check_ply_element_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
-  constexpr std::uint64_t kHuge = std::numeric_limits<std::uint64_t>::max();
-  std::vector<std::pair<std::string, std::uint64_t>> counts;
-  for (std::size_t at = 0; at < bytes.size();) {
-    const std::size_t end = std::min(bytes.find('\n', at), bytes.size());
-    std::istringstream line(bytes.substr(at, end - at));
-    at = end + 1;
-    std::string word, name, token;
-    line >> word;
-    if (word == "end_header") {
-      const std::uint64_t left = bytes.size() - std::min(at, bytes.size());
-      for (const auto& [element, count] : counts) {
-        if (count > left) {
-          fail_count(o, "the PLY header declares " + (count == kHuge ? std::string("more") : std::to_string(count)) +
-                            " items of element '" + element.substr(0, 40) + "', but only " + std::to_string(left) +
-                            " bytes follow the header");
-        }
-      }
-      return;
-    }
-    if (word != "element" || !(line >> name >> token)) continue;
-    // The count as CGAL's stream reads it, an unsigned number: "-1" and 20 digits wrap or pass as huge.
-    std::uint64_t count = 0;
-    const auto [last, error] = std::from_chars(token.data(), token.data() + token.size(), count);
-    if (!token.empty() && token[0] == '-') count = kHuge;
-    else if (error == std::errc::result_out_of_range) count = kHuge;
-    else if (error != std::errc() || last == token.data()) continue;  // no number: CGAL refuses the header itself
-    counts.emplace_back(name, count);
-  }
-  // No end_header: CGAL reads on to the end of the file and then item by item from nothing.
-  fail_count(o, "the PLY header has no end_header line");
-}
-
 void check_ply_counts(const MeshBoundaryOptions& o, const std::string& bytes) {
   std::size_t body = 0;
   std::string format;
   const std::vector<PlyElement> elements = ply_header(o, bytes, body, format);
-  if (!elements.empty() && format == "ascii") {
+  if (format == "ascii") {
     check_ply_ascii(o, bytes, body, elements);
-  } else if (!elements.empty() && (format == "binary_little_endian" || format == "binary_big_endian")) {
+  } else {
     check_ply_binary(o, bytes, body, elements, format == "binary_big_endian");
   }
-  // Then every count, also where the walk could not follow the layout (an unknown property type) or had
-  // nothing to bound a count by (an element without properties).
-  check_ply_element_counts(o, bytes);
+  // Then every count against the bytes after the header, also an element without properties, which the
+  // walks have nothing to bound by: CGAL reads it item by item all the same (a count of 5e10 kept it, and
+  // the walk, reading for minutes; found by the mesh reader's fuzzer). No item takes less than a byte.
+  const std::uint64_t left = bytes.size() - body;
+  for (const PlyElement& e : elements) {
+    if (e.count > left) {
+      fail_count(o, "the PLY header declares " + std::to_string(e.count) + " items of element '" + e.name.substr(0, 40) +
+                        "', but only " + std::to_string(left) + " bytes follow the header");
+    }
+  }
 }
 
 /// A face's vertex indices, before CGAL reads them: CGAL's OFF scanner converts an index through a
